@@ -189,6 +189,7 @@ class ChainKinematics(NamedTuple):
         twists: (6, k) world-frame twist of each column (k = p with parameters, else n): rows 0–2
             the angular part ω, rows 3–5 the dual part ṫ − ω × t, so that a point p fixed to the
             moving frame has ṗ = ω × p + dual, and ``J = ½ haminus8(x) [0, ω, 0, dual]``.
+        t: translation of ``x`` (3,) [m]; R_x: rotation matrix of ``x`` (3, 3).
     """
 
     x: np.ndarray
@@ -197,6 +198,8 @@ class ChainKinematics(NamedTuple):
     frames_R: np.ndarray
     frames_p: np.ndarray
     twists: np.ndarray
+    t: np.ndarray
+    R_x: np.ndarray
 
 
 class DHChain:
@@ -329,9 +332,11 @@ class DHChain:
             cols = self._all_cols if parameters else self.joint_columns
             L6[:, cols >= 6 + 4 * last] = 0.0  # later links and the effector do not move frame to_link
         J = (x9[_H8_IDX6] * _H8_SIGN6) @ L6
+        R_x = (np.multiply.outer(x[:4], x[:4]).reshape(16) @ _Q2R).reshape(3, 3)
+        t_x = pe[n + 1]
         if parameters:
-            return ChainKinematics(x, J[:, self.joint_columns], J, R, p_frames, L6)
-        return ChainKinematics(x, J, None, R, p_frames, L6)
+            return ChainKinematics(x, J[:, self.joint_columns], J, R, p_frames, L6, t_x, R_x)
+        return ChainKinematics(x, J, None, R, p_frames, L6, t_x, R_x)
 
     # ----------------------------------------------------------------------------------------
     def fkm(self, q, a, to_link: int | None = None) -> np.ndarray:

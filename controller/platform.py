@@ -133,16 +133,17 @@ class Platform:
 def make_platform() -> Platform:
     """The nominal platform (see the module docstring for every number)."""
     # collision points: (frame index 0..7 or None = effector, offset in that frame, checks)
-    # frame 3 = after COBOTTA J2 (elbow), 5 = after J4 (forearm), 7 = flange.
+    # frame 2 = COBOTTA base (below the stage top: cylinder only), 3 = shoulder after J2
+    # (plane and cylinder), 7 = flange, effector points (above the stage: plane only).
     r1_points = (
+        (2, (0.0, 0.0, 0.0), ("line",)),
         (3, (0.0, 0.0, 0.0), ("plane", "line")),
-        (5, (0.0, 0.0, 0.0), ("plane", "line")),
         (7, (0.0, 0.0, 0.0), ("plane",)),
         (None, (0.0, 0.0, -0.03), ("plane",)),  # drill bit, 3 cm above the tip
     )
     r2_points = (
+        (2, (0.0, 0.0, 0.0), ("line",)),
         (3, (0.0, 0.0, 0.0), ("plane", "line")),
-        (5, (0.0, 0.0, 0.0), ("plane", "line")),
         (7, (0.0, 0.0, 0.0), ("plane",)),
         (None, (0.0, 0.0, 0.0), ("plane",)),  # lens front / optical centre
     )

@@ -1,0 +1,43 @@
+r"""Collisions between the robots: point-to-point **squared** distances ≥ d_safe² (m²)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller.constraints.base import VFIRows, check_gain
+from controller.model import EFFECTOR, ModelState
+
+__all__ = ["RobotCollision", "DEFAULT_PAIRS"]
+
+# (R1 frame, R1 offset, R2 frame, R2 offset, safe distance [m]); frames: 5 forearm, 7 flange,
+# None effector (R1: drill tip; R2: optical centre). Points sit around effectors and links.
+DEFAULT_PAIRS = (
+    (7, (0, 0, 0), 7, (0, 0, 0), 0.12),          # flange – flange
+    (None, (0, 0, -0.05), 7, (0, 0, 0), 0.10),   # drill body – camera flange
+    (7, (0, 0, 0), None, (0, 0, 0), 0.10),       # drill flange – lens
+    (5, (0, 0, 0), 5, (0, 0, 0), 0.15),          # forearm – forearm
+    (None, (0, 0, 0), None, (0, 0, 0.0), 0.20),  # drill tip – lens (never closer than 0.2 m)
+)
+
+
+class RobotCollision:
+    family = "robots"
+
+    def __init__(self, pairs=DEFAULT_PAIRS, eta: float = 2.0):
+        self.eta = check_gain(eta)
+        f1 = [EFFECTOR if p[0] is None else p[0] for p in pairs]
+        f2 = [EFFECTOR if p[2] is None else p[2] for p in pairs]
+        self._r1 = (np.array(f1), np.array([p[1] for p in pairs], float))
+        self._r2 = (np.array(f2), np.array([p[3] for p in pairs], float))
+        self._d_safe_sq = np.array([p[4] for p in pairs], float) ** 2
+        self.n_rows = len(pairs)
+        self._eta = np.full(self.n_rows, self.eta)
+
+    def rows(self, model: ModelState, parameters: bool = False) -> VFIRows:
+        P1, Jq1, Ja1 = model.points(0, *self._r1, parameters)
+        P2, Jq2, Ja2 = model.points(1, *self._r2, parameters)
+        v = P1 - P2
+        h = np.sum(v * v, axis=1) - self._d_safe_sq
+        J_q = 2 * (v[:, None, :] @ (Jq1 - Jq2))[:, 0]
+        J_a = 2 * (v[:, None, :] @ (Ja1 - Ja2))[:, 0] if parameters else None
+        return VFIRows(self.family, h, J_q, J_a, self._eta)

@@ -1,0 +1,1 @@
+"""Drivers and camera sources (simulator, ROS 2 over Zenoh, OpenCV)."""

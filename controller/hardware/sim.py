@@ -1,0 +1,60 @@
+"""Simulator of the platform: integrates joint velocities on the *true* parameters.
+
+The controller never reads ``a_true``: it sees joint positions (``q``) and camera measurements
+(the projection of the true tip through the true camera, optionally with noise, latency and
+dropouts added by the measurement pipeline).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller import camera
+from controller.model import ModelState, evaluate_model
+from controller.platform import Platform
+
+__all__ = ["SimPlatform"]
+
+
+class SimPlatform:
+    """The true robots. ``q`` (16,) integrates commanded velocities, clipped to the true limits.
+
+    Args:
+        platform: geometry and limits.
+        a_true: (88,) true parameters.
+        q0: (16,) initial joint positions.
+        intrinsics: true camera intrinsics.
+    """
+
+    def __init__(self, platform: Platform, a_true, q0, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
+        self.platform = platform
+        self.a_true = np.asarray(a_true, dtype=np.float64).copy()
+        self.q = np.asarray(q0, dtype=np.float64).copy()
+        if self.a_true.shape != (88,) or self.q.shape != (16,):
+            raise ValueError(f"a_true must be (88,) and q0 (16,), got {self.a_true.shape}, {self.q.shape}")
+        self.K = intrinsics
+        self.t = 0.0
+        self._q_dot_max = platform.q_dot_max
+        self._true_cache: tuple[float, ModelState] | None = None
+
+    def step(self, q_dot, dt: float) -> None:
+        """Advance ``dt`` [s] with joint velocities ``q_dot`` (16,); non-finite input stops the robot."""
+        q_dot = np.asarray(q_dot, dtype=np.float64)
+        if q_dot.shape != (16,) or not np.all(np.isfinite(q_dot)):
+            q_dot = np.zeros(16)
+        q_dot = np.clip(q_dot, -self._q_dot_max, self._q_dot_max)
+        self.q = np.clip(self.q + q_dot * dt, self.platform.q_min, self.platform.q_max)
+        self.t += dt
+        self._true_cache = None
+
+    def true_model(self) -> ModelState:
+        """True kinematics at the current q (cached until the next step)."""
+        if self._true_cache is None:
+            self._true_cache = (self.t, evaluate_model(self.platform, self.q, self.a_true))
+        return self._true_cache[1]
+
+    def tip_pixel(self) -> tuple[float, float] | None:
+        """Centre-adjusted pixel of the true tip in the true camera, or None if not in the image."""
+        m = self.true_model()
+        uv = camera.project(m.pose(1), m.translation(0), self.K)
+        return uv if camera.in_image(uv, self.K) else None

@@ -1,0 +1,82 @@
+"""Run metrics (ARCHITECTURE.md, one definition used everywhere).
+
+- duration ratio: fraction of ticks at which the true tip projects inside the real FoV rectangle
+  of the true camera;
+- max deviation: max over the run of (true angle between the true optical axis and the true
+  camera→tip line) − θ_safe [deg]; negative when the tip never left the cone;
+- estimated FoV kept: fraction of ticks at which the estimated model satisfies the FoV cone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller import camera
+
+__all__ = ["RunMetrics", "ANGLE_TOL_RAD", "DIST_TOL_M"]
+
+# A VFI holds its boundary to solver precision (the cone row is active whenever R2 is dragged by
+# the tip); "kept" allows that numerical slack: 1e-6 rad (0.00006°) and 1 µm.
+ANGLE_TOL_RAD = 1e-6
+DIST_TOL_M = 1e-6
+
+
+class RunMetrics:
+    """Accumulates per-tick values; ``summary()`` gives the JSON fields of ``fovcam experiment``."""
+
+    def __init__(self, theta_safe: float = camera.THETA_SAFE_RAD, focus=(camera.FOCUS_DISTANCE_M, camera.FOCUS_BAND_M),
+                 intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS, keep_series: bool = True):
+        self.theta_safe = theta_safe
+        self.focus = focus
+        self.K = intrinsics
+        self.keep_series = keep_series
+        self.ticks = 0
+        self.in_fov = 0
+        self.est_kept = 0
+        self.focus_kept = 0
+        self.max_angle = -np.inf
+        self.qp_failures = 0
+        self.collisions = 0
+        self.margins: dict[str, float] = {}
+        self.cycle_s: list[float] = []
+        self.series: dict[str, list] = {k: [] for k in ("t", "u", "v", "angle_deg", "est_angle_deg", "focus_m")}
+
+    def add(self, t: float, true_model, est_model, qp_status: str, rows, true_collision_rows, cycle_s: float) -> None:
+        self.ticks += 1
+        x_cam, tip = true_model.pose(1), true_model.translation(0)
+        uv = camera.project(x_cam, tip, self.K)
+        ang = camera.angle_to_axis(x_cam, tip)
+        est_ang = camera.angle_to_axis(est_model.pose(1), est_model.translation(0))
+        dist = float(np.linalg.norm(tip - true_model.translation(1)))
+        self.in_fov += camera.in_real_fov(uv, self.K)
+        self.est_kept += est_ang <= self.theta_safe + ANGLE_TOL_RAD
+        self.focus_kept += abs(dist - self.focus[0]) <= self.focus[1] + DIST_TOL_M
+        self.max_angle = max(self.max_angle, ang)
+        self.qp_failures += qp_status != "solved"
+        self.collisions += any(np.any(r.h < 0) for r in true_collision_rows)
+        for r in rows:
+            m = float(r.h.min())
+            self.margins[r.family] = min(self.margins.get(r.family, np.inf), m)
+        self.cycle_s.append(cycle_s)
+        if self.keep_series:
+            s = self.series
+            s["t"].append(t)
+            s["u"].append(np.nan if uv is None else uv[0])
+            s["v"].append(np.nan if uv is None else uv[1])
+            s["angle_deg"].append(np.rad2deg(ang))
+            s["est_angle_deg"].append(np.rad2deg(est_ang))
+            s["focus_m"].append(dist)
+
+    def summary(self) -> dict:
+        n = max(self.ticks, 1)
+        cyc = np.asarray(self.cycle_s) * 1e3 if self.cycle_s else np.zeros(1)
+        return {
+            "duration_ratio": self.in_fov / n,
+            "max_deviation_deg": float(np.rad2deg(self.max_angle - self.theta_safe)),
+            "estimated_fov_kept": self.est_kept / n,
+            "focus_kept": self.focus_kept / n,
+            "min_constraint_margin": {k: float(v) for k, v in self.margins.items()},
+            "collisions": int(self.collisions),
+            "qp_failures": int(self.qp_failures),
+            "cycle_ms": {"median": float(np.median(cyc)), "p99": float(np.percentile(cyc, 99))},
+        }

@@ -1,0 +1,104 @@
+r"""Fixed-size dense QP on proxsuite, warm started each call.
+
+Problem form (proxsuite): ``min ½ zᵀ H z + gᵀ z`` s.t. ``A z = b``, ``l ≤ C z ≤ u``,
+``l_box ≤ z ≤ u_box``. Dimensions are fixed at construction; every call re-sends the matrices
+and warm starts from the previous solution.
+
+Warm-start trap (``reference/perf.md`` §3): after many jumpy problems proxsuite's inner penalty
+``mu_in`` decays to 1e-6 and solves silently take ~20 iterations instead of 3. We watch the
+iteration count and restore the penalties (``mu_in``) when it climbs; after a failure we start fresh.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import proxsuite
+
+__all__ = ["DenseQP", "QPResult", "NoSolution"]
+
+_INF = 1e20
+
+
+class NoSolution(RuntimeError):
+    """The QP was infeasible, hit its iteration limit, or produced non-finite numbers."""
+
+
+class QPResult(NamedTuple):
+    z: np.ndarray
+    status: str  # "solved" | "failed"
+    iterations: int
+
+
+class DenseQP:
+    """A dense QP of fixed dimensions.
+
+    Args:
+        n: variables; n_eq: equality rows; n_in: inequality rows (one-sided rows use l = −1e20).
+        eps_abs: absolute tolerance.
+        max_iter: iteration cap per solve.
+        reinit_iterations: re-initialise (fresh penalties) when a warm solve needs more iterations.
+    """
+
+    def __init__(self, n: int, n_eq: int, n_in: int, *, eps_abs: float = 1e-6, max_iter: int = 200,
+                 reinit_iterations: int = 15):
+        self.n, self.n_eq, self.n_in = n, n_eq, n_in
+        self.eps_abs = eps_abs
+        self.max_iter = max_iter
+        self.reinit_iterations = reinit_iterations
+        self._qp = None
+        self._reset_mu = False
+        self.solves = 0
+        self.reinits = 0
+
+    def _new(self):
+        qp = proxsuite.proxqp.dense.QP(self.n, self.n_eq, self.n_in, True)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = self.max_iter
+        qp.settings.verbose = False
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        return qp
+
+    def reset(self) -> None:
+        """Drop the warm start (after a discontinuity)."""
+        self._qp = None
+
+    def solve(self, H, g, A=None, b=None, C=None, u=None, l=None, lb=None, ub=None) -> QPResult:
+        """Solve; on failure returns status "failed" and z = 0 (never NaN)."""
+        n = self.n
+        if A is None:
+            A, b = np.zeros((0, n)), np.zeros(0)
+        if C is None:
+            C, u = np.zeros((0, n)), np.zeros(0)
+        if l is None:
+            l = np.full(len(u), -_INF)
+        lb = np.full(n, -_INF) if lb is None else lb
+        ub = np.full(n, _INF) if ub is None else ub
+        if A.shape != (self.n_eq, n) or C.shape != (self.n_in, n):
+            raise ValueError(f"QP expects A ({self.n_eq}, {n}) and C ({self.n_in}, {n}); got {A.shape}, {C.shape}")
+        for name, arr in (("H", H), ("g", g), ("A", A), ("b", b), ("C", C), ("u", u), ("lb", lb), ("ub", ub)):
+            if not np.all(np.isfinite(arr)):
+                return QPResult(np.zeros(n), "failed", 0)
+        if self._qp is None:
+            self._qp = self._new()
+            self._qp.init(H, g, A, b, C, l, u, lb, ub)
+        elif self._reset_mu:
+            self._qp.update(H=H, g=g, A=A, b=b, C=C, l=l, u=u, l_box=lb, u_box=ub, mu_in=1e-3, mu_eq=1e-5)
+        else:
+            self._qp.update(H=H, g=g, A=A, b=b, C=C, l=l, u=u, l_box=lb, u_box=ub)
+        self._qp.solve()
+        res = self._qp.results
+        it = int(res.info.iter)
+        ok = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED and np.all(np.isfinite(res.x))
+        self.solves += 1
+        z = np.array(res.x) if ok else np.zeros(n)
+        self._reset_mu = False
+        if not ok:
+            self._qp = None  # a fresh solver after a failure
+            self.reinits += 1
+        elif it > self.reinit_iterations:
+            self._reset_mu = True  # restore the ALM penalties on the next update (perf.md §3)
+            self.reinits += 1
+        return QPResult(z, "solved" if ok else "failed", it)
