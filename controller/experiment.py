@@ -35,7 +35,7 @@ class ExperimentConfig:
     rate: float = 250.0  # Hz
     pipeline: PipelineOptions = field(default_factory=PipelineOptions)
     tracker: str = "oracle"
-    neutral: str = "follow"
+    neutral: str = "centre"
     keep_series: bool = True
 
     def __post_init__(self):
@@ -64,7 +64,7 @@ class KinematicController:
 
     def step(self, t: float, q: np.ndarray, measurement=None):
         model = evaluate_model(self.platform, q, self.a_hat)
-        res = self.task.step(model, self.scenario.target(t))
+        res = self.task.step(model, self.scenario.target(t, model))
         return res, model
 
 
@@ -92,8 +92,10 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
     traj = circle(duration=cfg.duration)
     q0 = initial_configuration(platform, a_true, traj.positions[0])
     est0 = evaluate_model(platform, q0, a_hat0)
-    scenario = Scenario(traj, est0.pose(0)[:4].copy(), est0.translation(1) - est0.translation(0), cfg.neutral)
+    scenario = Scenario(traj, est0.pose(0)[:4].copy(), est0.translation(1).copy(), cfg.neutral)
     ctrl = make_controller(cfg.controller, platform, a_hat0, scenario)
+    if cfg.keep_series and hasattr(ctrl, "_a_true_for_series"):
+        ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
     sim = SimPlatform(platform, a_true, q0)
     pipeline = MeasurementPipeline(cfg.pipeline, make_tracker(cfg.tracker, cfg.seed), seed=cfg.seed + 1000)
     metrics = RunMetrics(keep_series=cfg.keep_series)

@@ -38,17 +38,21 @@ class DenseQP:
         n: variables; n_eq: equality rows; n_in: inequality rows (one-sided rows use l = −1e20).
         eps_abs: absolute tolerance.
         max_iter: iteration cap per solve.
-        reinit_iterations: re-initialise (fresh penalties) when a warm solve needs more iterations.
+        reinit_iterations: restore the penalties when a warm solve needs more iterations.
+        eps_primal_inf: proxsuite's primal-infeasibility threshold (lower it for problems known
+            to be feasible, e.g. the adaptation QP where ȧ = 0 always is).
     """
 
     def __init__(self, n: int, n_eq: int, n_in: int, *, eps_abs: float = 1e-6, max_iter: int = 200,
-                 reinit_iterations: int = 15):
+                 reinit_iterations: int = 15, eps_primal_inf: float = 1e-4):
         self.n, self.n_eq, self.n_in = n, n_eq, n_in
         self.eps_abs = eps_abs
         self.max_iter = max_iter
         self.reinit_iterations = reinit_iterations
+        self.eps_primal_inf = eps_primal_inf
         self._qp = None
         self._reset_mu = False
+        self.last_status = "not run"
         self.solves = 0
         self.reinits = 0
 
@@ -58,6 +62,7 @@ class DenseQP:
         qp.settings.eps_rel = 0.0
         qp.settings.max_iter = self.max_iter
         qp.settings.verbose = False
+        qp.settings.eps_primal_inf = self.eps_primal_inf
         qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         return qp
 
@@ -91,6 +96,7 @@ class DenseQP:
         self._qp.solve()
         res = self._qp.results
         it = int(res.info.iter)
+        self.last_status = str(res.info.status).rsplit(".", 1)[-1]
         ok = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED and np.all(np.isfinite(res.x))
         self.solves += 1
         z = np.array(res.x) if ok else np.zeros(n)

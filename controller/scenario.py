@@ -43,37 +43,44 @@ def initial_configuration(platform: Platform, a_true, tip_start) -> np.ndarray:
     return np.concatenate([q1, q2])
 
 
-NEUTRAL_VIEWS = ("follow", "fixed")
+NEUTRAL_VIEWS = ("centre", "fixed")
 
 
 @dataclass
 class Scenario:
     """Trajectory plus the targets the task controller gets at each time.
 
-    ``r1_hold`` (R1's drill orientation) and ``view_offset`` (optical centre minus tip, 0.405 m
-    along the start view) come from the *estimated* model at the start: the controller's own view.
+    ``r1_hold`` (R1's drill orientation) and ``t2_start`` (the optical centre) come from the
+    *estimated* model at the start: the controller's own view.
 
-    R2's weak neutral-view preference t_2,d: with ``neutral="fixed"`` it is the start position of
-    the optical centre (the paper's set-up: R2 moves only when the FoV and focus constraints drag
-    it, so the tip rides the edge of the cone); with ``neutral="follow"`` (default) it is the
-    desired tip position plus ``view_offset``, so R2 keeps the tip near the image centre and in
-    focus and the constraints act as guards. Both controllers get the same preference.
+    R2's weak neutral-view preference t_2,d (weight 1 − β):
+
+    - ``"fixed"``: the start position of the optical centre (the paper's set-up: R2 moves only when
+      the FoV and focus constraints drag it, so the tip rides the edge of the cone);
+    - ``"centre"`` (default): ``t̂1 − d_focus · l̂``, the point that puts the estimated tip on the
+      estimated optical axis at the focus distance, with the tip's velocity as feed-forward. R2
+      then keeps the tip centred and in focus, and the FoV and focus constraints act as guards.
+
+    Both controllers get the same preference, so comparisons stay fair.
     """
 
     trajectory: Trajectory
     r1_hold: np.ndarray
-    view_offset: np.ndarray
-    neutral: str = "follow"
+    t2_start: np.ndarray
+    neutral: str = "centre"
     feed_forward: bool = True
+    focus_distance: float = FOCUS_DISTANCE_M
 
     def __post_init__(self):
         if self.neutral not in NEUTRAL_VIEWS:
             raise ValueError(f"neutral must be one of {NEUTRAL_VIEWS}, got {self.neutral!r}")
-        self._t2_fixed = self.trajectory.positions[0] + self.view_offset
 
-    def target(self, t: float) -> TaskTarget:
+    def target(self, t: float, model=None) -> TaskTarget:
+        """Targets at time ``t`` [s]; ``model`` (the estimated ModelState) is needed for "centre"."""
         p, v, r = self.trajectory.sample(t)
         v = v if self.feed_forward else np.zeros(3)
-        if self.neutral == "follow":
-            return TaskTarget(p, self.r1_hold if r is None else r, v, p + self.view_offset, v)
-        return TaskTarget(p, self.r1_hold if r is None else r, v, self._t2_fixed, np.zeros(3))
+        r1 = self.r1_hold if r is None else r
+        if self.neutral == "centre" and model is not None:
+            t2 = model.translation(0) - self.focus_distance * model.optical_axis()
+            return TaskTarget(p, r1, v, t2, v)
+        return TaskTarget(p, r1, v, self.t2_start, np.zeros(3))
