@@ -86,9 +86,8 @@ def world_to_camera(x_cam, t_world) -> np.ndarray:
     if t.shape != (4,):
         raise ValueError(f"t_world must have shape (3,) or (4,), got {t.shape}")
     x = dq.dq(x_cam)
-    r = dq.rotation(x)
-    p = dq.translation(x)
-    return dq.qmul(dq.qmul(dq.qconj(r), t - p), r)[1:]
+    R = dq.rotation_matrix(x[:4])
+    return R.T @ (t[1:] - dq.translation(x)[1:])
 
 
 def project(x_cam, t_world, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, float] | None:
@@ -122,10 +121,17 @@ def in_image(uv: tuple[float, float] | None, K: Intrinsics = DEFAULT_INTRINSICS)
     return 0 <= col < K.width and 0 <= row < K.height
 
 
+def camera_point(R_cam, t_cam, p_world) -> np.ndarray:
+    """Point (3,) [m] in the camera frame from the camera's rotation matrix and translation."""
+    return np.asarray(R_cam).T @ (np.asarray(p_world, dtype=np.float64) - t_cam)
+
+
+def angle_of(p_c) -> float:
+    """Angle [rad] between the optical axis (−k) and the camera-frame point ``p_c``."""
+    n = float(np.linalg.norm(p_c))
+    return float(np.pi) if n == 0 else float(np.arccos(np.clip(-p_c[2] / n, -1.0, 1.0)))
+
+
 def angle_to_axis(x_cam, t_world) -> float:
     """Angle [rad] between the optical axis (−k) of ``x_cam`` and the line from its centre to ``t_world``."""
-    p = world_to_camera(x_cam, t_world)
-    n = np.linalg.norm(p)
-    if n == 0:
-        return float(np.pi)
-    return float(np.arccos(np.clip(-p[2] / n, -1.0, 1.0)))
+    return angle_of(world_to_camera(x_cam, t_world))

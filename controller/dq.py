@@ -49,10 +49,17 @@ def dq(x) -> Array:
     return _as(x, 8, "x")
 
 
+_HM_IDX = np.array([[0, 1, 2, 3], [1, 0, 3, 2], [2, 3, 0, 1], [3, 2, 1, 0]])
+_HP_SIGN = np.array([[1.0, -1, -1, -1], [1, 1, -1, 1], [1, 1, 1, -1], [1, -1, 1, 1]])
+_HM_SIGN = np.array([[1.0, -1, -1, -1], [1, 1, 1, -1], [1, -1, 1, 1], [1, 1, -1, 1]])
+
+
 def qmul(a, b) -> Array:
     """Hamilton product of quaternions, shape (..., 4)."""
     a = _as(a, 4, "a")
     b = _as(b, 4, "b")
+    if a.ndim == 1 and b.ndim == 1:  # fast path for single quaternions
+        return (a[_HM_IDX] * _HP_SIGN) @ b
     aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
     return np.stack(
@@ -211,6 +218,8 @@ def cross(a, b) -> Array:
 def hamiplus4(a) -> Array:
     """Matrix with ``vec4(a b) = hamiplus4(a) vec4(b)``, shape (..., 4, 4)."""
     a = _as(a, 4, "a")
+    if a.ndim == 1:
+        return a[_HM_IDX] * _HP_SIGN
     w, x, y, z = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     return np.stack(
         [
@@ -226,6 +235,8 @@ def hamiplus4(a) -> Array:
 def haminus4(a) -> Array:
     """Matrix with ``vec4(b a) = haminus4(a) vec4(b)``, shape (..., 4, 4)."""
     a = _as(a, 4, "a")
+    if a.ndim == 1:
+        return a[_HM_IDX] * _HM_SIGN
     w, x, y, z = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
     return np.stack(
         [

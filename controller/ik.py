@@ -55,7 +55,8 @@ def solve_position_axis(
         err2 = float(e @ e)
         if err2 < tol:
             return q
-        J = np.vstack([point_jacobian(k.twists, t), axis_weight * direction_jacobian(k.twists, axis)])
+        tw = k.twists[:, chain.joint_columns]
+        J = np.vstack([point_jacobian(tw, t), axis_weight * direction_jacobian(tw, axis)])
         step = np.linalg.solve(J.T @ J + damping * np.eye(q.size), J.T @ e)
         q = np.clip(q + step, q_min, q_max)
     raise IKError(f"IK residual {err2:.3g} m² above tol {tol:.3g} after {iterations} iterations")

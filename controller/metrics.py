@@ -43,11 +43,12 @@ class RunMetrics:
 
     def add(self, t: float, true_model, est_model, qp_status: str, rows, true_collision_rows, cycle_s: float) -> None:
         self.ticks += 1
-        x_cam, tip = true_model.pose(1), true_model.translation(0)
-        uv = camera.project(x_cam, tip, self.K)
-        ang = camera.angle_to_axis(x_cam, tip)
-        est_ang = camera.angle_to_axis(est_model.pose(1), est_model.translation(0))
-        dist = float(np.linalg.norm(tip - true_model.translation(1)))
+        p_c = camera.camera_point(true_model.rotation_matrix(1), true_model.translation(1), true_model.translation(0))
+        uv = camera.project_camera(p_c, self.K)
+        ang = camera.angle_of(p_c)
+        est_ang = camera.angle_of(camera.camera_point(est_model.rotation_matrix(1), est_model.translation(1),
+                                                      est_model.translation(0)))
+        dist = float(np.linalg.norm(p_c))
         self.in_fov += camera.in_real_fov(uv, self.K)
         self.est_kept += est_ang <= self.theta_safe + ANGLE_TOL_RAD
         self.focus_kept += abs(dist - self.focus[0]) <= self.focus[1] + DIST_TOL_M

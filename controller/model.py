@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller._kernels import points_kernel
 from controller.kinematics import ChainKinematics
 from controller.platform import Platform
 
@@ -43,8 +44,7 @@ class ModelState:
         self.a = a
         self.kin: tuple[ChainKinematics, ChainKinematics] = kin
         self.parameters = parameters
-        self._tw_q = tuple(k.twists[:, b.chain.joint_columns] if parameters else k.twists
-                           for k, b in zip(kin, platform.branches))
+        self._tw_q = tuple(k.twists[:, b.chain.joint_columns] for k, b in zip(kin, platform.branches))
 
     # -- poses --------------------------------------------------------------------------------
     def pose(self, i: int) -> np.ndarray:
@@ -74,28 +74,14 @@ class ModelState:
             (P (m, 3), J_q (m, 3, 16), J_a (m, 3, 88) or None), zero outside branch i's columns.
         """
         k = self.kin[i]
-        frames = np.asarray(frames)
+        frames = np.asarray(frames, dtype=np.int64)
         offsets = np.asarray(offsets, dtype=np.float64)
-        eff = frames == EFFECTOR
-        fi = np.where(eff, 0, frames + 1)
-        R = np.where(eff[:, None, None], k.R_x, k.frames_R[fi])
-        o = np.where(eff[:, None], k.t, k.frames_p[fi])
-        P = o + (R @ offsets[:, :, None])[:, :, 0]
-        S = _skew(P)
-        n_q = np.where(eff, 8, frames + 1)
-        tw = self._tw_q[i]
-        Jq_b = (tw[3:][None] - S @ tw[:3][None]) * (np.arange(8)[None, :] < n_q[:, None])[:, None, :]
-        J_q = np.zeros((P.shape[0], 3, 16))
-        J_q[:, :, 8 * i : 8 * i + 8] = Jq_b
+        P, J_q = points_kernel(k.frames_R, k.frames_p, k.t, k.R_x, self._tw_q[i], frames, offsets, 8 * i, 16, True)
         J_a = None
         if parameters:
             if not self.parameters:
                 raise ValueError("parameter Jacobians need evaluate_model(..., parameters=True)")
-            n_a = np.where(eff, 44, 6 + 4 * (frames + 1))
-            tw_a = k.twists
-            Ja_b = (tw_a[3:][None] - S @ tw_a[:3][None]) * (np.arange(44)[None, :] < n_a[:, None])[:, None, :]
-            J_a = np.zeros((P.shape[0], 3, 88))
-            J_a[:, :, 44 * i : 44 * i + 44] = Ja_b
+            _, J_a = points_kernel(k.frames_R, k.frames_p, k.t, k.R_x, k.twists, frames, offsets, 44 * i, 88, False)
         return P, J_q, J_a
 
     def point(self, i: int, frame: int | None, offset, parameters: bool = False):
