@@ -13,6 +13,8 @@ import sys
 # (module, doc) — each module defines add_parser(subparsers) which sets `func` on its parser.
 SUBCOMMANDS: list[str] = [
     "controller.experiment_cli",
+    "controller.controller_cli",
+    "controller.runs_cli",
 ]
 
 
@@ -23,7 +25,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in SUBCOMMANDS:
-        importlib.import_module(module).add_parser(sub)
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            if e.name != module:  # a real missing dependency inside the module: fail loudly
+                raise
+            continue  # sub-command not written yet on this branch
+        mod.add_parser(sub)
     return parser
 
 

@@ -1,0 +1,19 @@
+"""Zenoh wire contract of the controller: key expressions, message schemas, session helpers.
+
+Light by design: importing ``controller.bus`` never imports torch or proxsuite, so the console
+server can depend on it. ``controller.bus.session`` imports ``zenoh``; ``keys`` and ``messages``
+import only the standard library and numpy.
+"""
+
+from controller.bus.keys import Keys
+from controller.bus.messages import (
+    SCHEMA_VERSION,
+    Event,
+    Params,
+    Reply,
+    State,
+    Tip,
+    ValidationError,
+)
+
+__all__ = ["Keys", "SCHEMA_VERSION", "Event", "Params", "Reply", "State", "Tip", "ValidationError"]

@@ -1,0 +1,89 @@
+"""Key expressions of the wire contract, all under ``fovcam/<system>/`` (ARCHITECTURE.md).
+
+============== ======================================================= =================
+key            payload                                                  rate
+============== ======================================================= =================
+state          JSON :class:`~controller.bus.messages.State`             tick rate (≥100 Hz)
+camera/jpeg    JPEG bytes; JSON attachment (seq, t_sim, t_wall, w, h)   when new (≈32 Hz)
+tip            JSON :class:`~controller.bus.messages.Tip`               when new
+params         JSON :class:`~controller.bus.messages.Params`            10 Hz
+events         JSON :class:`~controller.bus.messages.Event` (with seq)  on occurrence
+alive          liveliness token, held while the controller runs         —
+cmd/<name>     queryable; request JSON, reply JSON ``Reply``             on request
+============== ======================================================= =================
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+PREFIX = "fovcam"
+DEFAULT_SYSTEM = "sim"
+_SYSTEM_RE = re.compile(r"^[A-Za-z0-9_\-]{1,64}$")
+
+
+def validate_system(system: str) -> str:
+    """Return ``system`` if it is a legal single key chunk (letters, digits, ``_``, ``-``)."""
+    if not isinstance(system, str) or not _SYSTEM_RE.match(system):
+        raise ValueError(f"system name {system!r} must match {_SYSTEM_RE.pattern} (one key chunk, no '/', '*', '$')")
+    return system
+
+
+@dataclass(frozen=True)
+class Keys:
+    """All key expressions of one system (``fovcam/<system>/...``)."""
+
+    system: str = DEFAULT_SYSTEM
+
+    def __post_init__(self) -> None:
+        validate_system(self.system)
+
+    @property
+    def base(self) -> str:
+        return f"{PREFIX}/{self.system}"
+
+    @property
+    def state(self) -> str:
+        return f"{self.base}/state"
+
+    @property
+    def camera_jpeg(self) -> str:
+        return f"{self.base}/camera/jpeg"
+
+    @property
+    def tip(self) -> str:
+        return f"{self.base}/tip"
+
+    @property
+    def params(self) -> str:
+        return f"{self.base}/params"
+
+    @property
+    def events(self) -> str:
+        return f"{self.base}/events"
+
+    @property
+    def alive(self) -> str:
+        return f"{self.base}/alive"
+
+    @property
+    def cmd_all(self) -> str:
+        """The queryable's key expression, ``fovcam/<system>/cmd/**``."""
+        return f"{self.base}/cmd/**"
+
+    def cmd(self, name: str) -> str:
+        """Key of one command, e.g. ``fovcam/sim/cmd/estop``."""
+        validate_system(name)
+        return f"{self.base}/cmd/{name}"
+
+    def command_name(self, key: str) -> str:
+        """Inverse of :meth:`cmd`: the command name of a query key (raises ``ValueError``)."""
+        prefix = f"{self.base}/cmd/"
+        key = str(key)
+        if not key.startswith(prefix) or "/" in key[len(prefix):] or len(key) == len(prefix):
+            raise ValueError(f"key {key!r} is not a command key under {prefix}")
+        return key[len(prefix):]
+
+
+ALL_SYSTEMS_ALIVE = f"{PREFIX}/*/alive"

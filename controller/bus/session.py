@@ -1,0 +1,146 @@
+"""Open Zenoh sessions and publish/serve JSON on them.
+
+Defaults (ARCHITECTURE.md "Wire contract"): the controller is a Zenoh *peer* listening on
+``tcp/127.0.0.1:7447`` with multicast and gossip scouting off, so nothing leaves loopback unless
+configured. ``FOVCAM_ZENOH_ENDPOINT`` overrides the endpoint; ``--zenoh-config FILE`` loads a
+Zenoh JSON5 config and, unless that file sets ``mode`` itself, runs as a *client* of a router.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import threading
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+import zenoh
+
+from controller.bus.messages import Reply, ValidationError
+
+log = logging.getLogger(__name__)
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+ENDPOINT_ENV = "FOVCAM_ZENOH_ENDPOINT"
+
+
+def default_endpoint() -> str:
+    """``$FOVCAM_ZENOH_ENDPOINT`` or ``tcp/127.0.0.1:7447``."""
+    return os.environ.get(ENDPOINT_ENV) or DEFAULT_ENDPOINT
+
+
+def make_config(mode: str = "peer", listen: Iterable[str] = (), connect: Iterable[str] = ()) -> zenoh.Config:
+    """A Zenoh config with explicit endpoints and multicast + gossip scouting disabled."""
+    if mode not in ("peer", "client", "router"):
+        raise ValueError(f"mode must be peer|client|router, got {mode!r}")
+    return zenoh.Config.from_json5(json.dumps({
+        "mode": mode,
+        "listen": {"endpoints": list(listen)},
+        "connect": {"endpoints": list(connect)},
+        "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+    }))
+
+
+def config_from_file(path: str | Path) -> zenoh.Config:
+    """Load a Zenoh JSON5 config; mode defaults to ``client`` when the file does not set one."""
+    text = Path(path).read_text()
+    cfg = zenoh.Config.from_file(str(path))
+    if not re.search(r"""(^|[{,\s])["']?mode["']?\s*:""", text):
+        cfg.insert_json5("mode", '"client"')
+    return cfg
+
+
+def open_session(*, listen: bool = True, endpoint: str | None = None, config_file: str | Path | None = None,
+                 mode: str = "peer") -> zenoh.Session:
+    """Open a session.
+
+    Args:
+        listen: True (controller) listens on ``endpoint``; False (console, tests) connects to it.
+        endpoint: Zenoh locator, default :func:`default_endpoint`.
+        config_file: a Zenoh config file; when given, ``listen``/``endpoint``/``mode`` are ignored.
+        mode: ``peer`` (default) or ``client``.
+    """
+    if config_file is not None:
+        cfg = config_from_file(config_file)
+    else:
+        ep = endpoint or default_endpoint()
+        cfg = make_config(mode, listen=[ep] if listen else [], connect=[] if listen else [ep])
+    return zenoh.open(cfg)
+
+
+class JsonPublisher:
+    """Publisher of bus messages (objects with ``to_json``) or raw bytes on one key.
+
+    ``congestion_control`` is DROP by default: telemetry must never block the control loop.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, *, express: bool = True,
+                 encoding: zenoh.Encoding = zenoh.Encoding.APPLICATION_JSON,
+                 priority: zenoh.Priority = zenoh.Priority.DATA):
+        self.key = key
+        self._pub = session.declare_publisher(key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP,
+                                              priority=priority, express=express)
+        self.errors = 0
+
+    def put(self, msg, attachment: bytes | None = None) -> bool:
+        """Publish; returns False (and counts) instead of raising, so a bus hiccup never stops a tick."""
+        try:
+            data = msg if isinstance(msg, (bytes, bytearray, str)) else msg.to_json()
+            self._pub.put(data, attachment=attachment)
+            return True
+        except Exception:  # noqa: BLE001 - counted and logged, never raised into the loop
+            self.errors += 1
+            if self.errors in (1, 10, 100) or self.errors % 1000 == 0:
+                log.exception("publish on %s failed (%d so far)", self.key, self.errors)
+            return False
+
+    def undeclare(self) -> None:
+        self._pub.undeclare()
+
+
+CommandHandler = Callable[[str, bytes], Reply]
+
+
+def declare_json_queryable(session: zenoh.Session, key_expr: str, handler: CommandHandler):
+    """Serve ``key_expr`` (e.g. ``fovcam/sim/cmd/**``); ``handler(key, payload) -> Reply``.
+
+    The handler runs on a Zenoh callback thread. A :class:`ValidationError` becomes
+    ``accepted: false`` with its message; any other exception is logged and answered likewise,
+    so every query gets exactly one JSON reply.
+    """
+    lock = threading.Lock()
+
+    def on_query(query: zenoh.Query) -> None:
+        key = str(query.key_expr)
+        payload = query.payload.to_bytes() if query.payload is not None else b""
+        try:
+            with lock:  # commands are validated one at a time, in arrival order
+                reply = handler(key, payload)
+        except ValidationError as e:
+            reply = Reply.reject(e)
+        except Exception as e:  # noqa: BLE001
+            log.exception("command handler failed on %s", key)
+            reply = Reply(False, f"internal error: {type(e).__name__}: {e}")
+        try:
+            query.reply(query.key_expr, reply.to_json(), encoding=zenoh.Encoding.APPLICATION_JSON)
+        except Exception:  # noqa: BLE001
+            log.exception("could not reply to %s", key)
+
+    return session.declare_queryable(key_expr, on_query)
+
+
+def request(session: zenoh.Session, key: str, payload: bytes | str | dict | None = None,
+            timeout_s: float = 2.0) -> Reply:
+    """Send one command query and return its :class:`Reply` (``accepted: false`` on no reply)."""
+    if isinstance(payload, dict):
+        payload = json.dumps(payload)
+    kwargs = {"timeout": timeout_s}
+    if payload is not None:
+        kwargs["payload"] = payload
+    for r in session.get(key, **kwargs):
+        if r.ok is not None:
+            return Reply.from_json(r.ok.payload.to_bytes())
+        return Reply(False, f"error reply: {r.err.payload.to_string()}")
+    return Reply(False, f"no reply from {key} within {timeout_s} s")

@@ -1,0 +1,1 @@
+"""Robot drivers: the :class:`~controller.hardware.interface.RobotDriver` protocol and its implementations."""

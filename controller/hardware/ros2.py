@@ -1,0 +1,122 @@
+"""ROS 2 robot driver over Zenoh, using zenoh-bridge-ros2dds key conventions.
+
+The bridge maps a ROS topic ``/<ns>/<name>`` to the Zenoh key ``<ns>/<name>`` (leading ``/``
+dropped, optionally under the bridge's ``--namespace``) with CDR payloads. Per branch (R1 drill,
+R2 camera) this driver subscribes ``sensor_msgs/msg/JointState`` on ``<branch>/joint_states`` and
+publishes ``std_msgs/msg/Float64MultiArray`` joint velocities [rad/s or m/s] on
+``<branch>/forward_velocity_controller/commands`` (ros2_control's forward command controller).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import zenoh
+
+from controller.hardware.cdr import CdrError, Float64MultiArrayMsg, JointStateMsg
+from controller.hardware.interface import DriverError, JointState
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Branch:
+    """One robot: its joint names (in the order of q) and its two keys."""
+
+    name: str
+    joints: tuple[str, ...]
+    state_key: str
+    command_key: str
+
+
+def default_branches(prefix: str = "") -> list[Branch]:
+    """R1 (``r1``, joints ``r1_joint1..8``) and R2 (``r2``, ``r2_joint1..8``) under ``prefix``."""
+    out = []
+    for b in ("r1", "r2"):
+        ns = f"{prefix}{b}"
+        out.append(Branch(b, tuple(f"{b}_joint{i}" for i in range(1, 9)), f"{ns}/joint_states",
+                          f"{ns}/forward_velocity_controller/commands"))
+    return out
+
+
+class Ros2Driver:
+    """``read`` raises :class:`DriverError` until every branch has a joint state younger than ``stale_s`` [s]."""
+
+    def __init__(self, session: zenoh.Session, branches: list[Branch] | None = None, stale_s: float = 0.1):
+        self.branches = branches or default_branches()
+        self.stale_s = stale_s
+        self.n = sum(len(b.joints) for b in self.branches)
+        self._latest: dict[str, tuple[float, JointStateMsg]] = {}
+        self._lock = threading.Lock()
+        self.decode_errors = 0
+        self._subs = [session.declare_subscriber(b.state_key, self._on_state(b)) for b in self.branches]
+        self._pubs = [session.declare_publisher(b.command_key, encoding=zenoh.Encoding.APPLICATION_CDR,
+                                                congestion_control=zenoh.CongestionControl.BLOCK,
+                                                priority=zenoh.Priority.REAL_TIME, express=True)
+                      for b in self.branches]
+
+    def _on_state(self, branch: Branch):
+        def cb(sample: zenoh.Sample) -> None:
+            try:
+                msg = JointStateMsg.decode(sample.payload.to_bytes())
+            except (CdrError, UnicodeDecodeError) as e:
+                self.decode_errors += 1
+                log.warning("bad JointState on %s: %s", branch.state_key, e)
+                return
+            with self._lock:
+                self._latest[branch.name] = (time.monotonic(), msg)
+        return cb
+
+    def _order(self, branch: Branch, msg: JointStateMsg, arr: np.ndarray, what: str) -> np.ndarray:
+        n = len(branch.joints)
+        if msg.name:
+            idx = {s: i for i, s in enumerate(msg.name)}
+            missing = [j for j in branch.joints if j not in idx]
+            if missing:
+                raise DriverError(f"{branch.state_key}: joints {missing} missing from JointState.name")
+            if arr.size == 0 and what == "velocity":
+                return np.zeros(n)
+            return arr[[idx[j] for j in branch.joints]]
+        if arr.size == 0 and what == "velocity":
+            return np.zeros(n)
+        if arr.size != n:
+            raise DriverError(f"{branch.state_key}: {what} has {arr.size} values, expected {n}")
+        return arr
+
+    def read(self) -> JointState:
+        now = time.monotonic()
+        qs, vs, stamps = [], [], []
+        with self._lock:
+            latest = dict(self._latest)
+        for b in self.branches:
+            if b.name not in latest:
+                raise DriverError(f"no JointState received on {b.state_key}")
+            t_rx, msg = latest[b.name]
+            if now - t_rx > self.stale_s:
+                raise DriverError(f"JointState on {b.state_key} is {now - t_rx:.3f} s old (limit {self.stale_s} s)")
+            qs.append(self._order(b, msg, msg.position, "position"))
+            vs.append(self._order(b, msg, msg.velocity, "velocity"))
+            stamps.append(msg.stamp)
+        return JointState(max(stamps), np.concatenate(qs), np.concatenate(vs))
+
+    def command(self, q_dot: np.ndarray) -> None:
+        q_dot = np.asarray(q_dot, float)
+        if q_dot.shape != (self.n,) or not np.all(np.isfinite(q_dot)):
+            raise ValueError(f"q_dot must be a finite ({self.n},) array")
+        i = 0
+        for b, pub in zip(self.branches, self._pubs):
+            k = len(b.joints)
+            pub.put(Float64MultiArrayMsg(q_dot[i:i + k]).encode())
+            i += k
+
+    def close(self) -> None:
+        try:
+            self.command(np.zeros(self.n))
+        except Exception:  # noqa: BLE001
+            log.exception("could not send zero velocity on close")
+        for h in [*self._subs, *self._pubs]:
+            h.undeclare()

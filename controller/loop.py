@@ -1,0 +1,332 @@
+"""The fixed-rate control loop: read → gate measurement → core → supervisor → command → publish/record.
+
+:meth:`ControlLoop.step` is one tick and is what tests call; :meth:`ControlLoop.run` adds timing:
+a fixed period (default 250 Hz = 4 ms), waiting by ``sleep`` until ``spin_s`` before the deadline
+and then spinning. A tick that ends after the next deadline is an *overrun*: the missed deadlines
+are counted (``overruns``), published in ``state`` and skipped, never silently absorbed.
+
+Commands arrive on the ``cmd/**`` queryable (Zenoh callback thread): they are validated there
+completely (:func:`~controller.commands.parse_command` + :meth:`Motion.check`), answered, and only
+then queued; the loop applies the inbox at the top of the next tick. ``estop`` additionally latches
+the supervisor immediately in the callback thread (latching zero velocity is always safe).
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import queue
+import threading
+import time
+
+import numpy as np
+
+from controller.bus.keys import Keys
+from controller.bus.messages import Event, Params, Reply, State, Tip, ValidationError, camera_attachment
+from controller.commands import Command, Workspace, parse_command
+from controller.core import ControlCore, CoreOutput
+from controller.hardware.interface import DriverError, RobotDriver
+from controller.motion import Motion
+from controller.recording import Recorder, pose_in_frame
+from controller.safety import Supervisor, SupervisorEvent
+
+log = logging.getLogger(__name__)
+
+
+def _vec(x, n):
+    if x is None:
+        return None
+    a = np.asarray(x, float).reshape(-1)
+    return a.tolist() if a.shape == (n,) and np.all(np.isfinite(a)) else None
+
+
+def _num(x):
+    return float(x) if x is not None and np.isfinite(x) else None
+
+
+class ControlLoop:
+    """Args: ``core``, ``driver``; optional ``tracker``/``camera`` sources, ``rate_hz`` [Hz],
+    ``record``: None (no recording), ``"runs"`` (one MCAP per trajectory start→stop) or
+    ``"session"`` (one MCAP for the whole :meth:`run`); ``runs_dir`` overrides ``$FOVCAM_RUNS_DIR``.
+    """
+
+    def __init__(self, core: ControlCore, driver: RobotDriver, *, tracker=None, camera=None, rate_hz: float = 250.0,
+                 system: str = "sim", workspace: Workspace = Workspace(), supervisor: Supervisor | None = None,
+                 record: str | None = "runs", runs_dir=None, spin_s: float = 0.0005, pose_every: int = 5):
+        self.core, self.driver, self.tracker, self.camera = core, driver, tracker, camera
+        self.rate_hz, self.dt, self.spin_s, self.pose_every = rate_hz, 1.0 / rate_hz, spin_s, pose_every
+        self.keys, self.workspace = Keys(system), workspace
+        n = core.n
+        self.supervisor = supervisor or Supervisor(getattr(core, "q_min", np.full(n, -np.inf)),
+                                                   getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt)
+        self.motion, self.mode = Motion(), "kinematic"
+        self.record, self.runs_dir, self.recorder = record, runs_dir, None
+        self.inbox: queue.SimpleQueue[Command] = queue.SimpleQueue()
+        self.tick = self.overruns = self.event_seq = 0
+        self.period_s, self._last_start = 0.0, None
+        self.lateness: collections.deque[float] = collections.deque(maxlen=int(rate_hz))
+        self.last_q_dot = np.zeros(n)
+        self.last_state: State | None = None
+        self._fov = [0, 0]  # ticks in FoV, ticks with a known in_fov
+        self._last_frame_seq, self._last_tip_t = None, None
+        self._pubs: dict = {}
+        self._session = self._queryable = self._token = None
+        self._cmd_lock = threading.Lock()
+        self.events: collections.deque[Event] = collections.deque(maxlen=1000)
+
+    # ------------------------------------------------------------------ bus
+    def attach_bus(self, session) -> None:
+        """Declare publishers, the ``cmd/**`` queryable and the ``alive`` liveliness token."""
+        import zenoh
+
+        from controller.bus.session import JsonPublisher, declare_json_queryable
+
+        k = self.keys
+        self._session = session
+        self._pubs = {"state": JsonPublisher(session, k.state, priority=zenoh.Priority.REAL_TIME),
+                      "tip": JsonPublisher(session, k.tip), "params": JsonPublisher(session, k.params),
+                      "events": JsonPublisher(session, k.events),
+                      "camera": JsonPublisher(session, k.camera_jpeg, encoding=zenoh.Encoding.IMAGE_JPEG,
+                                              express=False)}
+        self._queryable = declare_json_queryable(session, k.cmd_all, lambda key, p: self.handle_command(key, p))
+        self._token = session.liveliness().declare_token(k.alive)
+
+    def detach_bus(self) -> None:
+        for obj in [self._token, self._queryable, *self._pubs.values()]:
+            try:
+                if obj is not None:
+                    obj.undeclare()
+            except Exception:  # noqa: BLE001
+                log.exception("undeclare failed")
+        self._pubs, self._token, self._queryable = {}, None, None
+
+    def handle_command(self, key_or_name: str, payload: bytes | str | dict) -> Reply:
+        """Validate a command (any thread) and queue it; the reply says accepted / why not."""
+        name = self.keys.command_name(key_or_name) if "/" in key_or_name else key_or_name
+        try:
+            cmd = parse_command(name, payload, self.workspace)
+            with self._cmd_lock:
+                self.motion.check(cmd, self.supervisor.estop)
+                if cmd.name == "estop":
+                    self.supervisor.estop = True  # latch now; the event is emitted at the next tick
+                self.inbox.put(cmd)
+        except ValidationError as e:
+            return Reply.reject(e)
+        data = {"points": len(cmd.trajectory), "duration_s": cmd.trajectory.duration} if cmd.trajectory else {}
+        return Reply(True, "; ".join(cmd.notes), data)
+
+    def emit(self, level: str, kind: str, message: str, t: float | None = None) -> Event:
+        """Publish (and record) an event with the next sequence number."""
+        ev = Event(self.event_seq, float(t if t is not None else self.driver_t), level, kind, message)
+        self.event_seq += 1
+        self.events.append(ev)
+        (log.warning if level in ("warning", "error", "fault") else log.info)("event %s: %s", kind, message)
+        if "events" in self._pubs:
+            self._pubs["events"].put(ev)
+        if self.recorder is not None:
+            self.recorder.write("/events", ev.t, ev.to_dict())
+        return ev
+
+    def _sup_event(self, ev: SupervisorEvent | None) -> None:
+        if ev is not None:
+            self.emit(ev.level, ev.kind, ev.message)
+
+    # ------------------------------------------------------------------ commands
+    def _apply(self, cmd: Command, now: float) -> None:
+        sup = self.supervisor
+        if cmd.name == "estop":
+            self._sup_event(sup.trigger_estop())
+        elif cmd.name == "estop_reset":
+            self._sup_event(sup.reset_estop())
+        elif cmd.name == "teleop":
+            if not sup.estop:
+                sup.teleop(cmd.linear, now)
+        elif cmd.name == "mode":
+            self.core.set_mode(cmd.mode)
+            if cmd.mode != self.mode:
+                self.emit("info", "mode", f"mode {self.mode} -> {cmd.mode}")
+            self.mode = cmd.mode
+        elif cmd.name == "reset_estimate":
+            self.core.reset_estimate()
+            self.emit("info", "reset_estimate", "parameter estimate reset to nominal")
+        elif cmd.name == "load_trajectory":
+            self.emit("info", "trajectory_loaded", f"{len(cmd.trajectory)} points, {cmd.trajectory.duration:.3f} s")
+        if cmd.name in ("stop", "estop"):
+            sup.stop_teleop()
+        with self._cmd_lock:
+            changed = self.motion.apply(cmd)
+        if changed:
+            self.emit("info", "motion", f"motion -> {changed}")
+            self._recording_transition(changed)
+
+    def _recording_transition(self, status: str) -> None:
+        if self.record != "runs":
+            return
+        if status == "running" and self.recorder is None:
+            self._open_recorder({"kind": "trajectory", "points": len(self.motion.trajectory)})
+        elif status in ("stopped", "done", "idle") and self.recorder is not None:
+            self.recorder.finish({"end": status})
+            self.recorder = None
+
+    def _open_recorder(self, meta: dict) -> None:
+        meta = {"system": self.keys.system, "rate_hz": self.rate_hz, "mode": self.mode, **meta}
+        self.recorder = Recorder(self.runs_dir, metadata=meta)
+        log.info("recording run %s to %s", self.recorder.run_id, self.recorder.path)
+
+    # ------------------------------------------------------------------ tick
+    driver_t = 0.0
+
+    def step(self) -> State:
+        """One control tick; returns the published :class:`State`."""
+        now = time.monotonic()
+        while True:
+            try:
+                self._apply(self.inbox.get_nowait(), now)
+            except queue.Empty:
+                break
+        sup = self.supervisor
+        try:
+            js = self.driver.read()
+        except DriverError as e:
+            self.driver_t += self.dt
+            self._send(np.zeros(self.core.n))
+            self._sup_event(SupervisorEvent("fault", "driver", f"no joint state: {e}") if self.tick % 250 == 0 else None)
+            self.tick += 1
+            return self.last_state
+        self.driver_t = t = float(js.t)
+        target, progress, finished = self.motion.target(self.dt)
+        if finished:
+            self.emit("info", "motion", "motion -> done")
+            self._recording_transition("done")
+        tip_v, ev = sup.teleop_velocity(now)
+        self._sup_event(ev)
+        result, frame_t = self.tracker.latest() if self.tracker is not None else (None, None)
+        meas = sup.gate_measurement(result, frame_t, t)
+        try:
+            out = self.core.step(t, js.q, target, tip_v, meas, frame_t if meas is not None else None)
+        except Exception as e:  # noqa: BLE001 - a failing core means zero velocity, never a crash
+            log.debug("core.step raised", exc_info=True)
+            out = CoreOutput(np.full(self.core.n, np.nan), f"exception: {type(e).__name__}: {e}", {})
+        q_dot, ev = sup.filter(js.q, out.q_dot, out.status)
+        self._sup_event(ev)
+        self._send(q_dot)
+        state = self._publish(t, js, q_dot, target, progress, out.metrics, result, frame_t)
+        self.tick += 1
+        return state
+
+    def _send(self, q_dot: np.ndarray) -> None:
+        try:
+            self.driver.command(q_dot)
+            self.last_q_dot = q_dot
+        except Exception as e:  # noqa: BLE001
+            self._sup_event(SupervisorEvent("fault", "driver", f"command failed: {e}"))
+
+    def _publish(self, t, js, q_dot, target, progress, m: dict, result, frame_t) -> State:
+        sup, rec, pubs = self.supervisor, self.recorder, self._pubs
+        in_fov = m.get("in_fov")
+        if in_fov is not None:
+            self._fov[0] += bool(in_fov)
+            self._fov[1] += 1
+        teleop_live = sup._teleop_v is not None
+        lat = sorted(self.lateness)
+        state = State(
+            t=t, q=js.q.tolist(), q_dot=q_dot.tolist(), mode=self.mode,
+            motion="teleop" if teleop_live and self.motion.status != "running" else self.motion.status,
+            estop=sup.estop, progress=float(progress), tip_position_est=_vec(m.get("tip_position_est"), 3),
+            tip_position_true=_vec(m.get("tip_position_true"), 3), tip_target=_vec(target, 3),
+            camera_pose=_vec(m.get("camera_pose"), 8), angle_to_axis_deg=_num(m.get("angle_to_axis_deg")),
+            focus_distance_m=_num(m.get("focus_distance_m")), in_fov=None if in_fov is None else bool(in_fov),
+            fov_ratio_so_far=self._fov[0] / self._fov[1] if self._fov[1] else None, period_s=self.period_s,
+            lateness_p99_s=lat[int(0.99 * (len(lat) - 1))] if lat else 0.0, overruns=self.overruns,
+            qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total, tick=self.tick)
+        self.last_state = state
+        if pubs:
+            pubs["state"].put(state)
+        every_10hz = self.tick % max(1, int(round(self.rate_hz / 10))) == 0
+        a_hat = _vec(m.get("a_hat"), 88)
+        params = Params(t, a_hat, m.get("param_error")) if a_hat is not None and every_10hz else None
+        if params is not None and pubs:
+            pubs["params"].put(params)
+        tip = None
+        if result is not None and frame_t is not None and frame_t != self._last_tip_t:
+            self._last_tip_t = frame_t
+            tip = Tip(_num(getattr(result, "u", None)), _num(getattr(result, "v", None)),
+                      float(np.clip(getattr(result, "confidence", 0.0), 0, 1)), bool(getattr(result, "visible", False)),
+                      float(frame_t))
+            if pubs:
+                pubs["tip"].put(tip)
+        frame = self.camera.latest() if self.camera is not None else None
+        if frame is not None and frame.seq != self._last_frame_seq:
+            self._last_frame_seq = frame.seq
+            if pubs:
+                pubs["camera"].put(frame.jpeg, attachment=camera_attachment(frame.seq, frame.t_sim, frame.t_wall,
+                                                                            frame.width, frame.height))
+            if rec is not None:
+                rec.image(t, frame.jpeg)
+        if rec is not None:
+            rec.write("/joint_states", t, {"t": t, "position": state.q, "velocity": state.q_dot})
+            rec.write("/fov_metrics", t, {
+                "t": t, "angle_to_axis_deg": state.angle_to_axis_deg,
+                "angle_to_axis_true_deg": _num(m.get("angle_to_axis_true_deg")), "in_fov": state.in_fov,
+                "focus_distance_m": state.focus_distance_m, "collision": bool(m.get("collision", False)),
+                "measurement_error_deg": _num(m.get("measurement_error_deg")), "qp_failures": sup.qp_failures,
+                "overruns": self.overruns, "progress": state.progress, "motion": state.motion})
+            if self.tick % self.pose_every == 0:
+                for topic, key in (("/tip/pose_est", "tip_position_est"), ("/tip/pose_true", "tip_position_true"),
+                                   ("/camera/pose", "camera_pose")):
+                    if getattr(state, key) is not None:
+                        rec.write(topic, t, pose_in_frame(t, np.asarray(getattr(state, key))))
+            if params is not None:
+                rec.write("/params", t, params.to_dict())
+            if every_10hz:
+                rec.write("/loop", t, {"t": t, "period_s": self.period_s, "lateness_p99_s": state.lateness_p99_s,
+                                       "overruns": self.overruns, "qp_failures": sup.qp_failures,
+                                       "adaptation_paused": sup.adaptation_paused})
+            if tip is not None:
+                rec.write("/tracker", t, tip.to_dict())
+        return state
+
+    # ------------------------------------------------------------------ timing
+    def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:
+        """Run ticks at ``rate_hz`` until ``duration_s`` [s] of wall time or ``stop`` is set."""
+        stop = stop or threading.Event()
+        if self.record == "session" and self.recorder is None:
+            self._open_recorder({"kind": "session"})
+        period, spin = self.dt, self.spin_s
+        t_start = next_t = time.perf_counter()
+        self.emit("info", "started", f"controller loop at {self.rate_hz:g} Hz")
+        try:
+            while not stop.is_set() and (duration_s is None or time.perf_counter() - t_start < duration_s):
+                delay = next_t - time.perf_counter()
+                if delay > spin:
+                    time.sleep(delay - spin)
+                while time.perf_counter() < next_t:
+                    time.sleep(0)  # spin, releasing the GIL for the Zenoh callback threads
+                begin = time.perf_counter()
+                self.lateness.append(begin - next_t)
+                if self._last_start is not None:
+                    self.period_s = begin - self._last_start
+                self._last_start = begin
+                self.step()
+                next_t += period
+                end = time.perf_counter()
+                if end > next_t:
+                    missed = int((end - next_t) // period) + 1
+                    self.overruns += missed
+                    next_t += missed * period
+        finally:
+            self._send(np.zeros(self.core.n))
+            self.finish_recording({"end": "loop_exit"})
+        return {"ticks": self.tick, "overruns": self.overruns, "wall_s": time.perf_counter() - t_start}
+
+    def finish_recording(self, extra: dict | None = None) -> dict | None:
+        if self.recorder is None:
+            return None
+        rec, self.recorder = self.recorder, None
+        return rec.finish(extra)
+
+    def close(self) -> None:
+        self._send(np.zeros(self.core.n))
+        self.finish_recording({"end": "close"})
+        self.detach_bus()
+        self.driver.close()
