@@ -1,0 +1,77 @@
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from controller.bus.keys import Keys
+from controller.bus.messages import Event, Params, Reply, State, Tip, ValidationError, parse_camera_attachment, \
+    camera_attachment
+
+
+def test_bus_imports_without_torch_or_proxsuite():
+    code = ("import sys, controller.bus, controller.bus.session, controller.commands, controller.safety, "
+            "controller.loop, controller.recording, controller.hardware.ros2, controller.core;"
+            "bad=[m for m in ('torch','proxsuite') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_keys():
+    k = Keys("rig1")
+    assert k.state == "fovcam/rig1/state" and k.camera_jpeg == "fovcam/rig1/camera/jpeg"
+    assert k.cmd_all == "fovcam/rig1/cmd/**" and k.command_name(k.cmd("estop")) == "estop"
+    for bad in ("a/b", "*", "", "x$"):
+        with pytest.raises(ValueError):
+            Keys(bad)
+    with pytest.raises(ValueError):
+        k.command_name("fovcam/rig1/cmd/a/b")
+
+
+def _state(**kw):
+    d = dict(t=1.0, q=[0.0] * 16, q_dot=[0.1] * 16)
+    d.update(kw)
+    return State(**d)
+
+
+def test_roundtrips():
+    s = _state(tip_position_est=[0, 0, 0.15], in_fov=True, camera_pose=[1, 0, 0, 0, 0, 0, 0, 0])
+    assert State.from_json(s.to_json()) == s
+    for m in (Tip(1.0, -2.0, 0.9, True, 3.0), Params(0.5, [0.0] * 88, {"angle_rad": 0.1}),
+              Event(3, 1.0, "fault", "qp_failed", "x"), Reply(True, "")):
+        assert type(m).from_json(m.to_json()) == m
+    att = parse_camera_attachment(camera_attachment(4, 1.0, 2.0, 640, 360))
+    assert att["seq"] == 4 and att["width"] == 640
+
+
+@pytest.mark.parametrize("mutate,field", [
+    (lambda d: d.update(schema="fovcam.tip"), "schema"),
+    (lambda d: d.update(version=2), "version"),
+    (lambda d: d.update(version="1"), "version"),
+    (lambda d: d.update(q=[0.0] * 15), "q"),
+    (lambda d: d.pop("t"), "t"),
+    (lambda d: d.update(t=True), "t"),
+    (lambda d: d.update(mode="fast"), "mode"),
+    (lambda d: d.update(progress=1.5), "progress"),
+    (lambda d: d["q_dot"].__setitem__(3, "x"), "q_dot[3]"),
+])
+def test_strict_validation_names_field(mutate, field):
+    d = _state().to_dict()
+    mutate(d)
+    with pytest.raises(ValidationError) as e:
+        State.from_json(json.dumps(d))
+    assert e.value.field == field
+
+
+def test_nan_never_on_the_wire_and_rejected():
+    with pytest.raises(ValueError):
+        _state(t=math.nan).to_json()
+    d = _state().to_dict()
+    raw = json.dumps(d).replace('"t": 1.0', '"t": NaN')
+    with pytest.raises(ValidationError) as e:
+        State.from_json(raw)
+    assert e.value.field == "t"
+    with pytest.raises(ValidationError) as e:
+        State.from_json(b"{not json")
+    assert e.value.field == "payload"
