@@ -61,7 +61,7 @@ class ControlLoop:
                                                    getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt)
         self.motion, self.mode = Motion(), "kinematic"
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
-        self.inbox: queue.SimpleQueue[Command] = queue.SimpleQueue()
+        self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
         self.tick = self.overruns = self.event_seq = 0
         self.period_s, self._last_start = 0.0, None
         self.lateness: collections.deque[float] = collections.deque(maxlen=int(rate_hz))
@@ -72,6 +72,7 @@ class ControlLoop:
         self._pubs: dict = {}
         self._session = self._queryable = self._token = None
         self._cmd_lock = threading.Lock()
+        self._estop_view = False  # e-stop as seen by command validation (set/reset on acceptance)
         self.events: collections.deque[Event] = collections.deque(maxlen=1000)
 
     # ------------------------------------------------------------------ bus
@@ -101,15 +102,23 @@ class ControlLoop:
         self._pubs, self._token, self._queryable = {}, None, None
 
     def handle_command(self, key_or_name: str, payload: bytes | str | dict) -> Reply:
-        """Validate a command (any thread) and queue it; the reply says accepted / why not."""
+        """Validate a command (any thread) and queue it; the reply says accepted / why not.
+
+        The motion state change is made here, under the lock, so that commands sent back to back
+        (``load_trajectory`` then ``start``) validate against each other; the loop sees it at the
+        top of its next tick, where the side effects (events, core, recording) are applied.
+        """
         name = self.keys.command_name(key_or_name) if "/" in key_or_name else key_or_name
         try:
             cmd = parse_command(name, payload, self.workspace)
             with self._cmd_lock:
-                self.motion.check(cmd, self.supervisor.estop)
+                self.motion.check(cmd, self._estop_view)
                 if cmd.name == "estop":
                     self.supervisor.estop = True  # latch now; the event is emitted at the next tick
-                self.inbox.put(cmd)
+                    self._estop_view = True
+                elif cmd.name == "estop_reset":
+                    self._estop_view = False
+                self.inbox.put((cmd, self.motion.apply(cmd)))
         except ValidationError as e:
             return Reply.reject(e)
         data = {"points": len(cmd.trajectory), "duration_s": cmd.trajectory.duration} if cmd.trajectory else {}
@@ -132,7 +141,7 @@ class ControlLoop:
             self.emit(ev.level, ev.kind, ev.message)
 
     # ------------------------------------------------------------------ commands
-    def _apply(self, cmd: Command, now: float) -> None:
+    def _apply(self, cmd: Command, changed: str | None, now: float) -> None:
         sup = self.supervisor
         if cmd.name == "estop":
             self._sup_event(sup.trigger_estop())
@@ -153,8 +162,6 @@ class ControlLoop:
             self.emit("info", "trajectory_loaded", f"{len(cmd.trajectory)} points, {cmd.trajectory.duration:.3f} s")
         if cmd.name in ("stop", "estop"):
             sup.stop_teleop()
-        with self._cmd_lock:
-            changed = self.motion.apply(cmd)
         if changed:
             self.emit("info", "motion", f"motion -> {changed}")
             self._recording_transition(changed)
@@ -179,11 +186,13 @@ class ControlLoop:
     def step(self) -> State:
         """One control tick; returns the published :class:`State`."""
         now = time.monotonic()
-        while True:
-            try:
-                self._apply(self.inbox.get_nowait(), now)
-            except queue.Empty:
-                break
+        with self._cmd_lock:
+            while True:
+                try:
+                    self._apply(*self.inbox.get_nowait(), now)
+                except queue.Empty:
+                    break
+            target, progress, finished = self.motion.target(self.dt)
         sup = self.supervisor
         try:
             js = self.driver.read()
@@ -194,7 +203,6 @@ class ControlLoop:
             self.tick += 1
             return self.last_state
         self.driver_t = t = float(js.t)
-        target, progress, finished = self.motion.target(self.dt)
         if finished:
             self.emit("info", "motion", "motion -> done")
             self._recording_transition("done")
@@ -240,8 +248,8 @@ class ControlLoop:
             lateness_p99_s=lat[int(0.99 * (len(lat) - 1))] if lat else 0.0, overruns=self.overruns,
             qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total, tick=self.tick)
         self.last_state = state
-        if pubs:
-            pubs["state"].put(state)
+        if pubs:  # attachment: publish time, int64 little-endian Unix ns (latency monitoring)
+            pubs["state"].put(state, attachment=time.time_ns().to_bytes(8, "little", signed=True))
         every_10hz = self.tick % max(1, int(round(self.rate_hz / 10))) == 0
         a_hat = _vec(m.get("a_hat"), 88)
         params = Params(t, a_hat, m.get("param_error")) if a_hat is not None and every_10hz else None

@@ -3,7 +3,8 @@
 ============== ======================================================= =================
 key            payload                                                  rate
 ============== ======================================================= =================
-state          JSON :class:`~controller.bus.messages.State`             tick rate (≥100 Hz)
+state          JSON :class:`~controller.bus.messages.State`; attachment tick rate (≥100 Hz)
+               = publish time, 8-byte little-endian int64 Unix ns
 camera/jpeg    JPEG bytes; JSON attachment (seq, t_sim, t_wall, w, h)   when new (≈32 Hz)
 tip            JSON :class:`~controller.bus.messages.Tip`               when new
 params         JSON :class:`~controller.bus.messages.Params`            10 Hz

@@ -1,4 +1,5 @@
-"""Shared fixtures for the bus / loop tests: free loopback ports and Zenoh sessions with scouting off."""
+"""Fixtures for the bus / loop tests (import them explicitly): free loopback ports, Zenoh peer sessions
+with multicast and gossip scouting off."""
 
 from __future__ import annotations
 

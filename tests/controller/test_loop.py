@@ -145,3 +145,32 @@ def test_recorded_run_counts(tmp_path):
     m = run.metrics
     assert m["ticks"] == n and m["qp_failures"] == 0 and 0 <= m["duration_ratio"] <= 1
     assert "max_deviation_deg" in m and "estimated_fov_kept" in m and m["collisions"] == 0
+
+
+class _Tip:
+    def __init__(self):
+        self.u, self.v, self.confidence, self.visible = 10.0, -5.0, 0.9, True
+
+
+def test_tracker_results_gate_adaptation_and_are_recorded(tmp_path):
+    from controller.synthetic import FixedTracker
+
+    tracker = FixedTracker()
+    loop, core, drv = make(tmp_path, record="session")
+    loop.tracker = tracker
+    loop._open_recorder({"kind": "test"})
+    assert cmd(loop, "mode", mode="adaptive").accepted
+    for i in range(40):
+        if i % 8 == 0:  # a new frame every 8 ticks (≈31 Hz), stamped on the loop clock
+            tracker.result, tracker.frame_t = _Tip(), drv.t
+        loop.step()
+    assert core.measurements == 5  # each new frame used exactly once
+    for _ in range(100):  # 0.4 s without a new frame
+        loop.step()
+    tracker.frame_t = drv.t - 0.3  # newer than the last one used, but 0.3 s > 0.25 s old
+    loop.step()
+    assert core.measurements == 5 and loop.supervisor.adaptation_paused["stale"] == 1
+    path = loop.recorder.path
+    loop.close()
+    run = read_run(path)
+    assert run.counts["/tracker"] == 6 and run.counts["/events"] >= 1

@@ -9,6 +9,7 @@ import pytest
 from controller.hardware.cdr import CdrError, Float64MultiArrayMsg, JointStateMsg
 from controller.hardware.interface import DriverError
 from controller.hardware.ros2 import Ros2Driver, default_branches
+from tests.controller.zenoh_util import endpoint, zenoh_pair  # noqa: F401 (fixtures)
 
 
 def test_cdr_layout_float64multiarray():
