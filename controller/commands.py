@@ -148,7 +148,7 @@ class Trajectory:
         return buf.getvalue()
 
     @classmethod
-    def from_csv(cls, text: str) -> "Trajectory":
+    def from_csv(cls, text: str) -> Trajectory:
         """Parse ``t,x,y,z[,qw,qx,qy,qz]`` rows (an optional header line starting with ``t``)."""
         rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
         if rows and rows[0][0].strip().lower() == "t":
@@ -309,5 +309,16 @@ def payload(name: str, **fields) -> dict:
     return {"schema": f"fovcam.cmd.{name}", "version": 1, **fields}
 
 
-__all__ = ["Workspace", "TrajectoryLimits", "Trajectory", "Command", "circle", "slerp", "validate_trajectory",
-           "parse_command", "payload", "number", "COMMAND_NAMES"]
+__all__ = [
+    "COMMAND_NAMES",
+    "Command",
+    "Trajectory",
+    "TrajectoryLimits",
+    "Workspace",
+    "circle",
+    "number",
+    "parse_command",
+    "payload",
+    "slerp",
+    "validate_trajectory",
+]

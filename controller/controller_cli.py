@@ -45,7 +45,6 @@ def build(args):
     if system is None or not hasattr(system, "make_hardware_core"):
         raise SystemExit("controller.system.make_hardware_core is missing: refusing to drive hardware with the "
                          "StubCore (use --sim)")
-    from controller.hardware.ros2 import Ros2Driver
     from controller.synthetic import NullTracker
 
     core = system.make_hardware_core()

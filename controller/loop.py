@@ -22,26 +22,16 @@ import time
 import numpy as np
 
 from controller.bus.keys import Keys
-from controller.bus.messages import Event, Params, Reply, State, Tip, ValidationError, camera_attachment
+from controller.bus.messages import Event, Reply, State, ValidationError
 from controller.commands import Command, Workspace, parse_command
 from controller.core import ControlCore, CoreOutput
 from controller.hardware.interface import DriverError, RobotDriver
 from controller.motion import Motion
-from controller.recording import Recorder, pose_in_frame
+from controller.recording import Recorder
 from controller.safety import Supervisor, SupervisorEvent
+from controller.telemetry import publish_tick
 
 log = logging.getLogger(__name__)
-
-
-def _vec(x, n):
-    if x is None:
-        return None
-    a = np.asarray(x, float).reshape(-1)
-    return a.tolist() if a.shape == (n,) and np.all(np.isfinite(a)) else None
-
-
-def _num(x):
-    return float(x) if x is not None and np.isfinite(x) else None
 
 
 class ControlLoop:
@@ -51,11 +41,11 @@ class ControlLoop:
     """
 
     def __init__(self, core: ControlCore, driver: RobotDriver, *, tracker=None, camera=None, rate_hz: float = 250.0,
-                 system: str = "sim", workspace: Workspace = Workspace(), supervisor: Supervisor | None = None,
+                 system: str = "sim", workspace: Workspace | None = None, supervisor: Supervisor | None = None,
                  record: str | None = "runs", runs_dir=None, spin_s: float = 0.0005, pose_every: int = 5):
         self.core, self.driver, self.tracker, self.camera = core, driver, tracker, camera
         self.rate_hz, self.dt, self.spin_s, self.pose_every = rate_hz, 1.0 / rate_hz, spin_s, pose_every
-        self.keys, self.workspace = Keys(system), workspace
+        self.keys, self.workspace = Keys(system), workspace or Workspace()
         n = core.n
         self.supervisor = supervisor or Supervisor(getattr(core, "q_min", np.full(n, -np.inf)),
                                                    getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt)
@@ -97,7 +87,7 @@ class ControlLoop:
             try:
                 if obj is not None:
                     obj.undeclare()
-            except Exception:  # noqa: BLE001
+            except Exception:
                 log.exception("undeclare failed")
         self._pubs, self._token, self._queryable = {}, None, None
 
@@ -212,13 +202,13 @@ class ControlLoop:
         meas = sup.gate_measurement(result, frame_t, t)
         try:
             out = self.core.step(t, js.q, target, tip_v, meas, frame_t if meas is not None else None)
-        except Exception as e:  # noqa: BLE001 - a failing core means zero velocity, never a crash
+        except Exception as e:
             log.debug("core.step raised", exc_info=True)
             out = CoreOutput(np.full(self.core.n, np.nan), f"exception: {type(e).__name__}: {e}", {})
         q_dot, ev = sup.filter(js.q, out.q_dot, out.status)
         self._sup_event(ev)
         self._send(q_dot)
-        state = self._publish(t, js, q_dot, target, progress, out.metrics, result, frame_t)
+        state = publish_tick(self, t, js, q_dot, target, progress, out.metrics, result, frame_t)
         self.tick += 1
         return state
 
@@ -228,71 +218,6 @@ class ControlLoop:
             self.last_q_dot = q_dot
         except Exception as e:  # noqa: BLE001
             self._sup_event(SupervisorEvent("fault", "driver", f"command failed: {e}"))
-
-    def _publish(self, t, js, q_dot, target, progress, m: dict, result, frame_t) -> State:
-        sup, rec, pubs = self.supervisor, self.recorder, self._pubs
-        in_fov = m.get("in_fov")
-        if in_fov is not None:
-            self._fov[0] += bool(in_fov)
-            self._fov[1] += 1
-        teleop_live = sup._teleop_v is not None
-        lat = sorted(self.lateness)
-        state = State(
-            t=t, q=js.q.tolist(), q_dot=q_dot.tolist(), mode=self.mode,
-            motion="teleop" if teleop_live and self.motion.status != "running" else self.motion.status,
-            estop=sup.estop, progress=float(progress), tip_position_est=_vec(m.get("tip_position_est"), 3),
-            tip_position_true=_vec(m.get("tip_position_true"), 3), tip_target=_vec(target, 3),
-            camera_pose=_vec(m.get("camera_pose"), 8), angle_to_axis_deg=_num(m.get("angle_to_axis_deg")),
-            focus_distance_m=_num(m.get("focus_distance_m")), in_fov=None if in_fov is None else bool(in_fov),
-            fov_ratio_so_far=self._fov[0] / self._fov[1] if self._fov[1] else None, period_s=self.period_s,
-            lateness_p99_s=lat[int(0.99 * (len(lat) - 1))] if lat else 0.0, overruns=self.overruns,
-            qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total, tick=self.tick)
-        self.last_state = state
-        if pubs:  # attachment: publish time, int64 little-endian Unix ns (latency monitoring)
-            pubs["state"].put(state, attachment=time.time_ns().to_bytes(8, "little", signed=True))
-        every_10hz = self.tick % max(1, int(round(self.rate_hz / 10))) == 0
-        a_hat = _vec(m.get("a_hat"), 88)
-        params = Params(t, a_hat, m.get("param_error")) if a_hat is not None and every_10hz else None
-        if params is not None and pubs:
-            pubs["params"].put(params)
-        tip = None
-        if result is not None and frame_t is not None and frame_t != self._last_tip_t:
-            self._last_tip_t = frame_t
-            tip = Tip(_num(getattr(result, "u", None)), _num(getattr(result, "v", None)),
-                      float(np.clip(getattr(result, "confidence", 0.0), 0, 1)), bool(getattr(result, "visible", False)),
-                      float(frame_t))
-            if pubs:
-                pubs["tip"].put(tip)
-        frame = self.camera.latest() if self.camera is not None else None
-        if frame is not None and frame.seq != self._last_frame_seq:
-            self._last_frame_seq = frame.seq
-            if pubs:
-                pubs["camera"].put(frame.jpeg, attachment=camera_attachment(frame.seq, frame.t_sim, frame.t_wall,
-                                                                            frame.width, frame.height))
-            if rec is not None:
-                rec.image(t, frame.jpeg)
-        if rec is not None:
-            rec.write("/joint_states", t, {"t": t, "position": state.q, "velocity": state.q_dot})
-            rec.write("/fov_metrics", t, {
-                "t": t, "angle_to_axis_deg": state.angle_to_axis_deg,
-                "angle_to_axis_true_deg": _num(m.get("angle_to_axis_true_deg")), "in_fov": state.in_fov,
-                "focus_distance_m": state.focus_distance_m, "collision": bool(m.get("collision", False)),
-                "measurement_error_deg": _num(m.get("measurement_error_deg")), "qp_failures": sup.qp_failures,
-                "overruns": self.overruns, "progress": state.progress, "motion": state.motion})
-            if self.tick % self.pose_every == 0:
-                for topic, key in (("/tip/pose_est", "tip_position_est"), ("/tip/pose_true", "tip_position_true"),
-                                   ("/camera/pose", "camera_pose")):
-                    if getattr(state, key) is not None:
-                        rec.write(topic, t, pose_in_frame(t, np.asarray(getattr(state, key))))
-            if params is not None:
-                rec.write("/params", t, params.to_dict())
-            if every_10hz:
-                rec.write("/loop", t, {"t": t, "period_s": self.period_s, "lateness_p99_s": state.lateness_p99_s,
-                                       "overruns": self.overruns, "qp_failures": sup.qp_failures,
-                                       "adaptation_paused": sup.adaptation_paused})
-            if tip is not None:
-                rec.write("/tracker", t, tip.to_dict())
-        return state
 
     # ------------------------------------------------------------------ timing
     def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:

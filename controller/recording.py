@@ -130,7 +130,7 @@ class RunMetrics:
         self.overruns = max(self.overruns, int(row.get("overruns") or 0))
 
     def result(self) -> dict:
-        ratio = lambda a, b: (a / b) if b else None  # noqa: E731
+        ratio = lambda a, b: (a / b) if b else None
         return {"ticks": self.ticks,
                 "duration_s": (self.t_last - self.t_first) if self.ticks else 0.0,
                 "duration_ratio": ratio(self.in_fov, self.in_fov_known),
@@ -207,7 +207,7 @@ class Recorder:
                     data = json.dumps(msg, separators=(",", ":"), default=_json_default).encode()
                     ns = max(0, int(t * 1e9))
                     self._writer.add_message(self._channels[topic], ns, data, ns)
-                except Exception:  # noqa: BLE001
+                except Exception:
                     log.exception("recording %s failed", topic)
             if time.monotonic() - last_flush >= self.flush_interval_s:
                 self._writer.flush()  # finishes the chunk and hands it to the OS

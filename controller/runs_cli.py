@@ -47,7 +47,7 @@ def cmd_list(args) -> int:
     print(f"{'run':40s} {'size':>10s} {'messages':>9s} {'complete':>8s}")
     for f in files:
         run = read_run(f, keep=False)
-        print(f"{f.stem:40s} {f.stat().st_size:10d} {sum(run.counts.values()):9d} {str(run.complete):>8s}")
+        print(f"{f.stem:40s} {f.stat().st_size:10d} {sum(run.counts.values()):9d} {run.complete!s:>8s}")
     return 0
 
 

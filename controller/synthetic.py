@@ -54,6 +54,8 @@ class SyntheticCamera:
         cv2.circle(img, (x, y), 12, (0, 200, 255), -1)
         cv2.putText(img, f"synthetic {seq}", (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2)
         ok, buf = cv2.imencode(".jpg", img, [int(cv2.IMWRITE_JPEG_QUALITY), self.quality])
+        if not ok:
+            raise RuntimeError("cv2.imencode failed")
         return buf.tobytes()
 
     def _run(self) -> None:
@@ -65,7 +67,7 @@ class SyntheticCamera:
                 now = time.perf_counter()
                 self._frame = Frame(seq, now - self._t0, time.time(), self.width, self.height, jpeg)
                 seq += 1
-            except Exception:  # noqa: BLE001
+            except Exception:
                 log.exception("synthetic camera frame failed")
             next_t += self.period
             delay = next_t - time.perf_counter()

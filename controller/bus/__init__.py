@@ -16,4 +16,4 @@ from controller.bus.messages import (
     ValidationError,
 )
 
-__all__ = ["Keys", "SCHEMA_VERSION", "Event", "Params", "Reply", "State", "Tip", "ValidationError"]
+__all__ = ["SCHEMA_VERSION", "Event", "Keys", "Params", "Reply", "State", "Tip", "ValidationError"]

@@ -186,7 +186,7 @@ class State(_Message):
     tick: int = 0
 
     @classmethod
-    def _from(cls, d: dict) -> "State":
+    def _from(cls, d: dict) -> State:
         return cls(
             t=number(d, "t"), q=vector(d, "q", N_JOINTS), q_dot=vector(d, "q_dot", N_JOINTS),
             mode=string(d, "mode", choices=MODES), motion=string(d, "motion", choices=MOTION_STATES),
@@ -217,7 +217,7 @@ class Tip(_Message):
     frame_t: float
 
     @classmethod
-    def _from(cls, d: dict) -> "Tip":
+    def _from(cls, d: dict) -> Tip:
         return cls(u=number(d, "u", optional=True), v=number(d, "v", optional=True),
                    confidence=number(d, "confidence", lo=0.0, hi=1.0), visible=boolean(d, "visible"),
                    frame_t=number(d, "frame_t"))
@@ -237,7 +237,7 @@ class Params(_Message):
     error: dict[str, float] | None = None
 
     @classmethod
-    def _from(cls, d: dict) -> "Params":
+    def _from(cls, d: dict) -> Params:
         err = d.get("error")
         if err is not None:
             if not isinstance(err, dict):
@@ -258,7 +258,7 @@ class Event(_Message):
     message: str = ""
 
     @classmethod
-    def _from(cls, d: dict) -> "Event":
+    def _from(cls, d: dict) -> Event:
         return cls(seq=integer(d, "seq", lo=0), t=number(d, "t"),
                    level=string(d, "level", choices=EVENT_LEVELS), kind=string(d, "kind", max_len=64),
                    message=string(d, "message"))
@@ -274,14 +274,14 @@ class Reply(_Message):
     data: dict = field(default_factory=dict)
 
     @classmethod
-    def _from(cls, d: dict) -> "Reply":
+    def _from(cls, d: dict) -> Reply:
         data = d.get("data") or {}
         if not isinstance(data, dict):
             raise ValidationError("data", "must be an object")
         return cls(accepted=boolean(d, "accepted"), reason=string(d, "reason"), data=data)
 
     @classmethod
-    def reject(cls, err: Exception) -> "Reply":
+    def reject(cls, err: Exception) -> Reply:
         return cls(False, str(err))
 
 
@@ -299,5 +299,16 @@ def parse_camera_attachment(data: bytes | str) -> dict:
     return d
 
 
-__all__ = ["SCHEMA_VERSION", "ValidationError", "State", "Tip", "Params", "Event", "Reply",
-           "parse_object", "camera_attachment", "parse_camera_attachment", "asdict"]
+__all__ = [
+    "SCHEMA_VERSION",
+    "Event",
+    "Params",
+    "Reply",
+    "State",
+    "Tip",
+    "ValidationError",
+    "asdict",
+    "camera_attachment",
+    "parse_camera_attachment",
+    "parse_object",
+]

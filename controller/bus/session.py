@@ -90,7 +90,7 @@ class JsonPublisher:
             data = msg if isinstance(msg, (bytes, bytearray, str)) else msg.to_json()
             self._pub.put(data, attachment=attachment)
             return True
-        except Exception:  # noqa: BLE001 - counted and logged, never raised into the loop
+        except Exception:
             self.errors += 1
             if self.errors in (1, 10, 100) or self.errors % 1000 == 0:
                 log.exception("publish on %s failed (%d so far)", self.key, self.errors)
@@ -120,12 +120,12 @@ def declare_json_queryable(session: zenoh.Session, key_expr: str, handler: Comma
                 reply = handler(key, payload)
         except ValidationError as e:
             reply = Reply.reject(e)
-        except Exception as e:  # noqa: BLE001
+        except Exception as e:
             log.exception("command handler failed on %s", key)
             reply = Reply(False, f"internal error: {type(e).__name__}: {e}")
         try:
             query.reply(query.key_expr, reply.to_json(), encoding=zenoh.Encoding.APPLICATION_JSON)
-        except Exception:  # noqa: BLE001
+        except Exception:
             log.exception("could not reply to %s", key)
 
     return session.declare_queryable(key_expr, on_query)

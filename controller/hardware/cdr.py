@@ -121,7 +121,7 @@ class JointStateMsg:
         return w.bytes()
 
     @classmethod
-    def decode(cls, data: bytes) -> "JointStateMsg":
+    def decode(cls, data: bytes) -> JointStateMsg:
         r = _Reader(data)
         sec, nanosec, frame_id = r.i32(), r.u32(), r.string()
         names = [r.string() for _ in range(r.u32())]
@@ -148,7 +148,7 @@ class Float64MultiArrayMsg:
         return w.bytes()
 
     @classmethod
-    def decode(cls, data: bytes) -> "Float64MultiArrayMsg":
+    def decode(cls, data: bytes) -> Float64MultiArrayMsg:
         r = _Reader(data)
         dims = [(r.string(), r.u32(), r.u32()) for _ in range(r.u32())]
         offset = r.u32()

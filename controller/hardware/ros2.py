@@ -108,7 +108,7 @@ class Ros2Driver:
         if q_dot.shape != (self.n,) or not np.all(np.isfinite(q_dot)):
             raise ValueError(f"q_dot must be a finite ({self.n},) array")
         i = 0
-        for b, pub in zip(self.branches, self._pubs):
+        for b, pub in zip(self.branches, self._pubs, strict=True):
             k = len(b.joints)
             pub.put(Float64MultiArrayMsg(q_dot[i:i + k]).encode())
             i += k
@@ -116,7 +116,7 @@ class Ros2Driver:
     def close(self) -> None:
         try:
             self.command(np.zeros(self.n))
-        except Exception:  # noqa: BLE001
+        except Exception:
             log.exception("could not send zero velocity on close")
         for h in [*self._subs, *self._pubs]:
             h.undeclare()

@@ -6,8 +6,16 @@ import sys
 import pytest
 
 from controller.bus.keys import Keys
-from controller.bus.messages import Event, Params, Reply, State, Tip, ValidationError, parse_camera_attachment, \
-    camera_attachment
+from controller.bus.messages import (
+    Event,
+    Params,
+    Reply,
+    State,
+    Tip,
+    ValidationError,
+    camera_attachment,
+    parse_camera_attachment,
+)
 
 
 def test_bus_imports_without_torch_or_proxsuite():

@@ -10,8 +10,13 @@ import pytest
 import zenoh
 
 from controller.bus.messages import Reply, ValidationError
-from controller.bus.session import JsonPublisher, config_from_file, declare_json_queryable, default_endpoint, \
-    make_config, request
+from controller.bus.session import (
+    config_from_file,
+    declare_json_queryable,
+    default_endpoint,
+    make_config,
+    request,
+)
 from tests.controller.zenoh_util import endpoint, free_port, zenoh_pair  # noqa: F401 (fixtures)
 
 
