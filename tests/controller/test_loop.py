@@ -136,8 +136,13 @@ def test_recorded_run_counts(tmp_path):
     assert loop.recorder is None and loop.motion.status == "done"
     files = list(tmp_path.glob("*.mcap"))
     assert len(files) == 1
+    from mcap.reader import make_reader
+
+    with open(files[0], "rb") as f:  # the stock mcap reader (summary section) agrees
+        summary = make_reader(f).get_summary()
+    stock = {summary.channels[c].topic: k for c, k in summary.statistics.channel_message_counts.items()}
     run = read_run(files[0])
-    assert run.complete
+    assert run.complete and stock == run.counts
     n = run.counts["/joint_states"]
     assert abs(n - 251) <= 2, run.counts
     assert run.counts["/fov_metrics"] == n

@@ -1,0 +1,15 @@
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+
+@pytest.mark.slow
+def test_loop_bench_runs():
+    spec = importlib.util.spec_from_file_location("loop_bench", Path(__file__).parents[2] / "bench" / "loop_bench.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    r = mod.run(1.0)
+    assert r["ticks"] > 150 and r["state_msgs_received"] > 100
+    for k in ("lateness_ms_p99", "overruns", "state_latency_ms_median", "state_latency_ms_p99"):
+        assert k in r
