@@ -169,6 +169,7 @@ class Recorder:
         self.dropped = 0
         self.metrics = RunMetrics()
         self._closed = False
+        self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"recorder-{self.run_id}", daemon=True)
         self._thread.start()
 
@@ -191,27 +192,34 @@ class Recorder:
                                              "data": jpeg})
 
     def _run(self) -> None:
+        # Wake every 50 ms and drain in a batch: one GIL hand-off per batch, not one per message,
+        # so the control loop thread is not preempted at every write.
         last_flush = time.monotonic()
-        while True:
-            try:
-                item = self._q.get(timeout=0.05)
-            except queue.Empty:
-                item = None
-            if item is not None and item[0] is None:  # sentinel from finish()
-                break
-            if item is not None:
-                topic, t, msg = item
+        done = False
+        while not done:
+            self._wake.wait(0.05)
+            while True:
                 try:
-                    if topic == "/camera/compressed":
-                        msg = dict(msg, data=base64.b64encode(msg["data"]).decode())
-                    data = json.dumps(msg, separators=(",", ":"), default=_json_default).encode()
-                    ns = max(0, int(t * 1e9))
-                    self._writer.add_message(self._channels[topic], ns, data, ns)
-                except Exception:
-                    log.exception("recording %s failed", topic)
-            if time.monotonic() - last_flush >= self.flush_interval_s:
+                    topic, t, msg = self._q.get_nowait()
+                except queue.Empty:
+                    break
+                if topic is None:  # sentinel from finish()
+                    done = True
+                    break
+                self._write_one(topic, t, msg)
+            if done or time.monotonic() - last_flush >= self.flush_interval_s:
                 self._writer.flush()  # finishes the chunk and hands it to the OS
                 last_flush = time.monotonic()
+
+    def _write_one(self, topic: str, t: float, msg: dict) -> None:
+        try:
+            if topic == "/camera/compressed":
+                msg = dict(msg, data=base64.b64encode(msg["data"]).decode())
+            data = json.dumps(msg, separators=(",", ":"), default=_json_default).encode()
+            ns = max(0, int(t * 1e9))
+            self._writer.add_message(self._channels[topic], ns, data, ns)
+        except Exception:  # noqa: BLE001
+            log.exception("recording %s failed", topic)
 
     def finish(self, metrics: dict | None = None) -> dict:
         """Drain the queue, write ``metrics`` metadata (default: the accumulated ones), close."""
@@ -219,6 +227,7 @@ class Recorder:
             return {}
         self._closed = True
         self._q.put((None, 0.0, None))
+        self._wake.set()
         self._thread.join()
         final = self.metrics.result()
         final.update(metrics or {})
