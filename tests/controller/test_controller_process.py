@@ -82,7 +82,7 @@ def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
         assert jpeg[:2] == b"\xff\xd8" and {"seq", "t_sim", "t_wall", "width", "height"} <= set(meta)
 
         # command round trips, good and bad
-        r = request(s, keys.cmd("load_trajectory"), circle().to_payload())
+        r = request(s, keys.cmd("load_trajectory"), circle().to_payload(), timeout_s=5)
         assert r.accepted and r.data["points"] == len(circle())
         assert request(s, keys.cmd("start"), payload("start")).accepted
         time.sleep(0.5)
@@ -95,7 +95,7 @@ def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
                                                       position=[[0, 0, 0.15], [0, 0, 0.5]])), "position[1]"),
                "bogus": (json.dumps(payload("bogus")), "command")}
         for name, (pl, field) in bad.items():
-            r = request(s, keys.cmd(name), pl)
+            r = request(s, keys.cmd(name), pl, timeout_s=5)
             assert not r.accepted and r.reason.startswith(field), (name, r)
         r = request(s, keys.cmd("mode"), payload("mode", mode="hyper"))
         assert not r.accepted and "mode" in r.reason
