@@ -10,9 +10,11 @@ import argparse
 import importlib
 import sys
 
-# (module, doc) — each module defines add_parser(subparsers) which sets `func` on its parser.
+# each module defines add_parser(subparsers), which sets `func` on its parser
 SUBCOMMANDS: list[str] = [
     "controller.experiment_cli",
+    "controller.controller_cli",
+    "controller.runs_cli",
 ]
 
 

@@ -1,1 +1,1 @@
-"""Drivers and camera sources (simulator, ROS 2 over Zenoh, OpenCV)."""
+"""Robot drivers (RobotDriver protocol: simulator, ROS 2 over Zenoh) and camera sources."""
