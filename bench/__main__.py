@@ -15,6 +15,8 @@ import time
 
 BENCHES = {
     "kinematics": "bench.kinematics_bench",
+    "control": "bench.control_bench",
+    "loop": "bench.loop_bench",
 }
 
 

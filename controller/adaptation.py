@@ -87,6 +87,22 @@ def parameter_error_by_kind(a_hat, a_true) -> dict[str, float]:
     return out
 
 
+def _enforce_exactly(a_dot, N_a, lyap):
+    """Remove the solver's O(eps) residuals: N_a ȧ = 0 and x̃ᵀ J ȧ ≤ 0 then hold to round-off.
+
+    ȧ is projected onto null(N_a); if the Lyapunov row is still positive, its component along the
+    (null-space projected) row is removed, which keeps N_a ȧ = 0 and makes the row exactly 0.
+    """
+    N_pinv = np.linalg.pinv(N_a)
+    a_dot = a_dot - N_pinv @ (N_a @ a_dot)
+    v = lyap - N_pinv @ (N_a @ lyap)
+    s = float(lyap @ a_dot)
+    vv = float(v @ v)
+    if s > 0 and vv > 0:
+        a_dot = a_dot - (s / vv) * v
+    return a_dot
+
+
 class AdaptiveController(KinematicController):
     """Task QP every tick on the current â; adaptation QP on each new, valid measurement."""
 
@@ -165,7 +181,7 @@ class AdaptiveController(KinematicController):
         if res.status != "solved":
             self.rejected["qp_failed"] += 1
             return False
-        a_dot = res.z
+        a_dot = _enforce_exactly(res.z, N_a, lyap)
         self.lyapunov_max = max(self.lyapunov_max, float(lyap @ a_dot))
         self.equality_max = max(self.equality_max, float(np.abs(N_a @ a_dot).max()))
         self.a_hat = np.clip(self.a_hat + T * a_dot, self.a_min, self.a_max)

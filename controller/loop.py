@@ -49,7 +49,7 @@ class ControlLoop:
         n = core.n
         self.supervisor = supervisor or Supervisor(getattr(core, "q_min", np.full(n, -np.inf)),
                                                    getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt)
-        self.motion, self.mode = Motion(), "kinematic"
+        self.motion, self.mode = Motion(), getattr(core, "mode", "kinematic")
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
         self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
         self.tick = self.overruns = self.event_seq = 0

@@ -53,6 +53,9 @@ def check_gain(eta: float, name: str = "eta") -> float:
 
 def stack_rows(rows: list[VFIRows], parameters: bool = False) -> tuple:
     """Stack families into ``(A_q, b_q)`` for ``A_q q̇ ≤ b_q`` and, if asked, ``(A_a, h, eta)``."""
+    if not rows:
+        empty = np.zeros(0)
+        return (np.zeros((0, 16)), empty) if not parameters else (np.zeros((0, 16)), empty, np.zeros((0, 88)), empty, empty)
     h = np.concatenate([r.h for r in rows])
     eta = np.concatenate([r.eta for r in rows])
     A_q = -np.vstack([r.J_q for r in rows])

@@ -88,6 +88,7 @@ def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
         time.sleep(0.5)
         with lock:
             q_before = State.from_json(states[-1][1]).q
+            mode_before = State.from_json(states[-1][1]).mode
         bad = {"start": (b"{oops", "payload"),
                "mode": (json.dumps({"schema": "fovcam.cmd.mode", "version": 9, "mode": "adaptive"}), "version"),
                "teleop": ('{"schema":"fovcam.cmd.teleop","version":1,"linear":[NaN,0,0]}', "linear[0]"),
@@ -101,7 +102,7 @@ def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
         assert not r.accepted and "mode" in r.reason
         with lock:
             st = State.from_json(states[-1][1])
-        assert st.motion == "running" and st.mode == "kinematic"  # rejected commands changed nothing
+        assert st.motion == "running" and st.mode == mode_before  # rejected commands changed nothing
         assert np.linalg.norm(np.subtract(st.q, q_before)) > 0  # and the motion went on
 
         # e-stop over the bus: the next published states carry estop and zero velocity

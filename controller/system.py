@@ -1,0 +1,209 @@
+"""The real control core and the simulated platform for ``fovcam controller --sim`` (and ``fovcam up``).
+
+:class:`SimCore` implements :class:`controller.core.ControlCore` with the task QP and the
+adaptation QP of :mod:`controller.experiment` / :mod:`controller.adaptation`. The simulated world
+(true parameters from ``platform.mismatch``; ``FOVCAM_SIM_SEED``, default 0, and
+``FOVCAM_SIM_MISMATCH``, default ``typical``) is shared by the driver (true robots), the oracle
+tracker (true tip through the true camera, 32 Hz of sim time) and, for sim-only metrics, the core.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import os
+import threading
+import time
+
+import numpy as np
+
+from controller import camera
+from controller.adaptation import AdaptiveController, parameter_error_by_kind
+from controller.constraints import RobotCollision, StageCollision
+from controller.core import CoreOutput
+from controller.hardware.interface import JointState
+from controller.hardware.sim import SimPlatform
+from controller.measurement import Measurement, oracle_tracker
+from controller.model import evaluate_model
+from controller.platform import TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z, make_platform, mismatch
+from controller.scenario import Scenario, initial_configuration
+from controller.trajectory import Trajectory
+
+__all__ = ["SimWorld", "SimCore", "SimDriver", "OracleTrackerSource", "make_sim_core", "make_sim_driver",
+           "make_sim_sources", "world"]
+
+
+class SimWorld:
+    """Platform, true parameters and start configuration of one simulated session."""
+
+    def __init__(self, seed: int = 0, profile: str = "typical"):
+        self.platform = make_platform()
+        self.a_true = mismatch(seed, profile, self.platform)
+        self.start_tip = np.array([TIP_CIRCLE_RADIUS, 0.0, TIP_CIRCLE_Z])
+        self.q0 = initial_configuration(self.platform, self.a_true, self.start_tip)
+
+
+_WORLD: SimWorld | None = None
+_WORLD_LOCK = threading.Lock()
+
+
+def world() -> SimWorld:
+    """The process's simulated world (created on first use from the environment)."""
+    global _WORLD
+    with _WORLD_LOCK:
+        if _WORLD is None:
+            _WORLD = SimWorld(int(os.environ.get("FOVCAM_SIM_SEED", "0")), os.environ.get("FOVCAM_SIM_MISMATCH", "typical"))
+        return _WORLD
+
+
+class SimDriver:
+    """RobotDriver over :class:`SimPlatform`: integrates the last command over elapsed wall time."""
+
+    def __init__(self, w: SimWorld, dt: float, realtime: bool = True):
+        self.sim = SimPlatform(w.platform, w.a_true, w.q0)
+        self.dt, self.realtime = dt, realtime
+        self.q_dot = np.zeros(16)
+        self._t_wall = time.perf_counter()
+        self._lock = threading.Lock()
+
+    def read(self) -> JointState:
+        with self._lock:
+            now = time.perf_counter()
+            step = min(now - self._t_wall, 5 * self.dt) if self.realtime else self.dt
+            self._t_wall = now
+            self.sim.step(self.q_dot, step)
+            return JointState(self.sim.t, self.sim.q.copy(), self.q_dot.copy())
+
+    def command(self, q_dot) -> None:
+        q_dot = np.asarray(q_dot, dtype=np.float64)
+        if q_dot.shape != (16,) or not np.all(np.isfinite(q_dot)):
+            raise ValueError(f"q_dot must be a finite (16,) array, got shape {q_dot.shape}")
+        with self._lock:
+            self.q_dot = q_dot.copy()
+
+    def close(self) -> None:
+        self.q_dot = np.zeros(16)
+
+
+class _Tip:
+    __slots__ = ("u", "v", "confidence", "visible")
+
+    def __init__(self, u, v, confidence, visible):
+        self.u, self.v, self.confidence, self.visible = u, v, confidence, visible
+
+
+class OracleTrackerSource:
+    """Tracker stand-in: the true tip projected through the true camera at ``rate_hz`` of sim time."""
+
+    def __init__(self, driver: SimDriver, rate_hz: float = 32.0):
+        self.driver, self.period = driver, 1.0 / rate_hz
+        self._next, self._latest = 0.0, (None, None)
+
+    def latest(self):
+        sim = self.driver.sim
+        if sim.t >= self._next:
+            self._next = sim.t + self.period
+            res = oracle_tracker(sim.true_model())
+            tip = _Tip(0.0, 0.0, 0.0, False) if res is None else _Tip(res[0], res[1], res[2], True)
+            self._latest = (tip, sim.t)
+        return self._latest
+
+
+class SimCore:
+    """Task QP every tick, adaptation on each gated measurement (mode "adaptive")."""
+
+    n = 16
+
+    def __init__(self, w: SimWorld, mode: str = "adaptive", true_metrics: bool = True):
+        P = w.platform
+        self.w, self.q_dot_max, self.q_min, self.q_max = w, P.q_dot_max, P.q_min, P.q_max
+        est0 = evaluate_model(P, w.q0, P.a_nominal)
+        hold = Trajectory(np.array([0.0, 1.0]), np.stack([est0.translation(0)] * 2))
+        self.scenario = Scenario(hold, est0.pose(0)[:4].copy(), est0.translation(1).copy())
+        self.ctrl = AdaptiveController(P, P.a_nominal, self.scenario)
+        self.mode = "kinematic"
+        self.set_mode(mode)
+        self.true_metrics = true_metrics
+        self._checks = [StageCollision(P), RobotCollision()]
+        self._q_hist: collections.deque = collections.deque(maxlen=256)
+        self._hold: np.ndarray | None = None
+        self._last_t = None
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in ("kinematic", "adaptive"):
+            raise ValueError(f"mode must be kinematic|adaptive, got {mode!r}")
+        self.mode = mode
+
+    def reset_estimate(self) -> None:
+        self.ctrl.reset_estimate()
+
+    def _q_at(self, frame_t: float) -> np.ndarray:
+        best = min(self._q_hist, key=lambda tq: abs(tq[0] - frame_t))
+        return best[1]
+
+    def step(self, t, q, tip_target, tip_velocity, measurement, frame_t) -> CoreOutput:
+        q = np.asarray(q, dtype=np.float64)
+        self._q_hist.append((t, q.copy()))
+        dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
+        self._last_t = t
+        ctrl = self.ctrl
+        updated = False
+        if self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible:
+            m = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t, self._q_at(frame_t))
+            if m.frame_t > ctrl.last_frame_t:
+                ctrl.last_frame_t = m.frame_t
+                updated = ctrl.adapt(t, q, m)
+        model = evaluate_model(self.w.platform, q, ctrl.a_hat)
+        v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
+        if tip_target is not None:
+            tip_target = np.asarray(tip_target, dtype=np.float64)
+            if self._hold is not None and dt > 0:  # feed-forward from successive trajectory samples
+                v = v + np.clip((tip_target - self._hold) / dt, -0.05, 0.05)
+            self._hold = tip_target.copy()
+        elif self._hold is None:
+            self._hold = model.translation(0).copy()
+        if tip_target is None:
+            self._hold = self._hold + v * dt  # teleop integrates its velocity into the target
+        target = self.scenario.target(0.0, model)._replace(t1=self._hold, t1_dot=v, t2_dot=v)
+        res = ctrl.task.step(model, target)
+        metrics = self._metrics(model, q, updated)
+        return CoreOutput(res.q_dot, "ok" if res.status == "solved" else "qp_failed", metrics)
+
+    def _metrics(self, est, q, updated) -> dict:
+        ctrl = self.ctrl
+        p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
+        out = {
+            "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
+            "focus_distance_m": float(np.linalg.norm(p_c)),
+            "tip_position_est": est.translation(0).copy(),
+            "camera_pose": est.pose(1).copy(),
+            "a_hat": ctrl.a_hat.copy(),
+            "adaptation_updated": bool(updated),
+            "measurement_error_deg": None if ctrl.last_error_rad is None else math.degrees(ctrl.last_error_rad),
+        }
+        if self.true_metrics:
+            tm = evaluate_model(self.w.platform, q, self.w.a_true)
+            p_t = camera.camera_point(tm.rotation_matrix(1), tm.translation(1), tm.translation(0))
+            out.update({
+                "angle_to_axis_true_deg": math.degrees(camera.angle_of(p_t)),
+                "in_fov": camera.in_real_fov(camera.project_camera(p_t)),
+                "tip_position_true": tm.translation(0).copy(),
+                "param_error": parameter_error_by_kind(ctrl.a_hat, self.w.a_true) if updated else None,
+                "collision": any(bool(np.any(c.rows(tm).h < 0)) for c in self._checks),
+            })
+        return out
+
+
+def make_sim_core() -> SimCore:
+    return SimCore(world())
+
+
+def make_sim_driver(dt: float) -> SimDriver:
+    return SimDriver(world(), dt)
+
+
+def make_sim_sources(driver, core):
+    """(tracker, camera): the oracle tracker at 32 Hz and a camera source for the console."""
+    from controller.synthetic import SyntheticCamera
+
+    return OracleTrackerSource(driver), SyntheticCamera()

@@ -1,0 +1,85 @@
+"""Headless experiment: CLI contract, JSON keys, and the issue's measured claims (slow)."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from controller.experiment import ExperimentConfig, run_experiment
+from controller.measurement import PipelineOptions
+
+KEYS = {"controller", "seed", "duration_s", "rate_hz", "duration_ratio", "max_deviation_deg", "estimated_fov_kept",
+        "min_constraint_margin", "collisions", "qp_failures", "cycle_ms", "realtime_factor"}
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "controller.cli", "experiment", *args],
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize("args, name", [(["--duration", "-1"], "--duration"), (["--controller", "magic"], "--controller"),
+                                        (["--rate", "0"], "--rate"), (["--dropout", "1.5"], "--dropout")])
+def test_bad_arguments_exit_nonzero_naming_the_argument(args, name):
+    r = _cli(*args)
+    assert r.returncode != 0
+    assert name in r.stderr.strip().splitlines()[-1]
+
+
+def test_cli_writes_json_with_the_documented_keys(tmp_path):
+    out = tmp_path / "out.json"
+    png = tmp_path / "out.png"
+    r = _cli("--controller", "adaptive", "--duration", "2", "--seed", "1", "--json", str(out), "--plot", str(png))
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())
+    assert KEYS <= set(d) and {"parameter_error", "measurement_error_deg", "adaptation_updates",
+                               "rejected_measurements"} <= set(d)
+    assert set(d["min_constraint_margin"]) == {"joint_limits", "stage", "robots", "fov", "focus"}
+    assert png.stat().st_size > 10_000
+    assert "adaptive" in r.stdout and "in FoV" in r.stdout
+
+
+def _run(controller, seed, mismatch="typical", duration=60.0, **pipe):
+    return run_experiment(ExperimentConfig(controller=controller, duration=duration, seed=seed, mismatch=mismatch,
+                                           pipeline=PipelineOptions(**pipe), keep_series=False))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(5))
+def test_exact_model_keeps_everything(seed):
+    r = _run("kinematic", seed, mismatch="none")
+    assert r["duration_ratio"] >= 0.99
+    assert r["estimated_fov_kept"] == 1.0 and r["focus_kept"] == 1.0
+    assert r["collisions"] == 0 and r["qp_failures"] == 0
+
+
+@pytest.mark.slow
+def test_adaptive_beats_kinematic_on_typical_mismatch():
+    seeds = range(10)
+    kin = [_run("kinematic", s) for s in seeds]
+    ada = [_run("adaptive", s) for s in seeds]
+    dr_k = np.array([r["duration_ratio"] for r in kin])
+    dr_a = np.array([r["duration_ratio"] for r in ada])
+    assert dr_a.mean() >= 0.99 and dr_a.min() >= 0.97
+    assert max(r["max_deviation_deg"] for r in ada) <= 0.27
+    assert dr_k.mean() < dr_a.mean() - 0.2  # "clearly lower"
+    assert all(r["estimated_fov_kept"] >= 0.95 for r in kin)
+    for r in ada:
+        e = r["measurement_error_deg"]
+        assert e["end"] <= 0.1 * e["start"]
+        assert r["collisions"] == 0 and r["a_hat_within_bounds"]
+
+
+@pytest.mark.slow
+def test_adaptive_is_robust_to_noise_latency_and_dropouts():
+    rs = [_run("adaptive", s, pixel_noise=2.0, latency_s=0.03, dropout=0.05) for s in range(5)]
+    assert np.mean([r["duration_ratio"] for r in rs]) >= 0.95
+
+
+@pytest.mark.slow
+def test_adaptation_does_not_hurt_an_exact_model():
+    r = _run("adaptive", 0, mismatch="none")
+    assert r["duration_ratio"] >= 0.99
+    end = r["parameter_error"]["end"]
+    assert end["camera_rotation_deg"] < 0.05 and end["camera_translation_mm"] < 0.5

@@ -1,0 +1,94 @@
+"""Task QP behaviour (mink/pink style): zero task, at target, error decreases, limits respected."""
+
+import numpy as np
+import pytest
+
+from controller.constraints import default_constraints
+from controller.hardware.sim import SimPlatform
+from controller.model import evaluate_model
+from controller.platform import make_platform
+from controller.qp import DenseQP
+from controller.scenario import initial_configuration
+from controller.task_control import TaskController, TaskGains, TaskTarget, rotation_error
+
+P = make_platform()
+Q0 = initial_configuration(P, P.a_nominal, [0.04, 0.0, 0.12])
+
+
+def _hold_target(m, dt1=np.zeros(3)):
+    return TaskTarget(m.translation(0) + dt1, m.pose(0)[:4], np.zeros(3), m.translation(1), np.zeros(3))
+
+
+def test_task_at_target_gives_zero_velocity():
+    ctrl = TaskController(P, default_constraints(P))
+    m = evaluate_model(P, Q0, P.a_nominal)
+    res = ctrl.step(m, _hold_target(m))
+    assert res.status == "solved"
+    assert np.abs(res.q_dot).max() < 1e-6
+
+
+def test_no_constraints_no_task_error_is_zero_velocity():
+    ctrl = TaskController(P, [])
+    m = evaluate_model(P, Q0, P.a_nominal)
+    assert np.abs(ctrl.step(m, _hold_target(m)).q_dot).max() < 1e-9
+
+
+def test_error_decreases_and_constraints_hold_along_a_run():
+    cons = default_constraints(P)
+    ctrl = TaskController(P, cons)
+    sim = SimPlatform(P, P.a_nominal, Q0)
+    m0 = evaluate_model(P, Q0, P.a_nominal)
+    goal = m0.translation(0) + np.array([0.01, -0.005, 0.003])
+    target = TaskTarget(goal, m0.pose(0)[:4], np.zeros(3), m0.translation(1), np.zeros(3))
+    errors = []
+    for _ in range(400):
+        m = evaluate_model(P, sim.q, P.a_nominal)
+        res = ctrl.step(m, target)
+        assert res.status == "solved"
+        assert np.all(np.abs(res.q_dot) <= P.q_dot_max + 1e-12)
+        for r in ctrl.last_rows:
+            assert r.h.min() >= -1e-4, r.family
+        errors.append(np.linalg.norm(m.translation(0) - goal))
+        sim.step(res.q_dot, 0.004)
+    errors = np.array(errors)
+    assert errors[-1] < 0.05 * errors[0]
+    assert np.all(np.diff(errors[:100]) < 1e-9)  # monotone while far from the goal
+
+
+def test_rotation_error_switches_sign_with_the_double_cover():
+    r = np.array([np.cos(0.1), np.sin(0.1), 0, 0])
+    assert np.allclose(rotation_error(r, r), 0)
+    assert np.allclose(rotation_error(r, -r), 0)
+
+
+def test_qp_failure_gives_zero_velocity_never_nan():
+    ctrl = TaskController(P, default_constraints(P))
+    m = evaluate_model(P, Q0, P.a_nominal)
+    bad = TaskTarget(np.array([np.nan, 0, 0]), m.pose(0)[:4], np.zeros(3), m.translation(1), np.zeros(3))
+    res = ctrl.step(m, bad)
+    assert res.status == "failed"
+    assert np.all(res.q_dot == 0)
+
+
+def test_infeasible_qp_reports_failure():
+    qp = DenseQP(2, 0, 2)
+    res = qp.solve(np.eye(2), np.zeros(2), C=np.array([[1.0, 0], [-1.0, 0]]), u=np.array([-1.0, -1.0]))
+    assert res.status == "failed" and np.all(res.z == 0)
+
+
+def test_warm_start_matches_cold_solve():
+    rng = np.random.default_rng(0)
+    M = rng.normal(size=(16, 16))
+    H, g, C, u = M.T @ M + np.eye(16), rng.normal(size=16), rng.normal(size=(10, 16)), rng.uniform(0, 1, 10)
+    warm = DenseQP(16, 0, 10)
+    for _ in range(5):
+        z_warm = warm.solve(H, g, C=C, u=u).z
+    z_cold = DenseQP(16, 0, 10).solve(H, g, C=C, u=u).z
+    assert np.allclose(z_warm, z_cold, atol=1e-5)
+
+
+def test_gains_are_validated():
+    with pytest.raises(ValueError, match="alpha"):
+        TaskGains(alpha=2)
+    with pytest.raises(ValueError, match="eta_q"):
+        TaskGains(eta_q=-1)
