@@ -26,11 +26,17 @@ y = real fkm(q_init), â = the randomized estimate. It is stateless, so every ti
 the same QP. ``closed_loop(steps)`` runs the example's loop (q += u_q T, â += u_a T) to check
 that later steps stay feasible (800 steps over xd0 then xd1 were checked to succeed).
 
-Why the previous version failed (QP infeasible): the VFIs were given ``"x_hat"`` as the
-reference object name, so ``VFI.initialize`` expressed the walls and tubes in the frame of the
-scene's ``x_hat`` object instead of the world frame the robot's fkm is in; and the dummy scene's
-``x_hat`` is the flange pose (no effector), so the sphere offsets were relative to the wrong
-frame too. With world-frame primitives no VFI has to be dropped.
+Why the previous version failed (``Unable to solve quadratic program``): ``AdaptiveController``
+keeps only a C++ reference to its ``Example_SimulationParameters``; the Python object was a local
+of ``build()``, so it was collected once ``build()`` returned and the controller read freed memory
+(garbage gains/measure space). The parameters (with the robot, scene and VFIs) are now pinned
+for the controller's lifetime. Two fidelity bugs were fixed as well: the VFIs used ``"x_hat"`` as
+reference name, which expresses the walls/tubes in the frame of the scene's ``x_hat`` object
+instead of the world frame fkm is in, and the sphere offsets were taken relative to the dummy
+scene's ``x_hat`` (the flange, without effector) instead of fkm(q_init) as the example sets it.
+The old version also dropped the 12 VFIs violated in that wrong geometry; none is dropped now.
+Gains/limits are those of the installed version (the older C++ example used η_vfi = 0.5,
+λ = 0.001, T = 0.02 s, ±0.01 rad/s).
 
 Deviations from the reference example: no simulated clock/sleeping and no second
 (TASK_ONLY) run; ``call()`` times a single step at a fixed state rather than the moving loop;
@@ -124,16 +130,20 @@ def _setup():
 
     params = m.Example_SimulationParameters(m.MeasureSpace.Pose, 20.0, 5.0, 0.02, 0.01, 0.08, 60.0)
     ctrl = m.AdaptiveController(est, params)
+    # the bindings do not keep the arguments alive (the controller keeps a reference to
+    # ``params``; a collected one makes the QP garbage/infeasible), so pin them on the controller
+    keep = (params, est, sim, vfis)
     xds = (sim.get_object_pose("xd0"), sim.get_object_pose("xd1"))
-    return m, sim, real, est, ctrl, vfis, q_init, a_init, xds, params.sampling_time_sec
+    return m, sim, real, est, (ctrl, keep), vfis, q_init, a_init, xds, params.sampling_time_sec
 
 
 def build():
-    m, _sim, real, est, ctrl, vfis, q, a_hat, xds, _T = _setup()
+    m, _sim, real, est, (ctrl, keep), vfis, q, a_hat, xds, _T = _setup()
     est.set_parameter_space_values(a_hat)
     xd, y = xds[0], real.fkm(q)
 
     def call():
+        _ = keep  # held by the closure for the controller's lifetime
         return ctrl.compute_setpoint_control_signal(m.Example_AdaptiveControlStrategy.FULL, q, xd, y, vfis)
 
     return call, est.get_dim_parameter_space(), len(vfis)
@@ -141,7 +151,7 @@ def build():
 
 def closed_loop(steps_per_target: int = 25) -> int:
     """Run the example's loop over xd0 then xd1; return the number of successful steps."""
-    m, _sim, real, est, ctrl, vfis, q, a_hat, xds, T = _setup()
+    m, _sim, real, est, (ctrl, _keep), vfis, q, a_hat, xds, T = _setup()
     q, a_hat, done = q.copy(), a_hat.copy(), 0
     for xd in xds:
         for _ in range(steps_per_target):

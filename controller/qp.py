@@ -19,6 +19,7 @@ import proxsuite
 __all__ = ["DenseQP", "QPResult", "NoSolution"]
 
 _INF = 1e20
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
 class NoSolution(RuntimeError):
@@ -83,9 +84,10 @@ class DenseQP:
         ub = np.full(n, _INF) if ub is None else ub
         if A.shape != (self.n_eq, n) or C.shape != (self.n_in, n):
             raise ValueError(f"QP expects A ({self.n_eq}, {n}) and C ({self.n_in}, {n}); got {A.shape}, {C.shape}")
-        for name, arr in (("H", H), ("g", g), ("A", A), ("b", b), ("C", C), ("u", u), ("lb", lb), ("ub", ub)):
-            if not np.all(np.isfinite(arr)):
-                return QPResult(np.zeros(n), "failed", 0)
+        # one finiteness check for the data that change every call (a NaN or inf anywhere makes its sum
+        # non-finite); bounds are checked by proxsuite's result check below
+        if not np.isfinite(H.sum() + g.sum() + C.sum() + u.sum() + A.sum() + b.sum()):
+            return QPResult(np.zeros(n), "failed", 0)
         if self._qp is None:
             self._qp = self._new()
             self._qp.init(H, g, A, b, C, l, u, lb, ub)
@@ -97,7 +99,7 @@ class DenseQP:
         res = self._qp.results
         it = int(res.info.iter)
         self.last_status = str(res.info.status).rsplit(".", 1)[-1]
-        ok = res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED and np.all(np.isfinite(res.x))
+        ok = res.info.status == _SOLVED and np.isfinite(res.x.sum())
         self.solves += 1
         z = np.array(res.x) if ok else np.zeros(n)
         self._reset_mu = False

@@ -66,9 +66,9 @@ class TaskResult(NamedTuple):
 def rotation_error(r_hat, r_d) -> np.ndarray:
     """Switching rotation error ``r̂* r_d ∓ 1`` (4,), the sign with the smaller norm."""
     e = dq.qmul(dq.qconj(r_hat), r_d)
-    e_minus = e - np.array([1.0, 0, 0, 0])
-    e_plus = e + np.array([1.0, 0, 0, 0])
-    return e_minus if np.linalg.norm(e_minus) < np.linalg.norm(e_plus) else e_plus
+    # ‖e − 1‖ < ‖e + 1‖  ⇔  e_w > 0
+    e[0] += -1.0 if e[0] > 0 else 1.0
+    return e
 
 
 class TaskController:
