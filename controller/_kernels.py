@@ -200,3 +200,67 @@ def points_kernel(frames_R, frames_p, t, R_x, tw, frames, offsets, col0, ncols_t
             J[j, 1, col0 + c] = w2 * p0 - w0 * p2 + tw[4, c]
             J[j, 2, col0 + c] = w0 * p1 - w1 * p0 + tw[5, c]
     return Pout, J
+
+
+@njit(cache=True)
+def _point_on(fR, fP, t, Rx, f, off):
+    if f < 0:
+        R, o = Rx, t
+    else:
+        R, o = fR[f + 1], fP[f + 1]
+    p = np.empty(3)
+    for r in range(3):
+        p[r] = o[r] + R[r, 0] * off[0] + R[r, 1] * off[1] + R[r, 2] * off[2]
+    return p
+
+
+@njit(cache=True)
+def _add_point_jac(J, row, col0, tw, ncol, p, c0, c1, c2):
+    """J[row, col0 + c] += cᵀ (ω_c × p + v_c) for the first ``ncol`` twist columns."""
+    for c in range(min(ncol, tw.shape[1])):
+        w0, w1, w2 = tw[0, c], tw[1, c], tw[2, c]
+        J[row, col0 + c] += (c0 * (w1 * p[2] - w2 * p[1] + tw[3, c]) + c1 * (w2 * p[0] - w0 * p[2] + tw[4, c])
+                             + c2 * (w0 * p[1] - w1 * p[0] + tw[5, c]))
+
+
+@njit(cache=True)
+def collision_rows(kind, br_a, fr_a, off_a, fr_b, off_b, const, fR, fP, t, Rx, tw_q, tw_a, parameters):
+    """VFI rows of the stage (plane / squared axis distance) and robot-robot (squared) families.
+
+    Args:
+        kind (m,): 0 plane above z = const, 1 squared distance to the z axis ≥ const,
+            2 squared distance between point a (R1) and point b (R2) ≥ const.
+        br_a (m,): branch of point a (kinds 0, 1); fr_*, off_*: frame index (−1 effector) and offset.
+        fR, fP, t, Rx, tw_q, tw_a: per-branch tuples (chain frames, effector, joint and parameter twists).
+    Returns:
+        h (m,), J_q (m, 16), J_a (m, 88) (zeros when ``parameters`` is False)
+    """
+    m = kind.size
+    h = np.empty(m)
+    J_q = np.zeros((m, 16))
+    J_a = np.zeros((m, 88))
+    for j in range(m):
+        ba = br_a[j] if kind[j] < 2 else 0
+        pa = _point_on(fR[ba], fP[ba], t[ba], Rx[ba], fr_a[j], off_a[j])
+        nq_a = 8 if fr_a[j] < 0 else fr_a[j] + 1
+        na_a = 44 if fr_a[j] < 0 else 6 + 4 * (fr_a[j] + 1)
+        if kind[j] == 0:
+            h[j] = pa[2] - const[j]
+            c0, c1, c2 = 0.0, 0.0, 1.0
+        elif kind[j] == 1:
+            h[j] = pa[0] * pa[0] + pa[1] * pa[1] - const[j]
+            c0, c1, c2 = 2 * pa[0], 2 * pa[1], 0.0
+        else:
+            pb = _point_on(fR[1], fP[1], t[1], Rx[1], fr_b[j], off_b[j])
+            v0, v1, v2 = pa[0] - pb[0], pa[1] - pb[1], pa[2] - pb[2]
+            h[j] = v0 * v0 + v1 * v1 + v2 * v2 - const[j]
+            c0, c1, c2 = 2 * v0, 2 * v1, 2 * v2
+            nq_b = 8 if fr_b[j] < 0 else fr_b[j] + 1
+            _add_point_jac(J_q, j, 8, tw_q[1], nq_b, pb, -c0, -c1, -c2)
+            if parameters:
+                na_b = 44 if fr_b[j] < 0 else 6 + 4 * (fr_b[j] + 1)
+                _add_point_jac(J_a, j, 44, tw_a[1], na_b, pb, -c0, -c1, -c2)
+        _add_point_jac(J_q, j, 8 * ba, tw_q[ba], nq_a, pa, c0, c1, c2)
+        if parameters:
+            _add_point_jac(J_a, j, 44 * ba, tw_a[ba], na_a, pa, c0, c1, c2)
+    return h, J_q, J_a

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller._kernels import points_kernel
+from controller._kernels import collision_rows, points_kernel
 from controller.kinematics import ChainKinematics
 from controller.platform import Platform
 
@@ -83,6 +83,19 @@ class ModelState:
                 raise ValueError("parameter Jacobians need evaluate_model(..., parameters=True)")
             _, J_a = points_kernel(k.frames_R, k.frames_p, k.t, k.R_x, k.twists, frames, offsets, 44 * i, 88, False)
         return P, J_q, J_a
+
+    def collision_rows(self, spec, parameters: bool = False):
+        """Stage and robot-robot rows in one compiled pass; ``spec`` from a collision family.
+
+        Returns (h (m,), J_q (m, 16), J_a (m, 88) or None).
+        """
+        k1, k2 = self.kin
+        tw_a = (k1.twists, k2.twists)
+        h, J_q, J_a = collision_rows(*spec, (k1.frames_R, k2.frames_R), (k1.frames_p, k2.frames_p), (k1.t, k2.t),
+                                     (k1.R_x, k2.R_x), self._tw_q, tw_a, parameters)
+        if parameters and not self.parameters:
+            raise ValueError("parameter Jacobians need evaluate_model(..., parameters=True)")
+        return h, J_q, J_a if parameters else None
 
     def point(self, i: int, frame: int | None, offset, parameters: bool = False):
         """One point: (p (3,), J_q (3, 16), J_a (3, 88) or None); ``frame=None`` is the effector."""

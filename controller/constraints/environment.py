@@ -28,35 +28,25 @@ class StageCollision:
         self.eta = check_gain(eta)
         self.top_z = platform.stage_top_z
         self.r_safe_sq = (platform.stage_radius + line_margin) ** 2
-        self.branch_points = []  # per branch: (frames (m,), offsets (m, 3))
-        kinds, margins, point_rows = [], [], []
-        base = 0
-        for b in platform.branches:
-            frames = [EFFECTOR if f is None else f for f, _, _ in b.points]
-            self.branch_points.append((np.array(frames), np.array([o for _, o, _ in b.points], float)))
-            for j, (f, _, checks) in enumerate(b.points):
-                for kind in checks:
-                    kinds.append(kind == "plane")
-                    margins.append(tip_plane_margin if f is None else plane_margin)
-                    point_rows.append(base + j)
-            base += len(b.points)
-        self._plane = np.array(kinds)
-        self._margin = np.array(margins)
-        self._point = np.array(point_rows)
-        self.n_rows = len(point_rows)
-        self._eta = np.full(self.n_rows, self.eta)
+        kind, branch, frame, offset, const = [], [], [], [], []
+        for i, b in enumerate(platform.branches):
+            for f, o, checks in b.points:
+                for check in checks:
+                    plane = check == "plane"
+                    margin = tip_plane_margin if f is None else plane_margin
+                    kind.append(0 if plane else 1)
+                    branch.append(i)
+                    frame.append(EFFECTOR if f is None else f)
+                    offset.append(o)
+                    const.append(self.top_z + margin if plane else self.r_safe_sq)
+        m = len(kind)
+        # (kind, branch, frame, offset, frame_b, offset_b, const) for the compiled row kernel
+        self.spec = (np.array(kind, np.int64), np.array(branch, np.int64), np.array(frame, np.int64),
+                     np.array(offset, float).reshape(m, 3), np.zeros(m, np.int64), np.zeros((m, 3)),
+                     np.array(const, float))
+        self.n_rows = m
+        self._eta = np.full(m, self.eta)
 
     def rows(self, model: ModelState, parameters: bool = False) -> VFIRows:
-        batches = [model.points(i, f, o, parameters) for i, (f, o) in enumerate(self.branch_points)]
-        P = np.concatenate([b[0] for b in batches])[self._point]
-        J_q = np.concatenate([b[1] for b in batches])[self._point]
-        plane = self._plane
-        # plane: signed distance above z = top (normal +z); line: squared distance to the z axis
-        h = np.where(plane, P[:, 2] - self.top_z - self._margin, P[:, 0] ** 2 + P[:, 1] ** 2 - self.r_safe_sq)
-        line_J = lambda J: 2 * (P[:, 0, None] * J[:, 0] + P[:, 1, None] * J[:, 1])  # noqa: E731
-        Jh_q = np.where(plane[:, None], J_q[:, 2], line_J(J_q))
-        Jh_a = None
-        if parameters:
-            J_a = np.concatenate([b[2] for b in batches])[self._point]
-            Jh_a = np.where(plane[:, None], J_a[:, 2], line_J(J_a))
-        return VFIRows(self.family, h, Jh_q, Jh_a, self._eta)
+        h, J_q, J_a = model.collision_rows(self.spec, parameters)
+        return VFIRows(self.family, h, J_q, J_a, self._eta)

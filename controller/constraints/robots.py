@@ -25,19 +25,17 @@ class RobotCollision:
 
     def __init__(self, pairs=DEFAULT_PAIRS, eta: float = 2.0):
         self.eta = check_gain(eta)
+        m = len(pairs)
         f1 = [EFFECTOR if p[0] is None else p[0] for p in pairs]
         f2 = [EFFECTOR if p[2] is None else p[2] for p in pairs]
-        self._r1 = (np.array(f1), np.array([p[1] for p in pairs], float))
-        self._r2 = (np.array(f2), np.array([p[3] for p in pairs], float))
-        self._d_safe_sq = np.array([p[4] for p in pairs], float) ** 2
-        self.n_rows = len(pairs)
-        self._eta = np.full(self.n_rows, self.eta)
+        # (kind 2 = R1 point a vs R2 point b, branch, frame_a, offset_a, frame_b, offset_b, d_safe²)
+        self.spec = (np.full(m, 2, np.int64), np.zeros(m, np.int64), np.array(f1, np.int64),
+                     np.array([p[1] for p in pairs], float).reshape(m, 3), np.array(f2, np.int64),
+                     np.array([p[3] for p in pairs], float).reshape(m, 3),
+                     np.array([p[4] for p in pairs], float) ** 2)
+        self.n_rows = m
+        self._eta = np.full(m, self.eta)
 
     def rows(self, model: ModelState, parameters: bool = False) -> VFIRows:
-        P1, Jq1, Ja1 = model.points(0, *self._r1, parameters)
-        P2, Jq2, Ja2 = model.points(1, *self._r2, parameters)
-        v = P1 - P2
-        h = np.sum(v * v, axis=1) - self._d_safe_sq
-        J_q = 2 * (v[:, None, :] @ (Jq1 - Jq2))[:, 0]
-        J_a = 2 * (v[:, None, :] @ (Ja1 - Ja2))[:, 0] if parameters else None
+        h, J_q, J_a = model.collision_rows(self.spec, parameters)
         return VFIRows(self.family, h, J_q, J_a, self._eta)
