@@ -84,8 +84,32 @@ def make_tracker(name: str, seed: int):
     return unet_tracker(seed)
 
 
-def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
-    """Run one experiment; returns the JSON dict (and ``series`` when ``keep_series``)."""
+def _record_tick(rec, k, t, q, q_dot, status, true_model, est, meas, ctrl, metrics) -> None:
+    """Write one tick to an MCAP run (joint states and FoV metrics every tick, poses at 50 Hz)."""
+    from controller.recording import pose_in_frame
+
+    rec.write("/joint_states", t, {"t": t, "position": q.tolist(), "velocity": q_dot.tolist()})
+    rec.write("/fov_metrics", t, {
+        "t": t, "in_fov": bool(metrics.last_in_fov), "angle_to_axis_deg": metrics.last_est_angle_deg,
+        "angle_to_axis_true_deg": metrics.last_angle_deg, "collision": bool(metrics.last_collision),
+        "qp_failures": metrics.qp_failures, "qp_status": status})
+    if k % 5 == 0:
+        rec.write("/tip/pose_est", t, pose_in_frame(t, est.pose(0)))
+        rec.write("/tip/pose_true", t, pose_in_frame(t, true_model.pose(0)))
+        rec.write("/camera/pose", t, pose_in_frame(t, est.pose(1)))
+    if meas is not None:
+        rec.write("/tracker", t, {"t": t, "u": meas.u, "v": meas.v, "confidence": meas.confidence,
+                                   "frame_t": meas.frame_t})
+        if hasattr(ctrl, "updates"):
+            rec.write("/params", t, {"t": t, "a_hat": ctrl.a_hat.tolist()})
+
+
+def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
+    """Run one experiment; returns the JSON dict (and ``series`` when ``keep_series``).
+
+    ``recorder``: an optional :class:`controller.recording.Recorder`; the run is written to it and
+    finished with the same summary metrics this function returns (``fovcam runs show`` prints them).
+    """
     platform = make_platform()
     a_true = mismatch(cfg.seed, cfg.mismatch, platform)
     a_hat0 = platform.a_nominal.copy()
@@ -113,6 +137,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
         true_model = sim.true_model()
         metrics.add(t, true_model, est, res.status, ctrl.task.last_rows,
                     [c.rows(true_model) for c in collision_checks], cycle)
+        if recorder is not None:
+            _record_tick(recorder, k, t, q, res.q_dot, res.status, true_model, est, meas, ctrl, metrics)
         sim.step(res.q_dot, dt)
         if progress is not None and k % int(cfg.rate) == 0:
             progress(t)
@@ -133,6 +159,10 @@ def run_experiment(cfg: ExperimentConfig, progress=None) -> dict:
     }
     if hasattr(ctrl, "report"):
         out.update(ctrl.report(a_true))
+    if recorder is not None:
+        summary = {k: v for k, v in out.items() if k not in ("pipeline", "parameter_error")}
+        out["run_id"] = recorder.run_id
+        recorder.finish(summary)
     if cfg.keep_series:
         out["series"] = metrics.series
         if hasattr(ctrl, "series"):

@@ -65,6 +65,8 @@ def add_parser(sub) -> None:
     p.add_argument("--sweep", type=int, default=0, metavar="N", help="seeds 0..N-1 (implies a summary table)")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes for --sweep (default 2)")
     p.add_argument("--json", metavar="FILE", help="write results as JSON")
+    p.add_argument("--record", action="store_true",
+                   help="also write each run as MCAP to $FOVCAM_RUNS_DIR (default ./runs); see `fovcam runs`")
     p.add_argument("--plot", metavar="PNG", help="write a figure: tip path in the image, angle over time")
     p.set_defaults(func=run)
 
@@ -90,10 +92,17 @@ HEADER = (f"{'controller':<10} {'seed':>4} {'in FoV':>11} {'max dev°':>9} {'est
           f" {'tick ms':>7} {'RT':>7}")
 
 
-def _run_one(cfg):
+def _run_one(cfg, record=False):
     from controller.experiment import run_experiment
 
-    return run_experiment(cfg)
+    if not record:
+        return run_experiment(cfg)
+    from controller.recording import Recorder, new_run_id
+
+    rec = Recorder(run_id=new_run_id(f"experiment-{cfg.controller}-s{cfg.seed}"),
+                   metadata={"source": "fovcam experiment", "controller": cfg.controller, "seed": cfg.seed,
+                             "mismatch": cfg.mismatch, "rate_hz": cfg.rate, "duration_s": cfg.duration})
+    return run_experiment(cfg, recorder=rec)
 
 
 def run(args) -> int:
@@ -109,9 +118,9 @@ def run(args) -> int:
             import multiprocessing as mp
 
             with mp.get_context("spawn").Pool(min(args.jobs, len(cfgs))) as pool:
-                results = pool.map(_run_one, cfgs)
+                results = pool.starmap(_run_one, [(c, args.record) for c in cfgs])
         else:
-            results = [_run_one(c) for c in cfgs]
+            results = [_run_one(c, args.record) for c in cfgs]
     except ValueError as e:
         print(f"fovcam experiment: {e}", file=sys.stderr)
         return 2

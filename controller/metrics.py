@@ -54,7 +54,10 @@ class RunMetrics:
         self.focus_kept += abs(dist - self.focus[0]) <= self.focus[1] + DIST_TOL_M
         self.max_angle = max(self.max_angle, ang)
         self.qp_failures += qp_status != "solved"
-        self.collisions += any(np.any(r.h < 0) for r in true_collision_rows)
+        collision = any(np.any(r.h < 0) for r in true_collision_rows)
+        self.collisions += collision
+        self.last_in_fov, self.last_collision = camera.in_real_fov(uv, self.K), collision
+        self.last_angle_deg, self.last_est_angle_deg = float(np.rad2deg(ang)), float(np.rad2deg(est_ang))
         for r in rows:
             m = float(r.h.min())
             self.margins[r.family] = min(self.margins.get(r.family, np.inf), m)

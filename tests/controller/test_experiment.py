@@ -83,3 +83,21 @@ def test_adaptation_does_not_hurt_an_exact_model():
     assert r["duration_ratio"] >= 0.99
     end = r["parameter_error"]["end"]
     assert end["camera_rotation_deg"] < 0.05 and end["camera_translation_mm"] < 0.5
+
+
+def test_recorded_experiment_reads_back_with_the_same_metrics(tmp_path):
+    from controller.recording import Recorder, read_run
+
+    rec = Recorder(directory=tmp_path, run_id="exp")
+    r = run_experiment(ExperimentConfig(controller="adaptive", duration=3, seed=2, keep_series=False), recorder=rec)
+    run = read_run(tmp_path / "exp.mcap")
+    ticks = int(3 * 250)
+    assert run.complete
+    assert run.counts["/joint_states"] == ticks and run.counts["/fov_metrics"] == ticks
+    assert abs(run.counts["/tip/pose_true"] - ticks / 5) <= 0.01 * ticks / 5
+    assert abs(run.counts["/params"] - r["adaptation_updates"]) <= 1
+    for key in ("duration_ratio", "max_deviation_deg", "estimated_fov_kept", "collisions", "qp_failures"):
+        assert run.metrics[key] == pytest.approx(r[key]), key
+    out = subprocess.run([sys.executable, "-m", "controller.cli", "runs", "--dir", str(tmp_path), "show", "exp"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "duration_ratio" in out.stdout and "estimated_fov_kept" in out.stdout
