@@ -29,6 +29,7 @@ import numpy as np
 from controller.bus.messages import MODES, ValidationError, number, parse_object, string, vector
 
 MAX_POINTS = 100_000
+MAX_COMMAND_BYTES = 16 * 1024 * 1024  # a command payload larger than this is rejected unparsed
 MAX_TIP_SPEED = 0.02  # m/s, finite-difference check on the trajectory
 MAX_TIP_ACCEL = 0.05  # m/s², finite-difference check on the trajectory
 MAX_TELEOP_SPEED = 0.01  # m/s, teleop linear velocity is clamped to this magnitude
@@ -261,10 +262,12 @@ def parse_command(name: str, payload: bytes | str | dict, workspace: Workspace =
     """Validate one command completely; raises :class:`ValidationError` (field, limit)."""
     if name not in COMMAND_NAMES:
         raise ValidationError("command", f"unknown command {name!r}; expected one of {list(COMMAND_NAMES)}")
+    if isinstance(payload, (bytes, bytearray, str)) and len(payload) > MAX_COMMAND_BYTES:
+        raise ValidationError("payload", f"{len(payload)} bytes exceed the limit of {MAX_COMMAND_BYTES} bytes")
     d = parse_object(payload, f"fovcam.cmd.{name}")
     if name == "load_trajectory":
         if "csv" in d and d["csv"] is not None:
-            traj = Trajectory.from_csv(string(d, "csv", max_len=64 * 1024 * 1024))
+            traj = Trajectory.from_csv(string(d, "csv", max_len=MAX_COMMAND_BYTES))
         else:
             t = vector(d, "t", None)
             pos = d.get("position")

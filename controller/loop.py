@@ -52,7 +52,7 @@ class ControlLoop:
         self.motion, self.mode = Motion(), getattr(core, "mode", "kinematic")
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
         self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
-        self.tick = self.overruns = self.event_seq = 0
+        self.tick = self.overruns = self.event_seq = self.commands_rejected = 0
         self.period_s, self._last_start = 0.0, None
         self.lateness: collections.deque[float] = collections.deque(maxlen=int(rate_hz))
         self.last_q_dot = np.zeros(n)
@@ -98,8 +98,11 @@ class ControlLoop:
         (``load_trajectory`` then ``start``) validate against each other; the loop sees it at the
         top of its next tick, where the side effects (events, core, recording) are applied.
         """
-        name = self.keys.command_name(key_or_name) if "/" in key_or_name else key_or_name
         try:
+            try:
+                name = self.keys.command_name(key_or_name) if "/" in key_or_name else key_or_name
+            except ValueError as e:
+                raise ValidationError("command", str(e)) from None
             cmd = parse_command(name, payload, self.workspace)
             with self._cmd_lock:
                 self.motion.check(cmd, self._estop_view)
@@ -110,7 +113,12 @@ class ControlLoop:
                     self._estop_view = False
                 self.inbox.put((cmd, self.motion.apply(cmd)))
         except ValidationError as e:
+            self.commands_rejected += 1
             return Reply.reject(e)
+        except Exception as e:  # noqa: BLE001 - a validator bug must not lose the count or the reply
+            self.commands_rejected += 1
+            log.exception("command %s: validation raised", key_or_name)
+            return Reply(False, f"internal error: {type(e).__name__}: {e}")
         data = {"points": len(cmd.trajectory), "duration_s": cmd.trajectory.duration} if cmd.trajectory else {}
         return Reply(True, "; ".join(cmd.notes), data)
 

@@ -22,6 +22,7 @@ import numpy as np
 DEADMAN_S = 0.100  # no teleop message for this long -> zero teleop velocity
 STALE_MEASUREMENT_S = 0.25  # a tracker result older than this is not used for adaptation
 MIN_CONFIDENCE = 0.5  # tracker confidence below this pauses adaptation
+PIXEL_LIMIT = (960.0, 540.0)  # |u|, |v| of a centre-adjusted pixel inside the 1920x1080 image [px]
 
 
 @dataclass
@@ -47,8 +48,10 @@ class Supervisor:
     qp_failures: int = 0
     clamped: int = 0
     limit_stops: int = 0
+    pixel_limit: tuple[float, float] = PIXEL_LIMIT
     adaptation_paused: dict[str, int] = field(default_factory=lambda: {"missing": 0, "stale": 0, "invisible": 0,
-                                                                       "low_confidence": 0, "repeated": 0})
+                                                                       "low_confidence": 0, "repeated": 0,
+                                                                       "stalled": 0, "invalid": 0})
     _faulted: bool = False
     _teleop_v: np.ndarray | None = None
     _teleop_t: float = -np.inf
@@ -99,31 +102,38 @@ class Supervisor:
 
     # -------------------------------------------------------------------- measurement gate
     def gate_measurement(self, result, frame_t: float | None, now: float):
-        """Return ``result`` if it is new, fresh, visible and confident, else None (counted by reason)."""
+        """Return ``result`` if it is new, fresh, visible, valid and confident, else None (counted by reason).
+
+        ``repeated``: the frame was seen already; ``stalled``: the same, and it is older than
+        ``stale_measurement_s`` (the camera/tracker stopped delivering); ``invalid``: a non-finite
+        pixel or one outside the image (a tracker returning garbage).
+        """
         reason = None
         if result is None or frame_t is None:
             reason = "missing"
         elif self._last_frame_t is not None and frame_t <= self._last_frame_t:
-            reason = "repeated"
+            reason = "stalled" if now - frame_t > self.stale_measurement_s else "repeated"
         elif now - frame_t > self.stale_measurement_s:
             reason = "stale"
         elif not getattr(result, "visible", False):
             reason = "invisible"
+        elif not _pixel_ok(result, self.pixel_limit):
+            reason = "invalid"
         elif not getattr(result, "confidence", 0.0) >= self.min_confidence:
             reason = "low_confidence"
         if reason is None:
             self._last_frame_t = frame_t
             return result
-        if reason not in ("missing", "repeated"):
+        if reason not in ("missing", "repeated", "stalled"):
             self._last_frame_t = frame_t
         self.adaptation_paused[reason] += 1
         return None
 
     @property
     def adaptation_paused_total(self) -> int:
-        """Ticks with a new but unusable measurement (stale, invisible, low confidence)."""
+        """Ticks with an unusable measurement: stale, stalled, invisible, invalid, low confidence."""
         p = self.adaptation_paused
-        return p["stale"] + p["invisible"] + p["low_confidence"]
+        return p["stale"] + p["stalled"] + p["invisible"] + p["invalid"] + p["low_confidence"]
 
     # -------------------------------------------------------------------- output filter
     def filter(self, q: np.ndarray, q_dot, status: str = "ok") -> tuple[np.ndarray, SupervisorEvent | None]:
@@ -163,3 +173,12 @@ class Supervisor:
         hi = np.maximum(0.0, (self.q_max - q) / self.dt)
         v = np.where(stop, 0.0, np.clip(v, lo, hi))
         return v, ev
+
+
+def _pixel_ok(result, limit: tuple[float, float]) -> bool:
+    """A finite (u, v) inside ``|u| <= limit[0]``, ``|v| <= limit[1]``."""
+    try:
+        u, v = float(result.u), float(result.v)
+    except (AttributeError, TypeError, ValueError):
+        return False
+    return bool(np.isfinite(u) and np.isfinite(v) and abs(u) <= limit[0] and abs(v) <= limit[1])

@@ -30,7 +30,7 @@ from controller.scenario import Scenario, initial_configuration
 from controller.trajectory import Trajectory
 
 __all__ = ["SimWorld", "SimCore", "SimDriver", "OracleTrackerSource", "make_sim_core", "make_sim_driver",
-           "make_sim_sources", "world"]
+           "make_sim_sources", "world", "TRACKER_FAULT_ENV"]
 
 
 class SimWorld:
@@ -92,17 +92,47 @@ class _Tip:
         self.u, self.v, self.confidence, self.visible = u, v, confidence, visible
 
 
+TRACKER_FAULT_ENV = "FOVCAM_SIM_TRACKER_FAULT_FILE"
+_GARBAGE = ((float("nan"), 0.0), (1e9, -1e9), (float("inf"), 3.0), (5000.0, 0.0))
+
+
 class OracleTrackerSource:
-    """Tracker stand-in: the true tip projected through the true camera at ``rate_hz`` of sim time."""
+    """Tracker stand-in: the true tip projected through the true camera at ``rate_hz`` of sim time.
+
+    Fault injection (tests only): if ``$FOVCAM_SIM_TRACKER_FAULT_FILE`` names a file, its content is
+    re-read every 20 ms: ``stall`` delivers no new frame, ``garbage`` delivers frames whose pixel is
+    non-finite or off the image (visible, confidence 1); anything else (or no file) is normal.
+    """
 
     def __init__(self, driver: SimDriver, rate_hz: float = 32.0):
         self.driver, self.period = driver, 1.0 / rate_hz
         self._next, self._latest = 0.0, (None, None)
+        self._fault_file = os.environ.get(TRACKER_FAULT_ENV) or None
+        self._fault, self._fault_check, self._garbage_i = "", 0.0, 0
+
+    def _fault_mode(self) -> str:
+        now = time.monotonic()
+        if self._fault_file is not None and now >= self._fault_check:
+            self._fault_check = now + 0.02
+            try:
+                with open(self._fault_file) as f:
+                    self._fault = f.read().strip()
+            except OSError:
+                self._fault = ""
+        return self._fault
 
     def latest(self):
         sim = self.driver.sim
+        fault = self._fault_mode() if self._fault_file is not None else ""
+        if fault == "stall":
+            return self._latest
         if sim.t >= self._next:
             self._next = sim.t + self.period
+            if fault == "garbage":
+                u, v = _GARBAGE[self._garbage_i % len(_GARBAGE)]
+                self._garbage_i += 1
+                self._latest = (_Tip(u, v, 1.0, True), sim.t)
+                return self._latest
             res = oracle_tracker(sim.true_model())
             tip = _Tip(0.0, 0.0, 0.0, False) if res is None else _Tip(res[0], res[1], res[2], True)
             self._latest = (tip, sim.t)

@@ -48,7 +48,8 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
         focus_distance_m=_num(m.get("focus_distance_m")), in_fov=None if in_fov is None else bool(in_fov),
         fov_ratio_so_far=loop._fov[0] / loop._fov[1] if loop._fov[1] else None, period_s=loop.period_s,
         lateness_p99_s=lat[int(0.99 * (len(lat) - 1))] if lat else 0.0, overruns=loop.overruns,
-        qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total, tick=loop.tick)
+        qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total, tick=loop.tick,
+        commands_rejected=loop.commands_rejected)
     loop.last_state = state
     if pubs:  # attachment: publish time, int64 little-endian Unix ns (latency monitoring)
         pubs["state"].put(state, attachment=time.time_ns().to_bytes(8, "little", signed=True))

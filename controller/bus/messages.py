@@ -41,6 +41,8 @@ def parse_object(payload: bytes | str | dict, schema: str, version: int = SCHEMA
             d = json.loads(payload)
         except (ValueError, UnicodeDecodeError) as e:
             raise ValidationError("payload", f"not valid JSON ({e})") from None
+        except RecursionError:
+            raise ValidationError("payload", "JSON nested too deeply") from None
     if not isinstance(d, dict):
         raise ValidationError("payload", f"must be a JSON object, got {type(d).__name__}")
     if d.get("schema") != schema:
@@ -159,7 +161,8 @@ class State(_Message):
 
     ``tip_position_true``/``in_fov`` exist only in simulation (None on hardware). ``camera_pose``
     is a unit dual quaternion in vec8 order. ``period_s`` is the measured tick period, ``lateness_p99_s``
-    the 99th percentile tick start lateness over the last second; counters are totals since start.
+    the 99th percentile tick start lateness over the last second; counters are totals since start
+    (``commands_rejected``: ``cmd/**`` queries answered ``accepted: false``, malformed ones included).
     """
 
     SCHEMA: ClassVar[str] = "fovcam.state"
@@ -184,6 +187,7 @@ class State(_Message):
     qp_failures: int = 0
     adaptation_paused: int = 0
     tick: int = 0
+    commands_rejected: int = 0
 
     @classmethod
     def _from(cls, d: dict) -> State:
@@ -202,6 +206,7 @@ class State(_Message):
             period_s=number(d, "period_s", lo=0.0), lateness_p99_s=number(d, "lateness_p99_s"),
             overruns=integer(d, "overruns", lo=0), qp_failures=integer(d, "qp_failures", lo=0),
             adaptation_paused=integer(d, "adaptation_paused", lo=0), tick=integer(d, "tick", lo=0),
+            commands_rejected=integer(d, "commands_rejected", lo=0, optional=True) or 0,
         )
 
 
