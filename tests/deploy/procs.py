@@ -89,7 +89,10 @@ class Observer:
 
     def _on_event(self, s) -> None:
         with self.lock:
-            self.events.append(json.loads(s.payload.to_bytes()))
+            try:
+                self.events.append(json.loads(s.payload.to_bytes()))
+            except ValueError:
+                self.bad += 1
 
     def _on_alive(self, s) -> None:
         with self.lock:
