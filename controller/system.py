@@ -178,11 +178,11 @@ class SimCore:
         self._last_t = t
         ctrl = self.ctrl
         updated = False
-        if self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible:
+        if (self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible
+                and frame_t > ctrl.last_frame_t):
+            ctrl.last_frame_t = frame_t
             m = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t, self._q_at(frame_t))
-            if m.frame_t > ctrl.last_frame_t:
-                ctrl.last_frame_t = m.frame_t
-                updated = ctrl.adapt(t, q, m)
+            updated = ctrl.adapt(t, q, m)
         model = evaluate_model(self.w.platform, q, ctrl.a_hat)
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
         if tip_target is not None:
