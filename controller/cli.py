@@ -15,6 +15,8 @@ SUBCOMMANDS: list[str] = [
     "controller.experiment_cli",
     "controller.controller_cli",
     "controller.runs_cli",
+    "server.cli",
+    "server.up",
 ]
 
 

@@ -126,6 +126,22 @@ def vector(d: dict, name: str, n: int | None, *, optional: bool = False) -> list
     return [float(x) for x in xs]
 
 
+def matrix(d: dict, name: str, rows: int, cols: int, *, optional: bool = False) -> list[list[float]] | None:
+    """A ``rows`` × ``cols`` array of finite numbers (list of lists)."""
+    if name not in d or d[name] is None:
+        if optional:
+            return None
+        raise ValidationError(name, "required array is missing")
+    xs = d[name]
+    if not isinstance(xs, list) or len(xs) != rows:
+        raise ValidationError(name, f"must be an array of {rows} rows, got "
+                                    f"{len(xs) if isinstance(xs, list) else type(xs).__name__}")
+    return [vector({f"{name}[{i}]": r}, f"{name}[{i}]", cols) for i, r in enumerate(xs)]
+
+
+N_FRAMES = 20  # per model: R1 base, R1 frames after joints 1..8, R1 effector (drill tip), same for R2
+
+
 def _listify(x: Any) -> Any:
     if hasattr(x, "tolist"):
         return x.tolist()
@@ -160,6 +176,15 @@ class State(_Message):
     ``tip_position_true``/``in_fov`` exist only in simulation (None on hardware). ``camera_pose``
     is a unit dual quaternion in vec8 order. ``period_s`` is the measured tick period, ``lateness_p99_s``
     the 99th percentile tick start lateness over the last second; counters are totals since start.
+
+    Optional console fields (additive, all None when the core does not provide them):
+    ``frames_true`` / ``frames_est`` (20, 8): unit dual quaternions (vec8) in the world frame of
+    R1's base, R1's frames after joints 1..8, R1's effector (drill tip), then the same 10 for R2
+    (effector = camera frame, optical axis −k), for the true (sim only) and estimated models;
+    ``camera_pose_true`` (8,) sim only; ``angle_to_axis_true_deg`` sim only;
+    ``measurement_error_deg`` angle between measured and predicted camera→tip lines;
+    ``tip_pixel_est`` / ``tip_pixel_true`` (2,) centre-adjusted pixel (u, v) [px] of the tip
+    projected with the estimated / true (sim only) model, full-resolution (1920×1080) pixels.
     """
 
     SCHEMA: ClassVar[str] = "fovcam.state"
@@ -184,6 +209,13 @@ class State(_Message):
     qp_failures: int = 0
     adaptation_paused: int = 0
     tick: int = 0
+    frames_true: list[list[float]] | None = None
+    frames_est: list[list[float]] | None = None
+    camera_pose_true: list[float] | None = None
+    angle_to_axis_true_deg: float | None = None
+    measurement_error_deg: float | None = None
+    tip_pixel_est: list[float] | None = None
+    tip_pixel_true: list[float] | None = None
 
     @classmethod
     def _from(cls, d: dict) -> State:
@@ -202,6 +234,13 @@ class State(_Message):
             period_s=number(d, "period_s", lo=0.0), lateness_p99_s=number(d, "lateness_p99_s"),
             overruns=integer(d, "overruns", lo=0), qp_failures=integer(d, "qp_failures", lo=0),
             adaptation_paused=integer(d, "adaptation_paused", lo=0), tick=integer(d, "tick", lo=0),
+            frames_true=matrix(d, "frames_true", N_FRAMES, 8, optional=True),
+            frames_est=matrix(d, "frames_est", N_FRAMES, 8, optional=True),
+            camera_pose_true=vector(d, "camera_pose_true", 8, optional=True),
+            angle_to_axis_true_deg=number(d, "angle_to_axis_true_deg", optional=True),
+            measurement_error_deg=number(d, "measurement_error_deg", optional=True),
+            tip_pixel_est=vector(d, "tip_pixel_est", 2, optional=True),
+            tip_pixel_true=vector(d, "tip_pixel_true", 2, optional=True),
         )
 
 
@@ -309,6 +348,7 @@ __all__ = [
     "ValidationError",
     "asdict",
     "camera_attachment",
+    "matrix",
     "parse_camera_attachment",
     "parse_object",
 ]

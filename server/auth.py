@@ -1,0 +1,144 @@
+"""Bearer-token auth with roles, cookie login for the browser, and the single operator lease.
+
+Roles, weakest first: ``viewer`` (read-only), ``operator`` (commands; motion commands need the
+lease), ``admin`` (operator + may break someone else's lease). Tokens come from
+``FOVCAM_TOKENS_FILE`` (JSON ``[{"token": "...", "role": "viewer", "name": "alice"}, ...]``) and/or
+``FOVCAM_OPERATOR_TOKEN`` / ``FOVCAM_VIEWER_TOKEN`` / ``FOVCAM_ADMIN_TOKEN``. A request presents
+``Authorization: Bearer <token>`` or the HttpOnly cookie :data:`COOKIE` (set by ``GET /?token=``
+or ``POST /api/v1/login``); the cookie is what ``<img>`` MJPEG, WebSockets and ``/viser/`` use.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import threading
+import time
+from dataclasses import dataclass
+
+from fastapi import HTTPException, Request, WebSocket
+
+ROLES = ("viewer", "operator", "admin")
+COOKIE = "fovcam_token"
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who is calling: ``name`` (lease identity) and ``role``."""
+
+    name: str
+    role: str
+
+    def at_least(self, role: str) -> bool:
+        return ROLES.index(self.role) >= ROLES.index(role)
+
+
+def load_tokens(env: dict | None = None) -> dict[str, tuple[str, str]]:
+    """token -> (role, name) from the token file and the environment variables."""
+    env = os.environ if env is None else env
+    out: dict[str, tuple[str, str]] = {}
+    path = env.get("FOVCAM_TOKENS_FILE")
+    if path:
+        for i, e in enumerate(json.loads(open(path).read())):
+            role = e.get("role")
+            if role not in ROLES or not isinstance(e.get("token"), str) or len(e["token"]) < 16:
+                raise ValueError(f"{path}[{i}]: need token (>= 16 chars) and role in {ROLES}")
+            out[e["token"]] = (role, str(e.get("name") or f"{role}-{i}"))
+    for role in ROLES:
+        tok = env.get(f"FOVCAM_{role.upper()}_TOKEN")
+        if tok:
+            out[tok] = (role, role)
+    return out
+
+
+class TokenAuth:
+    """Constant-time lookup of presented tokens."""
+
+    def __init__(self, tokens: dict[str, tuple[str, str]]):
+        self.tokens = dict(tokens)
+
+    def check(self, token: str | None) -> Principal | None:
+        if not token:
+            return None
+        for known, (role, name) in self.tokens.items():
+            if secrets.compare_digest(known.encode(), token.encode()):
+                return Principal(name, role)
+        return None
+
+    def from_conn(self, conn: Request | WebSocket) -> Principal | None:
+        h = conn.headers.get("authorization", "")
+        token = h[7:].strip() if h.lower().startswith("bearer ") else conn.cookies.get(COOKIE)
+        return self.check(token)
+
+
+class Lease:
+    """The one operator lease: held by a name until released or ``ttl_s`` [s] without renewal."""
+
+    def __init__(self, ttl_s: float):
+        self.ttl_s = ttl_s
+        self.holder: str | None = None
+        self.expires = 0.0
+        self._lock = threading.Lock()
+
+    def current(self) -> str | None:
+        with self._lock:
+            if self.holder is not None and time.monotonic() > self.expires:
+                self.holder = None
+            return self.holder
+
+    def acquire(self, who: Principal, force: bool = False) -> tuple[bool, str | None]:
+        """Take or renew; returns (ok, holder). ``force`` (admin only) breaks another's lease."""
+        holder = self.current()
+        with self._lock:
+            if holder not in (None, who.name) and not (force and who.at_least("admin")):
+                return False, holder
+            self.holder, self.expires = who.name, time.monotonic() + self.ttl_s
+            return True, who.name
+
+    def renew(self, who: Principal) -> None:
+        with self._lock:
+            if self.holder == who.name:
+                self.expires = time.monotonic() + self.ttl_s
+
+    def release(self, who: Principal) -> bool:
+        holder = self.current()
+        with self._lock:
+            if holder is not None and (holder == who.name or who.at_least("admin")):
+                self.holder = None
+                return True
+            return False
+
+    def info(self) -> dict:
+        holder = self.current()
+        return {"holder": holder, "expires_in_s": max(0.0, self.expires - time.monotonic()) if holder else None}
+
+
+# ---------------------------------------------------------------- FastAPI dependencies
+def principal(request: Request) -> Principal:
+    """Any valid token (viewer and up); 401 otherwise."""
+    p = request.app.state.auth.from_conn(request)
+    if p is None:
+        raise HTTPException(401, "missing or invalid token (Authorization: Bearer <token> or login cookie)",
+                            headers={"WWW-Authenticate": "Bearer"})
+    return p
+
+
+def operator(request: Request) -> Principal:
+    """Role operator or admin; 401 without a token, 403 for viewers."""
+    p = principal(request)
+    if not p.at_least("operator"):
+        raise HTTPException(403, f"role {p.role!r} is read-only: this needs role 'operator'")
+    return p
+
+
+def lease_holder(request: Request) -> Principal:
+    """An operator who holds the lease (renewed by this call); 409 when someone else holds it."""
+    p = operator(request)
+    lease: Lease = request.app.state.lease
+    holder = lease.current()
+    if holder != p.name:
+        raise HTTPException(409, f"lease: held by {holder!r}" if holder else
+                            "lease: not held; take it with POST /api/v1/lease first")
+    lease.renew(p)
+    return p

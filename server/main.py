@@ -1,0 +1,80 @@
+"""App factory: ``create_app(settings)`` wires the store, the Zenoh bridge, the viser scene, the
+telemetry pump, the API under ``/api/v1`` (OpenAPI docs at ``/api/v1/docs``), ``/viser/`` and the
+static console at ``/``. Single worker only (viser lives in this process)."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+
+from fastapi import FastAPI, Request
+from fastapi.responses import FileResponse, RedirectResponse
+from fastapi.staticfiles import StaticFiles
+
+from server import telemetry
+from server.auth import COOKIE, Lease, TokenAuth, load_tokens
+from server.bridge import Bridge
+from server.routes import api_router
+from server.settings import Settings
+from server.store import FrameHub, StateStore
+from server.trajectories import TrajectoryStore
+from server.viser_proxy import router as viser_router
+
+log = logging.getLogger(__name__)
+
+
+def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None) -> FastAPI:
+    """Build the console app. ``bridge`` lets tests inject a fake; default opens Zenoh at startup."""
+    settings = settings or Settings()
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):
+        st = app.state
+        st.frames.bind(asyncio.get_running_loop())
+        if st.bridge is None:
+            st.bridge = Bridge(settings, st.store, st.frames)
+            await asyncio.to_thread(st.bridge.open)
+        if settings.enable_viser:
+            from server.scene import Scene
+
+            st.scene = await asyncio.to_thread(Scene, st.store, st.frames, settings.scene_hz,
+                                               settings.frustum_image_hz, settings.viser_port)
+        pump = asyncio.create_task(telemetry.pump(app))
+        log.info("console up: system %s, controller %s", settings.system, settings.zenoh_config or
+                 settings.zenoh_endpoint)
+        try:
+            yield
+        finally:
+            pump.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await pump
+            if st.scene is not None:
+                await asyncio.to_thread(st.scene.stop)
+            await asyncio.to_thread(st.bridge.close)
+
+    app = FastAPI(title="fovcam console", version="1", lifespan=lifespan, docs_url="/api/v1/docs",
+                  openapi_url="/api/v1/openapi.json", redoc_url=None)
+    st = app.state
+    st.settings = settings
+    st.auth = TokenAuth(settings.tokens if settings.tokens is not None else load_tokens())
+    st.lease = Lease(settings.lease_ttl_s)
+    st.store, st.frames = StateStore(), FrameHub()
+    st.bridge, st.scene = bridge, None
+    st.hub, st.run_ratio = telemetry.TelemetryHub(), telemetry.RunRatio()
+    st.trajectories = TrajectoryStore()
+    app.include_router(api_router)
+    app.include_router(viser_router)
+    static = settings.static_dir
+
+    @app.get("/", include_in_schema=False)
+    def index(request: Request, token: str | None = None):
+        if token is not None:  # one-time login link: set the cookie, drop the token from the URL
+            r = RedirectResponse("/", status_code=303)
+            if st.auth.check(token) is not None:
+                r.set_cookie(COOKIE, token, httponly=True, samesite="strict", path="/")
+            return r
+        return FileResponse(static / "index.html", headers={"Cache-Control": "no-store"})
+
+    app.mount("/static", StaticFiles(directory=static), name="static")
+    return app

@@ -1,0 +1,11 @@
+"""HTTP routes under ``/api/v1``: one router per resource."""
+
+from fastapi import APIRouter
+
+from server.routes import commands, monitor, runs, stream
+
+api_router = APIRouter(prefix="/api/v1")
+for _m in (monitor, commands, stream, runs):
+    api_router.include_router(_m.router)
+
+__all__ = ["api_router"]

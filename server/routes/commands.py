@@ -1,0 +1,167 @@
+"""Mutating routes. Roles: ``POST /estop`` any operator (no lease needed); trajectory upload any
+operator; everything that moves the robot or changes its mode needs the lease. Commands are Zenoh
+queries to ``fovcam/<system>/cmd/<name>``: the controller's reply is returned (200 accepted,
+409 rejected with its reason, 503 no reply). Bad input is 4xx with ``detail`` naming field + limit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Request
+
+from controller.bus.messages import ValidationError
+from controller.commands import payload
+from server import trajectories as tj
+from server.auth import Principal, lease_holder, operator, principal
+from server.schemas import CommandResult, LeaseInfo, ModeBody, TeleopBody, TrajectoryOut
+
+router = APIRouter(tags=["commands"])
+Operator = Annotated[Principal, Depends(operator)]
+Holder = Annotated[Principal, Depends(lease_holder)]
+Viewer = Annotated[Principal, Depends(principal)]
+
+
+async def send(request: Request, name: str, **fields) -> CommandResult:
+    """Query the controller; raise 409/503 on rejection / no reply."""
+    reply = await asyncio.to_thread(request.app.state.bridge.command, name, payload(name, **fields))
+    if not reply.accepted:
+        no_reply = reply.reason.startswith("no reply") or "no Zenoh session" in reply.reason
+        raise HTTPException(503 if no_reply else 409, f"{name}: {reply.reason}")
+    return CommandResult(command=name, accepted=True, reason=reply.reason, data=reply.data)
+
+
+def _bad(e: ValidationError) -> HTTPException:
+    return HTTPException(422, {"field": e.field, "reason": e.reason, "message": str(e)})
+
+
+UPLOAD_DOC = {"requestBody": {"required": True, "content": {
+    "application/json": {"schema": {"type": "object", "required": ["t", "position"], "properties": {
+        "t": {"type": "array", "items": {"type": "number"}, "description": "times [s], strictly increasing"},
+        "position": {"type": "array", "items": {"type": "array", "items": {"type": "number"}},
+                     "description": "tip positions [m], (N, 3)"},
+        "orientation": {"type": "array", "description": "optional unit quaternions (qw, qx, qy, qz), (N, 4)"},
+        "name": {"type": "string"}}}},
+    "text/csv": {"schema": {"type": "string", "description": "rows t,x,y,z[,qw,qx,qy,qz], optional header"}},
+    "multipart/form-data": {"schema": {"type": "object", "properties": {
+        "file": {"type": "string", "format": "binary"}}}}}}}
+
+
+@router.post("/trajectories", response_model=TrajectoryOut, status_code=201, openapi_extra=UPLOAD_DOC,
+             summary="Upload and validate a tip trajectory (JSON, CSV body or CSV file upload)")
+async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
+    limit = request.app.state.settings.max_body_bytes
+    if int(request.headers.get("content-length") or 0) > limit:
+        raise HTTPException(413, f"body: larger than the limit of {limit} bytes")
+    ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    name = "upload"
+    try:
+        if ctype == "application/json":
+            body = await request.body()
+            try:
+                d = json.loads(body)
+            except ValueError as e:
+                raise ValidationError("body", f"not valid JSON ({e})") from None
+            name = str(d.get("name") or name) if isinstance(d, dict) else name
+            traj = await asyncio.to_thread(tj.from_json, d)
+        elif ctype in ("text/csv", "text/plain"):
+            traj = await asyncio.to_thread(tj.from_csv, (await request.body()).decode("utf-8", "replace"))
+        elif ctype == "multipart/form-data":
+            form = await request.form(max_files=1, max_fields=4, max_part_size=limit)
+            f = form.get("file")
+            if f is None or isinstance(f, str):
+                raise ValidationError("file", "multipart upload needs a 'file' part with the CSV")
+            name = f.filename or name
+            traj = await asyncio.to_thread(tj.from_csv, (await f.read()).decode("utf-8", "replace"))
+        else:
+            raise HTTPException(415, f"content-type: {ctype or 'missing'!r} not accepted; use application/json, "
+                                     "text/csv or multipart/form-data (field 'file')")
+    except ValidationError as e:
+        raise _bad(e) from None
+    e = request.app.state.trajectories.add(traj, name, who.name)
+    return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
+
+
+@router.get("/trajectories/{tid}", response_model=TrajectoryOut, summary="A validated trajectory's preview")
+def get_trajectory(tid: str, request: Request, _: Viewer) -> TrajectoryOut:
+    e = request.app.state.trajectories.get(tid)
+    if e is None:
+        raise HTTPException(404, f"trajectory {tid!r} not found")
+    return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
+
+
+@router.post("/trajectories/{tid}/start", response_model=CommandResult,
+             summary="Load the trajectory into the controller and start it (needs the lease)")
+async def start_trajectory(tid: str, request: Request, _: Holder) -> CommandResult:
+    e = request.app.state.trajectories.get(tid)
+    if e is None:
+        raise HTTPException(404, f"trajectory {tid!r} not found")
+    traj = e["trajectory"]
+    load = traj.to_payload()
+    load.pop("schema"), load.pop("version")
+    loaded = await send(request, "load_trajectory", **load)
+    res = await send(request, "start")
+    res.data = {**loaded.data, **res.data, "trajectory_id": tid}
+    scene = request.app.state.scene
+    if scene is not None:
+        scene.set_planned(traj.position)
+    return res
+
+
+@router.post("/motion/pause", response_model=CommandResult, summary="Pause the running trajectory")
+async def pause(request: Request, _: Holder) -> CommandResult:
+    return await send(request, "pause")
+
+
+@router.post("/motion/resume", response_model=CommandResult, summary="Resume a paused trajectory")
+async def resume(request: Request, _: Holder) -> CommandResult:
+    return await send(request, "resume")
+
+
+@router.post("/motion/stop", response_model=CommandResult, summary="Stop: hold the tip, rewind, close the run")
+async def stop(request: Request, _: Holder) -> CommandResult:
+    return await send(request, "stop")
+
+
+@router.post("/mode", response_model=CommandResult, summary="Switch kinematic / adaptive control")
+async def set_mode(body: ModeBody, request: Request, _: Holder) -> CommandResult:
+    return await send(request, "mode", mode=body.mode)
+
+
+@router.post("/estimate/reset", response_model=CommandResult, summary="Reset a_hat to the nominal model")
+async def reset_estimate(request: Request, _: Holder) -> CommandResult:
+    return await send(request, "reset_estimate")
+
+
+@router.post("/teleop", response_model=CommandResult,
+             summary="One teleop velocity sample (the controller stops after 100 ms without one)")
+async def teleop(body: TeleopBody, request: Request, _: Holder) -> CommandResult:
+    return await send(request, "teleop", linear=body.linear, angular=body.angular or [0.0, 0.0, 0.0])
+
+
+@router.post("/estop", response_model=CommandResult, summary="Emergency stop (any operator, lease or not)")
+async def estop(request: Request, _: Operator) -> CommandResult:
+    return await send(request, "estop")
+
+
+@router.post("/estop/reset", response_model=CommandResult, summary="Release the latched e-stop (needs the lease)")
+async def estop_reset(request: Request, _: Holder) -> CommandResult:
+    return await send(request, "estop_reset")
+
+
+@router.post("/lease", response_model=LeaseInfo, summary="Take (or renew) the operator lease; 409 if held")
+def take_lease(request: Request, who: Operator, force: bool = False) -> LeaseInfo:
+    ok, holder = request.app.state.lease.acquire(who, force=force)
+    if not ok:
+        raise HTTPException(409, f"lease: held by {holder!r}" + ("" if who.at_least("admin") else
+                                                                 " (an admin may force it)"))
+    return LeaseInfo(**request.app.state.lease.info(), you=who.name)
+
+
+@router.delete("/lease", response_model=LeaseInfo, summary="Release the operator lease")
+def release_lease(request: Request, who: Operator) -> LeaseInfo:
+    if not request.app.state.lease.release(who):
+        raise HTTPException(409, f"lease: not held by you (holder {request.app.state.lease.current()!r})")
+    return LeaseInfo(**request.app.state.lease.info(), you=who.name)

@@ -1,0 +1,113 @@
+"""Streams: MJPEG camera (latest frame wins), the latest JPEG, and the telemetry/teleop WebSocket.
+
+WebSocket ``/api/v1/ws`` (cookie or ``Authorization: Bearer``): the server pushes one JSON
+``telemetry`` message per 1/telemetry_hz s (≤ 30 Hz). The client may send
+``{"type": "teleop", "linear": [vx, vy, vz] [m/s], "angular": [wx, wy, wz] [rad/s]}`` (lease holder
+only; forwarded to the controller, whose 100 ms deadman stops motion when they stop),
+``{"type": "estop"}`` (any operator) and ``{"type": "ping"}`` (renews the caller's lease).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi.responses import Response, StreamingResponse
+
+from controller.commands import payload
+from server.auth import Principal, principal
+
+log = logging.getLogger(__name__)
+router = APIRouter(tags=["streams"])
+Viewer = Annotated[Principal, Depends(principal)]
+BOUNDARY = "fovcamframe"
+
+
+@router.get("/camera.mjpeg", summary="Camera as MJPEG (multipart/x-mixed-replace), newest frame wins",
+            response_class=StreamingResponse)
+async def camera_mjpeg(request: Request, _: Viewer) -> StreamingResponse:
+    frames = request.app.state.frames
+
+    async def gen():
+        seq = -1
+        while True:
+            if not await frames.wait_new(seq, 2.0):
+                if await request.is_disconnected():
+                    return
+                continue
+            jpg, seq = frames.jpeg, frames.seq
+            yield (b"--" + BOUNDARY.encode() + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                   + str(len(jpg)).encode() + b"\r\n\r\n" + jpg + b"\r\n")
+
+    return StreamingResponse(gen(), media_type=f"multipart/x-mixed-replace; boundary={BOUNDARY}",
+                             headers={"Cache-Control": "no-store"})
+
+
+@router.get("/camera/latest.jpg", summary="The newest camera frame as one JPEG")
+def camera_latest(request: Request, _: Viewer) -> Response:
+    fr = request.app.state.frames
+    if fr.jpeg is None:
+        raise HTTPException(404, "camera: no frame received yet")
+    return Response(fr.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store",
+                                                               "X-Frame-Seq": str(fr.seq)})
+
+
+@router.websocket("/ws")
+async def telemetry_ws(ws: WebSocket):
+    app = ws.app
+    who = app.state.auth.from_conn(ws)
+    if who is None:
+        await ws.close(code=1008)
+        return
+    await ws.accept()
+    q = app.state.hub.add()
+    pending: set[asyncio.Task] = set()
+
+    async def sender():
+        while True:
+            await ws.send_text(await q.get())
+
+    async def command(name: str, **fields):
+        reply = await asyncio.to_thread(app.state.bridge.command, name, payload(name, **fields))
+        if not reply.accepted:
+            await ws.send_text(json.dumps({"type": "error", "command": name, "reason": reply.reason}))
+
+    send_task = asyncio.create_task(sender())
+    try:
+        while True:
+            raw = await ws.receive_text()
+            try:
+                msg = json.loads(raw)
+                kind = msg.get("type")
+            except (ValueError, AttributeError):
+                await ws.send_text(json.dumps({"type": "error", "reason": "message: not a JSON object"}))
+                continue
+            lease = app.state.lease
+            if kind == "ping":
+                lease.renew(who)
+            elif kind == "estop" and who.at_least("operator"):
+                t = asyncio.create_task(command("estop"))
+                pending.add(t)
+                t.add_done_callback(pending.discard)
+            elif kind == "teleop":
+                if lease.current() != who.name:
+                    await ws.send_text(json.dumps({"type": "error", "command": "teleop",
+                                                   "reason": "lease: teleop needs the operator lease"}))
+                    continue
+                lease.renew(who)
+                lin, ang = msg.get("linear"), msg.get("angular") or [0.0, 0.0, 0.0]
+                if len(pending) < 4:  # never queue stale teleop: drop when the controller lags
+                    t = asyncio.create_task(command("teleop", linear=lin, angular=ang))
+                    pending.add(t)
+                    t.add_done_callback(pending.discard)
+            else:
+                await ws.send_text(json.dumps({"type": "error", "reason": f"type: {kind!r} not allowed "
+                                                                          f"for role {who.role}"}))
+    except (WebSocketDisconnect, RuntimeError):
+        pass
+    finally:
+        send_task.cancel()
+        app.state.hub.remove(q)

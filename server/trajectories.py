@@ -1,0 +1,109 @@
+"""Uploaded trajectories: parse (JSON or CSV ``t,x,y,z[,qw,qx,qy,qz]``), validate with the
+controller's own rules (:func:`controller.commands.validate_trajectory`: finite, ≤ 100 000 points,
+strictly increasing ``t``, workspace cylinder, tip speed ≤ 0.02 m/s, acceleration ≤ 0.05 m/s²),
+keep them under an id, and build a preview. Nothing here talks to the controller.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import uuid
+
+import numpy as np
+
+from controller.bus.messages import ValidationError
+from controller.commands import MAX_POINTS, Trajectory, validate_trajectory
+
+PREVIEW_POINTS = 200
+
+
+def _rows(obj, name: str, n: int, width: int) -> np.ndarray:
+    if not isinstance(obj, list) or len(obj) != n:
+        raise ValidationError(name, f"must be an array of {n} rows (one per t), got "
+                                    f"{len(obj) if isinstance(obj, list) else type(obj).__name__}")
+    out = np.empty((n, width))
+    for i, r in enumerate(obj):
+        if not isinstance(r, list) or len(r) != width:
+            raise ValidationError(f"{name}[{i}]", f"must be an array of {width} numbers")
+        for j, x in enumerate(r):
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise ValidationError(f"{name}[{i}][{j}]", f"must be a number, got {type(x).__name__}")
+        out[i] = r
+    return out
+
+
+def from_json(d) -> Trajectory:
+    """``{"t": [...] (N,) [s], "position": [[x, y, z], ...] (N, 3) [m], "orientation": optional (N, 4)}``."""
+    if not isinstance(d, dict):
+        raise ValidationError("body", f"must be a JSON object, got {type(d).__name__}")
+    unknown = set(d) - {"t", "position", "orientation", "name"}
+    if unknown:
+        raise ValidationError(sorted(unknown)[0], "unknown field; expected t, position, orientation, name")
+    t = d.get("t")
+    if not isinstance(t, list):
+        raise ValidationError("t", "required array of times [s] is missing")
+    if len(t) == 0:
+        raise ValidationError("t", "trajectory has no points (need >= 1)")
+    if len(t) > MAX_POINTS:
+        raise ValidationError("t", f"{len(t)} points exceed the limit of {MAX_POINTS}")
+    for i, x in enumerate(t):
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise ValidationError(f"t[{i}]", f"must be a number, got {type(x).__name__}")
+    pos = _rows(d.get("position"), "position", len(t), 3)
+    ori = d.get("orientation")
+    ori = None if ori is None else _rows(ori, "orientation", len(t), 4)
+    return validate_trajectory(Trajectory(np.asarray(t, float), pos, ori))
+
+
+def from_csv(text: str) -> Trajectory:
+    """CSV text ``t,x,y,z[,qw,qx,qy,qz]`` with an optional header row starting with ``t``."""
+    lines = text.count("\n") + 1
+    if lines > MAX_POINTS + 2:  # cheap pre-check before parsing a huge upload
+        raise ValidationError("t", f"about {lines} rows exceed the limit of {MAX_POINTS} points")
+    return validate_trajectory(Trajectory.from_csv(text))
+
+
+def preview(traj: Trajectory) -> dict:
+    """Summary + ≤ 200 evenly spaced points for drawing (positions [m], times [s])."""
+    n = len(traj)
+    idx = np.unique(np.linspace(0, n - 1, min(n, PREVIEW_POINTS)).round().astype(int))
+    p = traj.position
+    v = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(traj.t) if n > 1 else np.zeros(1)
+    return {"points": n, "duration_s": traj.duration, "t0_s": traj.t0,
+            "has_orientation": traj.orientation is not None,
+            "bbox_min_m": p.min(axis=0).tolist(), "bbox_max_m": p.max(axis=0).tolist(),
+            "max_speed_m_s": float(v.max()) if v.size else 0.0,
+            "path_length_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if n > 1 else 0.0,
+            "t": traj.t[idx].tolist(), "position": p[idx].tolist()}
+
+
+class TrajectoryStore:
+    """Validated trajectories by id (newest ``max_items`` kept), thread-safe."""
+
+    def __init__(self, max_items: int = 32):
+        self._lock, self._items, self.max_items = threading.Lock(), {}, max_items
+
+    def add(self, traj: Trajectory, name: str, owner: str) -> dict:
+        tid = uuid.uuid4().hex[:12]
+        entry = {"id": tid, "name": name[:120], "owner": owner, "trajectory": traj, "preview": preview(traj)}
+        with self._lock:
+            self._items[tid] = entry
+            while len(self._items) > self.max_items:
+                self._items.pop(next(iter(self._items)))
+        return entry
+
+    def get(self, tid: str) -> dict | None:
+        with self._lock:
+            return self._items.get(tid)
+
+
+def circle_csv(radius: float = 0.04, period: float = 30.0, center=(0.0, 0.0, 0.12), dt: float = 0.05) -> str:
+    """The paper's circle (radius [m], period [s]) around the stage centre as CSV, one period."""
+    rows = ["t,x,y,z"]
+    for i in range(int(round(period / dt)) + 1):
+        t = i * dt
+        w = 2 * math.pi * t / period
+        rows.append(f"{t:.4f},{center[0] + radius * math.cos(w):.6f},{center[1] + radius * math.sin(w):.6f},"
+                    f"{center[2]:.6f}")
+    return "\n".join(rows) + "\n"

@@ -1,0 +1,84 @@
+"""``fovcam up``: simulator + controller + console on loopback, the main job.
+
+Starts ``fovcam controller --sim`` (Zenoh peer listening on ``tcp/127.0.0.1:7447``, or
+``$FOVCAM_ZENOH_ENDPOINT``) and ``fovcam server`` (peer connecting to it) as two child processes,
+so the 250 Hz loop never shares a GIL with the web server. Prints
+``Console: http://127.0.0.1:<port>/?token=<TOKEN>`` with a one-time operator token (or
+``$FOVCAM_OPERATOR_TOKEN``) once the console answers, and stops both on Ctrl-C / SIGTERM.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import signal
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("up", help="run simulator + controller + console on 127.0.0.1 and print the URL")
+    p.add_argument("--port", type=int, default=8000, help="console HTTP port (default 8000)")
+    p.add_argument("--system", default="sim", help="system name (default sim)")
+    p.add_argument("--record", choices=("runs", "session", "off"), default="runs", help="controller recording")
+    p.set_defaults(func=main)
+
+
+def _wait_http(url: str, proc: subprocess.Popen, timeout_s: float) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            with urllib.request.urlopen(url, timeout=1.0) as r:
+                if r.status == 200:
+                    return True
+        except OSError:
+            time.sleep(0.2)
+    return False
+
+
+def _stop(proc: subprocess.Popen, name: str, timeout_s: float = 10.0) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            print(f"{name} did not stop in {timeout_s} s: killing", file=sys.stderr)
+            proc.kill()
+            proc.wait()
+
+
+def main(args) -> int:
+    endpoint = os.environ.get("FOVCAM_ZENOH_ENDPOINT") or "tcp/127.0.0.1:7447"
+    token = os.environ.get("FOVCAM_OPERATOR_TOKEN") or secrets.token_urlsafe(24)
+    env = dict(os.environ, FOVCAM_ZENOH_ENDPOINT=endpoint, FOVCAM_OPERATOR_TOKEN=token)
+    py = [sys.executable, "-m", "controller.cli"]
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    # own process groups: a terminal Ctrl-C reaches us once, and we stop the children in order
+    ctrl = subprocess.Popen([*py, "controller", "--sim", "--system", args.system, "--endpoint", endpoint,
+                             "--record", args.record], env=env, start_new_session=True)
+    srv = None
+    try:
+        time.sleep(0.5)
+        srv = subprocess.Popen([*py, "server", "--system", args.system, "--endpoint", endpoint, "--host",
+                                "127.0.0.1", "--port", str(args.port)], env=env, start_new_session=True)
+        if not _wait_http(f"http://127.0.0.1:{args.port}/api/v1/health", srv, 60.0):
+            print("console did not come up (see its log above)", file=sys.stderr)
+            return 1
+        print(f"Console: http://127.0.0.1:{args.port}/?token={token}", flush=True)
+        while not stop.is_set():
+            if ctrl.poll() is not None or srv.poll() is not None:
+                print(f"a child exited (controller {ctrl.poll()}, server {srv.poll()}): shutting down",
+                      file=sys.stderr)
+                return 1
+            stop.wait(0.5)
+        return 0
+    finally:
+        if srv is not None:
+            _stop(srv, "server")
+        _stop(ctrl, "controller")
+        print("fovcam up: stopped", file=sys.stderr, flush=True)
