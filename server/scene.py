@@ -149,7 +149,7 @@ class Scene:
         self.store, self.frames, self.rate_hz, self.image_hz = store, frames, rate_hz, image_hz
         self.server = viser.ViserServer(host="127.0.0.1", port=port, label="fovcam", verbose=False)
         self.server.request_share_url = lambda *a, **k: None  # close the public share-tunnel hole
-        self.server.gui.configure_theme(show_share_button=False, control_layout="collapsible", dark_mode=True)
+        self.server.gui.configure_theme(show_share_button=False, dark_mode=True)
         sc = self.server.scene
         sc.set_up_direction("+z")
         sc.add_grid("/grid", width=1.6, height=1.0, cell_size=0.05, position=(0.15, 0, 0))

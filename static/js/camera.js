@@ -1,0 +1,52 @@
+// Camera overlays drawn in the browser over the MJPEG <img>, in full-resolution pixel units
+// (1920×1080): real FoV rectangle (centred 1150×750), θ_safe = 0.55° cone image (circle, r = 375 px),
+// tracked tip (+ confidence), tip predicted by the estimated model, recent tip path.
+// Tip pixels arrive centre-adjusted (u right, v down from the image centre).
+const W = 1920, H = 1080, FOV_W = 1150, FOV_H = 750, CONE_R = 375;
+
+export function startCamera(img, canvas, getTelemetry) {
+  img.src = "/api/v1/camera.mjpeg";
+  img.onerror = () => setTimeout(() => { img.src = "/api/v1/camera.mjpeg?r=" + Date.now(); }, 1000);
+  const ctx = canvas.getContext("2d");
+  function draw() {
+    const cw = canvas.clientWidth, ch = canvas.clientHeight;
+    if (canvas.width !== cw || canvas.height !== ch) { canvas.width = cw; canvas.height = ch; }
+    ctx.clearRect(0, 0, cw, ch);
+    const sx = cw / W, sy = ch / H, px = (u) => (W / 2 + u) * sx, py = (v) => (H / 2 + v) * sy;
+    ctx.lineWidth = 2;
+    ctx.strokeStyle = "#3fb950";
+    ctx.strokeRect(px(-FOV_W / 2), py(-FOV_H / 2), FOV_W * sx, FOV_H * sy);
+    ctx.strokeStyle = "#d29922";
+    ctx.beginPath(); ctx.ellipse(px(0), py(0), CONE_R * sx, CONE_R * sy, 0, 0, 2 * Math.PI); ctx.stroke();
+    ctx.strokeStyle = "rgba(255,255,255,.3)"; ctx.lineWidth = 1;
+    ctx.beginPath(); ctx.moveTo(px(-20), py(0)); ctx.lineTo(px(20), py(0));
+    ctx.moveTo(px(0), py(-20)); ctx.lineTo(px(0), py(20)); ctx.stroke();
+    const tel = getTelemetry();
+    if (!tel) { requestAnimationFrame(draw); return; }
+    const path = tel.tip_path || [];
+    if (path.length > 1) {
+      ctx.strokeStyle = "#79c0ff"; ctx.lineWidth = 1.5; ctx.beginPath();
+      path.forEach(([u, v], i) => (i ? ctx.lineTo(px(u), py(v)) : ctx.moveTo(px(u), py(v)))); ctx.stroke();
+    }
+    const s = tel.state;
+    if (s && s.tip_pixel_est) {
+      const [u, v] = s.tip_pixel_est;
+      ctx.strokeStyle = "#f778ba"; ctx.lineWidth = 2;
+      ctx.beginPath(); ctx.arc(px(u), py(v), 9, 0, 2 * Math.PI); ctx.stroke();
+    }
+    const tip = tel.tip;
+    if (tip && tip.visible && tip.u !== null && tip.age_s < 1.0) {
+      const x = px(tip.u), y = py(tip.v);
+      ctx.strokeStyle = "#58a6ff"; ctx.lineWidth = 2; ctx.beginPath();
+      ctx.moveTo(x - 10, y); ctx.lineTo(x + 10, y); ctx.moveTo(x, y - 10); ctx.lineTo(x, y + 10); ctx.stroke();
+      ctx.fillStyle = "#58a6ff"; ctx.font = "12px sans-serif";
+      ctx.fillText(`tip ${(100 * tip.confidence).toFixed(0)}%`, x + 12, y - 8);
+    }
+    ctx.fillStyle = "rgba(255,255,255,.7)"; ctx.font = "11px sans-serif";
+    const cam = tel.camera || {};
+    ctx.fillText(`frame ${cam.seq ?? "–"}  ${cam.width ?? "?"}×${cam.height ?? "?"}  ` +
+      `age ${cam.age_s != null ? (1000 * cam.age_s).toFixed(0) : "–"} ms`, 6, ch - 6);
+    requestAnimationFrame(draw);
+  }
+  requestAnimationFrame(draw);
+}

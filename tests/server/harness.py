@@ -1,0 +1,87 @@
+"""Test harness: a real ``fovcam controller --sim`` subprocess and the console on a real uvicorn
+(in a thread of the test process), both on 127.0.0.1 free ports; Zenoh peers with multicast and
+gossip scouting off and explicit endpoints."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import httpx
+
+REPO = Path(__file__).resolve().parents[2]
+TOKENS = {"op-token-aaaaaaaaaaaaaaaa": ("operator", "alice"), "op-token-bbbbbbbbbbbbbbbb": ("operator", "bob"),
+          "viewer-token-cccccccccccccc": ("viewer", "vera"), "admin-token-dddddddddddddd": ("admin", "root")}
+OP1, OP2, VIEWER, ADMIN = list(TOKENS)
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def auth(token: str) -> dict:
+    return {"Authorization": f"Bearer {token}"}
+
+
+def start_controller(endpoint: str, runs_dir: Path, extra: tuple[str, ...] = ()) -> subprocess.Popen:
+    env = dict(os.environ, FOVCAM_RUNS_DIR=str(runs_dir), PYTHONUNBUFFERED="1")
+    return subprocess.Popen([sys.executable, "-m", "controller.cli", "controller", "--sim", "--endpoint", endpoint,
+                             *extra], cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def stop_process(p: subprocess.Popen, timeout_s: float = 10.0) -> None:
+    if p.poll() is None:
+        p.send_signal(2)
+        try:
+            p.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+class ConsoleServer:
+    """uvicorn serving ``create_app(settings)`` on a background thread."""
+
+    def __init__(self, settings):
+        import uvicorn
+
+        from server.main import create_app
+
+        self.app = create_app(settings)
+        self.url = f"http://127.0.0.1:{settings.port}"
+        self.server = uvicorn.Server(uvicorn.Config(self.app, host="127.0.0.1", port=settings.port,
+                                                    log_level="warning", ws="websockets-sansio"))
+        self.thread = threading.Thread(target=self.server.run, daemon=True)
+
+    def __enter__(self):
+        self.thread.start()
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(self.url + "/api/v1/health", timeout=1).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.1)
+        raise RuntimeError("console did not start")
+
+    def __exit__(self, *exc):
+        self.server.should_exit = True
+        self.thread.join(15)
+
+
+def wait_for(pred, timeout_s: float = 10.0, every_s: float = 0.05):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        v = pred()
+        if v:
+            return v
+        time.sleep(every_s)
+    raise AssertionError(f"condition not met within {timeout_s} s")

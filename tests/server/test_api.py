@@ -1,0 +1,256 @@
+"""API tests against a real ``fovcam controller --sim`` over Zenoh on loopback (see conftest.live)."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import httpx
+import pytest
+
+from tests.server.harness import ADMIN, OP1, OP2, VIEWER, auth, wait_for
+
+MUTATING = {"POST", "PUT", "PATCH", "DELETE"}
+# login exchanges a token for the cookie and logout clears it: they are how auth starts and ends
+AUTH_EXEMPT = {"/api/v1/login", "/api/v1/logout"}
+PUBLIC_GET = {"/api/v1/health"}
+
+
+def _fill(path: str) -> str:
+    return re.sub(r"\{[^}]+\}", "x", path)
+
+
+def _routes(app):
+    """(METHOD, path) of every route in the OpenAPI schema (so a new route cannot slip through)."""
+    for path, ops in app.openapi()["paths"].items():
+        for m in ops:
+            yield m.upper(), path
+
+
+def test_every_mutating_route_needs_operator(live):
+    console, _ = live
+    routes = [(m, p) for m, p in _routes(console.app) if m in MUTATING and p not in AUTH_EXEMPT]
+    assert len(routes) >= 12, routes  # trajectories, start, pause/resume/stop, mode, estimate, teleop, estop x2, lease x2
+    with httpx.Client(base_url=console.url, timeout=10) as c:
+        for m, p in routes:
+            r = c.request(m, _fill(p), json={})
+            assert r.status_code == 401, (m, p, r.status_code, r.text)
+            r = c.request(m, _fill(p), json={}, headers=auth(VIEWER))
+            assert r.status_code == 403, (m, p, r.status_code, r.text)
+            assert "operator" in r.json()["detail"]
+
+
+def test_reads_need_a_token_and_openapi_lists_them(live):
+    console, _ = live
+    with httpx.Client(base_url=console.url, timeout=10) as c:
+        spec = c.get("/api/v1/openapi.json").json()
+        assert "/api/v1/trajectories" in spec["paths"] and "/api/v1/estop" in spec["paths"]
+        for m, p in _routes(console.app):
+            if m == "GET" and p.startswith("/api/v1/") and p not in PUBLIC_GET and "openapi" not in p \
+                    and "docs" not in p and "{" not in p:
+                if p.endswith(".mjpeg"):
+                    continue  # streaming: checked below with a short read
+                assert c.get(p).status_code == 401, p
+                assert c.get(p, headers=auth(VIEWER)).status_code in (200, 404), p
+        assert c.get("/api/v1/camera.mjpeg").status_code == 401
+        assert c.get("/viser/").status_code == 401
+        assert c.get("/viser/", headers=auth(VIEWER)).status_code == 200
+
+
+def test_websockets_refuse_without_token(live):
+    import websockets.sync.client as wsc
+
+    console, _ = live
+    for path in ("/api/v1/ws", "/viser"):
+        with pytest.raises(Exception) as e:
+            wsc.connect(console.url.replace("http", "ws") + path, open_timeout=5).close()
+        assert "403" in str(e.value), (path, e.value)
+
+
+def test_health_reports_controller(live):
+    console, _ = live
+    h = wait_for(lambda: (h := httpx.get(console.url + "/api/v1/health").json())["state_rate_hz"] > 50 and h)
+    assert h["controller_online"] is True and h["last_state_age_s"] < 1.0
+    assert h["camera_rate_hz"] > 10
+    assert isinstance(h["loop_overruns"], int)
+
+
+def test_lease_is_exclusive(live):
+    console, _ = live
+    with httpx.Client(base_url=console.url, timeout=10) as c:
+        c.delete("/api/v1/lease", headers=auth(ADMIN))
+        r = c.post("/api/v1/lease", headers=auth(OP1))
+        assert r.status_code == 200 and r.json()["holder"] == "alice"
+        r = c.post("/api/v1/lease", headers=auth(OP2))
+        assert r.status_code == 409 and "alice" in r.json()["detail"]
+        r = c.post("/api/v1/motion/stop", headers=auth(OP2))  # bob cannot command without the lease
+        assert r.status_code == 409 and "alice" in r.json()["detail"]
+        assert c.get("/api/v1/me", headers=auth(VIEWER)).json()["lease"]["holder"] == "alice"  # others see who
+        assert c.delete("/api/v1/lease", headers=auth(OP2)).status_code == 409
+        assert c.post("/api/v1/lease?force=true", headers=auth(OP2)).status_code == 409  # only admins force
+        assert c.post("/api/v1/lease?force=true", headers=auth(ADMIN)).json()["holder"] == "root"
+        assert c.delete("/api/v1/lease", headers=auth(ADMIN)).status_code == 200
+        assert c.post("/api/v1/lease", headers=auth(OP2)).json()["holder"] == "bob"
+        assert c.delete("/api/v1/lease", headers=auth(OP2)).status_code == 200
+
+
+def _csv(rows):
+    return "t,x,y,z\n" + "\n".join(",".join(str(v) for v in r) for r in rows) + "\n"
+
+
+BAD = [  # (id, content-type, body, status, field, limit text)
+    ("nan", "application/json", '{"t":[0,1],"position":[[0.01,0,0.12],[NaN,0,0.12]]}', 422, "position[1]", "finite"),
+    ("inf", "application/json", '{"t":[0,1],"position":[[0.01,0,0.12],[0,Infinity,0.12]]}', 422, "position[1]",
+     "finite"),
+    ("inf-csv", "text/csv", _csv([[0, 0.01, 0, 0.12], [1, "inf", 0, 0.12]]), 422, "position[1]", "finite"),
+    ("empty", "application/json", '{"t":[],"position":[]}', 422, "t", ">= 1"),
+    ("empty-csv", "text/csv", "t,x,y,z\n", 422, "csv", "no data rows"),
+    ("1e6-points", "text/csv", _csv([[i * 0.01, 0.01, 0, 0.12] for i in range(1_000_000)]), 422, "t", "100000"),
+    ("1e6-points-json", "application/json", json.dumps({"t": list(range(1_000_000)), "position": []}), 422, "t",
+     "100000"),
+    ("non-monotonic", "text/csv", _csv([[0, 0.01, 0, 0.12], [1, 0.011, 0, 0.12], [0.5, 0.012, 0, 0.12]]), 422,
+     "t[2]", "strictly increasing"),
+    ("out-of-workspace", "text/csv", _csv([[0, 0.2, 0, 0.12], [1, 0.2, 0.001, 0.12]]), 422, "position[0]",
+     "workspace radius 0.08"),
+    ("below-workspace", "text/csv", _csv([[0, 0.01, 0, 0.05]]), 422, "position[0].z", "[0.1, 0.2]"),
+    ("too-fast", "text/csv", _csv([[0, 0.0, 0, 0.12], [0.1, 0.01, 0, 0.12]]), 422, "position[1]", "0.02 m/s"),
+    ("too-much-accel", "text/csv", _csv([[0, 0, 0, 0.12], [0.1, 0.0, 0, 0.12], [0.2, 0.0019, 0, 0.12]]), 422,
+     "position[1]", "0.05 m/s²"),
+    ("csv-5-columns", "text/csv", "0,0.01,0,0.12,1\n1,0.01,0,0.12,1\n", 422, "csv", "4 (t,x,y,z) or 8"),
+    ("csv-ragged", "text/csv", "0,0.01,0,0.12\n1,0.01,0\n", 422, "csv[1]", "expected 4"),
+    ("csv-text", "text/csv", "0,0.01,zero,0.12\n", 422, "csv[0]", "not numeric"),
+    ("json-missing-position", "application/json", '{"t":[0,1]}', 422, "position", "2 rows"),
+    ("json-short-row", "application/json", '{"t":[0],"position":[[0.01,0]]}', 422, "position[0]", "3 numbers"),
+    ("json-unknown-field", "application/json", '{"t":[0],"position":[[0.01,0,0.12]],"speed":1}', 422, "speed",
+     "expected t, position"),
+    ("bad-quaternion", "text/csv", "0,0.01,0,0.12,0.5,0,0,0\n", 422, "orientation[0]", "tolerance"),
+    ("wrong-content-type", "application/xml", "<t/>", 415, "content-type", "text/csv"),
+    ("no-content-type", "", "0,0.01,0,0.12", 415, "content-type", "application/json"),
+]
+
+
+def _detail(r):
+    d = r.json()["detail"]
+    return d["message"] if isinstance(d, dict) else d
+
+
+def test_bad_trajectories_are_rejected_and_change_nothing(live):
+    console, _ = live
+    st = console.app.state.store
+    before = st.get("state")
+    events_before = st.event_count
+    with httpx.Client(base_url=console.url, timeout=60) as c:
+        for name, ctype, body, status, fld, limit in BAD:
+            headers = {**auth(OP1), "Content-Type": ctype} if ctype else auth(OP1)
+            r = c.post("/api/v1/trajectories", content=body.encode(), headers=headers)
+            assert r.status_code == status, (name, r.status_code, r.text[:300])
+            msg = _detail(r)
+            assert fld in msg and limit in msg, (name, msg)
+        # multipart upload without a file part
+        r = c.post("/api/v1/trajectories", files={"other": ("x.csv", b"0,0,0,0.12")}, headers=auth(OP1))
+        assert r.status_code == 422 and "file" in _detail(r)
+    after = wait_for(lambda: (s := st.get("state")) is not None and s.tick > before.tick and s)
+    assert (after.motion, after.tip_target, after.estop, after.mode) == (before.motion, before.tip_target,
+                                                                           before.estop, before.mode)
+    assert st.event_count == events_before  # the controller saw nothing
+
+
+def test_upload_start_pause_stop_estop(live):
+    from server.trajectories import circle_csv
+
+    console, _ = live
+    st = console.app.state.store
+    with httpx.Client(base_url=console.url, timeout=20) as c:
+        c.delete("/api/v1/lease", headers=auth(ADMIN))
+        r = c.post("/api/v1/trajectories", files={"file": ("circle.csv", circle_csv().encode(), "text/csv")},
+                   headers=auth(OP1))
+        assert r.status_code == 201, r.text
+        tid, prev = r.json()["id"], r.json()["preview"]
+        assert prev["points"] == 601 and abs(prev["duration_s"] - 30.0) < 1e-9
+        assert abs(prev["max_speed_m_s"] - 2 * 3.14159265 * 0.04 / 30) < 1e-4
+        assert c.get(f"/api/v1/trajectories/{tid}", headers=auth(VIEWER)).json()["id"] == tid
+        assert c.post(f"/api/v1/trajectories/{tid}/start", headers=auth(OP1)).status_code == 409  # no lease yet
+        assert c.post("/api/v1/lease", headers=auth(OP1)).status_code == 200
+        r = c.post(f"/api/v1/trajectories/{tid}/start", headers=auth(OP1))
+        assert r.status_code == 200 and r.json()["data"]["points"] == 601, r.text
+        wait_for(lambda: st.get("state").motion == "running")
+        assert c.post(f"/api/v1/trajectories/{tid}/start", headers=auth(OP1)).status_code == 409  # already running
+        assert c.post("/api/v1/motion/pause", headers=auth(OP1)).status_code == 200
+        wait_for(lambda: st.get("state").motion == "paused")
+        assert c.post("/api/v1/motion/resume", headers=auth(OP1)).status_code == 200
+        assert c.post("/api/v1/mode", json={"mode": "bogus"}, headers=auth(OP1)).status_code == 422
+        assert c.post("/api/v1/mode", json={"mode": "adaptive"}, headers=auth(OP1)).status_code == 200
+        wait_for(lambda: st.get("state").mode == "adaptive")
+        # e-stop by an operator who does not hold the lease
+        r = c.post("/api/v1/estop", headers=auth(OP2))
+        assert r.status_code == 200, r.text
+        wait_for(lambda: st.get("state").estop and st.get("state").motion == "stopped")
+        assert c.post("/api/v1/motion/resume", headers=auth(OP1)).status_code == 409
+        assert c.post("/api/v1/estop/reset", headers=auth(OP2)).status_code == 409  # reset needs the lease
+        assert c.post("/api/v1/estop/reset", headers=auth(OP1)).status_code == 200
+        wait_for(lambda: not st.get("state").estop)
+        assert c.post("/api/v1/mode", json={"mode": "kinematic"}, headers=auth(OP1)).status_code == 200
+        assert c.delete("/api/v1/lease", headers=auth(OP1)).status_code == 200
+        kinds = [e["kind"] for e in c.get("/api/v1/events", headers=auth(VIEWER)).json()]
+        assert "estop" in " ".join(kinds) or "motion" in kinds
+        runs = wait_for(lambda: c.get("/api/v1/runs", headers=auth(VIEWER)).json(), 10.0)
+        rid = runs[0]["id"]
+        meta = wait_for(lambda: (m := c.get(f"/api/v1/runs/{rid}", headers=auth(VIEWER)).json())["complete"] and m)
+        assert meta["metrics"]["ticks"] > 0 and "duration_ratio" in meta["metrics"]
+        mc = c.get(f"/api/v1/runs/{rid}/mcap", headers=auth(VIEWER))
+        assert mc.status_code == 200 and mc.content[:8] == b"\x89MCAP0\r\n"
+        assert c.get("/api/v1/runs/..%2Fx", headers=auth(VIEWER)).status_code == 404
+
+
+def test_telemetry_ws_and_mjpeg(live):
+    import time
+
+    import websockets.sync.client as wsc
+
+    console, _ = live
+    url = console.url.replace("http", "ws") + "/api/v1/ws"
+    with wsc.connect(url, additional_headers=auth(VIEWER), open_timeout=5) as ws:
+        t0, msgs = time.monotonic(), []
+        while time.monotonic() - t0 < 1.0:
+            msgs.append(json.loads(ws.recv(timeout=2)))
+        assert len(msgs) >= 20 and msgs[-1]["online"] and msgs[-1]["state"]["t"] > msgs[0]["state"]["t"]
+        ws.send(json.dumps({"type": "teleop", "linear": [0.001, 0, 0]}))  # viewer: refused
+        err = next(m for m in (json.loads(ws.recv(timeout=2)) for _ in range(40)) if m["type"] == "error")
+        assert "lease" in err["reason"]
+    frames = 0
+    with httpx.stream("GET", console.url + "/api/v1/camera.mjpeg", headers=auth(VIEWER), timeout=5) as r:
+        assert r.headers["content-type"].startswith("multipart/x-mixed-replace")
+        t0 = time.monotonic()
+        for chunk in r.iter_bytes():
+            frames += chunk.count(b"--fovcamframe")
+            if time.monotonic() - t0 > 1.0:
+                break
+    assert frames >= 15
+
+
+def test_teleop_over_ws_moves_and_deadman_stops(live):
+    import time
+
+    import websockets.sync.client as wsc
+
+    console, _ = live
+    st = console.app.state.store
+    httpx.delete(console.url + "/api/v1/lease", headers=auth(ADMIN))
+    assert httpx.post(console.url + "/api/v1/lease", headers=auth(OP1)).status_code == 200
+    try:
+        if st.get("state").motion in ("running", "paused"):
+            httpx.post(console.url + "/api/v1/motion/stop", headers=auth(OP1))
+        p0 = st.get("state").tip_position_est
+        with wsc.connect(console.url.replace("http", "ws") + "/api/v1/ws", additional_headers=auth(OP1)) as ws:
+            for _ in range(10):  # 0.5 s at 20 Hz
+                ws.send(json.dumps({"type": "teleop", "linear": [0.005, 0, 0]}))
+                time.sleep(0.05)
+            moving = st.get("state")
+            assert moving.motion == "teleop" and moving.tip_position_est[0] > p0[0] + 5e-4
+            time.sleep(0.4)  # no messages: the controller's 100 ms deadman stops motion
+            s1 = st.get("state").tip_position_est
+            time.sleep(0.3)
+            s2 = st.get("state").tip_position_est
+            assert abs(s2[0] - s1[0]) < 1e-4
+    finally:
+        httpx.delete(console.url + "/api/v1/lease", headers=auth(OP1))
