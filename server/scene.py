@@ -62,13 +62,13 @@ ROT_X_PI = np.array([0.0, 1.0, 0.0, 0.0])  # camera optical axis −k -> viser f
 def schematic_frames(tip: np.ndarray, aim: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
     """Stand-in frame origins (20, 3) and rotations for a core without ``frames_*`` (stub only)."""
     out, rots = [], []
+    u = np.array([math.cos(math.radians(40)), 0.0, math.sin(math.radians(40))])
     for sign, eff, up in ((-1.0, tip, 0.09), (1.0, None, 0.0)):
         if eff is None:  # camera 0.405 m from the aim point, looking down ≈ 40° from the R2 side
-            u = np.array([0.766, 0.0, 0.643])
             eff = aim + FOCUS_M * u
         c = np.array([sign * (0.30 if sign < 0 else 0.60), 0.0, 0.0])
         sh = c + [0, 0, 0.18 + (0.24 if sign > 0 else 0.0)]
-        flange = eff + ([0, 0, up] if sign < 0 else 0.075 * np.array([0.766, 0.0, 0.643]))
+        flange = eff + ([0, 0, up] if sign < 0 else 0.075 * u)
         el = sh + 0.5 * (flange - sh) + [0, 0, 0.12]
         pts = [np.zeros(3), np.zeros(3), c, c + [0, 0, 0.09], sh, el, el + 0.5 * (flange - el),
                flange + [0, 0, 0.03], flange, eff]

@@ -104,6 +104,6 @@ def circle_csv(radius: float = 0.04, period: float = 30.0, center=(0.0, 0.0, 0.1
     for i in range(int(round(period / dt)) + 1):
         t = i * dt
         w = 2 * math.pi * t / period
-        rows.append(f"{t:.4f},{center[0] + radius * math.cos(w):.6f},{center[1] + radius * math.sin(w):.6f},"
-                    f"{center[2]:.6f}")
+        rows.append(f"{t:.4f},{center[0] + radius * math.cos(w):.9g},{center[1] + radius * math.sin(w):.9g},"
+                    f"{center[2]:.9g}")
     return "\n".join(rows) + "\n"

@@ -1,0 +1,128 @@
+"""Fast unit tests (no Zenoh): auth + lease, trajectory parsing, scene conversions, store, viser stop."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+
+import numpy as np
+import pytest
+
+from controller import dq
+from controller.bus.messages import State, ValidationError
+from server.auth import Lease, Principal, TokenAuth, load_tokens
+from server.scene import pose_to_viser, quat_from_z, schematic_frames
+from server.store import StateStore
+from server.trajectories import circle_csv, from_csv, from_json, preview
+
+
+def test_load_tokens_file_and_env(tmp_path):
+    f = tmp_path / "tokens.json"
+    f.write_text(json.dumps([{"token": "x" * 20, "role": "viewer", "name": "remote"}]))
+    toks = load_tokens({"FOVCAM_TOKENS_FILE": str(f), "FOVCAM_OPERATOR_TOKEN": "o" * 20})
+    assert toks == {"x" * 20: ("viewer", "remote"), "o" * 20: ("operator", "operator")}
+    f.write_text(json.dumps([{"token": "short", "role": "viewer"}]))
+    with pytest.raises(ValueError, match="16 chars"):
+        load_tokens({"FOVCAM_TOKENS_FILE": str(f)})
+    a = TokenAuth(toks)
+    assert a.check("x" * 20) == Principal("remote", "viewer") and a.check("nope") is None and a.check("") is None
+
+
+def test_lease_expires_and_is_exclusive():
+    lease = Lease(ttl_s=0.05)
+    a, b, root = Principal("a", "operator"), Principal("b", "operator"), Principal("r", "admin")
+    assert lease.acquire(a) == (True, "a") and lease.acquire(b) == (False, "a")
+    assert lease.acquire(b, force=True) == (False, "a")  # operators cannot force
+    assert not lease.release(b) and lease.current() == "a"
+    time.sleep(0.08)
+    assert lease.current() is None and lease.acquire(b) == (True, "b")
+    assert lease.acquire(root, force=True) == (True, "r") and lease.release(root)
+
+
+def test_circle_csv_is_the_paper_circle_and_valid():
+    tr = from_csv(circle_csv())
+    r = np.hypot(tr.position[:, 0], tr.position[:, 1])
+    assert np.allclose(r, 0.04) and np.allclose(tr.position[:, 2], 0.12) and tr.duration == pytest.approx(30.0)
+    p = preview(tr)
+    assert p["points"] == 601 and len(p["position"]) <= 200
+    assert p["max_speed_m_s"] == pytest.approx(2 * math.pi * 0.04 / 30, rel=1e-3)
+
+
+@pytest.mark.parametrize("body,field", [({"t": [0], "position": [[0, 0, "a"]]}, "position[0][2]"),
+                                        ({"t": [True], "position": [[0, 0, 0.12]]}, "t[0]"),
+                                        ([1, 2], "body"), ({"position": []}, "t")])
+def test_json_trajectory_errors_name_the_field(body, field):
+    with pytest.raises(ValidationError) as e:
+        from_json(body)
+    assert e.value.field == field
+
+
+def test_pose_to_viser_matches_dq():
+    rng = np.random.default_rng(0)
+    r = rng.normal(size=4)
+    r /= np.linalg.norm(r)
+    t = np.array([0.1, -0.2, 0.3])
+    x = dq.from_rt(r, t)
+    wxyz, pos = pose_to_viser(x)
+    assert np.allclose(pos, t) and (np.allclose(wxyz, r) or np.allclose(wxyz, -r))
+    W, P = pose_to_viser(np.stack([x, x]))
+    assert W.shape == (2, 4) and P.shape == (2, 3)
+
+
+def test_quat_from_z_rotates_z_onto_v():
+    for v in ([0, 0, 1], [1, 0, 0], [0.3, -0.4, 0.5], [0, 0, -1]):
+        v = np.asarray(v, float) / np.linalg.norm(v)
+        q = quat_from_z(v)
+        R = dq.rotation_matrix(q)
+        assert np.allclose(R @ [0, 0, 1], v, atol=1e-9)
+
+
+def test_schematic_frames_put_the_drill_on_the_tip():
+    P, rots = schematic_frames(np.array([0.04, 0, 0.12]), np.array([0.04, 0, 0.12]))
+    assert P.shape == (20, 3) and np.allclose(P[9], [0.04, 0, 0.12])
+    assert np.linalg.norm(P[19] - P[9]) == pytest.approx(0.405)
+
+
+def test_store_decodes_lazily_and_counts_bad_samples():
+    st = StateStore()
+    s = State(t=1.0, q=[0.0] * 16, q_dot=[0.0] * 16, frames_true=[[1, 0, 0, 0, 0, 0, 0, 0]] * 20)
+    st.put("state", s.to_json().encode())
+    got = st.get("state")
+    assert got.t == 1.0 and got.frames_true[0][0] == 1.0 and st.get("state") is got
+    st.put("state", b'{"schema":"fovcam.state","version":1}')
+    assert st.get("state") is None and st.decode_errors == 1
+    assert st.age("state") < 1.0 and st.age("tip") is None
+
+
+def test_state_optional_console_fields_validate():
+    d = State(t=0.0, q=[0.0] * 16, q_dot=[0.0] * 16).to_dict()
+    assert State.from_json(dict(d)).frames_true is None
+    d["frames_est"] = [[1, 0, 0, 0, 0, 0, 0, 0]] * 19
+    with pytest.raises(ValidationError, match="20 rows"):
+        State.from_json(dict(d))
+    d["frames_est"], d["tip_pixel_est"] = None, [1.0, float("nan")]
+    with pytest.raises(ValidationError, match=r"tip_pixel_est\[1\]"):
+        State.from_json(dict(d))
+
+
+def test_scene_start_stop_frees_port():
+    import socket
+
+    from server.scene import Scene
+    from server.store import FrameHub
+
+    sc = Scene(StateStore(), FrameHub(), rate_hz=10)
+    port = sc.get_port()
+    st = StateStore()
+    sc.store = st
+    st.put("state", State(t=0.5, q=[0.0] * 16, q_dot=[0.0] * 16, tip_position_true=[0.04, 0, 0.12],
+                          camera_pose=[1, 0, 0, 0, 0, 0.02, 0, 0.06], motion="running").to_json().encode())
+    deadline = time.monotonic() + 5
+    while sc.updates == 0 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert sc.updates > 0
+    assert sc.server.request_share_url() is None  # share tunnel disabled
+    sc.stop()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", port))
