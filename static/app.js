@@ -48,6 +48,7 @@ function render(m) {
   $("v-run-ratio").textContent = m.run.in_fov_ratio === null ? "–" : `${(100 * m.run.in_fov_ratio).toFixed(1)}%`;
   $("v-run-samples").textContent = m.run.samples ? `(${m.run.samples} samples${m.run.running ? ", running" : ""})` : "";
   $("v-fov-total").textContent = s.fov_ratio_so_far === null ? "–" : `${(100 * s.fov_ratio_so_far).toFixed(1)}%`;
+  $("v-tip").textContent = s.tip_position_est ? s.tip_position_est.map((x) => (1000 * x).toFixed(2)).join(", ") : "–";
   $("v-meas").textContent = fmt(s.measurement_error_deg, 3);
   $("v-tracker").textContent = `${m.rates.tip} Hz` + (m.tip ? `, conf ${fmt(m.tip.confidence, 2)}` : "");
   $("v-period").textContent = fmt(1000 * s.period_s, 2); $("v-late").textContent = fmt(1000 * s.lateness_p99_s, 2);

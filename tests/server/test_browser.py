@@ -1,0 +1,139 @@
+"""End to end in headless Chromium (Debian's, via Playwright): ``fovcam up`` → token URL → camera,
+3D view, telemetry → upload the paper's circle as CSV → start → in-FoV ratio climbs → Space
+e-stop → motion stops. Screenshots go to ``test-artifacts/``."""
+
+from __future__ import annotations
+
+import io
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.server.harness import REPO, free_port
+
+CHROMIUM = "/usr/bin/chromium"
+ART = REPO / "test-artifacts"
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs Debian chromium")]
+
+
+@pytest.fixture
+def fovcam_up(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("FOVCAM_OPERATOR_TOKEN", "FOVCAM_VIEWER_TOKEN",
+                                                             "FOVCAM_TOKENS_FILE")}
+    env.update(FOVCAM_ZENOH_ENDPOINT=f"tcp/127.0.0.1:{free_port()}", FOVCAM_RUNS_DIR=str(tmp_path / "runs"),
+               PYTHONUNBUFFERED="1")
+    port = free_port()
+    p = subprocess.Popen([sys.executable, "-m", "controller.cli", "up", "--port", str(port)], cwd=REPO, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    url, deadline = None, time.monotonic() + 90
+    while time.monotonic() < deadline and p.poll() is None:
+        line = p.stdout.readline()
+        if line.startswith("Console: "):
+            url = line.split(" ", 1)[1].strip()
+            break
+    assert url and url.startswith(f"http://127.0.0.1:{port}/?token="), url
+    yield p, url
+    if p.poll() is None:
+        p.send_signal(signal.SIGTERM)
+        try:
+            p.wait(30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def _image_std(png: bytes) -> float:
+    import numpy as np
+    from PIL import Image
+
+    return float(np.asarray(Image.open(io.BytesIO(png)).convert("L"), float).std())
+
+
+def test_console_end_to_end(fovcam_up, tmp_path):
+    from playwright.sync_api import expect, sync_playwright
+
+    from server.trajectories import circle_csv
+
+    proc, url = fovcam_up
+    ART.mkdir(exist_ok=True)
+    csv = tmp_path / "circle.csv"
+    csv.write_text(circle_csv(radius=0.04, period=30.0, center=(0.0, 0.0, 0.12)))
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=[
+            "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--enable-unsafe-swiftshader",
+            "--use-angle=swiftshader"])
+        try:
+            page = browser.new_page(viewport={"width": 1600, "height": 1100})
+            errors = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(url)
+            assert "token" not in page.url  # the one-time token became a cookie and left the address bar
+            expect(page.locator("#app")).to_be_visible(timeout=15000)
+            expect(page.get_by_test_id("online")).to_have_text("controller online", timeout=15000)
+            expect(page.get_by_test_id("lease")).to_contain_text("(you)", timeout=10000)
+
+            # camera frames arrive and change
+            def cam_hash():
+                return page.evaluate("""() => { const i = document.getElementById('camera');
+                    if (!i.naturalWidth) return null; const c = document.createElement('canvas');
+                    c.width = i.naturalWidth; c.height = i.naturalHeight; const g = c.getContext('2d');
+                    g.drawImage(i, 0, 0); const d = g.getImageData(0, 0, c.width, c.height).data;
+                    let h = 0; for (let k = 0; k < d.length; k += 97) h = (h * 31 + d[k]) >>> 0;
+                    return [c.width, c.height, h]; }""")
+            page.wait_for_function("document.getElementById('camera').naturalWidth > 0", timeout=15000)
+            h1 = cam_hash()
+            time.sleep(0.5)
+            h2 = cam_hash()
+            assert h1[0] > 0 and h1[1] > 0 and h1[2] != h2[2], (h1, h2)
+
+            # the viser canvas renders (WebGL through SwiftShader): a non-uniform image
+            frame = page.frame_locator("#viser")
+            expect(frame.locator("canvas").first).to_be_visible(timeout=30000)
+            time.sleep(2.0)
+            assert _image_std(page.locator("#viser").screenshot()) > 5.0
+
+            # telemetry numbers change
+            t1 = float(page.get_by_test_id("t").inner_text())
+            time.sleep(0.6)
+            assert float(page.get_by_test_id("t").inner_text()) > t1
+            page.screenshot(path=str(ART / "console-idle.png"), full_page=True)
+
+            # upload the paper's circle through the UI, check the preview, start it
+            assert page.get_by_test_id("run-ratio").inner_text() == "–"
+            page.get_by_test_id("traj-file").set_input_files(str(csv))
+            page.get_by_test_id("traj-upload").click()
+            expect(page.get_by_test_id("traj-preview")).to_contain_text("601 points, 30.0 s", timeout=10000)
+            page.get_by_test_id("traj-start").click()
+            expect(page.get_by_test_id("motion")).to_have_text("running", timeout=10000)
+
+            # the in-FoV ratio of this run appears and its sample count climbs
+            page.wait_for_function("document.querySelector('[data-testid=run-ratio]').textContent.endsWith('%')",
+                                   timeout=10000)
+            n1 = int(page.locator("#v-run-samples").inner_text().strip("(").split()[0])
+            time.sleep(3.0)
+            n2 = int(page.locator("#v-run-samples").inner_text().strip("(").split()[0])
+            ratio = float(page.get_by_test_id("run-ratio").inner_text().rstrip("%"))
+            assert n2 > n1 + 3 and 0.0 < ratio <= 100.0, (n1, n2, ratio)  # 2 shared cores + SwiftShader: rate varies
+            page.screenshot(path=str(ART / "console-running.png"), full_page=True)
+
+            # Space = e-stop; motion stops and the status says so
+            page.locator("body").click(position={"x": 5, "y": 1090})
+            page.keyboard.press("Space")
+            expect(page.get_by_test_id("estop")).to_have_text("E-STOP LATCHED", timeout=5000)
+            expect(page.get_by_test_id("motion")).to_have_text("stopped", timeout=5000)
+            time.sleep(0.5)
+            tip1, t1 = page.get_by_test_id("tip").inner_text(), float(page.get_by_test_id("t").inner_text())
+            time.sleep(1.0)
+            assert page.get_by_test_id("tip").inner_text() == tip1
+            assert float(page.get_by_test_id("t").inner_text()) > t1 + 0.5  # telemetry still live
+            page.screenshot(path=str(ART / "console-estop.png"), full_page=True)
+            assert not errors, errors
+        finally:
+            browser.close()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(30) == 0
