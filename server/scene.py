@@ -143,9 +143,11 @@ class _Model:
 class Scene:
     """Owns the viser server and a refresh thread at ``rate_hz`` (≤ 30 Hz) reading ``store``."""
 
-    def __init__(self, store, frames, rate_hz: float = 30.0, image_hz: float = 4.0, port: int = 0):
+    def __init__(self, store, frames, rate_hz: float = 30.0, image_hz: float = 4.0, port: int = 0,
+                 only_when_watched: bool = True):
         import viser
 
+        self.only_when_watched = only_when_watched
         self.store, self.frames, self.rate_hz, self.image_hz = store, frames, rate_hz, image_hz
         self.server = viser.ViserServer(host="127.0.0.1", port=port, label="fovcam", verbose=False)
         self.server.request_share_url = lambda *a, **k: None  # close the public share-tunnel hole
@@ -195,15 +197,21 @@ class Scene:
         self.path.clear()
 
     def _run(self) -> None:
-        period, last_tick, last_img, last_path = 1.0 / self.rate_hz, None, 0.0, 0.0
+        period, last_key, last_img, last_path = 1.0 / self.rate_hz, None, 0.0, 0.0
         next_t = time.monotonic()
         while not self._stop.is_set():
             next_t += period
             try:
-                s = self.store.get("state")
                 now = time.monotonic()
-                if s is not None and s.tick != last_tick:
-                    last_tick = s.tick
+                if self.only_when_watched and not self.server.get_clients():  # nobody watching: skip (a new client gets the last pose,
+                    self._stop.wait(period)         # then live updates within one period)
+                    next_t = time.monotonic()
+                    continue
+                s = self.store.get("state")
+                key = None if s is None else (s.tip_position_true, s.tip_position_est, s.camera_pose, s.frames_true,
+                                              s.frames_est, s.motion)
+                if s is not None and key != last_key:  # nothing moved: no messages
+                    last_key = key
                     with self.server.atomic():
                         self._update(s)
                         if now - last_path > 0.2 and len(self.path) >= 2:

@@ -50,6 +50,14 @@ def _stop(proc: subprocess.Popen, name: str, timeout_s: float = 10.0) -> None:
             proc.wait()
 
 
+def _controller_priority() -> None:
+    """Pre-exec of the controller child: nice −10 where permitted (the 250 Hz loop comes first)."""
+    try:
+        os.nice(-10)
+    except OSError:
+        pass
+
+
 def main(args) -> int:
     endpoint = os.environ.get("FOVCAM_ZENOH_ENDPOINT") or "tcp/127.0.0.1:7447"
     token = os.environ.get("FOVCAM_OPERATOR_TOKEN") or secrets.token_urlsafe(24)
@@ -60,7 +68,8 @@ def main(args) -> int:
         signal.signal(sig, lambda *_: stop.set())
     # own process groups: a terminal Ctrl-C reaches us once, and we stop the children in order
     ctrl = subprocess.Popen([*py, "controller", "--sim", "--system", args.system, "--endpoint", endpoint,
-                             "--record", args.record], env=env, start_new_session=True)
+                             "--record", args.record], env=env, start_new_session=True,
+                            preexec_fn=_controller_priority)
     srv = None
     try:
         time.sleep(0.5)

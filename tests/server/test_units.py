@@ -112,7 +112,7 @@ def test_scene_start_stop_frees_port():
     from server.scene import Scene
     from server.store import FrameHub
 
-    sc = Scene(StateStore(), FrameHub(), rate_hz=10)
+    sc = Scene(StateStore(), FrameHub(), rate_hz=10, only_when_watched=False)
     port = sc.get_port()
     st = StateStore()
     sc.store = st
