@@ -69,9 +69,9 @@ def test_websockets_refuse_without_token(live):
 
 def test_health_reports_controller(live):
     console, _ = live
-    h = wait_for(lambda: (h := httpx.get(console.url + "/api/v1/health").json())["state_rate_hz"] > 50 and h)
+    h = wait_for(lambda: (h := httpx.get(console.url + "/api/v1/health").json())["state_rate_hz"] > 50
+                 and h["camera_rate_hz"] > 10 and h)  # rates over a 2 s window: wait for it to fill
     assert h["controller_online"] is True and h["last_state_age_s"] < 1.0
-    assert h["camera_rate_hz"] > 10
     assert isinstance(h["loop_overruns"], int)
 
 
@@ -254,3 +254,22 @@ def test_teleop_over_ws_moves_and_deadman_stops(live):
             assert abs(s2[0] - s1[0]) < 1e-4
     finally:
         httpx.delete(console.url + "/api/v1/lease", headers=auth(OP1))
+
+
+def test_viser_proxied_same_origin_with_cookie_auth(live):
+    import viser
+    import websockets.sync.client as wsc
+
+    console, _ = live
+    with httpx.Client(base_url=console.url, timeout=10) as c:
+        r = c.post("/api/v1/login", json={"token": VIEWER})
+        assert r.status_code == 200 and "httponly" in r.headers["set-cookie"].lower()
+        page = c.get("/viser/")  # cookie from the login
+        assert page.status_code == 200 and b"<html" in page.content[:2000].lower()
+        cookie = f"fovcam_token={VIEWER}"
+    url = console.url.replace("http", "ws") + "/viser"
+    with wsc.connect(url, additional_headers={"Cookie": cookie}, subprotocols=[f"viser-v{viser.__version__}"],
+                     open_timeout=5, max_size=None) as ws:
+        assert ws.subprotocol == f"viser-v{viser.__version__}"
+        assert len(ws.recv(timeout=5)) > 0  # the scene replay arrives through the proxy
+    assert console.app.state.scene.get_port() != int(console.url.rsplit(":", 1)[1])

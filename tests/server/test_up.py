@@ -1,0 +1,45 @@
+"""``fovcam up``: prints the token URL, the link logs the browser in, SIGTERM stops both children."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import httpx
+
+from tests.server.harness import REPO, free_port
+
+
+def test_fovcam_up_prints_url_and_shuts_down_cleanly(tmp_path):
+    port = free_port()
+    env = dict(os.environ, FOVCAM_ZENOH_ENDPOINT=f"tcp/127.0.0.1:{free_port()}", FOVCAM_RUNS_DIR=str(tmp_path),
+               FOVCAM_OPERATOR_TOKEN="fixed-operator-token-123456", PYTHONUNBUFFERED="1")
+    p = subprocess.Popen([sys.executable, "-m", "controller.cli", "up", "--port", str(port)], cwd=REPO, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        line, deadline = "", time.monotonic() + 90
+        while time.monotonic() < deadline and not line.startswith("Console: "):
+            line = p.stdout.readline()
+        assert line.strip() == f"Console: http://127.0.0.1:{port}/?token=fixed-operator-token-123456"
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10) as c:
+            r = c.get("/?token=fixed-operator-token-123456", follow_redirects=True)
+            assert r.status_code == 200 and "fovcam console" in r.text  # followed the redirect to /
+            assert c.get("/api/v1/me").json()["role"] == "operator"  # via the cookie
+            assert c.get("/?token=wrong", follow_redirects=False).headers.get("set-cookie") is None
+            deadline = time.monotonic() + 20
+            while not c.get("/api/v1/health").json()["controller_online"]:
+                assert time.monotonic() < deadline
+                time.sleep(0.2)
+        children = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split()
+        assert len(children) == 2
+        p.send_signal(signal.SIGTERM)
+        assert p.wait(30) == 0
+        for pid in children:
+            assert not os.path.exists(f"/proc/{pid}") or open(f"/proc/{pid}/stat").read().split()[2] == "Z"
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
