@@ -172,7 +172,8 @@ class Scene:
         self.executed = sc.add_line_segments("/path/executed", np.zeros((1, 2, 3)), COLORS["executed"],
                                              thickness=0.002, visible=False)
         self.tip_true = sc.add_icosphere("/tip_true", radius=0.003, color=(255, 255, 255))
-        self.note = self.server.gui.add_markdown("**fovcam** 3D view: waiting for state")
+        self._note_text = "**fovcam** 3D view: waiting for state"
+        self.note = self.server.gui.add_markdown(self._note_text)
         self.path: collections.deque = collections.deque(maxlen=3000)
         self.updates = 0
         self._stop = threading.Event()
@@ -250,9 +251,10 @@ class Scene:
             self.tip_true.position = tip
             if s.motion == "running" and (not self.path or np.linalg.norm(tip - self.path[-1]) > 2e-4):
                 self.path.append(tip)
-        if self.updates % 30 == 0:
-            self.note.content = (f"**fovcam** 3D view, t = {s.t:.1f} s, motion {s.motion}"
-                                 + (" (schematic arms: core sends no frames)" if schematic else ""))
+        note = f"**fovcam** 3D view: motion {s.motion}" + (" (schematic arms: core sends no frames)" if schematic
+                                                           else "")
+        if note != self._note_text:
+            self.note.content = self._note_text = note
 
     def _update_image(self, jpeg: bytes) -> None:
         import cv2

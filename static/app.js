@@ -108,9 +108,9 @@ function wire() {
   $("mode-set").onclick = () => command("POST", "/mode", { mode: $("mode").value }, "mode");
 }
 
-async function estop() {  // REST first (reliable), WS as a second path
-  wsSend({ type: "estop" });
-  await command("POST", "/estop", undefined, "E-STOP");
+async function estop() {  // REST; if that fails (e.g. HTTP trouble), the WebSocket path as a fallback
+  const r = await command("POST", "/estop", undefined, "E-STOP");
+  if (r === null) wsSend({ type: "estop" });
 }
 
 async function boot() {

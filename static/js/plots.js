@@ -40,8 +40,10 @@ export function makePlots(root) {
     return { spec, data, u, div };
   });
   let lastT = null, lastDraw = 0;
-  function resize() {
-    for (const p of plots) p.u.setSize({ width: Math.max(200, p.div.clientWidth - 4), height: 150 });
+  function resize() {  // column width from the grid itself (the charts must not widen their cells)
+    const cols = getComputedStyle(root).gridTemplateColumns.split(" ").length || 3;
+    const w = Math.max(160, Math.floor((root.clientWidth - 6 * (cols - 1)) / cols) - 4);
+    for (const p of plots) p.u.setSize({ width: w, height: 150 });
   }
   window.addEventListener("resize", resize); setTimeout(resize, 50);
   return function push(tel) {

@@ -126,3 +126,25 @@ def test_scene_start_stop_frees_port():
     sc.stop()
     with socket.socket() as s:
         s.bind(("127.0.0.1", port))
+
+
+def test_scene_uses_frames_and_shows_the_ghost():
+    from server.scene import Scene
+    from server.store import FrameHub
+
+    st = StateStore()
+    sc = Scene(st, FrameHub(), rate_hz=20, only_when_watched=False)
+    try:
+        P = np.linspace([0.3, 0, 0], [0.04, 0, 0.12], 20)
+        frames = [dq.from_rt([1.0, 0, 0, 0], p).tolist() for p in P]
+        est = [dq.from_rt([1.0, 0, 0, 0], p + [0.002, 0, 0]).tolist() for p in P]
+        st.put("state", State(t=1.0, q=[0.0] * 16, q_dot=[0.0] * 16, frames_true=frames, frames_est=est,
+                              motion="running", tip_position_true=P[9].tolist()).to_json().encode())
+        deadline = time.monotonic() + 5
+        while not sc.ghost_visible and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert sc.ghost_visible
+        assert np.allclose(sc.true.cam.position, P[19]) and np.allclose(sc.ghost.cam.position, P[19] + [0.002, 0, 0])
+        assert "schematic" not in sc._note_text
+    finally:
+        sc.stop()
