@@ -4,8 +4,10 @@
 recording off) and ``fovcam server`` (viser on) as separate processes, connects ``viewers`` clients,
 each with one MJPEG stream (``/api/v1/camera.mjpeg``) and one telemetry WebSocket
 (``/api/v1/ws``), from asyncio in this process, and reports per viewer frames/s and telemetry
-messages/s (min / median), the controller's overruns during the window (from ``/api/v1/health``),
-and the server's CPU [% of one core] and resident memory [MiB] from ``/proc``.
+messages/s (min / median), the controller's overruns during the window (from
+``/api/v1/health``) next to a baseline window with no viewers, and the server's CPU [% of one
+core] and resident memory [MiB] from ``/proc``. The controller runs at the priority ``fovcam up``
+gives it (SCHED_FIFO 10 where permitted; ``FOVCAM_CONTROLLER_PRIORITY=nice|none`` to compare).
 
 ``python bench/console_bench.py [SECONDS]`` prints the result as JSON.
 """
@@ -22,6 +24,8 @@ import sys
 import time
 import urllib.request
 from pathlib import Path
+
+from server.up import controller_priority as _priority
 
 REPO = Path(__file__).resolve().parents[1]
 TOKEN = "bench-viewer-token-0123456789"
@@ -114,15 +118,14 @@ async def _measure(port: int, seconds: float, viewers: int, server_pid: int) -> 
 
 
 def controller_priority() -> None:
-    """Child pre-exec: raise the controller's CPU priority (nice −10) where permitted, as ``fovcam up`` does."""
-    try:
-        os.nice(-10)
-    except OSError:
-        pass
+    """Child pre-exec: the controller's CPU priority as ``fovcam up`` sets it (SCHED_FIFO 10, else nice −10)."""
+    _priority(os.environ.get("FOVCAM_CONTROLLER_PRIORITY", "rt"))
 
 
-def run(seconds: float = 60, viewers: int = 10) -> dict:
-    """Run the benchmark for ``seconds`` [s] of measurement (plus ~10 s start-up and warm-up)."""
+def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0) -> dict:
+    """Run the benchmark for ``seconds`` [s] of measurement (plus ~10 s start-up, a ≤ 20 s
+    baseline and 3 s warm-up). ``clients_nice`` > 0 lowers this process's (the viewers') priority
+    after the children started; it cannot be undone, so use it in a process of its own."""
     import tempfile
 
     zport, hport = _free_port(), _free_port()
@@ -148,6 +151,8 @@ def run(seconds: float = 60, viewers: int = 10) -> dict:
             if time.monotonic() > deadline:
                 raise RuntimeError("console/controller did not come up")
             time.sleep(0.3)
+        if clients_nice:  # the viewers stand in for browsers on other machines: keep them behind the server
+            os.nice(clients_nice)
         res = asyncio.run(_measure(hport, seconds, viewers, srv.pid))
     finally:
         for p in (srv, ctrl):
@@ -157,11 +162,12 @@ def run(seconds: float = 60, viewers: int = 10) -> dict:
                 p.wait(15)
             except subprocess.TimeoutExpired:
                 p.kill()
-    res.update(viewers=viewers, seconds=seconds, cpu_count=os.cpu_count(),
+    res.update(viewers=viewers, seconds=seconds, cpu_count=os.cpu_count(), clients_nice=clients_nice,
                pass_fps=res["fps_min"] >= 30, pass_telemetry=res["telemetry_hz_min"] >= 25,
                pass_overruns=res["controller_overruns_during"] == 0)
     return res
 
 
 if __name__ == "__main__":
-    print(json.dumps(run(float(sys.argv[1]) if len(sys.argv) > 1 else 60), indent=2))
+    print(json.dumps(run(float(sys.argv[1]) if len(sys.argv) > 1 else 60,
+                         clients_nice=int(sys.argv[2]) if len(sys.argv) > 2 else 0), indent=2))

@@ -24,6 +24,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--port", type=int, default=8000, help="console HTTP port (default 8000)")
     p.add_argument("--system", default="sim", help="system name (default sim)")
     p.add_argument("--record", choices=("runs", "session", "off"), default="runs", help="controller recording")
+    p.add_argument("--priority", choices=("rt", "nice", "none"), default="rt",
+                   help="controller CPU priority: rt = SCHED_FIFO 10 where permitted, else nice -10 (default rt)")
     p.set_defaults(func=main)
 
 
@@ -50,12 +52,22 @@ def _stop(proc: subprocess.Popen, name: str, timeout_s: float = 10.0) -> None:
             proc.wait()
 
 
-def _controller_priority() -> None:
-    """Pre-exec of the controller child: nice −10 where permitted (the 250 Hz loop comes first)."""
-    try:
-        os.nice(-10)
-    except OSError:
-        pass
+def controller_priority(kind: str = "rt") -> None:
+    """Pre-exec of the controller child: ``rt`` = SCHED_FIFO priority 10 (falls back to nice −10),
+    ``nice`` = nice −10, ``none`` = inherit. The 250 Hz loop comes before the web server and any
+    browser on the same machine; the kernel's RT throttling still leaves others ≥ 5 % of each core.
+    """
+    if kind == "rt":
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            return
+        except (OSError, AttributeError):
+            kind = "nice"
+    if kind == "nice":
+        try:
+            os.nice(-10)
+        except OSError:
+            pass
 
 
 def main(args) -> int:
@@ -69,7 +81,7 @@ def main(args) -> int:
     # own process groups: a terminal Ctrl-C reaches us once, and we stop the children in order
     ctrl = subprocess.Popen([*py, "controller", "--sim", "--system", args.system, "--endpoint", endpoint,
                              "--record", args.record], env=env, start_new_session=True,
-                            preexec_fn=_controller_priority)
+                            preexec_fn=lambda: controller_priority(args.priority))
     srv = None
     try:
         time.sleep(0.5)

@@ -148,3 +148,16 @@ def test_scene_uses_frames_and_shows_the_ghost():
         assert "schematic" not in sc._note_text
     finally:
         sc.stop()
+
+
+def test_server_imports_only_the_wire_contract():
+    """ARCHITECTURE: the server imports controller.bus and controller.dq, plus controller.commands
+    (the controller's own trajectory validation, numpy-only), never the control core."""
+    import re
+    from pathlib import Path
+
+    allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.dq|\.commands)?$")
+    root = Path(__file__).resolve().parents[2] / "server"
+    for f in root.rglob("*.py"):
+        for m in re.finditer(r"^\s*(?:from|import)\s+(controller[\w.]*)", f.read_text(), re.M):
+            assert allowed.match(m.group(1)), (f.name, m.group(1))
