@@ -58,7 +58,10 @@ def _health(port: int) -> dict:
 
 async def _mjpeg(port: int, stop: asyncio.Event, counts: list, i: int) -> None:
     r, w = await asyncio.open_connection("127.0.0.1", port)
-    w.write(f"GET /api/v1/camera.mjpeg HTTP/1.1\r\nHost: 127.0.0.1\r\nAuthorization: Bearer {TOKEN}\r\n\r\n".encode())
+    w.write(
+        f"GET /api/v1/camera.mjpeg HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+        f"Authorization: Bearer {TOKEN}\r\n\r\n".encode()
+    )
     await w.drain()
     tail = b""
     try:
@@ -68,7 +71,7 @@ async def _mjpeg(port: int, stop: asyncio.Event, counts: list, i: int) -> None:
                 break
             buf = tail + chunk
             counts[i] += buf.count(BOUNDARY)
-            tail = buf[-(len(BOUNDARY) - 1):]
+            tail = buf[-(len(BOUNDARY) - 1) :]
     finally:
         w.close()
 
@@ -76,8 +79,11 @@ async def _mjpeg(port: int, stop: asyncio.Event, counts: list, i: int) -> None:
 async def _ws(port: int, stop: asyncio.Event, counts: list, i: int) -> None:
     import websockets
 
-    async with websockets.connect(f"ws://127.0.0.1:{port}/api/v1/ws", max_size=None,
-                                  additional_headers={"Authorization": f"Bearer {TOKEN}"}) as ws:
+    async with websockets.connect(
+        f"ws://127.0.0.1:{port}/api/v1/ws",
+        max_size=None,
+        additional_headers={"Authorization": f"Bearer {TOKEN}"},
+    ) as ws:
         while not stop.is_set():
             await asyncio.wait_for(ws.recv(), 5.0)
             counts[i] += 1
@@ -105,20 +111,27 @@ async def _measure(port: int, seconds: float, viewers: int, server_pid: int) -> 
     cpu1, h1 = _proc_cpu_s(server_pid), await asyncio.to_thread(_health, port)
     stop.set()
     await asyncio.gather(*tasks, return_exceptions=True)
-    fps = [(b - a) / dt for a, b in zip(f0, f1)]
-    mps = [(b - a) / dt for a, b in zip(m0, m1)]
-    return {"fps_min": round(min(fps), 2), "fps_median": round(statistics.median(fps), 2),
-            "telemetry_hz_min": round(min(mps), 2), "telemetry_hz_median": round(statistics.median(mps), 2),
-            "camera_source_hz": h1["camera_rate_hz"], "state_rate_hz": h1["state_rate_hz"],
-            "controller_overruns_during": h1["loop_overruns"] - h0["loop_overruns"],
-            "controller_overruns_total": h1["loop_overruns"],
-            "server_cpu_percent_of_one_core": round(100 * (cpu1 - cpu0) / dt, 1),
-            "server_memory_mib": _proc_mem_mib(server_pid), "measured_s": round(dt, 2),
-            "baseline_overruns_no_viewers": base, "baseline_s": base_s}
+    fps = [(b - a) / dt for a, b in zip(f0, f1, strict=False)]
+    mps = [(b - a) / dt for a, b in zip(m0, m1, strict=False)]
+    return {
+        "fps_min": round(min(fps), 2),
+        "fps_median": round(statistics.median(fps), 2),
+        "telemetry_hz_min": round(min(mps), 2),
+        "telemetry_hz_median": round(statistics.median(mps), 2),
+        "camera_source_hz": h1["camera_rate_hz"],
+        "state_rate_hz": h1["state_rate_hz"],
+        "controller_overruns_during": h1["loop_overruns"] - h0["loop_overruns"],
+        "controller_overruns_total": h1["loop_overruns"],
+        "server_cpu_percent_of_one_core": round(100 * (cpu1 - cpu0) / dt, 1),
+        "server_memory_mib": _proc_mem_mib(server_pid),
+        "measured_s": round(dt, 2),
+        "baseline_overruns_no_viewers": base,
+        "baseline_s": base_s,
+    }
 
 
 def controller_priority() -> None:
-    """Child pre-exec: the controller's CPU priority as ``fovcam up`` sets it (SCHED_FIFO 10, else nice −10)."""
+    """Child pre-exec: the controller's priority as ``fovcam up`` sets it (SCHED_FIFO 10, else nice −10)."""
     _priority(os.environ.get("FOVCAM_CONTROLLER_PRIORITY", "rt"))
 
 
@@ -130,15 +143,29 @@ def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0) -> dict:
 
     zport, hport = _free_port(), _free_port()
     endpoint = f"tcp/127.0.0.1:{zport}"
-    env = dict(os.environ, FOVCAM_VIEWER_TOKEN=TOKEN, FOVCAM_ZENOH_ENDPOINT=endpoint,
-               FOVCAM_RUNS_DIR=tempfile.mkdtemp(prefix="console-bench-"))
+    env = dict(
+        os.environ,
+        FOVCAM_VIEWER_TOKEN=TOKEN,
+        FOVCAM_ZENOH_ENDPOINT=endpoint,
+        FOVCAM_RUNS_DIR=tempfile.mkdtemp(prefix="console-bench-"),
+    )
     env.pop("FOVCAM_TOKENS_FILE", None)
     py = [sys.executable, "-m", "controller.cli"]
-    ctrl = subprocess.Popen([*py, "controller", "--sim", "--endpoint", endpoint, "--record", "off"], cwd=REPO,
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            preexec_fn=controller_priority)
-    srv = subprocess.Popen([*py, "server", "--endpoint", endpoint, "--port", str(hport)], cwd=REPO, env=env,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    ctrl = subprocess.Popen(
+        [*py, "controller", "--sim", "--endpoint", endpoint, "--record", "off"],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=controller_priority,
+    )
+    srv = subprocess.Popen(
+        [*py, "server", "--endpoint", endpoint, "--port", str(hport)],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     try:
         deadline = time.monotonic() + 60
         while True:
@@ -162,12 +189,25 @@ def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0) -> dict:
                 p.wait(15)
             except subprocess.TimeoutExpired:
                 p.kill()
-    res.update(viewers=viewers, seconds=seconds, cpu_count=os.cpu_count(), clients_nice=clients_nice,
-               pass_fps=res["fps_min"] >= 30, pass_telemetry=res["telemetry_hz_min"] >= 25,
-               pass_overruns=res["controller_overruns_during"] == 0)
+    res.update(
+        viewers=viewers,
+        seconds=seconds,
+        cpu_count=os.cpu_count(),
+        clients_nice=clients_nice,
+        pass_fps=res["fps_min"] >= 30,
+        pass_telemetry=res["telemetry_hz_min"] >= 25,
+        pass_overruns=res["controller_overruns_during"] == 0,
+    )
     return res
 
 
 if __name__ == "__main__":
-    print(json.dumps(run(float(sys.argv[1]) if len(sys.argv) > 1 else 60,
-                         clients_nice=int(sys.argv[2]) if len(sys.argv) > 2 else 0), indent=2))
+    print(
+        json.dumps(
+            run(
+                float(sys.argv[1]) if len(sys.argv) > 1 else 60,
+                clients_nice=int(sys.argv[2]) if len(sys.argv) > 2 else 0,
+            ),
+            indent=2,
+        )
+    )

@@ -111,7 +111,10 @@ class Lease:
 
     def info(self) -> dict:
         holder = self.current()
-        return {"holder": holder, "expires_in_s": max(0.0, self.expires - time.monotonic()) if holder else None}
+        return {
+            "holder": holder,
+            "expires_in_s": max(0.0, self.expires - time.monotonic()) if holder else None,
+        }
 
 
 # ---------------------------------------------------------------- FastAPI dependencies
@@ -119,8 +122,11 @@ def principal(request: Request) -> Principal:
     """Any valid token (viewer and up); 401 otherwise."""
     p = request.app.state.auth.from_conn(request)
     if p is None:
-        raise HTTPException(401, "missing or invalid token (Authorization: Bearer <token> or login cookie)",
-                            headers={"WWW-Authenticate": "Bearer"})
+        raise HTTPException(
+            401,
+            "missing or invalid token (Authorization: Bearer <token> or login cookie)",
+            headers={"WWW-Authenticate": "Bearer"},
+        )
     return p
 
 
@@ -138,7 +144,11 @@ def lease_holder(request: Request) -> Principal:
     lease: Lease = request.app.state.lease
     holder = lease.current()
     if holder != p.name:
-        raise HTTPException(409, f"lease: held by {holder!r}" if holder else
-                            "lease: not held; take it with POST /api/v1/lease first")
+        raise HTTPException(
+            409,
+            f"lease: held by {holder!r}"
+            if holder
+            else "lease: not held; take it with POST /api/v1/lease first",
+        )
     lease.renew(p)
     return p

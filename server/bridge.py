@@ -35,6 +35,7 @@ class Bridge:
                 self.callback_errors += 1
                 if self.callback_errors in (1, 10, 100):
                     log.exception("zenoh callback failed")
+
         return cb
 
     def open(self) -> None:
@@ -43,19 +44,22 @@ class Bridge:
         s = self.settings
         self.session = open_session(listen=False, endpoint=s.zenoh_endpoint, config_file=s.zenoh_config)
         k, st = self.keys, self.store
-        subs = [(k.state, lambda smp: st.put("state", smp.payload.to_bytes())),
-                (k.tip, lambda smp: st.put("tip", smp.payload.to_bytes())),
-                (k.params, lambda smp: st.put("params", smp.payload.to_bytes())),
-                (k.events, lambda smp: st.put_event(smp.payload.to_bytes())),
-                (k.camera_jpeg, self._on_camera)]
+        subs = [
+            (k.state, lambda smp: st.put("state", smp.payload.to_bytes())),
+            (k.tip, lambda smp: st.put("tip", smp.payload.to_bytes())),
+            (k.params, lambda smp: st.put("params", smp.payload.to_bytes())),
+            (k.events, lambda smp: st.put_event(smp.payload.to_bytes())),
+            (k.camera_jpeg, self._on_camera),
+        ]
         for key, fn in subs:
             self._decls.append(self.session.declare_subscriber(key, self._guard(fn)))
 
         def on_alive(smp):
             st.set_online(smp.kind == zenoh.SampleKind.PUT)
 
-        self._decls.append(self.session.liveliness().declare_subscriber(k.alive, self._guard(on_alive),
-                                                                         history=True))
+        self._decls.append(
+            self.session.liveliness().declare_subscriber(k.alive, self._guard(on_alive), history=True)
+        )
 
     def _on_camera(self, smp) -> None:
         att = smp.attachment.to_bytes() if smp.attachment is not None else None

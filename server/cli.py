@@ -10,8 +10,11 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser("server", help="run the operator console (HTTP + 3D view) on the Zenoh bus")
     p.add_argument("--system", default="sim", help="system name in fovcam/<system>/... (default sim)")
     p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 config file (client of a router)")
-    p.add_argument("--endpoint", default=None, help="controller endpoint (default $FOVCAM_ZENOH_ENDPOINT or "
-                                                     "tcp/127.0.0.1:7447)")
+    p.add_argument(
+        "--endpoint",
+        default=None,
+        help="controller endpoint (default $FOVCAM_ZENOH_ENDPOINT or tcp/127.0.0.1:7447)",
+    )
     p.add_argument("--host", default="127.0.0.1", help="HTTP bind address (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
     p.add_argument("--no-viser", action="store_true", help="no 3D view")
@@ -20,19 +23,36 @@ def add_parser(subparsers) -> None:
 
 
 def main(args) -> int:
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+        stream=sys.stderr,
+    )
     import uvicorn
 
     from server.main import create_app
     from server.settings import Settings
 
     kw = {"zenoh_endpoint": args.endpoint} if args.endpoint else {}
-    settings = Settings(host=args.host, port=args.port, system=args.system, zenoh_config=args.zenoh_config,
-                        enable_viser=not args.no_viser, **kw)
+    settings = Settings(
+        host=args.host,
+        port=args.port,
+        system=args.system,
+        zenoh_config=args.zenoh_config,
+        enable_viser=not args.no_viser,
+        **kw,
+    )
     if not settings.auth_configured():
-        logging.getLogger(__name__).warning("no tokens configured (FOVCAM_OPERATOR_TOKEN / FOVCAM_VIEWER_TOKEN / "
-                                            "FOVCAM_TOKENS_FILE): every request will be refused")
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, workers=1, log_level="warning",
-                ws="websockets-sansio")
+        logging.getLogger(__name__).warning(
+            "no tokens configured (FOVCAM_OPERATOR_TOKEN / FOVCAM_VIEWER_TOKEN / "
+            "FOVCAM_TOKENS_FILE): every request will be refused"
+        )
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        workers=1,
+        log_level="warning",
+        ws="websockets-sansio",
+    )
     return 0

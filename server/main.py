@@ -38,11 +38,15 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
         if settings.enable_viser:
             from server.scene import Scene
 
-            st.scene = await asyncio.to_thread(Scene, st.store, st.frames, settings.scene_hz,
-                                               settings.frustum_image_hz, settings.viser_port)
+            st.scene = await asyncio.to_thread(
+                Scene, st.store, st.frames, settings.scene_hz, settings.frustum_image_hz, settings.viser_port
+            )
         pump = asyncio.create_task(telemetry.pump(app))
-        log.info("console up: system %s, controller %s", settings.system, settings.zenoh_config or
-                 settings.zenoh_endpoint)
+        log.info(
+            "console up: system %s, controller %s",
+            settings.system,
+            settings.zenoh_config or settings.zenoh_endpoint,
+        )
         try:
             yield
         finally:
@@ -53,8 +57,14 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
                 await asyncio.to_thread(st.scene.stop)
             await asyncio.to_thread(st.bridge.close)
 
-    app = FastAPI(title="fovcam console", version="1", lifespan=lifespan, docs_url="/api/v1/docs",
-                  openapi_url="/api/v1/openapi.json", redoc_url=None)
+    app = FastAPI(
+        title="fovcam console",
+        version="1",
+        lifespan=lifespan,
+        docs_url="/api/v1/docs",
+        openapi_url="/api/v1/openapi.json",
+        redoc_url=None,
+    )
     st = app.state
     st.settings = settings
     st.auth = TokenAuth(settings.tokens if settings.tokens is not None else load_tokens())

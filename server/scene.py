@@ -28,9 +28,17 @@ log = logging.getLogger(__name__)
 
 THETA_SAFE = math.radians(0.55)
 FOCUS_M = 0.405
-COLORS = {"r1": (70, 130, 200), "r2": (200, 120, 60), "rail": (120, 120, 120), "stage": (170, 170, 160),
-          "drill": (230, 200, 60), "camera": (40, 40, 40), "planned": (60, 200, 90), "executed": (230, 60, 200),
-          "cone": (255, 40, 40)}
+COLORS = {
+    "r1": (70, 130, 200),
+    "r2": (200, 120, 60),
+    "rail": (120, 120, 120),
+    "stage": (170, 170, 160),
+    "drill": (230, 200, 60),
+    "camera": (40, 40, 40),
+    "planned": (60, 200, 90),
+    "executed": (230, 60, 200),
+    "cone": (255, 40, 40),
+}
 
 
 def pose_to_viser(x) -> tuple[np.ndarray, np.ndarray]:
@@ -52,8 +60,14 @@ def quat_from_z(v: np.ndarray) -> np.ndarray:
 def quat_mul(a, b) -> np.ndarray:
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
 
 
 ROT_X_PI = np.array([0.0, 1.0, 0.0, 0.0])  # camera optical axis −k -> viser frustum +z
@@ -70,8 +84,18 @@ def schematic_frames(tip: np.ndarray, aim: np.ndarray) -> tuple[np.ndarray, list
         sh = c + [0, 0, 0.18 + (0.24 if sign > 0 else 0.0)]
         flange = eff + ([0, 0, up] if sign < 0 else 0.075 * u)
         el = sh + 0.5 * (flange - sh) + [0, 0, 0.12]
-        pts = [np.zeros(3), np.zeros(3), c, c + [0, 0, 0.09], sh, el, el + 0.5 * (flange - el),
-               flange + [0, 0, 0.03], flange, eff]
+        pts = [
+            np.zeros(3),
+            np.zeros(3),
+            c,
+            c + [0, 0, 0.09],
+            sh,
+            el,
+            el + 0.5 * (flange - el),
+            flange + [0, 0, 0.03],
+            flange,
+            eff,
+        ]
         out += pts
         if sign < 0:
             rots += [np.array([0.0, 1.0, 0.0, 0.0])] * 10  # drill +k pointing down to the tip
@@ -98,19 +122,39 @@ class _Model:
         self.links, self.joints = [], []
         for b, col in ((0, COLORS["r1"]), (1, COLORS["r2"])):
             for i, _ in enumerate(self.LINKS):
-                self.links.append(scene.add_cylinder(f"{root}/b{b}/link{i}", radius=0.018 - 0.0015 * i, height=1.0,
-                                                     color=col, opacity=opacity))
+                self.links.append(
+                    scene.add_cylinder(
+                        f"{root}/b{b}/link{i}",
+                        radius=0.018 - 0.0015 * i,
+                        height=1.0,
+                        color=col,
+                        opacity=opacity,
+                    )
+                )
             for i in range(2, 9):
-                self.joints.append(scene.add_icosphere(f"{root}/b{b}/joint{i}", radius=0.022, color=col,
-                                                       opacity=opacity, subdivisions=2))
-        self.rails = [scene.add_box(f"{root}/b{b}/rail", dimensions=(1, 0.04, 0.01), color=COLORS["rail"],
-                                    opacity=opacity) for b in (0, 1)]
-        self.carriages = [scene.add_box(f"{root}/b{b}/carriage", dimensions=(0.08, 0.08, 0.03), color=COLORS["rail"],
-                                        opacity=opacity) for b in (0, 1)]
-        self.drill = scene.add_cylinder(f"{root}/b0/drill", radius=0.004, height=1.0, color=COLORS["drill"],
-                                        opacity=opacity)
-        self.cam_body = scene.add_box(f"{root}/b1/camera_body", dimensions=(0.03, 0.03, 1.0), color=COLORS["camera"],
-                                      opacity=opacity)
+                self.joints.append(
+                    scene.add_icosphere(
+                        f"{root}/b{b}/joint{i}", radius=0.022, color=col, opacity=opacity, subdivisions=2
+                    )
+                )
+        self.rails = [
+            scene.add_box(
+                f"{root}/b{b}/rail", dimensions=(1, 0.04, 0.01), color=COLORS["rail"], opacity=opacity
+            )
+            for b in (0, 1)
+        ]
+        self.carriages = [
+            scene.add_box(
+                f"{root}/b{b}/carriage", dimensions=(0.08, 0.08, 0.03), color=COLORS["rail"], opacity=opacity
+            )
+            for b in (0, 1)
+        ]
+        self.drill = scene.add_cylinder(
+            f"{root}/b0/drill", radius=0.004, height=1.0, color=COLORS["drill"], opacity=opacity
+        )
+        self.cam_body = scene.add_box(
+            f"{root}/b1/camera_body", dimensions=(0.03, 0.03, 1.0), color=COLORS["camera"], opacity=opacity
+        )
         self.cam = scene.add_frame(f"{root}/camera", show_axes=False)
 
     @staticmethod
@@ -122,7 +166,7 @@ class _Model:
     def update(self, P: np.ndarray, cam_wxyz: np.ndarray) -> None:
         """``P`` (20, 3) frame origins [m]; ``cam_wxyz`` rotation of R2's effector (camera) frame."""
         for b in (0, 1):
-            o = P[10 * b:10 * b + 10]
+            o = P[10 * b : 10 * b + 10]
             for i, (a, c) in enumerate(self.LINKS):
                 self._span(self.links[6 * b + i], o[a], o[c])
             for i in range(2, 9):
@@ -131,8 +175,9 @@ class _Model:
             d = carriage - base
             L = float(np.linalg.norm(d[:2]))
             self.rails[b].position = 0.5 * (base + carriage) + [0, 0, 0.005]
-            self.rails[b].wxyz = np.array([math.cos(0.5 * math.atan2(d[1], d[0])), 0, 0,
-                                           math.sin(0.5 * math.atan2(d[1], d[0]))])
+            self.rails[b].wxyz = np.array(
+                [math.cos(0.5 * math.atan2(d[1], d[0])), 0, 0, math.sin(0.5 * math.atan2(d[1], d[0]))]
+            )
             self.rails[b].scale = (max(L, 1e-3), 1.0, 1.0)
             self.carriages[b].position = carriage + [0, 0, 0.02]
         self._span(self.drill, P[8], P[9])
@@ -143,8 +188,15 @@ class _Model:
 class Scene:
     """Owns the viser server and a refresh thread at ``rate_hz`` (≤ 30 Hz) reading ``store``."""
 
-    def __init__(self, store, frames, rate_hz: float = 30.0, image_hz: float = 4.0, port: int = 0,
-                 only_when_watched: bool = True):
+    def __init__(
+        self,
+        store,
+        frames,
+        rate_hz: float = 30.0,
+        image_hz: float = 4.0,
+        port: int = 0,
+        only_when_watched: bool = True,
+    ):
         import viser
 
         self.only_when_watched = only_when_watched
@@ -160,17 +212,23 @@ class Scene:
         self.ghost = _Model(sc, "/ghost", 0.3)
         self.ghost_visible = False
         self._set_ghost(False)
-        self.frustum = sc.add_camera_frustum("/true/camera/frustum", fov=math.radians(30),  # opening exaggerated
-
-                                             aspect=16 / 9, scale=0.04,  # (true FoV ≈ 1.6°: the red cone) color=(20, 20, 20), wxyz=ROT_X_PI,
-                                             variant="wireframe")
+        self.frustum = sc.add_camera_frustum(
+            "/true/camera/frustum",
+            fov=math.radians(30),  # opening exaggerated
+            aspect=16 / 9,
+            scale=0.04,  # (true FoV ≈ 1.6°: the red cone) color=(20, 20, 20), wxyz=ROT_X_PI,
+            variant="wireframe",
+        )
         v, f = cone_mesh(THETA_SAFE, FOCUS_M)
-        self.cone = sc.add_mesh_simple("/true/camera/fov_cone", v, f, color=COLORS["cone"], opacity=0.45,
-                                       wxyz=ROT_X_PI, side="double")
-        self.planned = sc.add_line_segments("/path/planned", np.zeros((1, 2, 3)), COLORS["planned"],
-                                            thickness=0.0015, visible=False)
-        self.executed = sc.add_line_segments("/path/executed", np.zeros((1, 2, 3)), COLORS["executed"],
-                                             thickness=0.002, visible=False)
+        self.cone = sc.add_mesh_simple(
+            "/true/camera/fov_cone", v, f, color=COLORS["cone"], opacity=0.45, wxyz=ROT_X_PI, side="double"
+        )
+        self.planned = sc.add_line_segments(
+            "/path/planned", np.zeros((1, 2, 3)), COLORS["planned"], thickness=0.0015, visible=False
+        )
+        self.executed = sc.add_line_segments(
+            "/path/executed", np.zeros((1, 2, 3)), COLORS["executed"], thickness=0.002, visible=False
+        )
         self.tip_true = sc.add_icosphere("/tip_true", radius=0.003, color=(255, 255, 255))
         self._note_text = "**fovcam** 3D view: waiting for state"
         self.note = self.server.gui.add_markdown(self._note_text)
@@ -204,13 +262,25 @@ class Scene:
             next_t += period
             try:
                 now = time.monotonic()
-                if self.only_when_watched and not self.server.get_clients():  # nobody watching: skip (a new client gets the last pose,
-                    self._stop.wait(period)         # then live updates within one period)
+                if (
+                    self.only_when_watched and not self.server.get_clients()
+                ):  # nobody watching: skip (a new client gets the last pose,
+                    self._stop.wait(period)  # then live updates within one period)
                     next_t = time.monotonic()
                     continue
                 s = self.store.get("state")
-                key = None if s is None else (s.tip_position_true, s.tip_position_est, s.camera_pose, s.frames_true,
-                                              s.frames_est, s.motion)
+                key = (
+                    None
+                    if s is None
+                    else (
+                        s.tip_position_true,
+                        s.tip_position_est,
+                        s.camera_pose,
+                        s.frames_true,
+                        s.frames_est,
+                        s.motion,
+                    )
+                )
                 if s is not None and key != last_key:  # nothing moved: no messages
                     last_key = key
                     with self.server.atomic():
@@ -251,8 +321,9 @@ class Scene:
             self.tip_true.position = tip
             if s.motion == "running" and (not self.path or np.linalg.norm(tip - self.path[-1]) > 2e-4):
                 self.path.append(tip)
-        note = f"**fovcam** 3D view: motion {s.motion}" + (" (schematic arms: core sends no frames)" if schematic
-                                                           else "")
+        note = f"**fovcam** 3D view: motion {s.motion}" + (
+            " (schematic arms: core sends no frames)" if schematic else ""
+        )
         if note != self._note_text:
             self.note.content = self._note_text = note
 

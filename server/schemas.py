@@ -44,7 +44,10 @@ class Me(BaseModel):
 
 
 class TrajectoryOut(BaseModel):
-    """A validated trajectory: ``id`` and ``preview`` (≤ 200 points, bbox [m], duration [s], max speed [m/s])."""
+    """A validated trajectory: ``id`` and ``preview``.
+
+    The preview has ≤ 200 points, bbox [m], duration [s], max speed [m/s].
+    """
 
     id: str
     name: str

@@ -27,8 +27,9 @@ class Settings:
     host: str = "127.0.0.1"
     port: int = 8000
     system: str = "sim"
-    zenoh_endpoint: str = field(default_factory=lambda: os.environ.get("FOVCAM_ZENOH_ENDPOINT")
-                                or "tcp/127.0.0.1:7447")
+    zenoh_endpoint: str = field(
+        default_factory=lambda: os.environ.get("FOVCAM_ZENOH_ENDPOINT") or "tcp/127.0.0.1:7447"
+    )
     zenoh_config: str | None = None
     tokens: dict[str, tuple[str, str]] | None = None  # token -> (role, name); None = from environment
     telemetry_hz: float = 30.0
@@ -53,5 +54,12 @@ class Settings:
         """True if any token is configured (explicitly or in the environment)."""
         if self.tokens is not None:
             return bool(self.tokens)
-        return any(os.environ.get(k) for k in ("FOVCAM_TOKENS_FILE", "FOVCAM_OPERATOR_TOKEN",
-                                                "FOVCAM_VIEWER_TOKEN", "FOVCAM_ADMIN_TOKEN"))
+        return any(
+            os.environ.get(k)
+            for k in (
+                "FOVCAM_TOKENS_FILE",
+                "FOVCAM_OPERATOR_TOKEN",
+                "FOVCAM_VIEWER_TOKEN",
+                "FOVCAM_ADMIN_TOKEN",
+            )
+        )

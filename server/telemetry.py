@@ -11,10 +11,30 @@ THETA_SAFE_DEG = 0.55
 FOCUS_M, FOCUS_BAND_M = 0.405, 0.005
 IMAGE_W, IMAGE_H, FOV_W, FOV_H = 1920, 1080, 1150, 750
 
-STATE_FIELDS = ("t", "mode", "motion", "estop", "progress", "angle_to_axis_deg", "angle_to_axis_true_deg",
-                "focus_distance_m", "in_fov", "fov_ratio_so_far", "period_s", "lateness_p99_s", "overruns",
-                "qp_failures", "adaptation_paused", "tick", "tip_position_est", "tip_position_true", "tip_target",
-                "measurement_error_deg", "tip_pixel_est", "tip_pixel_true")
+STATE_FIELDS = (
+    "t",
+    "mode",
+    "motion",
+    "estop",
+    "progress",
+    "angle_to_axis_deg",
+    "angle_to_axis_true_deg",
+    "focus_distance_m",
+    "in_fov",
+    "fov_ratio_so_far",
+    "period_s",
+    "lateness_p99_s",
+    "overruns",
+    "qp_failures",
+    "adaptation_paused",
+    "tick",
+    "tip_position_est",
+    "tip_position_true",
+    "tip_target",
+    "measurement_error_deg",
+    "tip_pixel_est",
+    "tip_pixel_true",
+)
 
 
 class RunRatio:
@@ -40,8 +60,11 @@ class RunRatio:
             self.t_last = state.t
 
     def as_dict(self) -> dict:
-        return {"in_fov_ratio": self.in_fov / self.samples if self.samples else None, "samples": self.samples,
-                "running": self.running}
+        return {
+            "in_fov_ratio": self.in_fov / self.samples if self.samples else None,
+            "samples": self.samples,
+            "running": self.running,
+        }
 
 
 def snapshot(app) -> dict:
@@ -53,19 +76,35 @@ def snapshot(app) -> dict:
     app.state.run_ratio.update(s)
     fr = app.state.frames
     return {
-        "type": "telemetry", "t_wall": time.time(), "online": st.online,
-        "stale": age is None or age > app.state.settings.stale_after_s, "state_age_s": age,
+        "type": "telemetry",
+        "t_wall": time.time(),
+        "online": st.online,
+        "stale": age is None or age > app.state.settings.stale_after_s,
+        "state_age_s": age,
         "state": None if s is None else {k: getattr(s, k) for k in STATE_FIELDS},
         "run": app.state.run_ratio.as_dict(),
-        "tip": None if tip is None else {"u": tip.u, "v": tip.v, "confidence": tip.confidence,
-                                         "visible": tip.visible, "frame_t": tip.frame_t,
-                                         "age_s": st.age("tip", now)},
+        "tip": None
+        if tip is None
+        else {
+            "u": tip.u,
+            "v": tip.v,
+            "confidence": tip.confidence,
+            "visible": tip.visible,
+            "frame_t": tip.frame_t,
+            "age_s": st.age("tip", now),
+        },
         "tip_path": list(st.tip_path),
         "param_error": None if params is None else params.error,
         "rates": {k: round(m.rate(now), 1) for k, m in st.rates.items()},
-        "camera": {"seq": fr.seq, "width": fr.meta.get("width"), "height": fr.meta.get("height"),
-                   "age_s": None if fr.t_rx is None else now - fr.t_rx},
-        "lease": app.state.lease.info(), "events_total": st.event_count, "events": st.recent_events(15),
+        "camera": {
+            "seq": fr.seq,
+            "width": fr.meta.get("width"),
+            "height": fr.meta.get("height"),
+            "age_s": None if fr.t_rx is None else now - fr.t_rx,
+        },
+        "lease": app.state.lease.info(),
+        "events_total": st.event_count,
+        "events": st.recent_events(15),
     }
 
 
@@ -73,14 +112,18 @@ def health(app) -> dict:
     st, now = app.state.store, time.monotonic()
     s = st.get("state")
     age = st.age("state", now)
-    return {"controller_online": st.online, "last_state_age_s": age,
-            "stale": age is None or age > app.state.settings.stale_after_s,
-            "loop_overruns": None if s is None else s.overruns,
-            "loop_period_s": None if s is None else s.period_s,
-            "state_rate_hz": round(st.rates["state"].rate(now), 1),
-            "tracker_rate_hz": round(st.rates["tip"].rate(now), 1),
-            "camera_rate_hz": round(st.rates["camera"].rate(now), 1),
-            "telemetry_clients": len(app.state.hub.clients), "decode_errors": st.decode_errors}
+    return {
+        "controller_online": st.online,
+        "last_state_age_s": age,
+        "stale": age is None or age > app.state.settings.stale_after_s,
+        "loop_overruns": None if s is None else s.overruns,
+        "loop_period_s": None if s is None else s.period_s,
+        "state_rate_hz": round(st.rates["state"].rate(now), 1),
+        "tracker_rate_hz": round(st.rates["tip"].rate(now), 1),
+        "camera_rate_hz": round(st.rates["camera"].rate(now), 1),
+        "telemetry_clients": len(app.state.hub.clients),
+        "decode_errors": st.decode_errors,
+    }
 
 
 class TelemetryHub:

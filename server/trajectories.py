@@ -20,8 +20,11 @@ PREVIEW_POINTS = 200
 
 def _rows(obj, name: str, n: int, width: int) -> np.ndarray:
     if not isinstance(obj, list) or len(obj) != n:
-        raise ValidationError(name, f"must be an array of {n} rows (one per t), got "
-                                    f"{len(obj) if isinstance(obj, list) else type(obj).__name__}")
+        raise ValidationError(
+            name,
+            f"must be an array of {n} rows (one per t), got "
+            f"{len(obj) if isinstance(obj, list) else type(obj).__name__}",
+        )
     out = np.empty((n, width))
     for i, r in enumerate(obj):
         if not isinstance(r, list) or len(r) != width:
@@ -70,12 +73,18 @@ def preview(traj: Trajectory) -> dict:
     idx = np.unique(np.linspace(0, n - 1, min(n, PREVIEW_POINTS)).round().astype(int))
     p = traj.position
     v = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(traj.t) if n > 1 else np.zeros(1)
-    return {"points": n, "duration_s": traj.duration, "t0_s": traj.t0,
-            "has_orientation": traj.orientation is not None,
-            "bbox_min_m": p.min(axis=0).tolist(), "bbox_max_m": p.max(axis=0).tolist(),
-            "max_speed_m_s": float(v.max()) if v.size else 0.0,
-            "path_length_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if n > 1 else 0.0,
-            "t": traj.t[idx].tolist(), "position": p[idx].tolist()}
+    return {
+        "points": n,
+        "duration_s": traj.duration,
+        "t0_s": traj.t0,
+        "has_orientation": traj.orientation is not None,
+        "bbox_min_m": p.min(axis=0).tolist(),
+        "bbox_max_m": p.max(axis=0).tolist(),
+        "max_speed_m_s": float(v.max()) if v.size else 0.0,
+        "path_length_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if n > 1 else 0.0,
+        "t": traj.t[idx].tolist(),
+        "position": p[idx].tolist(),
+    }
 
 
 class TrajectoryStore:
@@ -104,6 +113,8 @@ def circle_csv(radius: float = 0.04, period: float = 30.0, center=(0.0, 0.0, 0.1
     for i in range(int(round(period / dt)) + 1):
         t = i * dt
         w = 2 * math.pi * t / period
-        rows.append(f"{t:.4f},{center[0] + radius * math.cos(w):.9g},{center[1] + radius * math.sin(w):.9g},"
-                    f"{center[2]:.9g}")
+        rows.append(
+            f"{t:.4f},{center[0] + radius * math.cos(w):.9g},{center[1] + radius * math.sin(w):.9g},"
+            f"{center[2]:.9g}"
+        )
     return "\n".join(rows) + "\n"

@@ -20,12 +20,20 @@ import urllib.request
 
 
 def add_parser(subparsers) -> None:
-    p = subparsers.add_parser("up", help="run simulator + controller + console on 127.0.0.1 and print the URL")
+    p = subparsers.add_parser(
+        "up", help="run simulator + controller + console on 127.0.0.1 and print the URL"
+    )
     p.add_argument("--port", type=int, default=8000, help="console HTTP port (default 8000)")
     p.add_argument("--system", default="sim", help="system name (default sim)")
-    p.add_argument("--record", choices=("runs", "session", "off"), default="runs", help="controller recording")
-    p.add_argument("--priority", choices=("rt", "nice", "none"), default="rt",
-                   help="controller CPU priority: rt = SCHED_FIFO 10 where permitted, else nice -10 (default rt)")
+    p.add_argument(
+        "--record", choices=("runs", "session", "off"), default="runs", help="controller recording"
+    )
+    p.add_argument(
+        "--priority",
+        choices=("rt", "nice", "none"),
+        default="rt",
+        help="controller CPU priority: rt = SCHED_FIFO 10 where permitted, else nice -10 (default rt)",
+    )
     p.set_defaults(func=main)
 
 
@@ -79,22 +87,51 @@ def main(args) -> int:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     # own process groups: a terminal Ctrl-C reaches us once, and we stop the children in order
-    ctrl = subprocess.Popen([*py, "controller", "--sim", "--system", args.system, "--endpoint", endpoint,
-                             "--record", args.record], env=env, start_new_session=True,
-                            preexec_fn=lambda: controller_priority(args.priority))
+    ctrl = subprocess.Popen(
+        [
+            *py,
+            "controller",
+            "--sim",
+            "--system",
+            args.system,
+            "--endpoint",
+            endpoint,
+            "--record",
+            args.record,
+        ],
+        env=env,
+        start_new_session=True,
+        preexec_fn=lambda: controller_priority(args.priority),
+    )
     srv = None
     try:
         time.sleep(0.5)
-        srv = subprocess.Popen([*py, "server", "--system", args.system, "--endpoint", endpoint, "--host",
-                                "127.0.0.1", "--port", str(args.port)], env=env, start_new_session=True)
+        srv = subprocess.Popen(
+            [
+                *py,
+                "server",
+                "--system",
+                args.system,
+                "--endpoint",
+                endpoint,
+                "--host",
+                "127.0.0.1",
+                "--port",
+                str(args.port),
+            ],
+            env=env,
+            start_new_session=True,
+        )
         if not _wait_http(f"http://127.0.0.1:{args.port}/api/v1/health", srv, 60.0):
             print("console did not come up (see its log above)", file=sys.stderr)
             return 1
         print(f"Console: http://127.0.0.1:{args.port}/?token={token}", flush=True)
         while not stop.is_set():
             if ctrl.poll() is not None or srv.poll() is not None:
-                print(f"a child exited (controller {ctrl.poll()}, server {srv.poll()}): shutting down",
-                      file=sys.stderr)
+                print(
+                    f"a child exited (controller {ctrl.poll()}, server {srv.poll()}): shutting down",
+                    file=sys.stderr,
+                )
                 return 1
             stop.wait(0.5)
         return 0

@@ -12,11 +12,12 @@ import asyncio
 import gzip
 import logging
 from pathlib import Path
+from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket
 from fastapi.responses import Response
 
-from server.auth import principal
+from server.auth import Principal, principal
 
 log = logging.getLogger(__name__)
 router = APIRouter(include_in_schema=False)
@@ -33,19 +34,21 @@ def _index() -> tuple[bytes, bytes]:
 
 
 @router.get("/viser")
-async def viser_redirect(_=Depends(principal)):
+async def viser_redirect(_: Annotated[Principal, Depends(principal)]):
     return Response(status_code=307, headers={"Location": "/viser/"})
 
 
 @router.get("/viser/{path:path}")
-async def viser_http(path: str, request: Request, _=Depends(principal)):
+async def viser_http(path: str, request: Request, _: Annotated[Principal, Depends(principal)]):
     scene = request.app.state.scene
     if scene is None:
         raise HTTPException(503, "3D view disabled (enable_viser = False)")
     if path in ("", "index.html"):
         raw, gz = _index()
         if "gzip" in request.headers.get("accept-encoding", ""):
-            return Response(gz, media_type="text/html", headers={"Content-Encoding": "gzip", "Vary": "Accept-Encoding"})
+            return Response(
+                gz, media_type="text/html", headers={"Content-Encoding": "gzip", "Vary": "Accept-Encoding"}
+            )
         return Response(raw, media_type="text/html")
     if ".." in path.split("/"):
         raise HTTPException(400, "path: '..' segments are not allowed")
@@ -66,8 +69,13 @@ async def viser_ws(ws: WebSocket):
         return
     offered = [p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",") if p.strip()]
     try:
-        up = await websockets.connect(f"ws://127.0.0.1:{app.state.scene.get_port()}", subprotocols=offered or None,
-                                      max_size=None, compression=None, open_timeout=5)
+        up = await websockets.connect(
+            f"ws://127.0.0.1:{app.state.scene.get_port()}",
+            subprotocols=offered or None,
+            max_size=None,
+            compression=None,
+            open_timeout=5,
+        )
     except Exception as e:  # noqa: BLE001
         log.warning("viser upstream connect failed: %s", e)
         await ws.close(code=1011)

@@ -37,20 +37,51 @@ def _bad(e: ValidationError) -> HTTPException:
     return HTTPException(422, {"field": e.field, "reason": e.reason, "message": str(e)})
 
 
-UPLOAD_DOC = {"requestBody": {"required": True, "content": {
-    "application/json": {"schema": {"type": "object", "required": ["t", "position"], "properties": {
-        "t": {"type": "array", "items": {"type": "number"}, "description": "times [s], strictly increasing"},
-        "position": {"type": "array", "items": {"type": "array", "items": {"type": "number"}},
-                     "description": "tip positions [m], (N, 3)"},
-        "orientation": {"type": "array", "description": "optional unit quaternions (qw, qx, qy, qz), (N, 4)"},
-        "name": {"type": "string"}}}},
-    "text/csv": {"schema": {"type": "string", "description": "rows t,x,y,z[,qw,qx,qy,qz], optional header"}},
-    "multipart/form-data": {"schema": {"type": "object", "properties": {
-        "file": {"type": "string", "format": "binary"}}}}}}}
+UPLOAD_DOC = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "application/json": {
+                "schema": {
+                    "type": "object",
+                    "required": ["t", "position"],
+                    "properties": {
+                        "t": {
+                            "type": "array",
+                            "items": {"type": "number"},
+                            "description": "times [s], strictly increasing",
+                        },
+                        "position": {
+                            "type": "array",
+                            "items": {"type": "array", "items": {"type": "number"}},
+                            "description": "tip positions [m], (N, 3)",
+                        },
+                        "orientation": {
+                            "type": "array",
+                            "description": "optional unit quaternions (qw, qx, qy, qz), (N, 4)",
+                        },
+                        "name": {"type": "string"},
+                    },
+                }
+            },
+            "text/csv": {
+                "schema": {"type": "string", "description": "rows t,x,y,z[,qw,qx,qy,qz], optional header"}
+            },
+            "multipart/form-data": {
+                "schema": {"type": "object", "properties": {"file": {"type": "string", "format": "binary"}}}
+            },
+        },
+    }
+}
 
 
-@router.post("/trajectories", response_model=TrajectoryOut, status_code=201, openapi_extra=UPLOAD_DOC,
-             summary="Upload and validate a tip trajectory (JSON, CSV body or CSV file upload)")
+@router.post(
+    "/trajectories",
+    response_model=TrajectoryOut,
+    status_code=201,
+    openapi_extra=UPLOAD_DOC,
+    summary="Upload and validate a tip trajectory (JSON, CSV body or CSV file upload)",
+)
 async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
     limit = request.app.state.settings.max_body_bytes
     if int(request.headers.get("content-length") or 0) > limit:
@@ -76,8 +107,11 @@ async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
             name = f.filename or name
             traj = await asyncio.to_thread(tj.from_csv, (await f.read()).decode("utf-8", "replace"))
         else:
-            raise HTTPException(415, f"content-type: {ctype or 'missing'!r} not accepted; use application/json, "
-                                     "text/csv or multipart/form-data (field 'file')")
+            raise HTTPException(
+                415,
+                f"content-type: {ctype or 'missing'!r} not accepted; use application/json, "
+                "text/csv or multipart/form-data (field 'file')",
+            )
     except ValidationError as e:
         raise _bad(e) from None
     e = request.app.state.trajectories.add(traj, name, who.name)
@@ -92,8 +126,11 @@ def get_trajectory(tid: str, request: Request, _: Viewer) -> TrajectoryOut:
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 
 
-@router.post("/trajectories/{tid}/start", response_model=CommandResult,
-             summary="Load the trajectory into the controller and start it (needs the lease)")
+@router.post(
+    "/trajectories/{tid}/start",
+    response_model=CommandResult,
+    summary="Load the trajectory into the controller and start it (needs the lease)",
+)
 async def start_trajectory(tid: str, request: Request, _: Holder) -> CommandResult:
     e = request.app.state.trajectories.get(tid)
     if e is None:
@@ -120,7 +157,9 @@ async def resume(request: Request, _: Holder) -> CommandResult:
     return await send(request, "resume")
 
 
-@router.post("/motion/stop", response_model=CommandResult, summary="Stop: hold the tip, rewind, close the run")
+@router.post(
+    "/motion/stop", response_model=CommandResult, summary="Stop: hold the tip, rewind, close the run"
+)
 async def stop(request: Request, _: Holder) -> CommandResult:
     return await send(request, "stop")
 
@@ -135,8 +174,11 @@ async def reset_estimate(request: Request, _: Holder) -> CommandResult:
     return await send(request, "reset_estimate")
 
 
-@router.post("/teleop", response_model=CommandResult,
-             summary="One teleop velocity sample (the controller stops after 100 ms without one)")
+@router.post(
+    "/teleop",
+    response_model=CommandResult,
+    summary="One teleop velocity sample (the controller stops after 100 ms without one)",
+)
 async def teleop(body: TeleopBody, request: Request, _: Holder) -> CommandResult:
     return await send(request, "teleop", linear=body.linear, angular=body.angular or [0.0, 0.0, 0.0])
 
@@ -146,7 +188,9 @@ async def estop(request: Request, _: Operator) -> CommandResult:
     return await send(request, "estop")
 
 
-@router.post("/estop/reset", response_model=CommandResult, summary="Release the latched e-stop (needs the lease)")
+@router.post(
+    "/estop/reset", response_model=CommandResult, summary="Release the latched e-stop (needs the lease)"
+)
 async def estop_reset(request: Request, _: Holder) -> CommandResult:
     return await send(request, "estop_reset")
 
@@ -155,8 +199,9 @@ async def estop_reset(request: Request, _: Holder) -> CommandResult:
 def take_lease(request: Request, who: Operator, force: bool = False) -> LeaseInfo:
     ok, holder = request.app.state.lease.acquire(who, force=force)
     if not ok:
-        raise HTTPException(409, f"lease: held by {holder!r}" + ("" if who.at_least("admin") else
-                                                                 " (an admin may force it)"))
+        raise HTTPException(
+            409, f"lease: held by {holder!r}" + ("" if who.at_least("admin") else " (an admin may force it)")
+        )
     return LeaseInfo(**request.app.state.lease.info(), you=who.name)
 
 

@@ -16,7 +16,9 @@ router = APIRouter(tags=["monitor"])
 Viewer = Annotated[Principal, Depends(principal)]
 
 
-@router.get("/state", summary="Latest controller state + liveliness (same content as one WS telemetry message)")
+@router.get(
+    "/state", summary="Latest controller state + liveliness (same content as one WS telemetry message)"
+)
 def get_state(request: Request, _: Viewer) -> dict:
     return snapshot(request.app)
 

@@ -26,7 +26,9 @@ def _path(request: Request, run_id: str):
     return p
 
 
-@router.get("/runs/{run_id}", summary="A run's metadata and metrics (duration ratio, max deviation [deg], ...)")
+@router.get(
+    "/runs/{run_id}", summary="A run's metadata and metrics (duration ratio, max deviation [deg], ...)"
+)
 def get_run(run_id: str, request: Request, _: Viewer) -> dict:
     p = _path(request, run_id)
     return {"id": run_id, "size_bytes": p.stat().st_size, **runs_mod.read_metadata(p)}
@@ -34,5 +36,6 @@ def get_run(run_id: str, request: Request, _: Viewer) -> dict:
 
 @router.get("/runs/{run_id}/mcap", summary="Download the run's MCAP file", response_class=FileResponse)
 def download_run(run_id: str, request: Request, _: Viewer) -> FileResponse:
-    return FileResponse(_path(request, run_id), media_type="application/octet-stream",
-                        filename=f"{run_id}.mcap")
+    return FileResponse(
+        _path(request, run_id), media_type="application/octet-stream", filename=f"{run_id}.mcap"
+    )

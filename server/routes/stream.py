@@ -26,8 +26,11 @@ Viewer = Annotated[Principal, Depends(principal)]
 BOUNDARY = "fovcamframe"
 
 
-@router.get("/camera.mjpeg", summary="Camera as MJPEG (multipart/x-mixed-replace), newest frame wins",
-            response_class=StreamingResponse)
+@router.get(
+    "/camera.mjpeg",
+    summary="Camera as MJPEG (multipart/x-mixed-replace), newest frame wins",
+    response_class=StreamingResponse,
+)
 async def camera_mjpeg(request: Request, _: Viewer) -> StreamingResponse:
     frames = request.app.state.frames
 
@@ -39,11 +42,21 @@ async def camera_mjpeg(request: Request, _: Viewer) -> StreamingResponse:
                     return
                 continue
             jpg, seq = frames.jpeg, frames.seq
-            yield (b"--" + BOUNDARY.encode() + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
-                   + str(len(jpg)).encode() + b"\r\n\r\n" + jpg + b"\r\n")
+            yield (
+                b"--"
+                + BOUNDARY.encode()
+                + b"\r\nContent-Type: image/jpeg\r\nContent-Length: "
+                + str(len(jpg)).encode()
+                + b"\r\n\r\n"
+                + jpg
+                + b"\r\n"
+            )
 
-    return StreamingResponse(gen(), media_type=f"multipart/x-mixed-replace; boundary={BOUNDARY}",
-                             headers={"Cache-Control": "no-store"})
+    return StreamingResponse(
+        gen(),
+        media_type=f"multipart/x-mixed-replace; boundary={BOUNDARY}",
+        headers={"Cache-Control": "no-store"},
+    )
 
 
 @router.get("/camera/latest.jpg", summary="The newest camera frame as one JPEG")
@@ -51,8 +64,9 @@ def camera_latest(request: Request, _: Viewer) -> Response:
     fr = request.app.state.frames
     if fr.jpeg is None:
         raise HTTPException(404, "camera: no frame received yet")
-    return Response(fr.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store",
-                                                               "X-Frame-Seq": str(fr.seq)})
+    return Response(
+        fr.jpeg, media_type="image/jpeg", headers={"Cache-Control": "no-store", "X-Frame-Seq": str(fr.seq)}
+    )
 
 
 @router.websocket("/ws")
@@ -94,8 +108,15 @@ async def telemetry_ws(ws: WebSocket):
                 t.add_done_callback(pending.discard)
             elif kind == "teleop":
                 if lease.current() != who.name:
-                    await ws.send_text(json.dumps({"type": "error", "command": "teleop",
-                                                   "reason": "lease: teleop needs the operator lease"}))
+                    await ws.send_text(
+                        json.dumps(
+                            {
+                                "type": "error",
+                                "command": "teleop",
+                                "reason": "lease: teleop needs the operator lease",
+                            }
+                        )
+                    )
                     continue
                 lease.renew(who)
                 lin, ang = msg.get("linear"), msg.get("angular") or [0.0, 0.0, 0.0]
@@ -104,8 +125,9 @@ async def telemetry_ws(ws: WebSocket):
                     pending.add(t)
                     t.add_done_callback(pending.discard)
             else:
-                await ws.send_text(json.dumps({"type": "error", "reason": f"type: {kind!r} not allowed "
-                                                                          f"for role {who.role}"}))
+                await ws.send_text(
+                    json.dumps({"type": "error", "reason": f"type: {kind!r} not allowed for role {who.role}"})
+                )
     except (WebSocketDisconnect, RuntimeError):
         pass
     finally:

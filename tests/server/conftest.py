@@ -11,12 +11,20 @@ def live(tmp_path_factory):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     runs = tmp_path_factory.mktemp("runs")
     ctrl = start_controller(endpoint, runs)
-    settings = Settings(port=free_port(), zenoh_endpoint=endpoint, tokens=TOKENS, enable_viser=True,
-                        runs_dir=runs, lease_ttl_s=30.0)
+    settings = Settings(
+        port=free_port(),
+        zenoh_endpoint=endpoint,
+        tokens=TOKENS,
+        enable_viser=True,
+        runs_dir=runs,
+        lease_ttl_s=30.0,
+    )
     try:
         with ConsoleServer(settings) as console:
-            wait_for(lambda: console.app.state.store.online and console.app.state.store.get("state") is not None,
-                     20.0)
+            wait_for(
+                lambda: console.app.state.store.online and console.app.state.store.get("state") is not None,
+                20.0,
+            )
             yield console, ctrl
     finally:
         stop_process(ctrl)

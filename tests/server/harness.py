@@ -15,8 +15,12 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[2]
-TOKENS = {"op-token-aaaaaaaaaaaaaaaa": ("operator", "alice"), "op-token-bbbbbbbbbbbbbbbb": ("operator", "bob"),
-          "viewer-token-cccccccccccccc": ("viewer", "vera"), "admin-token-dddddddddddddd": ("admin", "root")}
+TOKENS = {
+    "op-token-aaaaaaaaaaaaaaaa": ("operator", "alice"),
+    "op-token-bbbbbbbbbbbbbbbb": ("operator", "bob"),
+    "viewer-token-cccccccccccccc": ("viewer", "vera"),
+    "admin-token-dddddddddddddd": ("admin", "root"),
+}
 OP1, OP2, VIEWER, ADMIN = list(TOKENS)
 
 
@@ -32,8 +36,13 @@ def auth(token: str) -> dict:
 
 def start_controller(endpoint: str, runs_dir: Path, extra: tuple[str, ...] = ()) -> subprocess.Popen:
     env = dict(os.environ, FOVCAM_RUNS_DIR=str(runs_dir), PYTHONUNBUFFERED="1")
-    return subprocess.Popen([sys.executable, "-m", "controller.cli", "controller", "--sim", "--endpoint", endpoint,
-                             *extra], cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    return subprocess.Popen(
+        [sys.executable, "-m", "controller.cli", "controller", "--sim", "--endpoint", endpoint, *extra],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
 
 
 def stop_process(p: subprocess.Popen, timeout_s: float = 10.0) -> None:
@@ -56,8 +65,11 @@ class ConsoleServer:
 
         self.app = create_app(settings)
         self.url = f"http://127.0.0.1:{settings.port}"
-        self.server = uvicorn.Server(uvicorn.Config(self.app, host="127.0.0.1", port=settings.port,
-                                                    log_level="warning", ws="websockets-sansio"))
+        self.server = uvicorn.Server(
+            uvicorn.Config(
+                self.app, host="127.0.0.1", port=settings.port, log_level="warning", ws="websockets-sansio"
+            )
+        )
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 
     def __enter__(self):

@@ -30,7 +30,9 @@ def _routes(app):
 def test_every_mutating_route_needs_operator(live):
     console, _ = live
     routes = [(m, p) for m, p in _routes(console.app) if m in MUTATING and p not in AUTH_EXEMPT]
-    assert len(routes) >= 12, routes  # trajectories, start, pause/resume/stop, mode, estimate, teleop, estop x2, lease x2
+    assert len(routes) >= 12, (
+        routes
+    )  # trajectories, start, pause/resume/stop, mode, estimate, teleop, estop x2, lease x2
     with httpx.Client(base_url=console.url, timeout=10) as c:
         for m, p in routes:
             r = c.request(m, _fill(p), json={})
@@ -46,8 +48,14 @@ def test_reads_need_a_token_and_openapi_lists_them(live):
         spec = c.get("/api/v1/openapi.json").json()
         assert "/api/v1/trajectories" in spec["paths"] and "/api/v1/estop" in spec["paths"]
         for m, p in _routes(console.app):
-            if m == "GET" and p.startswith("/api/v1/") and p not in PUBLIC_GET and "openapi" not in p \
-                    and "docs" not in p and "{" not in p:
+            if (
+                m == "GET"
+                and p.startswith("/api/v1/")
+                and p not in PUBLIC_GET
+                and "openapi" not in p
+                and "docs" not in p
+                and "{" not in p
+            ):
                 if p.endswith(".mjpeg"):
                     continue  # streaming: checked below with a short read
                 assert c.get(p).status_code == 401, p
@@ -69,8 +77,13 @@ def test_websockets_refuse_without_token(live):
 
 def test_health_reports_controller(live):
     console, _ = live
-    h = wait_for(lambda: (h := httpx.get(console.url + "/api/v1/health").json())["state_rate_hz"] > 50
-                 and h["camera_rate_hz"] > 10 and h)  # rates over a 2 s window: wait for it to fill
+    h = wait_for(
+        lambda: (
+            (h := httpx.get(console.url + "/api/v1/health").json())["state_rate_hz"] > 50
+            and h["camera_rate_hz"] > 10
+            and h
+        )
+    )  # rates over a 2 s window: wait for it to fill
     assert h["controller_online"] is True and h["last_state_age_s"] < 1.0
     assert isinstance(h["loop_overruns"], int)
 
@@ -85,7 +98,9 @@ def test_lease_is_exclusive(live):
         assert r.status_code == 409 and "alice" in r.json()["detail"]
         r = c.post("/api/v1/motion/stop", headers=auth(OP2))  # bob cannot command without the lease
         assert r.status_code == 409 and "alice" in r.json()["detail"]
-        assert c.get("/api/v1/me", headers=auth(VIEWER)).json()["lease"]["holder"] == "alice"  # others see who
+        assert (
+            c.get("/api/v1/me", headers=auth(VIEWER)).json()["lease"]["holder"] == "alice"
+        )  # others see who
         assert c.delete("/api/v1/lease", headers=auth(OP2)).status_code == 409
         assert c.post("/api/v1/lease?force=true", headers=auth(OP2)).status_code == 409  # only admins force
         assert c.post("/api/v1/lease?force=true", headers=auth(ADMIN)).json()["holder"] == "root"
@@ -99,30 +114,87 @@ def _csv(rows):
 
 
 BAD = [  # (id, content-type, body, status, field, limit text)
-    ("nan", "application/json", '{"t":[0,1],"position":[[0.01,0,0.12],[NaN,0,0.12]]}', 422, "position[1]", "finite"),
-    ("inf", "application/json", '{"t":[0,1],"position":[[0.01,0,0.12],[0,Infinity,0.12]]}', 422, "position[1]",
-     "finite"),
+    (
+        "nan",
+        "application/json",
+        '{"t":[0,1],"position":[[0.01,0,0.12],[NaN,0,0.12]]}',
+        422,
+        "position[1]",
+        "finite",
+    ),
+    (
+        "inf",
+        "application/json",
+        '{"t":[0,1],"position":[[0.01,0,0.12],[0,Infinity,0.12]]}',
+        422,
+        "position[1]",
+        "finite",
+    ),
     ("inf-csv", "text/csv", _csv([[0, 0.01, 0, 0.12], [1, "inf", 0, 0.12]]), 422, "position[1]", "finite"),
     ("empty", "application/json", '{"t":[],"position":[]}', 422, "t", ">= 1"),
     ("empty-csv", "text/csv", "t,x,y,z\n", 422, "csv", "no data rows"),
-    ("1e6-points", "text/csv", _csv([[i * 0.01, 0.01, 0, 0.12] for i in range(1_000_000)]), 422, "t", "100000"),
-    ("1e6-points-json", "application/json", json.dumps({"t": list(range(1_000_000)), "position": []}), 422, "t",
-     "100000"),
-    ("non-monotonic", "text/csv", _csv([[0, 0.01, 0, 0.12], [1, 0.011, 0, 0.12], [0.5, 0.012, 0, 0.12]]), 422,
-     "t[2]", "strictly increasing"),
-    ("out-of-workspace", "text/csv", _csv([[0, 0.2, 0, 0.12], [1, 0.2, 0.001, 0.12]]), 422, "position[0]",
-     "workspace radius 0.08"),
+    (
+        "1e6-points",
+        "text/csv",
+        _csv([[i * 0.01, 0.01, 0, 0.12] for i in range(1_000_000)]),
+        422,
+        "t",
+        "100000",
+    ),
+    (
+        "1e6-points-json",
+        "application/json",
+        json.dumps({"t": list(range(1_000_000)), "position": []}),
+        422,
+        "t",
+        "100000",
+    ),
+    (
+        "non-monotonic",
+        "text/csv",
+        _csv([[0, 0.01, 0, 0.12], [1, 0.011, 0, 0.12], [0.5, 0.012, 0, 0.12]]),
+        422,
+        "t[2]",
+        "strictly increasing",
+    ),
+    (
+        "out-of-workspace",
+        "text/csv",
+        _csv([[0, 0.2, 0, 0.12], [1, 0.2, 0.001, 0.12]]),
+        422,
+        "position[0]",
+        "workspace radius 0.08",
+    ),
     ("below-workspace", "text/csv", _csv([[0, 0.01, 0, 0.05]]), 422, "position[0].z", "[0.1, 0.2]"),
     ("too-fast", "text/csv", _csv([[0, 0.0, 0, 0.12], [0.1, 0.01, 0, 0.12]]), 422, "position[1]", "0.02 m/s"),
-    ("too-much-accel", "text/csv", _csv([[0, 0, 0, 0.12], [0.1, 0.0, 0, 0.12], [0.2, 0.0019, 0, 0.12]]), 422,
-     "position[1]", "0.05 m/s²"),
+    (
+        "too-much-accel",
+        "text/csv",
+        _csv([[0, 0, 0, 0.12], [0.1, 0.0, 0, 0.12], [0.2, 0.0019, 0, 0.12]]),
+        422,
+        "position[1]",
+        "0.05 m/s²",
+    ),
     ("csv-5-columns", "text/csv", "0,0.01,0,0.12,1\n1,0.01,0,0.12,1\n", 422, "csv", "4 (t,x,y,z) or 8"),
     ("csv-ragged", "text/csv", "0,0.01,0,0.12\n1,0.01,0\n", 422, "csv[1]", "expected 4"),
     ("csv-text", "text/csv", "0,0.01,zero,0.12\n", 422, "csv[0]", "not numeric"),
     ("json-missing-position", "application/json", '{"t":[0,1]}', 422, "position", "2 rows"),
-    ("json-short-row", "application/json", '{"t":[0],"position":[[0.01,0]]}', 422, "position[0]", "3 numbers"),
-    ("json-unknown-field", "application/json", '{"t":[0],"position":[[0.01,0,0.12]],"speed":1}', 422, "speed",
-     "expected t, position"),
+    (
+        "json-short-row",
+        "application/json",
+        '{"t":[0],"position":[[0.01,0]]}',
+        422,
+        "position[0]",
+        "3 numbers",
+    ),
+    (
+        "json-unknown-field",
+        "application/json",
+        '{"t":[0],"position":[[0.01,0,0.12]],"speed":1}',
+        422,
+        "speed",
+        "expected t, position",
+    ),
     ("bad-quaternion", "text/csv", "0,0.01,0,0.12,0.5,0,0,0\n", 422, "orientation[0]", "tolerance"),
     ("wrong-content-type", "application/xml", "<t/>", 415, "content-type", "text/csv"),
     ("no-content-type", "", "0,0.01,0,0.12", 415, "content-type", "application/json"),
@@ -150,8 +222,12 @@ def test_bad_trajectories_are_rejected_and_change_nothing(live):
         r = c.post("/api/v1/trajectories", files={"other": ("x.csv", b"0,0,0,0.12")}, headers=auth(OP1))
         assert r.status_code == 422 and "file" in _detail(r)
     after = wait_for(lambda: (s := st.get("state")) is not None and s.tick > before.tick and s)
-    assert (after.motion, after.tip_target, after.estop, after.mode) == (before.motion, before.tip_target,
-                                                                           before.estop, before.mode)
+    assert (after.motion, after.tip_target, after.estop, after.mode) == (
+        before.motion,
+        before.tip_target,
+        before.estop,
+        before.mode,
+    )
     assert st.event_count == events_before  # the controller saw nothing
 
 
@@ -162,19 +238,26 @@ def test_upload_start_pause_stop_estop(live):
     st = console.app.state.store
     with httpx.Client(base_url=console.url, timeout=20) as c:
         c.delete("/api/v1/lease", headers=auth(ADMIN))
-        r = c.post("/api/v1/trajectories", files={"file": ("circle.csv", circle_csv().encode(), "text/csv")},
-                   headers=auth(OP1))
+        r = c.post(
+            "/api/v1/trajectories",
+            files={"file": ("circle.csv", circle_csv().encode(), "text/csv")},
+            headers=auth(OP1),
+        )
         assert r.status_code == 201, r.text
         tid, prev = r.json()["id"], r.json()["preview"]
         assert prev["points"] == 601 and abs(prev["duration_s"] - 30.0) < 1e-9
         assert abs(prev["max_speed_m_s"] - 2 * 3.14159265 * 0.04 / 30) < 1e-4
         assert c.get(f"/api/v1/trajectories/{tid}", headers=auth(VIEWER)).json()["id"] == tid
-        assert c.post(f"/api/v1/trajectories/{tid}/start", headers=auth(OP1)).status_code == 409  # no lease yet
+        assert (
+            c.post(f"/api/v1/trajectories/{tid}/start", headers=auth(OP1)).status_code == 409
+        )  # no lease yet
         assert c.post("/api/v1/lease", headers=auth(OP1)).status_code == 200
         r = c.post(f"/api/v1/trajectories/{tid}/start", headers=auth(OP1))
         assert r.status_code == 200 and r.json()["data"]["points"] == 601, r.text
         wait_for(lambda: st.get("state").motion == "running")
-        assert c.post(f"/api/v1/trajectories/{tid}/start", headers=auth(OP1)).status_code == 409  # already running
+        assert (
+            c.post(f"/api/v1/trajectories/{tid}/start", headers=auth(OP1)).status_code == 409
+        )  # already running
         assert c.post("/api/v1/motion/pause", headers=auth(OP1)).status_code == 200
         wait_for(lambda: st.get("state").motion == "paused")
         assert c.post("/api/v1/motion/resume", headers=auth(OP1)).status_code == 200
@@ -195,7 +278,9 @@ def test_upload_start_pause_stop_estop(live):
         assert "estop" in " ".join(kinds) or "motion" in kinds
         runs = wait_for(lambda: c.get("/api/v1/runs", headers=auth(VIEWER)).json(), 10.0)
         rid = runs[0]["id"]
-        meta = wait_for(lambda: (m := c.get(f"/api/v1/runs/{rid}", headers=auth(VIEWER)).json())["complete"] and m)
+        meta = wait_for(
+            lambda: (m := c.get(f"/api/v1/runs/{rid}", headers=auth(VIEWER)).json())["complete"] and m
+        )
         assert meta["metrics"]["ticks"] > 0 and "duration_ratio" in meta["metrics"]
         mc = c.get(f"/api/v1/runs/{rid}/mcap", headers=auth(VIEWER))
         assert mc.status_code == 200 and mc.content[:8] == b"\x89MCAP0\r\n"
@@ -241,7 +326,9 @@ def test_teleop_over_ws_moves_and_deadman_stops(live):
         if st.get("state").motion in ("running", "paused"):
             httpx.post(console.url + "/api/v1/motion/stop", headers=auth(OP1))
         p0 = st.get("state").tip_position_est
-        with wsc.connect(console.url.replace("http", "ws") + "/api/v1/ws", additional_headers=auth(OP1)) as ws:
+        with wsc.connect(
+            console.url.replace("http", "ws") + "/api/v1/ws", additional_headers=auth(OP1)
+        ) as ws:
             for _ in range(10):  # 0.5 s at 20 Hz
                 ws.send(json.dumps({"type": "teleop", "linear": [0.005, 0, 0]}))
                 time.sleep(0.05)
@@ -268,8 +355,13 @@ def test_viser_proxied_same_origin_with_cookie_auth(live):
         assert page.status_code == 200 and b"<html" in page.content[:2000].lower()
         cookie = f"fovcam_token={VIEWER}"
     url = console.url.replace("http", "ws") + "/viser"
-    with wsc.connect(url, additional_headers={"Cookie": cookie}, subprotocols=[f"viser-v{viser.__version__}"],
-                     open_timeout=5, max_size=None) as ws:
+    with wsc.connect(
+        url,
+        additional_headers={"Cookie": cookie},
+        subprotocols=[f"viser-v{viser.__version__}"],
+        open_timeout=5,
+        max_size=None,
+    ) as ws:
         assert ws.subprotocol == f"viser-v{viser.__version__}"
         assert len(ws.recv(timeout=5)) > 0  # the scene replay arrives through the proxy
     assert console.app.state.scene.get_port() != int(console.url.rsplit(":", 1)[1])

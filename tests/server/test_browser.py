@@ -18,18 +18,35 @@ from tests.server.harness import REPO, free_port
 
 CHROMIUM = "/usr/bin/chromium"
 ART = REPO / "test-artifacts"
-pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs Debian chromium")]
+VIEWER_TOKEN = "e2e-remote-viewer-token-42"
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs Debian chromium"),
+]
 
 
 @pytest.fixture
 def fovcam_up(tmp_path):
-    env = {k: v for k, v in os.environ.items() if k not in ("FOVCAM_OPERATOR_TOKEN", "FOVCAM_VIEWER_TOKEN",
-                                                             "FOVCAM_TOKENS_FILE")}
-    env.update(FOVCAM_ZENOH_ENDPOINT=f"tcp/127.0.0.1:{free_port()}", FOVCAM_RUNS_DIR=str(tmp_path / "runs"),
-               PYTHONUNBUFFERED="1")
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("FOVCAM_OPERATOR_TOKEN", "FOVCAM_VIEWER_TOKEN", "FOVCAM_TOKENS_FILE")
+    }
+    env.update(
+        FOVCAM_ZENOH_ENDPOINT=f"tcp/127.0.0.1:{free_port()}",
+        FOVCAM_RUNS_DIR=str(tmp_path / "runs"),
+        FOVCAM_VIEWER_TOKEN=VIEWER_TOKEN,
+        PYTHONUNBUFFERED="1",
+    )
     port = free_port()
-    p = subprocess.Popen([sys.executable, "-m", "controller.cli", "up", "--port", str(port)], cwd=REPO, env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    p = subprocess.Popen(
+        [sys.executable, "-m", "controller.cli", "up", "--port", str(port)],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     url, deadline = None, time.monotonic() + 90
     while time.monotonic() < deadline and p.poll() is None:
         line = p.stdout.readline()
@@ -64,9 +81,16 @@ def test_console_end_to_end(fovcam_up, tmp_path):
     csv = tmp_path / "circle.csv"
     csv.write_text(circle_csv(radius=0.04, period=30.0, center=(0.0, 0.0, 0.12)))
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=[
-            "--no-sandbox", "--disable-gpu", "--disable-background-networking", "--enable-unsafe-swiftshader",
-            "--use-angle=swiftshader"])
+        browser = pw.chromium.launch(
+            executable_path=CHROMIUM,
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-background-networking",
+                "--enable-unsafe-swiftshader",
+                "--use-angle=swiftshader",
+            ],
+        )
         try:
             page = browser.new_page(viewport={"width": 1600, "height": 1100})
             errors = []
@@ -85,6 +109,7 @@ def test_console_end_to_end(fovcam_up, tmp_path):
                     g.drawImage(i, 0, 0); const d = g.getImageData(0, 0, c.width, c.height).data;
                     let h = 0; for (let k = 0; k < d.length; k += 97) h = (h * 31 + d[k]) >>> 0;
                     return [c.width, c.height, h]; }""")
+
             page.wait_for_function("document.getElementById('camera').naturalWidth > 0", timeout=15000)
             h1 = cam_hash()
             time.sleep(0.5)
@@ -112,13 +137,18 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             expect(page.get_by_test_id("motion")).to_have_text("running", timeout=10000)
 
             # the in-FoV ratio of this run appears and its sample count climbs
-            page.wait_for_function("document.querySelector('[data-testid=run-ratio]').textContent.endsWith('%')",
-                                   timeout=10000)
+            page.wait_for_function(
+                "document.querySelector('[data-testid=run-ratio]').textContent.endsWith('%')", timeout=10000
+            )
             n1 = int(page.locator("#v-run-samples").inner_text().strip("(").split()[0])
             time.sleep(3.0)
             n2 = int(page.locator("#v-run-samples").inner_text().strip("(").split()[0])
             ratio = float(page.get_by_test_id("run-ratio").inner_text().rstrip("%"))
-            assert n2 > n1 + 3 and 0.0 < ratio <= 100.0, (n1, n2, ratio)  # 2 shared cores + SwiftShader: rate varies
+            assert n2 > n1 + 3 and 0.0 < ratio <= 100.0, (
+                n1,
+                n2,
+                ratio,
+            )  # 2 shared cores + SwiftShader: rate varies
             page.screenshot(path=str(ART / "console-running.png"), full_page=True)
 
             # Space = e-stop; motion stops and the status says so
@@ -133,6 +163,16 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             assert float(page.get_by_test_id("t").inner_text()) > t1 + 0.5  # telemetry still live
             page.screenshot(path=str(ART / "console-estop.png"), full_page=True)
             assert not errors, errors
+
+            # a remote read-only viewer sees the same live console, knows who holds control, cannot act
+            viewer = browser.new_context(viewport={"width": 1400, "height": 900}).new_page()
+            viewer.goto(url.split("?")[0] + "?token=" + VIEWER_TOKEN)
+            expect(viewer.locator("#v-me")).to_have_text("viewer (viewer)", timeout=15000)
+            expect(viewer.get_by_test_id("lease")).to_have_text("operator", timeout=10000)
+            expect(viewer.get_by_test_id("estop")).to_have_text("E-STOP LATCHED", timeout=10000)
+            assert "viewer" in viewer.evaluate("document.body.className")
+            code = viewer.evaluate("fetch('/api/v1/estop/reset', {method: 'POST'}).then((r) => r.status)")
+            assert code == 403
         finally:
             browser.close()
     proc.send_signal(signal.SIGTERM)

@@ -26,7 +26,9 @@ def test_load_tokens_file_and_env(tmp_path):
     with pytest.raises(ValueError, match="16 chars"):
         load_tokens({"FOVCAM_TOKENS_FILE": str(f)})
     a = TokenAuth(toks)
-    assert a.check("x" * 20) == Principal("remote", "viewer") and a.check("nope") is None and a.check("") is None
+    assert (
+        a.check("x" * 20) == Principal("remote", "viewer") and a.check("nope") is None and a.check("") is None
+    )
 
 
 def test_lease_expires_and_is_exclusive():
@@ -43,15 +45,23 @@ def test_lease_expires_and_is_exclusive():
 def test_circle_csv_is_the_paper_circle_and_valid():
     tr = from_csv(circle_csv())
     r = np.hypot(tr.position[:, 0], tr.position[:, 1])
-    assert np.allclose(r, 0.04) and np.allclose(tr.position[:, 2], 0.12) and tr.duration == pytest.approx(30.0)
+    assert (
+        np.allclose(r, 0.04) and np.allclose(tr.position[:, 2], 0.12) and tr.duration == pytest.approx(30.0)
+    )
     p = preview(tr)
     assert p["points"] == 601 and len(p["position"]) <= 200
     assert p["max_speed_m_s"] == pytest.approx(2 * math.pi * 0.04 / 30, rel=1e-3)
 
 
-@pytest.mark.parametrize("body,field", [({"t": [0], "position": [[0, 0, "a"]]}, "position[0][2]"),
-                                        ({"t": [True], "position": [[0, 0, 0.12]]}, "t[0]"),
-                                        ([1, 2], "body"), ({"position": []}, "t")])
+@pytest.mark.parametrize(
+    "body,field",
+    [
+        ({"t": [0], "position": [[0, 0, "a"]]}, "position[0][2]"),
+        ({"t": [True], "position": [[0, 0, 0.12]]}, "t[0]"),
+        ([1, 2], "body"),
+        ({"position": []}, "t"),
+    ],
+)
 def test_json_trajectory_errors_name_the_field(body, field):
     with pytest.raises(ValidationError) as e:
         from_json(body)
@@ -116,8 +126,19 @@ def test_scene_start_stop_frees_port():
     port = sc.get_port()
     st = StateStore()
     sc.store = st
-    st.put("state", State(t=0.5, q=[0.0] * 16, q_dot=[0.0] * 16, tip_position_true=[0.04, 0, 0.12],
-                          camera_pose=[1, 0, 0, 0, 0, 0.02, 0, 0.06], motion="running").to_json().encode())
+    st.put(
+        "state",
+        State(
+            t=0.5,
+            q=[0.0] * 16,
+            q_dot=[0.0] * 16,
+            tip_position_true=[0.04, 0, 0.12],
+            camera_pose=[1, 0, 0, 0, 0, 0.02, 0, 0.06],
+            motion="running",
+        )
+        .to_json()
+        .encode(),
+    )
     deadline = time.monotonic() + 5
     while sc.updates == 0 and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -138,13 +159,27 @@ def test_scene_uses_frames_and_shows_the_ghost():
         P = np.linspace([0.3, 0, 0], [0.04, 0, 0.12], 20)
         frames = [dq.from_rt([1.0, 0, 0, 0], p).tolist() for p in P]
         est = [dq.from_rt([1.0, 0, 0, 0], p + [0.002, 0, 0]).tolist() for p in P]
-        st.put("state", State(t=1.0, q=[0.0] * 16, q_dot=[0.0] * 16, frames_true=frames, frames_est=est,
-                              motion="running", tip_position_true=P[9].tolist()).to_json().encode())
+        st.put(
+            "state",
+            State(
+                t=1.0,
+                q=[0.0] * 16,
+                q_dot=[0.0] * 16,
+                frames_true=frames,
+                frames_est=est,
+                motion="running",
+                tip_position_true=P[9].tolist(),
+            )
+            .to_json()
+            .encode(),
+        )
         deadline = time.monotonic() + 5
         while not sc.ghost_visible and time.monotonic() < deadline:
             time.sleep(0.05)
         assert sc.ghost_visible
-        assert np.allclose(sc.true.cam.position, P[19]) and np.allclose(sc.ghost.cam.position, P[19] + [0.002, 0, 0])
+        assert np.allclose(sc.true.cam.position, P[19]) and np.allclose(
+            sc.ghost.cam.position, P[19] + [0.002, 0, 0]
+        )
         assert "schematic" not in sc._note_text
     finally:
         sc.stop()

@@ -15,10 +15,21 @@ from tests.server.harness import REPO, free_port
 
 def test_fovcam_up_prints_url_and_shuts_down_cleanly(tmp_path):
     port = free_port()
-    env = dict(os.environ, FOVCAM_ZENOH_ENDPOINT=f"tcp/127.0.0.1:{free_port()}", FOVCAM_RUNS_DIR=str(tmp_path),
-               FOVCAM_OPERATOR_TOKEN="fixed-operator-token-123456", PYTHONUNBUFFERED="1")
-    p = subprocess.Popen([sys.executable, "-m", "controller.cli", "up", "--port", str(port)], cwd=REPO, env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    env = dict(
+        os.environ,
+        FOVCAM_ZENOH_ENDPOINT=f"tcp/127.0.0.1:{free_port()}",
+        FOVCAM_RUNS_DIR=str(tmp_path),
+        FOVCAM_OPERATOR_TOKEN="fixed-operator-token-123456",
+        PYTHONUNBUFFERED="1",
+    )
+    p = subprocess.Popen(
+        [sys.executable, "-m", "controller.cli", "up", "--port", str(port)],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
     try:
         line, deadline = "", time.monotonic() + 90
         while time.monotonic() < deadline and not line.startswith("Console: "):
