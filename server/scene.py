@@ -15,6 +15,8 @@ says so ("schematic").
 from __future__ import annotations
 
 import collections
+import contextlib
+import io
 import logging
 import math
 import threading
@@ -201,7 +203,8 @@ class Scene:
 
         self.only_when_watched = only_when_watched
         self.store, self.frames, self.rate_hz, self.image_hz = store, frames, rate_hz, image_hz
-        self.server = viser.ViserServer(host="127.0.0.1", port=port, label="fovcam", verbose=False)
+        with contextlib.redirect_stdout(io.StringIO()):  # its banner names the internal, unauthenticated port
+            self.server = viser.ViserServer(host="127.0.0.1", port=port, label="fovcam", verbose=False)
         self.server.request_share_url = lambda *a, **k: None  # close the public share-tunnel hole
         self.server.gui.configure_theme(show_share_button=False, dark_mode=True)
         sc = self.server.scene
@@ -341,4 +344,5 @@ class Scene:
     def stop(self) -> None:
         self._stop.set()
         self._thread.join(timeout=2.0)
-        self.server.stop()
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.server.stop()

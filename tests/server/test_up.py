@@ -54,3 +54,35 @@ def test_fovcam_up_prints_url_and_shuts_down_cleanly(tmp_path):
         if p.poll() is None:
             p.kill()
             p.wait()
+
+
+def test_controller_loss_shows_offline_and_commands_503(tmp_path):
+    from server.settings import Settings
+    from tests.server.harness import OP1, TOKENS, ConsoleServer, auth, start_controller, wait_for
+
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    ctrl = start_controller(endpoint, tmp_path)
+    try:
+        s = Settings(
+            port=free_port(),
+            zenoh_endpoint=endpoint,
+            tokens=TOKENS,
+            enable_viser=False,
+            command_timeout_s=0.5,
+        )
+        with ConsoleServer(s) as console:
+            health = lambda: httpx.get(console.url + "/api/v1/health").json()  # noqa: E731
+            wait_for(lambda: health()["controller_online"], 20)
+            ctrl.kill()
+            ctrl.wait()
+            h = wait_for(lambda: (h := health()) and not h["controller_online"] and h["stale"] and h, 5)
+            assert h["last_state_age_s"] > 0.5
+            state = httpx.get(console.url + "/api/v1/state", headers=auth(OP1)).json()
+            assert state["online"] is False and state["stale"] is True
+            assert httpx.post(console.url + "/api/v1/lease", headers=auth(OP1)).status_code == 200
+            r = httpx.post(console.url + "/api/v1/motion/stop", headers=auth(OP1))
+            assert r.status_code == 503 and "no reply" in r.json()["detail"]
+    finally:
+        if ctrl.poll() is None:
+            ctrl.kill()
+            ctrl.wait()
