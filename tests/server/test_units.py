@@ -12,7 +12,8 @@ import pytest
 from controller import dq
 from controller.bus.messages import State, ValidationError
 from server.auth import Lease, Principal, TokenAuth, load_tokens
-from server.scene import pose_to_viser, quat_from_z, schematic_frames
+from server.scene import pose_to_viser
+from server.scene_parts import quat_from_z, schematic_frames
 from server.store import StateStore
 from server.trajectories import circle_csv, from_csv, from_json, preview
 
