@@ -17,6 +17,8 @@ SUBCOMMANDS: list[str] = [
     "controller.runs_cli",
     "controller.router_cli",
     "controller.health_cli",
+    "server.cli",
+    "server.up",
 ]
 
 
