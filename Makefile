@@ -20,7 +20,7 @@ $(DEVSTAMP): $(STAMP)
 	touch $(DEVSTAMP)
 
 run: $(STAMP)
-	$(BIN)/fovcam experiment --compare --seed 2 --plot experiment.png --json experiment.json
+	$(BIN)/fovcam up
 
 test: $(DEVSTAMP)
 	$(BIN)/python -m pytest -q

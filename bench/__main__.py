@@ -17,6 +17,8 @@ BENCHES = {
     "kinematics": "bench.kinematics_bench",
     "control": "bench.control_bench",
     "loop": "bench.loop_bench",
+    "console": "bench.console_bench",
+    "deploy": "bench.deploy_bench",
 }
 
 

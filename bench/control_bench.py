@@ -16,7 +16,7 @@ from controller.measurement import Measurement
 from controller.model import evaluate_model
 from controller.platform import make_platform, mismatch
 from controller.scenario import Scenario, initial_configuration
-from controller.trajectory import circle
+from controller.commands import circle
 
 TICK_TARGET_MS = 0.5
 ADAPT_TARGET_MS = 1.0
@@ -29,7 +29,7 @@ def _ticks(adaptive: bool, n: int = 1500, seed: int = 2):
     P = make_platform()
     a_true = mismatch(seed, "typical", P)
     traj = circle(duration=60)
-    q0 = initial_configuration(P, a_true, traj.positions[0])
+    q0 = initial_configuration(P, a_true, traj.position[0])
     est = evaluate_model(P, q0, P.a_nominal)
     sc = Scenario(traj, est.pose(0)[:4].copy(), est.translation(1).copy())
     ctrl = (AdaptiveController if adaptive else KinematicController)(P, P.a_nominal, sc)

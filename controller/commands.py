@@ -121,6 +121,17 @@ class Trajectory:
         i, s = self._segment(t)
         return (1 - s) * self.position[i] + s * self.position[i + 1]
 
+    def velocity_at(self, t: float) -> np.ndarray:
+        """Tip velocity [m/s] (3,) at ``t``: the current segment's slope, zero outside the samples."""
+        if len(self) == 1 or t < self.t[0] or t >= self.t[-1]:
+            return np.zeros(3)
+        i, _ = self._segment(t)
+        return (self.position[i + 1] - self.position[i]) / (self.t[i + 1] - self.t[i])
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """(position [m], velocity [m/s] (feed-forward), orientation or None) at ``t`` [s]."""
+        return self.position_at(t), self.velocity_at(t), self.orientation_at(t)
+
     def orientation_at(self, t: float) -> np.ndarray | None:
         """Unit quaternion (qw, qx, qy, qz) at ``t`` by slerp, or None without orientations."""
         if self.orientation is None:
@@ -183,7 +194,10 @@ def slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
     return (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
 
 
-def circle(radius: float = 0.04, period: float = 30.0, center=(0.0, 0.0, 0.15), duration: float | None = None,
+CIRCLE_CENTER = (0.0, 0.0, 0.12)  # = platform.TIP_CIRCLE_Z: the paper's circle, 2 cm above the holder
+
+
+def circle(radius: float = 0.04, period: float = 30.0, center=CIRCLE_CENTER, duration: float | None = None,
            dt: float = 0.02) -> Trajectory:
     """The paper's R1 tip trajectory: a horizontal circle of ``radius`` [m], ``period`` [s].
 

@@ -19,7 +19,7 @@ Array = npt.NDArray[np.float64]
 __all__ = [
     "C4", "C8", "D", "P", "Ad", "Re", "Im", "conj", "cross", "dot", "dq", "exp", "from_rt", "hamiplus4",
     "hamiplus8", "haminus4", "haminus8", "inv", "is_unit", "log", "mul", "norm", "normalize", "pure",
-    "qconj", "qmul", "rotation", "rotation_matrix", "translation", "vec3", "ONE", "I", "J", "K",
+    "qconj", "qmul", "rotation", "rotation_matrix", "from_rotation_matrix", "translation", "vec3", "ONE", "I", "J", "K",
     "E_I", "E_J", "E_K",
 ]
 
@@ -281,6 +281,26 @@ def rotation_matrix(r) -> Array:
         ],
         axis=-2,
     )
+
+
+def from_rotation_matrix(R) -> Array:
+    """Unit quaternion(s) (..., 4) of rotation matrices (..., 3, 3) (Shepperd's method; w ≥ 0)."""
+    R = np.asarray(R, dtype=np.float64)
+    if R.shape[-2:] != (3, 3):
+        raise ValueError(f"R must have shape (..., 3, 3), got {R.shape}")
+    m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]
+    cand = np.stack([1 + m00 + m11 + m22, 1 + m00 - m11 - m22, 1 - m00 + m11 - m22, 1 - m00 - m11 + m22], -1)
+    k = np.argmax(cand, axis=-1)
+    s = np.sqrt(np.maximum(np.take_along_axis(cand, k[..., None], -1)[..., 0], 1e-300))
+    q = np.zeros(R.shape[:-2] + (4,))
+    d21, d02, d10 = R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]
+    s21, s02, s10 = R[..., 2, 1] + R[..., 1, 2], R[..., 0, 2] + R[..., 2, 0], R[..., 1, 0] + R[..., 0, 1]
+    rows = [np.stack([s * s, d21, d02, d10], -1), np.stack([d21, s * s, s10, s02], -1),
+            np.stack([d02, s10, s * s, s21], -1), np.stack([d10, s02, s21, s * s], -1)]
+    for i in range(4):
+        q = np.where((k == i)[..., None], rows[i], q)
+    q = q / (2 * s[..., None])
+    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
 
 
 def log(x) -> Array:

@@ -19,7 +19,7 @@ from controller.model import evaluate_model
 from controller.platform import MISMATCH_PROFILES, make_platform, mismatch
 from controller.scenario import Scenario, initial_configuration
 from controller.task_control import TaskController
-from controller.trajectory import circle
+from controller.commands import circle
 
 __all__ = ["ExperimentConfig", "KinematicController", "run_experiment", "CONTROLLERS"]
 
@@ -114,7 +114,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     a_true = mismatch(cfg.seed, cfg.mismatch, platform)
     a_hat0 = platform.a_nominal.copy()
     traj = circle(duration=cfg.duration)
-    q0 = initial_configuration(platform, a_true, traj.positions[0])
+    q0 = initial_configuration(platform, a_true, traj.position[0])
     est0 = evaluate_model(platform, q0, a_hat0)
     scenario = Scenario(traj, est0.pose(0)[:4].copy(), est0.translation(1).copy(), cfg.neutral)
     ctrl = make_controller(cfg.controller, platform, a_hat0, scenario)

@@ -18,7 +18,7 @@ from controller.ik import solve_position_axis
 from controller.model import OPTICAL_AXIS, evaluate_model
 from controller.platform import Platform
 from controller.task_control import TaskTarget
-from controller.trajectory import Trajectory
+from controller.commands import Trajectory
 
 __all__ = ["Scenario", "initial_configuration", "DRILL_AXIS", "VIEW_ELEVATION_DEG"]
 

@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from controller import camera
+from controller import camera, dq
 from controller.adaptation import AdaptiveController, parameter_error_by_kind
 from controller.constraints import RobotCollision, StageCollision
 from controller.core import CoreOutput
@@ -27,10 +27,23 @@ from controller.measurement import Measurement, oracle_tracker
 from controller.model import evaluate_model
 from controller.platform import TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z, make_platform, mismatch
 from controller.scenario import Scenario, initial_configuration
-from controller.trajectory import Trajectory
+from controller.commands import Trajectory
 
 __all__ = ["SimWorld", "SimCore", "SimDriver", "OracleTrackerSource", "make_sim_core", "make_sim_driver",
            "make_sim_sources", "world", "TRACKER_FAULT_ENV"]
+
+
+FRAME_EVERY = 8  # publish frame poses every 8th tick (31 Hz at 250 Hz)
+
+
+def model_frames(model) -> np.ndarray:
+    """(20, 8) poses for the console: per branch its base, frames 1..8 and effector (vec8)."""
+    out = np.empty((20, 8))
+    for i, k in enumerate(model.kin):
+        R = np.concatenate([k.frames_R, k.R_x[None]])
+        p = np.concatenate([k.frames_p, k.t[None]])
+        out[10 * i : 10 * i + 10] = dq.from_rt(dq.from_rotation_matrix(R), p)
+    return out
 
 
 class SimWorld:
@@ -156,6 +169,8 @@ class SimCore:
         self.true_metrics = true_metrics
         self._checks = [StageCollision(P), RobotCollision()]
         self._q_hist: collections.deque = collections.deque(maxlen=256)
+        self._tick = 0
+        self._frames: dict[str, np.ndarray] = {}
         self._hold: np.ndarray | None = None
         self._last_t = None
 
@@ -201,8 +216,14 @@ class SimCore:
 
     def _metrics(self, est, q, updated) -> dict:
         ctrl = self.ctrl
+        self._tick += 1
+        refresh = self._tick % FRAME_EVERY == 1  # the console's 3D view updates at ≤ 30 Hz
         p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
+        if refresh:
+            self._frames["frames_est"] = model_frames(est)
         out = {
+            "frames_est": self._frames.get("frames_est"),
+            "tip_pixel_est": camera.project_camera(p_c),
             "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
             "focus_distance_m": float(np.linalg.norm(p_c)),
             "tip_position_est": est.translation(0).copy(),
@@ -214,7 +235,12 @@ class SimCore:
         if self.true_metrics:
             tm = evaluate_model(self.w.platform, q, self.w.a_true)
             p_t = camera.camera_point(tm.rotation_matrix(1), tm.translation(1), tm.translation(0))
+            if refresh:
+                self._frames["frames_true"] = model_frames(tm)
             out.update({
+                "frames_true": self._frames.get("frames_true"),
+                "camera_pose_true": tm.pose(1).copy(),
+                "tip_pixel_true": camera.project_camera(p_t),
                 "angle_to_axis_true_deg": math.degrees(camera.angle_of(p_t)),
                 "in_fov": camera.in_real_fov(camera.project_camera(p_t)),
                 "tip_position_true": tm.translation(0).copy(),

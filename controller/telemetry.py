@@ -27,6 +27,14 @@ def _num(x):
 
 
 
+def _mat(a) -> list | None:
+    """(20, 8) frame poses as nested lists, or None when absent or not finite."""
+    if a is None:
+        return None
+    a = np.asarray(a, dtype=float)
+    return a.tolist() if a.shape == (20, 8) and np.all(np.isfinite(a)) else None
+
+
 def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t) -> State:
     """Build this tick's :class:`State`; publish state/params/tip/camera and record the run channels.
 
@@ -49,7 +57,12 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
         fov_ratio_so_far=loop._fov[0] / loop._fov[1] if loop._fov[1] else None, period_s=loop.period_s,
         lateness_p99_s=lat[int(0.99 * (len(lat) - 1))] if lat else 0.0, overruns=loop.overruns,
         qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total, tick=loop.tick,
-        commands_rejected=loop.commands_rejected)
+        commands_rejected=loop.commands_rejected,
+        frames_true=_mat(m.get("frames_true")), frames_est=_mat(m.get("frames_est")),
+        camera_pose_true=_vec(m.get("camera_pose_true"), 8),
+        angle_to_axis_true_deg=_num(m.get("angle_to_axis_true_deg")),
+        measurement_error_deg=_num(m.get("measurement_error_deg")),
+        tip_pixel_est=_vec(m.get("tip_pixel_est"), 2), tip_pixel_true=_vec(m.get("tip_pixel_true"), 2))
     loop.last_state = state
     if pubs:  # attachment: publish time, int64 little-endian Unix ns (latency monitoring)
         pubs["state"].put(state, attachment=time.time_ns().to_bytes(8, "little", signed=True))

@@ -12,7 +12,7 @@ from controller.measurement import Measurement
 from controller.model import evaluate_model
 from controller.platform import make_platform, mismatch
 from controller.scenario import Scenario, initial_configuration
-from controller.trajectory import circle
+from controller.commands import circle
 from tests.conftest import central_difference
 
 P = make_platform()

@@ -18,8 +18,8 @@ from controller.commands import (
 def test_circle_is_valid_and_interpolates():
     tr = validate_trajectory(circle())
     assert tr.duration == pytest.approx(30.0)
-    assert np.allclose(tr.position_at(0.0), [0.04, 0, 0.15])
-    assert np.allclose(tr.position_at(7.5), [0, 0.04, 0.15], atol=1e-4)
+    assert np.allclose(tr.position_at(0.0), [0.04, 0, 0.12])
+    assert np.allclose(tr.position_at(7.5), [0, 0.04, 0.12], atol=1e-4)
     assert np.allclose(tr.position_at(1e9), tr.position[-1])
     tr2 = Trajectory.from_csv(tr.to_csv())
     assert np.allclose(tr2.position, tr.position, atol=1e-8) and tr2.orientation is None

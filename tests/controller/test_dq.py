@@ -118,3 +118,11 @@ def test_bad_shapes_name_the_argument():
         dq.mul(np.zeros(7), np.zeros(8))
     with pytest.raises(ValueError, match="zero primary"):
         dq.inv(np.zeros(8))
+
+
+@settings(max_examples=200, deadline=None)
+@given(poses)
+def test_rotation_matrix_round_trip(x):
+    r = dq.rotation(x)
+    q = dq.from_rotation_matrix(dq.rotation_matrix(r))
+    assert min(np.abs(q - r).max(), np.abs(q + r).max()) < 1e-9

@@ -54,3 +54,15 @@ def test_typical_mismatch_moves_tip_by_millimetres():
         t_true = dq.translation(b.chain.fkm(q, a_true))[1:]
         errs.append(np.linalg.norm(t_true - t_nom))
     assert 0.5e-3 < np.median(errs) < 10e-3
+
+
+def test_the_commanded_circle_is_the_platforms_experiment_circle():
+    from controller.commands import CIRCLE_CENTER, circle
+    from controller.platform import TIP_CIRCLE_PERIOD, TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z
+
+    assert CIRCLE_CENTER[2] == TIP_CIRCLE_Z
+    tr = circle()
+    assert np.allclose(np.linalg.norm(tr.position[:, :2], axis=1), TIP_CIRCLE_RADIUS)
+    assert tr.duration == TIP_CIRCLE_PERIOD
+    p, v, r = tr.sample(1.0)
+    assert np.isclose(np.linalg.norm(v), 2 * np.pi * TIP_CIRCLE_RADIUS / TIP_CIRCLE_PERIOD, rtol=1e-3) and r is None
