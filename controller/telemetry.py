@@ -66,7 +66,10 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
     loop.last_state = state
     if pubs:  # attachment: publish time, int64 little-endian Unix ns (latency monitoring)
         pubs["state"].put(state, attachment=time.time_ns().to_bytes(8, "little", signed=True))
-    every_10hz = loop.tick % max(1, int(round(loop.rate_hz / 10))) == 0
+    # 10 Hz by the clock (not by tick count), so the rate holds when ticks overrun
+    slot = int(t * 10.0)
+    every_10hz = slot != getattr(loop, "_last_10hz_slot", None)
+    loop._last_10hz_slot = slot
     a_hat = _vec(m.get("a_hat"), 88)
     params = Params(t, a_hat, m.get("param_error")) if a_hat is not None and every_10hz else None
     if params is not None and pubs:
