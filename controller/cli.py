@@ -13,6 +13,7 @@ import sys
 # (module, doc) — each module defines add_parser(subparsers) which sets `func` on its parser.
 SUBCOMMANDS: list[str] = [
     "controller.experiment_cli",
+    "controller.tracker.cli",
 ]
 
 

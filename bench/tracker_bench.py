@@ -1,0 +1,116 @@
+"""Tracker benchmark: U-Net latency at 576×576 batch 1 (lite and ResNet-18 U-Net), with and without a
+busy numpy thread in the same process, plus renderer and pre-processing costs.
+
+``run() -> dict`` (JSON-able). Times are medians in ms; fps = 1000 / ms. Models run as deployed by
+:class:`~controller.tracker.infer.TipTracker`: BN folded, channels_last, ``torch.inference_mode``.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+
+def _median_ms(fn, n: int, warmup: int = 5) -> float:
+    import numpy as np
+
+    for _ in range(warmup):
+        fn()
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts) * 1e3)
+
+
+class _Busy:
+    """A second Python thread doing numpy work (64×64 matmuls + small DQ-sized ops) until stopped."""
+
+    def __enter__(self):
+        import numpy as np
+
+        self.stop = threading.Event()
+        self.iters = 0
+
+        def work():
+            a = np.random.default_rng(0).standard_normal((64, 64))
+            while not self.stop.is_set():
+                a = np.tanh(a @ a.T * 1e-2)
+                self.iters += 1
+
+        self.t = threading.Thread(target=work, daemon=True)
+        self.t.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.t.join()
+
+
+def _net_ms(name: str, threads: int, bf16: bool, n: int, busy: bool = False) -> float:
+    import torch
+
+    from controller.tracker import models
+    from controller.tracker.infer import fold_bn
+
+    torch.set_num_threads(threads)
+    m = fold_bn(models.build(name).eval()).to(memory_format=torch.channels_last)
+    x = torch.randn(1, 3, 576, 576).contiguous(memory_format=torch.channels_last)
+
+    def step():
+        with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+            m(x)
+
+    if busy:
+        with _Busy():
+            return _median_ms(step, n)
+    return _median_ms(step, n)
+
+
+def run(quick: bool = False) -> dict:
+    import numpy as np
+
+    from controller.tracker.dataset import sample_poses
+    from controller.tracker.infer import has_amx
+    from controller.tracker.render import Style, TextureBank, render_scene
+
+    n_lite, n_r18 = (10, 2) if quick else (40, 5)
+    out: dict = {"amx_bf16": has_amx(), "input": [576, 576], "batch": 1, "nets": {}}
+    for threads in (2, 1):
+        for bf16 in (False, True):
+            for busy in (False, True):
+                key = f"lite_{'bf16' if bf16 else 'fp32'}_{threads}thr{'_busy' if busy else ''}"
+                ms = _net_ms("lite", threads, bf16, n_lite, busy)
+                out["nets"][key] = {"ms": round(ms, 2), "fps": round(1000 / ms, 1)}
+    for bf16 in (False, True):
+        ms = _net_ms("resnet18", 2, bf16, n_r18)
+        out["nets"][f"resnet18_{'bf16' if bf16 else 'fp32'}_2thr"] = {"ms": round(ms, 1), "fps": round(1000 / ms, 2)}
+    bank = TextureBank.get(11, 2, 512)
+    rng = np.random.default_rng(0)
+    poses = [sample_poses(rng) for _ in range(20)]
+    styles = [Style.random(rng, 2) for _ in range(20)]
+    it = iter(range(10**9))
+
+    def render():
+        i = next(it) % 20
+        render_scene(*poses[i], styles[i], bank, rng=rng)
+
+    out["render_full_res_ms"] = round(_median_ms(render, 20, 2), 2)
+    try:
+        from controller.tracker.infer import DEFAULT_WEIGHTS, TipTracker
+
+        trk = TipTracker(DEFAULT_WEIGHTS, threads=1)
+        frame, _ = render_scene(*poses[0], styles[0], bank, rng=rng)
+        out["preprocess_ms"] = round(_median_ms(lambda: trk.preprocess(frame), 20), 2)
+        out["predict_end_to_end_ms_1thr"] = round(_median_ms(lambda: trk.predict(frame), 20), 2)
+        out["predict_bf16"] = trk.bf16
+    except FileNotFoundError:
+        pass
+    return out
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(run(), indent=2))

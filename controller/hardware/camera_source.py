@@ -1,0 +1,122 @@
+r"""Camera sources: a :class:`CameraSource` protocol, a rendering :class:`SimCamera` and :class:`OpenCVCamera`.
+
+A source hands out :class:`Frame` objects (BGR uint8 image, timestamp [s], running index).
+``read()`` blocks until the next frame is due/available (at most ``timeout`` s) and returns None
+when none arrived in time or the source is closed/exhausted.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera frame. ``timestamp``: sim time or monotonic wall time [s]; ``truth``: true tip (u, v) if known."""
+
+    image: np.ndarray
+    timestamp: float
+    index: int
+    truth: tuple[float, float] | None = None
+
+
+@runtime_checkable
+class CameraSource(Protocol):
+    def read(self, timeout: float | None = None) -> Frame | None: ...
+
+    def close(self) -> None: ...
+
+
+class SimCamera:
+    """Renders what the true camera sees, at ``rate_hz`` of *sim* time (default 32 Hz).
+
+    Args:
+        poses: ``t -> (x_cam, x_tip)`` true poses (unit dual quaternions) at sim time t [s].
+        clock: sim-time source [s]; default: monotonic wall time since construction (real time).
+        rate_hz: frame rate in sim time; frame k is taken at ``t_k = k / rate_hz``.
+        seed: texture/noise bank and per-frame appearance seed; ``surface_z``: specimen height [m]
+            (None: 15 mm below the tip).
+    ``read`` waits (sleeping in ≤ 2 ms steps) until ``clock() ≥ t_k`` for the next k; if the clock
+    already passed several ticks it renders the latest due tick (frames are dropped, never queued).
+    """
+
+    def __init__(self, poses: Callable[[float], tuple[np.ndarray, np.ndarray]],
+                 clock: Callable[[], float] | None = None, rate_hz: float = 32.0, seed: int = 0,
+                 surface_z: float | None = None, n_textures: int = 4) -> None:
+        from controller.tracker.render import Style, TextureBank
+
+        self.poses, self.rate = poses, float(rate_hz)
+        t0 = time.monotonic()
+        self.clock = clock or (lambda: time.monotonic() - t0)
+        self.bank = TextureBank.get(seed + 7919, n_textures)
+        self.rng = np.random.default_rng(seed)
+        self.style = Style.random(self.rng, n_textures)  # one appearance per session
+        self.surface_z = surface_z
+        self._next = 0
+        self._closed = threading.Event()
+
+    def render_at(self, t: float, index: int = 0) -> Frame:
+        """Render the frame at sim time t [s] (no waiting)."""
+        from controller.tracker.render import render_scene
+
+        x_cam, x_tip = self.poses(t)
+        img, uv = render_scene(x_cam, x_tip, self.style, self.bank, surface_z=self.surface_z, rng=self.rng)
+        return Frame(img, float(t), index, uv)
+
+    def read(self, timeout: float | None = None) -> Frame | None:
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while not self._closed.is_set():
+            now = self.clock()
+            due = int(np.floor(now * self.rate + 1e-9))
+            if due >= self._next:
+                k = due
+                self._next = k + 1
+                return self.render_at(k / self.rate, k)
+            if deadline is not None and time.monotonic() >= deadline:
+                return None
+            self._closed.wait(min(0.002, max((self._next / self.rate - now), 0.0)))
+        return None
+
+    def close(self) -> None:
+        self._closed.set()
+
+
+class OpenCVCamera:
+    """``cv2.VideoCapture`` on a device index, URL or video file.
+
+    Timestamps: the container's position (CAP_PROP_POS_MSEC / 1000) for files when
+    ``file_time=True``, otherwise monotonic wall time at capture [s].
+    """
+
+    def __init__(self, source: int | str, file_time: bool | None = None, api: int | None = None) -> None:
+        import cv2
+
+        self._cv2 = cv2
+        self.cap = cv2.VideoCapture(source) if api is None else cv2.VideoCapture(source, api)
+        if not self.cap.isOpened():
+            raise RuntimeError(f"cannot open video source {source!r}")
+        self.file_time = isinstance(source, str) and "://" not in source if file_time is None else file_time
+        self._i = 0
+        self._lock = threading.Lock()
+
+    def read(self, timeout: float | None = None) -> Frame | None:
+        with self._lock:
+            if self.cap is None:
+                return None
+            ok, img = self.cap.read()
+            if not ok:
+                return None
+            ts = self.cap.get(self._cv2.CAP_PROP_POS_MSEC) / 1e3 if self.file_time else time.monotonic()
+            self._i += 1
+            return Frame(img, float(ts), self._i - 1)
+
+    def close(self) -> None:
+        with self._lock:
+            if self.cap is not None:
+                self.cap.release()
+                self.cap = None

@@ -1,0 +1,65 @@
+r"""Full-resolution evaluation of a :class:`~controller.tracker.infer.TipTracker` on held-out frames.
+
+Frames come from data set ``seed`` (its own texture bank, so a seed not used in training gives
+unseen textures): ``frames`` frames with the tip in the image, then ``negatives`` frames without a
+visible tip (alternately tip just outside the image — the shaft may cross it — and no drill).
+Each is rendered at 1920×1080 (:func:`render.render_scene`), JPEG round trip included, and goes
+through the deployed path ``TipTracker.predict`` (resize to 576×576 → network → decode →
+full-res centre-adjusted pixels). Errors are Euclidean in full-resolution pixels over *all*
+visible-tip frames (whether or not the tracker flagged them visible).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from controller.tracker.dataset import sample_frame
+from controller.tracker.render import TextureBank
+
+
+def evaluate(frames: int = 500, seed: int = 1000, weights: str | None = None, negatives: int = 200,
+             threads: int | None = 1, bf16: bool | None = None, tracker=None) -> tuple[dict, dict]:
+    """Return (metrics with exactly the six report keys, extra diagnostics)."""
+    from controller.tracker.infer import TipTracker
+
+    trk = tracker or TipTracker(weights, threads=threads, bf16=bf16)
+    bank = TextureBank.get(seed + 7919, 8)
+    errs, det, fdet, net_ms, e2e_ms, render_ms = [], 0, 0, [], [], []
+    n_neg = 0
+    for i in range(frames + negatives):
+        kind = "visible" if i < frames else ("outside" if i % 2 else "far")
+        t0 = time.perf_counter()
+        frame, uv = sample_frame(np.random.default_rng([seed, i]), bank, kind)
+        t1 = time.perf_counter()
+        x = trk.preprocess(frame)
+        t2 = time.perf_counter()
+        z = trk.heatmap(x)[0]
+        t3 = time.perf_counter()
+        res = trk.decode(z)
+        t4 = time.perf_counter()
+        render_ms.append(1e3 * (t1 - t0))
+        net_ms.append(1e3 * (t3 - t2))
+        e2e_ms.append(1e3 * (t4 - t1))
+        if uv is None:
+            n_neg += 1
+            fdet += res.visible
+        else:
+            det += res.visible
+            errs.append(float(np.hypot(res.u - uv[0], res.v - uv[1])))
+    errs = np.asarray(errs)
+    ms = float(np.median(net_ms))
+    metrics = {
+        "median_px": float(np.median(errs)) if len(errs) else float("nan"),
+        "p95_px": float(np.percentile(errs, 95)) if len(errs) else float("nan"),
+        "detection_rate": det / max(len(errs), 1),
+        "false_detection_rate": fdet / max(n_neg, 1),
+        "ms_per_frame": ms,
+        "fps": 1000.0 / ms,
+    }
+    extra = {"n_visible": int(len(errs)), "n_without_tip": n_neg, "max_px": float(errs.max()) if len(errs) else None,
+             "frac_gt_20px": float((errs > 20).mean()) if len(errs) else None,
+             "end_to_end_ms": float(np.median(e2e_ms)), "render_ms": float(np.median(render_ms)),
+             "bf16": trk.bf16, "threshold": trk.threshold, "seed": seed}
+    return metrics, extra

@@ -1,0 +1,123 @@
+r"""Inference: :class:`TipTracker` turns a full-resolution BGR frame into a tip pixel.
+
+Pipeline: 1920×1080 BGR uint8 → INTER_AREA resize to 576×576 (the training pipeline) →
+``(x − 127.5) / 64`` NCHW float32 in channels_last → U-Net under ``torch.inference_mode`` (BN
+folded into the convs; bf16 autocast when enabled) → argmax + local soft-argmax on the heatmap →
+full-resolution centre-adjusted (u, v) [px], confidence in [0, 1] (softmax mass around the peak,
+null "no tip" bin included) and ``visible = confidence ≥ threshold``.
+
+bf16: ``bf16=None`` (default) enables it only on CPUs with AMX-BF16, where it measured 1.5–2.5×
+faster with unchanged accuracy (see the model card / bench); elsewhere fp32.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+from controller.camera import DEFAULT_INTRINSICS, Intrinsics
+from controller.tracker import heatmaps, models
+
+DEFAULT_WEIGHTS = os.path.join(os.path.dirname(__file__), "weights", "lite.pt")
+
+
+def has_amx() -> bool:
+    """True when the CPU advertises AMX-BF16 (Linux /proc/cpuinfo)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            return "amx_bf16" in f.read()
+    except OSError:
+        return False
+
+
+@dataclass(frozen=True)
+class TipResult:
+    """Tracker output: centre-adjusted full-res pixel (u, v) [px], confidence [0, 1], visibility."""
+
+    u: float
+    v: float
+    confidence: float
+    visible: bool
+
+
+def _fuse_pairs(seq: nn.Sequential) -> nn.Sequential:
+    mods, new, i = list(seq), [], 0
+    while i < len(mods):
+        c = mods[i]
+        if isinstance(c, nn.Conv2d) and i + 1 < len(mods) and isinstance(mods[i + 1], nn.BatchNorm2d):
+            b = mods[i + 1]
+            k = b.weight / torch.sqrt(b.running_var + b.eps)
+            f = nn.Conv2d(c.in_channels, c.out_channels, c.kernel_size, c.stride, c.padding, bias=True)
+            f.weight.data = (c.weight * k[:, None, None, None]).detach()
+            cb = c.bias if c.bias is not None else torch.zeros_like(b.running_mean)
+            f.bias.data = (b.bias + (cb - b.running_mean) * k).detach()
+            new.append(f)
+            i += 2
+        else:
+            new.append(c)
+            i += 1
+    return nn.Sequential(*new)
+
+
+def fold_bn(module: nn.Module) -> nn.Module:
+    """Fold every Conv2d directly followed by BatchNorm2d inside nn.Sequential containers (eval only)."""
+    for name, child in list(module.named_children()):
+        fold_bn(child)
+        if isinstance(child, nn.Sequential):
+            setattr(module, name, _fuse_pairs(child))
+    return module
+
+
+class TipTracker:
+    """Load weights and predict the tip in full-resolution frames.
+
+    Args:
+        weights: path to a ``.pt`` written by :func:`controller.tracker.train.train` (default: the
+            shipped ``weights/lite.pt``).
+        threads: ``torch.set_num_threads`` value (1 leaves a core to a control loop; None: untouched).
+        bf16: bf16 autocast; None = only when the CPU has AMX.
+        threshold: visibility threshold on the confidence (default: the one stored with the weights).
+    """
+
+    def __init__(self, weights: str | None = None, threads: int | None = 1, bf16: bool | None = None,
+                 threshold: float | None = None, K: Intrinsics = DEFAULT_INTRINSICS, size: int = 576) -> None:
+        if threads is not None:
+            torch.set_num_threads(threads)
+        ck = torch.load(weights or DEFAULT_WEIGHTS, map_location="cpu", weights_only=True)
+        self.model = models.build(ck["model"])
+        self.model.load_state_dict(ck["state_dict"])
+        self.model = fold_bn(self.model.eval()).to(memory_format=torch.channels_last)
+        self.stride = int(ck["stride"])
+        self.mean, self.std = float(ck["mean"]), float(ck["std"])
+        self.threshold = float(ck["threshold"] if threshold is None else threshold)
+        self.bf16 = has_amx() if bf16 is None else bool(bf16)
+        self.K, self.size = K, size
+
+    def preprocess(self, frame_bgr: np.ndarray) -> torch.Tensor:
+        """Full-res BGR uint8 -> (1, 3, 576, 576) normalised channels_last tensor."""
+        img = cv2.resize(frame_bgr, (self.size, self.size), interpolation=cv2.INTER_AREA)
+        x = torch.from_numpy(img).permute(2, 0, 1)[None].float()
+        return ((x - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
+
+    def heatmap(self, x: torch.Tensor) -> np.ndarray:
+        """Network logits for a preprocessed batch, float32 (B, H/stride, W/stride)."""
+        with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16):
+            return self.model(x).float().numpy()[:, 0]
+
+    def decode(self, logits: np.ndarray) -> TipResult:
+        """Heatmap logits -> full-resolution centre-adjusted result."""
+        gx, gy, conf = heatmaps.decode(logits)
+        x = heatmaps.grid_to_input(gx, self.stride)
+        y = heatmaps.grid_to_input(gy, self.stride)
+        col = (x + 0.5) * self.K.width / self.size - 0.5
+        row = (y + 0.5) * self.K.height / self.size - 0.5
+        return TipResult(col - self.K.cx, row - self.K.cy, float(conf), bool(conf >= self.threshold))
+
+    def predict(self, frame_bgr: np.ndarray) -> TipResult:
+        """One full-resolution BGR frame (K.height × K.width × 3 uint8) -> :class:`TipResult`."""
+        return self.decode(self.heatmap(self.preprocess(frame_bgr))[0])

@@ -1,0 +1,327 @@
+r"""Synthetic microscope-camera renderer: drill bit over a textured specimen (numpy + OpenCV, no torch).
+
+Geometry (SI units, world z up):
+
+* camera pose ``x_cam`` (unit dual quaternion): the optical axis is −k of the camera frame, a
+  centre-adjusted pixel (u, v) is the camera-frame point ``u s_x i + v s_y j − f k``
+  (:mod:`controller.camera`);
+* tip pose ``x_tip``: translation at the drill tip, +k along the bit from chuck to tip, so the bit
+  extends from the tip along −k of the tip frame (cone ~1.5 mm, cylinder Ø 0.5–1 mm, chuck Ø ~5 mm
+  further up);
+* specimen: textured plane ``z = surface_z`` [m] (default: 15 mm below the tip).
+
+Pipeline per frame (≈ 20–30 ms at 1920×1080 on one core):
+
+1. background at ½ or ¼ resolution: the plane's homography applied to a periodic texture from a
+   pre-generated bank (:class:`TextureBank`), optional soft drill shadow, depth-of-field blur
+   (σ grows with |depth − 0.405 m|), bilinear upsampling;
+2. drill: a "sprite" in bit coordinates (rows along the projected axis, columns across) with
+   metallic shading, a specular streak, helical flutes, cone tip and chuck, per-row DoF blur,
+   warped affinely so that its apex lands exactly on ``camera.project(x_cam, tip)``;
+3. lighting gradient × vignetting × gain, sensor noise from a pre-generated bank, JPEG round trip.
+
+The shading is locally orthographic (the FoV is 1.6°); the apex position is exact.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from controller import camera, dq
+from controller.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
+
+SURFACE_OFFSET_M = 0.015  # default specimen plane: this far below the tip [m]
+TEXEL_M = 20e-6  # texture sampling step on the specimen [m]
+
+
+def _periodic_noise(rng: np.random.Generator, n: int, beta: float, lo: float, hi: float) -> np.ndarray:
+    """Periodic (tileable) n×n noise with a 1/f^beta spectrum in the band [lo, hi] cycles/texture; ~N(0,1)."""
+    w = rng.standard_normal((n, n)).astype(np.float32)
+    f = np.fft.rfft2(w)
+    fy = np.fft.fftfreq(n)[:, None] * n
+    fx = np.fft.rfftfreq(n)[None, :] * n
+    r = np.sqrt(fx * fx + fy * fy)
+    amp = np.where((r >= lo) & (r <= hi), 1.0 / np.maximum(r, 1.0) ** beta, 0.0)
+    out = np.fft.irfft2(f * amp, s=(n, n)).astype(np.float32)
+    return (out - out.mean()) / (out.std() + 1e-8)
+
+
+def make_texture(rng: np.random.Generator, n: int = 1024) -> np.ndarray:
+    """One periodic n×n BGR uint8 specimen texture: skull-like bone or eggshell (chosen at random)."""
+    kind = rng.choice(["skull", "eggshell", "bone"])
+    base = _periodic_noise(rng, n, 1.2, 2, n // 3)
+    fine = _periodic_noise(rng, n, 0.6, n // 16, n // 2)
+    if kind == "eggshell":
+        c0 = np.array([190, 215, 235]) + rng.uniform(-25, 15, 3)
+        c1 = np.array([120, 150, 185]) + rng.uniform(-25, 25, 3)
+    else:
+        c0 = np.array([175, 200, 225]) + rng.uniform(-30, 20, 3)
+        c1 = np.array([95, 120, 170]) + rng.uniform(-30, 30, 3)
+    t = np.clip(0.5 + 0.22 * base + 0.08 * fine, 0, 1)[..., None]
+    img = c0 * (1 - t) + c1 * t
+    spots = _periodic_noise(rng, n, 0.3, n // 10, n // 2)
+    thr = rng.uniform(2.0, 2.8)
+    pores = np.clip((spots - thr) * 2.0, 0, 1)[..., None]
+    img = img * (1 - 0.6 * pores) + np.array([40, 50, 90]) * 0.6 * pores
+    if kind != "eggshell":  # blood vessels: thin ridges of a smooth noise field
+        ridge = np.abs(_periodic_noise(rng, n, 1.6, 2, n // 8))
+        vessel = np.clip(1 - ridge / rng.uniform(0.03, 0.08), 0, 1)[..., None] * rng.uniform(0.3, 0.8)
+        img = img * (1 - vessel) + np.array([50, 45, 150]) * vessel
+    else:
+        speck = np.clip((-spots - thr) * 2.0, 0, 1)[..., None]
+        img = img * (1 - 0.5 * speck) + np.array([60, 90, 130]) * 0.5 * speck
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+class TextureBank:
+    """Pre-generated periodic specimen textures and a sensor-noise bank (built once per seed)."""
+
+    _cache: dict[tuple[int, int, int], "TextureBank"] = {}
+
+    def __init__(self, seed: int, n_textures: int = 6, size: int = 1024,
+                 K: Intrinsics = DEFAULT_INTRINSICS) -> None:
+        rng = np.random.default_rng(seed)
+        self.textures = [make_texture(rng, size) for _ in range(n_textures)]
+        self.size = size
+        noise = rng.normal(128.0, 12.0, (K.height + 64, K.width + 64, 3))
+        self.noise = np.clip(noise, 0, 255).astype(np.uint8)
+
+    @classmethod
+    def get(cls, seed: int, n_textures: int = 6, size: int = 1024) -> "TextureBank":
+        key = (seed, n_textures, size)
+        if key not in cls._cache:
+            cls._cache[key] = cls(seed, n_textures, size)
+        return cls._cache[key]
+
+
+@dataclass
+class Style:
+    """Per-frame appearance parameters (all drawn by :meth:`random`)."""
+
+    texture: int = 0
+    tex_scale: float = 1.0  # texture magnification
+    tex_rot: float = 0.0  # [rad]
+    tex_shift: tuple[float, float] = (0.0, 0.0)  # [texels]
+    bit_radius_m: float = 0.35e-3
+    cone_len_m: float = 1.5e-3
+    bit_len_m: float = 15e-3  # tip to chuck
+    chuck_radius_m: float = 2.5e-3
+    metal: tuple[float, float, float] = (180.0, 180.0, 185.0)  # BGR albedo
+    spec_pos: float = 0.3  # streak position across the bit, in radii (−1..1)
+    spec_width: float = 0.18
+    spec_gain: float = 1.0
+    flute_pitch_m: float = 2.5e-3
+    flute_depth: float = 0.35
+    dof_px_per_mm: float = 0.4  # blur σ [full-res px] per mm of defocus
+    shadow: tuple[float, float] | None = None  # shadow offset [px] (col, row) or None
+    gain: float = 1.0
+    tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    gradient: tuple[float, float] = (0.0, 0.0)  # relative brightness slope across the image
+    vignette: float = 0.3
+    noise: float = 0.5
+    jpeg_quality: int | None = 85
+
+    @classmethod
+    def random(cls, rng: np.random.Generator, n_textures: int) -> "Style":
+        grey = rng.uniform(120, 215)
+        return cls(
+            texture=int(rng.integers(n_textures)), tex_scale=float(rng.uniform(0.6, 1.6)),
+            tex_rot=float(rng.uniform(0, 2 * np.pi)), tex_shift=tuple(rng.uniform(0, 1024, 2)),
+            bit_radius_m=float(rng.uniform(0.25e-3, 0.5e-3)), cone_len_m=float(rng.uniform(1.1e-3, 1.9e-3)),
+            bit_len_m=float(rng.uniform(8e-3, 25e-3)), chuck_radius_m=float(rng.uniform(1.5e-3, 3.5e-3)),
+            metal=tuple(grey * rng.uniform(0.9, 1.08, 3)), spec_pos=float(rng.uniform(-0.6, 0.6)),
+            spec_width=float(rng.uniform(0.08, 0.3)), spec_gain=float(rng.uniform(0.3, 1.4)),
+            flute_pitch_m=float(rng.uniform(1.5e-3, 4e-3)), flute_depth=float(rng.uniform(0.0, 0.5)),
+            dof_px_per_mm=float(rng.uniform(0.2, 0.6)),
+            shadow=tuple(rng.uniform(-250, 250, 2)) if rng.random() < 0.5 else None,
+            gain=float(rng.uniform(0.65, 1.3)), tint=tuple(rng.uniform(0.85, 1.15, 3)),
+            gradient=tuple(rng.uniform(-0.35, 0.35, 2)), vignette=float(rng.uniform(0.0, 0.6)),
+            noise=float(rng.uniform(0.2, 1.0)), jpeg_quality=int(rng.integers(55, 96)),
+        )
+
+
+def _surface_background(x_cam, style: Style, bank: TextureBank, surface_z: float, K: Intrinsics,
+                        q: int) -> tuple[np.ndarray, float]:
+    """Specimen plane at 1/q resolution (uint8 BGR) and its depth at the image centre [m]."""
+    w, h = K.width // q, K.height // q
+    r = dq.rotation(x_cam)
+    R = dq.rotation_matrix(r)
+    c = dq.translation(x_cam)[1:]
+    corners = np.array([[0, 0], [w, 0], [w, h], [0, h], [w / 2, h / 2]], float)
+    uv = corners * q - 0.5 * (q - 1) - np.array([K.cx, K.cy])
+    rays = np.stack([uv[:, 0] / K.fx, uv[:, 1] / K.fy, -np.ones(5)], 1) @ R.T
+    rz = np.where(np.abs(rays[:, 2]) < 1e-6, -1e-6, rays[:, 2])
+    lam = np.clip((surface_z - c[2]) / rz, 1e-3, 5.0)
+    pts = c[None, :2] + lam[:, None] * rays[:, :2]
+    cr, sr = np.cos(style.tex_rot), np.sin(style.tex_rot)
+    tex = (pts @ np.array([[cr, -sr], [sr, cr]])) / (TEXEL_M * style.tex_scale) + np.asarray(style.tex_shift)
+    H = cv2.getPerspectiveTransform(corners[:4].astype(np.float32), tex[:4].astype(np.float32))
+    bg = cv2.warpPerspective(bank.textures[style.texture], H, (w, h),
+                             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_WRAP)
+    return bg, float(lam[4])  # camera-frame rays have k-component −1, so λ is the depth
+
+
+def _drill_sprite(style: Style, a: float, g: float, ddepth: float, depth_tip: float, s0: float, s1: float,
+                  margin: int, step: float, phase: float) -> tuple[np.ndarray, int]:
+    """Premultiplied BGRA (float32, alpha in 0..255) of the bit in bit coordinates.
+
+    Row i ↔ distance ``s = s0 + step (i − margin)`` [px] from the apex along the projected axis;
+    column j ↔ signed distance ``d = step (j − half)`` [px] across it. Rows outside [s0, s1] are
+    transparent. ``a``: projected px per m along the axis; ``g``: px per m across at the tip depth;
+    ``ddepth``: depth change per m along the axis; ``step``: image px per sprite px.
+    """
+    s = s0 + step * np.arange(-margin, int((s1 - s0) / step) + margin + 1, dtype=np.float32)
+    t = np.maximum(s, 0) / a  # metres along the axis
+    rad = np.where(t < style.cone_len_m, style.bit_radius_m * t / style.cone_len_m, style.bit_radius_m)
+    taper = np.clip((t - style.bit_len_m) / 0.6e-3, 0, 1)
+    rad = rad + taper * (style.chuck_radius_m - style.bit_radius_m)
+    rad_px = rad * g * depth_tip / np.maximum(depth_tip + ddepth * t, 0.05) / step
+    inside = (s >= max(s0, 0.0)) & (s <= s1)
+    half = int(np.ceil(rad_px[inside].max(initial=1.0))) + margin
+    d = np.arange(-half, half + 1, dtype=np.float32)[None, :]
+    rp = rad_px[:, None]
+    x = np.clip(d / np.maximum(rp, 1e-3), -1, 1)
+    alpha = np.clip(rp - np.abs(d) + 0.5, 0, 1) * inside[:, None]
+    nz = np.sqrt(1 - x * x)
+    if style.bit_len_m > float(t[0]):
+        inten = 0.25 + 0.55 * nz + 0.2 * x * np.sign(style.spec_pos)
+        inten = inten + style.spec_gain * np.exp(-(((x - style.spec_pos) / style.spec_width) ** 2))
+        flute = 0.5 + 0.5 * np.cos(2 * (np.arcsin(x) - 2 * np.pi * t[:, None] / style.flute_pitch_m) + phase)
+        on_bit = ((t > 0.4 * style.cone_len_m) & (t < style.bit_len_m))[:, None]
+        inten = inten * np.where(on_bit, 1 - style.flute_depth * flute ** 3, 1.0)
+        cone = (t < style.cone_len_m)[:, None]
+        inten = np.where(cone, inten * 0.85 + 0.1 * (1 - np.abs(x)), inten)
+    else:
+        inten = np.zeros_like(x)
+    chuck = (taper > 0)[:, None]
+    inten = np.where(chuck, 0.35 + 0.45 * nz + 0.3 * np.exp(-(((x + 0.3) / 0.3) ** 2)), inten)
+    col = inten[..., None] * np.asarray(style.metal, np.float32)
+    pre = np.concatenate([col * alpha[..., None], alpha[..., None] * 255.0], axis=2).astype(np.float32)
+    return pre, half
+
+
+def _blur_rows(pre: np.ndarray, sig0: float, sig1: float) -> np.ndarray:
+    """Gaussian blur whose σ [px] goes linearly from sig0 (first row) to sig1 (last row)."""
+    b0 = cv2.GaussianBlur(pre, (0, 0), max(sig0, 0.3))
+    if abs(sig1 - sig0) < 0.5:
+        return b0
+    b1 = cv2.GaussianBlur(pre, (0, 0), max(sig1, 0.3))
+    w = np.linspace(0, 1, pre.shape[0], dtype=np.float32)[:, None, None]
+    return b0 * (1 - w) + b1 * w
+
+
+def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: float | None = None,
+                 K: Intrinsics = DEFAULT_INTRINSICS, rng: np.random.Generator | None = None,
+                 draw_drill: bool = True) -> tuple[np.ndarray, tuple[float, float] | None]:
+    """Render one BGR uint8 frame (K.height × K.width) and the true tip pixel.
+
+    Returns ``(frame, uv)`` with ``uv`` the centre-adjusted tip pixel from :func:`camera.project`,
+    or None when the tip is behind the camera, outside the image, or ``draw_drill`` is False.
+    """
+    rng = rng if rng is not None else np.random.default_rng()
+    tip = dq.translation(x_tip)[1:]
+    if surface_z is None:
+        surface_z = float(tip[2] - SURFACE_OFFSET_M)
+    kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]  # +k of the tip frame (chuck -> tip), world
+    R = dq.rotation_matrix(dq.rotation(x_cam))
+    c = dq.translation(x_cam)[1:]
+    depth_tip = float(-(R.T @ (tip - c))[2])
+    uv = camera.project(x_cam, tip, K)
+    axis_z = -R[2, 2]  # world z of the optical axis direction
+    depth_bg = (surface_z - c[2]) / axis_z if axis_z < -1e-6 else 1.0  # along the axis [m]
+    sig_bg = 0.3 + style.dof_px_per_mm * abs(depth_bg - FOCUS_DISTANCE_M) * 1e3
+    q = 2 if sig_bg < 6.0 else 4  # background resolution divisor: blurrier -> coarser
+    bg, _ = _surface_background(x_cam, style, bank, surface_z, K, q)
+    visible_drill = draw_drill and uv is not None
+    if visible_drill:
+        p0 = np.array(camera.to_image(*uv, K))
+        far = camera.project(x_cam, tip - 1e-3 * kdir, K)
+        if far is None:
+            visible_drill = False
+    if visible_drill:
+        p1 = np.array(camera.to_image(*far, K))
+        a = float(np.linalg.norm(p1 - p0)) * 1e3  # px per m along the axis
+        e = (p1 - p0) / max(np.linalg.norm(p1 - p0), 1e-9)
+        n = np.array([-e[1], e[0]])
+        ddepth = float(-(R.T @ (-kdir))[2])  # depth change per m along the shaft
+        g = K.fx / depth_tip
+        if style.shadow is not None:
+            sh0 = (p0 + np.asarray(style.shadow)) / q
+            sh1 = sh0 + e * 3000 / q
+            th = max(int(2 * style.bit_radius_m * g / q), 1)
+            shadow = np.zeros(bg.shape[:2], np.uint8)
+            cv2.line(shadow, tuple(int(v) for v in sh0), tuple(int(v) for v in sh1), 255, th, cv2.LINE_AA)
+            shadow = cv2.GaussianBlur(shadow, (0, 0), 2.0 + 6.0 / q)
+            bg = (bg * (1.0 - 0.55 / 255.0 * shadow[..., None])).astype(np.uint8)
+    bg = cv2.GaussianBlur(bg, (0, 0), sig_bg / q)
+    frame = cv2.resize(bg, (K.width, K.height), interpolation=cv2.INTER_LINEAR)
+    if visible_drill:
+        corners = np.array([[0, 0], [K.width, 0], [0, K.height], [K.width, K.height]], float)
+        s_max = min(max(float(((corners - p0) @ e).max()), 0.0) + 20.0, a * (style.bit_len_m + 0.02))
+        d_tip = abs(depth_tip - FOCUS_DISTANCE_M) * 1e3
+        d_far = abs(depth_tip + ddepth * s_max / a - FOCUS_DISTANCE_M) * 1e3
+        sig0 = 0.5 + style.dof_px_per_mm * d_tip
+        sig1 = 0.5 + style.dof_px_per_mm * d_far
+        phase = float(rng.uniform(0, 2 * np.pi))
+        s_cut = min(a * style.bit_len_m, s_max)
+        parts = [(0.0, s_cut, 1.0)]  # (s0, s1, step): fine bit sprite, coarse chuck sprite
+        if s_max > s_cut:
+            parts.append((s_cut, s_max, 4.0))
+        for s0, s1, step in parts:
+            sg0 = sig0 + (sig1 - sig0) * s0 / max(s_max, 1.0)
+            sg1 = sig0 + (sig1 - sig0) * s1 / max(s_max, 1.0)
+            margin = int(3 * max(sg0, sg1) / step) + 3
+            pre, half = _drill_sprite(style, a, g, ddepth, depth_tip, s0, s1, margin, step, phase)
+            pre = _blur_rows(pre, sg0 / step, sg1 / step)
+            # sprite (col j, row i) -> image p0 + e (s0 + step (i − margin)) + n step (j − half)
+            M = np.array([[n[0] * step, e[0] * step, p0[0] + e[0] * (s0 - step * margin) - n[0] * step * half],
+                          [n[1] * step, e[1] * step, p0[1] + e[1] * (s0 - step * margin) - n[1] * step * half]])
+            _composite(frame, pre, M)
+    frame = _camera_effects(frame, style, bank, K, rng)
+    if not draw_drill or uv is None or not camera.in_image(uv, K):
+        uv = None
+    return frame, uv
+
+
+def _composite(frame: np.ndarray, pre: np.ndarray, M: np.ndarray) -> None:
+    """Warp a premultiplied BGRA sprite with affine ``M`` (sprite -> image px) and blend it in place."""
+    h, w = frame.shape[:2]
+    pts = np.array([[0, 0, 1], [pre.shape[1], 0, 1], [0, pre.shape[0], 1], [pre.shape[1], pre.shape[0], 1]])
+    box = pts @ M.T
+    x0, y0 = np.clip(np.floor(box.min(0)).astype(int), 0, [w, h])
+    x1, y1 = np.clip(np.ceil(box.max(0)).astype(int) + 1, 0, [w, h])
+    if x1 <= x0 or y1 <= y0:
+        return
+    Mr = M.copy()
+    Mr[:, 2] -= [x0, y0]
+    warped = cv2.warpAffine(np.clip(pre, 0, 255).astype(np.uint8), Mr, (int(x1 - x0), int(y1 - y0)),
+                            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    inv = cv2.merge([255 - warped[..., 3]] * 3)
+    roi = frame[y0:y1, x0:x1]
+    frame[y0:y1, x0:x1] = cv2.add(cv2.multiply(roi, inv, scale=1.0 / 255.0), warped[..., :3])
+
+
+def _gain_map(style: Style, K: Intrinsics) -> np.ndarray:
+    """Lighting gradient × vignetting × gain × tint at 1/8 resolution, as uint8 = 64 × gain (h, w, 3)."""
+    w, h = K.width // 8, K.height // 8
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    xn, yn = (xx - w / 2) / (w / 2), (yy - h / 2) / (h / 2)
+    lum = style.gain * (1 + style.gradient[0] * xn + style.gradient[1] * yn)
+    lum = lum * (1 - style.vignette * 0.5 * (xn ** 2 * 0.6 + yn ** 2 * 0.6 + xn ** 2 * yn ** 2 * 0.3))
+    return np.clip(64.0 * lum[..., None] * np.asarray(style.tint, np.float32), 0, 255).astype(np.uint8)
+
+
+def _camera_effects(frame: np.ndarray, style: Style, bank: TextureBank, K: Intrinsics,
+                    rng: np.random.Generator) -> np.ndarray:
+    gm = cv2.resize(_gain_map(style, K), (K.width, K.height), interpolation=cv2.INTER_LINEAR)
+    frame = cv2.multiply(frame, gm, scale=1.0 / 64.0)
+    oy, ox = rng.integers(0, 64, 2)
+    noise = bank.noise[oy:oy + K.height, ox:ox + K.width]
+    frame = cv2.addWeighted(frame, 1.0, noise, style.noise, -128.0 * style.noise)
+    if style.jpeg_quality is not None:
+        ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, int(style.jpeg_quality)])
+        frame = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    return frame

@@ -1,0 +1,89 @@
+"""Renderer: ground truth equals camera.project, and the rendered apex sits on that pixel."""
+
+import dataclasses
+import time
+
+import numpy as np
+import pytest
+
+from controller import camera, dq
+from controller.tracker import render_frame
+from controller.tracker.dataset import sample_poses
+from controller.tracker.render import Style, TextureBank, render_scene
+
+
+@pytest.fixture(scope="module")
+def bank():
+    return TextureBank.get(123, 2, 512)
+
+
+def test_ground_truth_matches_camera_project(bank):
+    rng = np.random.default_rng(0)
+    for i in range(12):
+        kind = ["visible", "visible", "outside"][i % 3]
+        x_cam, x_tip = sample_poses(rng, kind)
+        frame, uv = render_scene(x_cam, x_tip, Style.random(rng, 2), bank, rng=rng)
+        assert frame.shape == (1080, 1920, 3) and frame.dtype == np.uint8
+        ref = camera.project(x_cam, dq.translation(x_tip)[1:])
+        if kind == "visible":
+            assert uv is not None and np.allclose(uv, ref, atol=1e-9)
+            assert camera.in_image(uv)
+        else:
+            assert uv is None and not camera.in_image(ref)
+
+
+def test_camera_distance_and_no_tip_behind(bank):
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        x_cam, x_tip = sample_poses(rng)
+        d = np.linalg.norm(dq.translation(x_cam)[1:] - dq.translation(x_tip)[1:])
+        assert 0.395 - 1e-9 <= d <= 0.415 + 1e-9
+    x_cam, x_tip = sample_poses(rng)
+    flipped = dq.from_rt(dq.qmul(dq.rotation(x_cam), [0, 1.0, 0, 0]), dq.translation(x_cam))  # looks away
+    assert render_frame(flipped, x_tip, rng=rng)[1] is None
+
+
+def _clean_style(rng):
+    s = Style.random(rng, 2)
+    return dataclasses.replace(s, noise=0.0, jpeg_quality=None, shadow=None, dof_px_per_mm=0.05)
+
+
+def test_drill_apex_is_at_ground_truth_pixel(bank):
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        x_cam, x_tip = sample_poses(rng)
+        style = _clean_style(rng)
+        with_drill, uv = render_scene(x_cam, x_tip, style, bank, rng=np.random.default_rng(1))
+        without, _ = render_scene(x_cam, x_tip, style, bank, rng=np.random.default_rng(1), draw_drill=False)
+        mask = np.abs(with_drill.astype(int) - without.astype(int)).max(2) > 25
+        rows, cols = np.nonzero(mask)
+        assert len(rows) > 500  # the bit is there
+        p0 = np.array(camera.to_image(*uv))
+        far = np.array(camera.to_image(*camera.project(x_cam, dq.translation(x_tip)[1:]
+                                                       - 1e-3 * dq.rotation_matrix(dq.rotation(x_tip))[:, 2])))
+        e = (far - p0) / np.linalg.norm(far - p0)
+        s = (np.stack([cols, rows], 1) - p0) @ e
+        assert s.min() > -3.0  # nothing of the drill lies beyond the apex
+        nearest = np.min(np.hypot(cols - p0[0], rows - p0[1]))
+        assert nearest < 3.0  # drill pixels reach the apex pixel
+        # the shaft widens away from the apex: few pixels within 5 px, many within 60 px
+        d = np.hypot(cols - p0[0], rows - p0[1])
+        assert (d < 5).sum() < (d < 60).sum() / 10
+
+
+def test_full_res_render_time(bank):
+    rng = np.random.default_rng(3)
+    poses = [sample_poses(rng) for _ in range(12)]
+    ts = []
+    for x_cam, x_tip in poses:
+        t = time.perf_counter()
+        render_scene(x_cam, x_tip, Style.random(rng, 2), bank, rng=rng)
+        ts.append(time.perf_counter() - t)
+    assert np.median(ts) < 0.08  # ≈ 30–45 ms on the 2-core dev box; loose for CI
+
+
+def test_appearance_varies_with_seed():
+    a = TextureBank(1, 1, 256).textures[0].astype(float)
+    b = TextureBank(2, 1, 256).textures[0].astype(float)
+    assert np.abs(a - b).mean() > 5
+    assert a.std() > 3  # textured, not flat
