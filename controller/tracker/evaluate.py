@@ -27,7 +27,7 @@ def evaluate(frames: int = 500, seed: int = 1000, weights: str | None = None, ne
     trk = tracker or TipTracker(weights, threads=threads, bf16=bf16)
     bank = TextureBank.get(seed + 7919, 8)
     errs, det, fdet, net_ms, e2e_ms, render_ms = [], 0, 0, [], [], []
-    n_neg = 0
+    n_neg, pos_conf, neg_conf = 0, [], []
     for i in range(frames + negatives):
         kind = "visible" if i < frames else ("outside" if i % 2 else "far")
         t0 = time.perf_counter()
@@ -45,8 +45,10 @@ def evaluate(frames: int = 500, seed: int = 1000, weights: str | None = None, ne
         if uv is None:
             n_neg += 1
             fdet += res.visible
+            neg_conf.append(res.confidence)
         else:
             det += res.visible
+            pos_conf.append(res.confidence)
             errs.append(float(np.hypot(res.u - uv[0], res.v - uv[1])))
     errs = np.asarray(errs)
     ms = float(np.median(net_ms))
@@ -61,5 +63,8 @@ def evaluate(frames: int = 500, seed: int = 1000, weights: str | None = None, ne
     extra = {"n_visible": int(len(errs)), "n_without_tip": n_neg, "max_px": float(errs.max()) if len(errs) else None,
              "frac_gt_20px": float((errs > 20).mean()) if len(errs) else None,
              "end_to_end_ms": float(np.median(e2e_ms)), "render_ms": float(np.median(render_ms)),
-             "bf16": trk.bf16, "threshold": trk.threshold, "seed": seed}
+             "bf16": trk.bf16, "threshold": trk.threshold, "seed": seed,
+             "by_threshold": {str(t): {"detection_rate": float(np.mean(np.asarray(pos_conf) >= t)) if pos_conf else None,
+                                       "false_detection_rate": float(np.mean(np.asarray(neg_conf) >= t)) if neg_conf else None}
+                              for t in (0.3, 0.5, 0.6, 0.7, 0.8, 0.9)}}
     return metrics, extra

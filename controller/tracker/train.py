@@ -37,8 +37,9 @@ def _crop_centre(xy, axis, rng: np.random.Generator, crop: int, p_tip: float, p_
     if axis is not None and not np.isnan(axis[0]) and r < p_tip + p_shaft:
         tip, far = np.asarray(axis[:2], float), np.asarray(axis[2:], float)
         e = (far - tip) / max(np.linalg.norm(far - tip), 1e-6)
-        for _ in range(20):  # a crop through the shaft whose border cuts it 2–60 px from the apex
-            q = tip + e * rng.uniform(2, 60)
+        far_l = rng.random() < 0.5  # near the apex, or anywhere up to the chuck (its corners look tip-like)
+        for _ in range(20):  # a crop through the shaft, its border cutting it 2–60 px from the apex
+            q = tip + e * (rng.uniform(60, 800) if far_l else rng.uniform(2, 60))
             c = q + rng.uniform(-crop / 2, crop / 2, 2) * 0.9
             lo = c - crop / 2
             if not np.all((tip >= lo - 1) & (tip <= lo + crop)):
@@ -50,8 +51,9 @@ def augment_crop(img: np.ndarray, xy, rng: np.random.Generator, crop: int = CROP
                  axis=None, p_shaft: float = 0.15):
     """One augmented crop (crop×crop×3 uint8) and the tip in crop pixels (or None).
 
-    70 % of the crops contain the tip (if the image has one), 15 % are hard negatives whose border
-    cuts the shaft just short of the apex (the "tip just outside the image" case), the rest random.
+    70 % of the crops contain the tip (if the image has one), 15 % are hard negatives along the
+    shaft with the apex outside the crop (half cut 2–60 px short of the apex — the "tip just
+    outside the image" case —, half further up, up to the chuck), the rest random.
     """
     ang = math.radians(rng.uniform(-30, 30)) if rng.random() < 0.7 else 0.0
     sc = math.exp(rng.uniform(math.log(0.8), math.log(1.25))) if rng.random() < 0.7 else 1.0
@@ -124,8 +126,8 @@ def evaluate_images(model, imgs: np.ndarray, xy: np.ndarray, threshold: float, b
             "n_pos": int(len(errs)), "n_neg": int(neg)}
 
 
-def train(out: str, model_name: str = "lite", images: int = 3000, epochs: int = 18, seed: int = 0,
-          batch: int = 16, lr: float = 3e-3, bf16: bool | None = None, threads: int = 2,
+def train(out: str, model_name: str = "lite", images: int = 2000, epochs: int = 14, seed: int = 0,
+          batch: int = 16, lr: float = 3e-3, bf16: bool | None = None, threads: int = 1,
           threshold: float = 0.5, workers: int = 2, log=print) -> dict:
     """Render data, train, validate, write ``out`` (.pt) and ``out`` with .json (model card)."""
     import torch
@@ -176,7 +178,7 @@ def train(out: str, model_name: str = "lite", images: int = 3000, epochs: int = 
     log(f"validation: {val}")
     card = {"model": model_name, "params": models.n_params(model), "stride": model.stride,
             "input": [NET_SIZE, NET_SIZE], "crop": CROP, "images_rendered": images, "train_images": len(tr_i),
-            "val_images": n_val, "neg_fraction": 0.2, "crops": "70% tip, 15% shaft-end hard negatives, 15% random", "seed": seed, "epochs": epochs, "steps": steps,
+            "val_images": n_val, "neg_fraction": 0.2, "crops": "70% tip, 15% shaft hard negatives (apex outside), 15% random", "seed": seed, "epochs": epochs, "steps": steps,
             "batch": batch, "max_lr": lr, "train_bf16_autocast": bool(bf16), "threads": threads,
             "threshold": threshold, "render_wall_s": round(t_data, 1), "wall_s": round(wall, 1),
             "final_loss": float(np.mean(losses[-100:])), "validation": val,
