@@ -19,6 +19,7 @@ SUBCOMMANDS: list[str] = [
     "controller.health_cli",
     "server.cli",
     "server.up",
+    "controller.tracker.cli",
 ]
 
 
