@@ -12,7 +12,7 @@ import numpy as np
 __all__ = ["unet_tracker"]
 
 
-def unet_tracker(seed: int, weights: str | None = None, threads: int = 2):
+def unet_tracker(seed: int, weights: str | None = None, threads: int = 1):
     """A tracker callable ``true_model -> (u, v, confidence) | None`` for MeasurementPipeline."""
     from controller.tracker import load_tracker, render_frame
     from controller.tracker.render import Style
