@@ -8,6 +8,7 @@ Without ``--sim`` the ROS 2-over-Zenoh driver is used and the real core is requi
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import sys
 import threading
@@ -18,6 +19,9 @@ log = logging.getLogger(__name__)
 def add_parser(subparsers) -> None:
     p = subparsers.add_parser("controller", help="run the controller process (loop + Zenoh bus)")
     p.add_argument("--sim", action="store_true", help="simulated robot and camera")
+    p.add_argument("--camera", choices=("synthetic", "render", "unet"), default=None,
+                   help="sim camera: synthetic test pattern + oracle tracker (default), rendered microscope "
+                        "view + oracle, or rendered view tracked by the U-Net ($FOVCAM_SIM_CAMERA)")
     p.add_argument("--system", default="sim", help="system name in the keys fovcam/<system>/... (default sim)")
     p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 config file (client mode unless set)")
     p.add_argument("--endpoint", default=None, help="listen endpoint (default $FOVCAM_ZENOH_ENDPOINT or "
@@ -37,6 +41,8 @@ def build(args):
 
     dt = 1.0 / args.rate
     if args.sim:
+        if args.camera:
+            os.environ["FOVCAM_SIM_CAMERA"] = args.camera
         core = core_mod.make_sim_core()
         driver = core_mod.make_sim_driver(dt)
         tracker, camera = core_mod.make_sim_sources(driver, core)

@@ -258,8 +258,26 @@ def make_sim_driver(dt: float) -> SimDriver:
     return SimDriver(world(), dt)
 
 
-def make_sim_sources(driver, core):
-    """(tracker, camera): the oracle tracker at 32 Hz and a camera source for the console."""
-    from controller.synthetic import SyntheticCamera
+CAMERAS = ("synthetic", "render", "unet")
 
-    return OracleTrackerSource(driver), SyntheticCamera()
+
+def make_sim_sources(driver, core):
+    """(tracker, camera) by ``$FOVCAM_SIM_CAMERA``:
+
+    - ``synthetic`` (default): oracle tracker (true tip through the true camera, 32 Hz) and a light
+      synthetic JPEG test pattern for the console;
+    - ``render``: oracle tracker and the rendered microscope view (child process);
+    - ``unet``: the rendered view, and the U-Net's tip pixels drive the adaptation.
+    """
+    mode = os.environ.get("FOVCAM_SIM_CAMERA", "synthetic")
+    if mode not in CAMERAS:
+        raise ValueError(f"FOVCAM_SIM_CAMERA must be one of {CAMERAS}, got {mode!r}")
+    if mode == "synthetic":
+        from controller.synthetic import SyntheticCamera
+
+        return OracleTrackerSource(driver), SyntheticCamera()
+    from controller.sim_vision import VisionProcess
+
+    w = world()
+    vision = VisionProcess(driver, w.platform, w.a_true, tracker=mode == "unet")
+    return (vision.tracker() if mode == "unet" else OracleTrackerSource(driver)), vision
