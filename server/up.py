@@ -29,6 +29,11 @@ def add_parser(subparsers) -> None:
         "--record", choices=("runs", "session", "off"), default="runs", help="controller recording"
     )
     p.add_argument(
+        "--camera", choices=("synthetic", "render", "unet"), default="synthetic",
+        help="sim camera: synthetic pattern + oracle tracker (default), rendered microscope view, "
+        "or rendered view tracked by the U-Net (needs a spare core)",
+    )
+    p.add_argument(
         "--priority",
         choices=("rt", "nice", "none"),
         default="rt",
@@ -98,6 +103,8 @@ def main(args) -> int:
             endpoint,
             "--record",
             args.record,
+            "--camera",
+            args.camera,
         ],
         env=env,
         start_new_session=True,
