@@ -85,17 +85,22 @@ def rotation_jacobian(J_x) -> np.ndarray:
     return _jac(J_x, 8, "J_x")[:4]
 
 
+def _rotated_direction(J_x, x, v_c) -> tuple[np.ndarray, np.ndarray]:
+    """World direction ``v = r v_c r*`` (4,) of an effector-frame direction and its (4, k) Jacobian."""
+    v_c = pure4(v_c)
+    r = x[:4]
+    v = dq.qmul(dq.qmul(r, v_c), dq.qconj(r))
+    J_v = (dq.haminus4(dq.qmul(v_c, dq.qconj(r))) + dq.hamiplus4(dq.qmul(r, v_c)) @ dq.C4) @ J_x[:4]
+    return v, J_v
+
+
 def line_jacobian(J_x, x, l_c) -> np.ndarray:
     """(8, k) Jacobian of the line through the origin of ``x`` along ``l_c`` (effector frame)."""
     J_x = _jac(J_x, 8, "J_x")
     x = dq.dq(x)
-    l_c = pure4(l_c)
-    r = x[:4]
-    l = dq.qmul(dq.qmul(r, l_c), dq.qconj(r))
-    J_rx = (dq.haminus4(dq.qmul(l_c, dq.qconj(r))) + dq.hamiplus4(dq.qmul(r, l_c)) @ dq.C4) @ J_x[:4]
+    l, J_rx = _rotated_direction(J_x, x, l_c)
     J_t = translation_jacobian(J_x, x)
-    t = dq.translation(x)
-    J_mx = crossmatrix4(l).T @ J_t + crossmatrix4(t) @ J_rx
+    J_mx = crossmatrix4(l).T @ J_t + crossmatrix4(dq.translation(x)) @ J_rx
     return np.vstack([J_rx, J_mx])
 
 
@@ -103,13 +108,9 @@ def plane_jacobian(J_x, x, n_c) -> np.ndarray:
     """(8, k) Jacobian of the plane through the origin of ``x`` with normal ``n_c`` (effector frame)."""
     J_x = _jac(J_x, 8, "J_x")
     x = dq.dq(x)
-    n_c = pure4(n_c)
-    r = x[:4]
-    n = dq.qmul(dq.qmul(r, n_c), dq.qconj(r))
-    J_n = (dq.haminus4(dq.qmul(n_c, dq.qconj(r))) + dq.hamiplus4(dq.qmul(r, n_c)) @ dq.C4) @ J_x[:4]
+    n, J_n = _rotated_direction(J_x, x, n_c)
     J_t = translation_jacobian(J_x, x)
-    t = dq.translation(x)
-    J_d = n @ J_t + t @ J_n
+    J_d = n @ J_t + dq.translation(x) @ J_n
     return np.vstack([J_n, J_d[None, :], np.zeros((3, J_x.shape[1]))])
 
 

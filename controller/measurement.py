@@ -16,7 +16,16 @@ import numpy as np
 
 from controller import camera
 
-__all__ = ["Measurement", "MeasurementPipeline", "PipelineOptions", "oracle_tracker"]
+__all__ = ["Measurement", "MeasurementPipeline", "PipelineOptions", "TipSample", "oracle_tracker"]
+
+
+class TipSample(NamedTuple):
+    """A tracker result as the loop's sources deliver it: pixel (u, v) [px], confidence, visible."""
+
+    u: float
+    v: float
+    confidence: float
+    visible: bool
 
 
 class Measurement(NamedTuple):

@@ -17,15 +17,9 @@ import time
 import numpy as np
 
 from controller.hardware.interface import Frame
+from controller.measurement import TipSample
 
 __all__ = ["VisionProcess"]
-
-
-class _Tip:
-    __slots__ = ("u", "v", "confidence", "visible")
-
-    def __init__(self, u, v, confidence, visible):
-        self.u, self.v, self.confidence, self.visible = u, v, confidence, visible
 
 
 def _worker(req, res, scale: float, seed: int, use_tracker: bool) -> None:  # pragma: no cover - child process
@@ -115,7 +109,7 @@ class VisionProcess:
                 continue
             self._frame = Frame(seq, t, t_wall, w, h, jpeg)
             if tip is not None:
-                self._tip = (_Tip(*tip), t)
+                self._tip = (TipSample(*tip), t)
 
     # camera source
     def latest(self) -> Frame | None:

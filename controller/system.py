@@ -23,7 +23,7 @@ from controller.constraints import RobotCollision, StageCollision
 from controller.core import CoreOutput
 from controller.hardware.interface import JointState
 from controller.hardware.sim import SimPlatform
-from controller.measurement import Measurement, oracle_tracker
+from controller.measurement import Measurement, TipSample, oracle_tracker
 from controller.model import evaluate_model
 from controller.platform import TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z, make_platform, mismatch
 from controller.scenario import Scenario, initial_configuration
@@ -98,13 +98,6 @@ class SimDriver:
         self.q_dot = np.zeros(16)
 
 
-class _Tip:
-    __slots__ = ("u", "v", "confidence", "visible")
-
-    def __init__(self, u, v, confidence, visible):
-        self.u, self.v, self.confidence, self.visible = u, v, confidence, visible
-
-
 TRACKER_FAULT_ENV = "FOVCAM_SIM_TRACKER_FAULT_FILE"
 _GARBAGE = ((float("nan"), 0.0), (1e9, -1e9), (float("inf"), 3.0), (5000.0, 0.0))
 
@@ -147,7 +140,7 @@ class OracleTrackerSource:
                 self._latest = (_Tip(u, v, 1.0, True), sim.t)
                 return self._latest
             res = oracle_tracker(sim.true_model())
-            tip = _Tip(0.0, 0.0, 0.0, False) if res is None else _Tip(res[0], res[1], res[2], True)
+            tip = TipSample(0.0, 0.0, 0.0, False) if res is None else TipSample(res[0], res[1], res[2], True)
             self._latest = (tip, sim.t)
         return self._latest
 
