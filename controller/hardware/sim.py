@@ -52,9 +52,3 @@ class SimPlatform:
         if self._true_cache is None:
             self._true_cache = (self.t, evaluate_model(self.platform, self.q, self.a_true))
         return self._true_cache[1]
-
-    def tip_pixel(self) -> tuple[float, float] | None:
-        """Centre-adjusted pixel of the true tip in the true camera, or None if not in the image."""
-        m = self.true_model()
-        uv = camera.project(m.pose(1), m.translation(0), self.K)
-        return uv if camera.in_image(uv, self.K) else None
