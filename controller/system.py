@@ -137,7 +137,7 @@ class OracleTrackerSource:
             if fault == "garbage":
                 u, v = _GARBAGE[self._garbage_i % len(_GARBAGE)]
                 self._garbage_i += 1
-                self._latest = (_Tip(u, v, 1.0, True), sim.t)
+                self._latest = (TipSample(u, v, 1.0, True), sim.t)
                 return self._latest
             res = oracle_tracker(sim.true_model())
             tip = TipSample(0.0, 0.0, 0.0, False) if res is None else TipSample(res[0], res[1], res[2], True)

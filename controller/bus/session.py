@@ -13,6 +13,7 @@ import logging
 import os
 import re
 import threading
+import traceback
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
@@ -112,17 +113,23 @@ def declare_json_queryable(session: zenoh.Session, key_expr: str, handler: Comma
     """
     lock = threading.Lock()
 
+    def answer(key: str, payload: bytes) -> Reply:
+        try:
+            with lock:  # commands are validated one at a time, in arrival order
+                return handler(key, payload)
+        except ValidationError as e:
+            return Reply.reject(e)
+        except Exception as e:
+            # log the traceback as text: a record holding exc_info (log capture keeps records)
+            # would keep the frames, and through f_back the Query, alive; Zenoh finalises a query
+            # only when it is dropped, so the caller would wait for its timeout
+            log.error("command handler failed on %s\n%s", key, traceback.format_exc())
+            return Reply(False, f"internal error: {type(e).__name__}: {e}")
+
     def on_query(query: zenoh.Query) -> None:
         key = str(query.key_expr)
         payload = query.payload.to_bytes() if query.payload is not None else b""
-        try:
-            with lock:  # commands are validated one at a time, in arrival order
-                reply = handler(key, payload)
-        except ValidationError as e:
-            reply = Reply.reject(e)
-        except Exception as e:
-            log.exception("command handler failed on %s", key)
-            reply = Reply(False, f"internal error: {type(e).__name__}: {e}")
+        reply = answer(key, payload)
         try:
             query.reply(query.key_expr, reply.to_json(), encoding=zenoh.Encoding.APPLICATION_JSON)
         except Exception:
