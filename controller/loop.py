@@ -18,6 +18,7 @@ import logging
 import queue
 import threading
 import time
+import traceback
 
 import numpy as np
 
@@ -117,7 +118,8 @@ class ControlLoop:
             return Reply.reject(e)
         except Exception as e:  # noqa: BLE001 - a validator bug must not lose the count or the reply
             self.commands_rejected += 1
-            log.exception("command %s: validation raised", key_or_name)
+            # text, not exc_info: this runs inside a Zenoh query callback (see bus.session)
+            log.error("command %s: validation raised\n%s", key_or_name, traceback.format_exc())
             return Reply(False, f"internal error: {type(e).__name__}: {e}")
         data = {"points": len(cmd.trajectory), "duration_s": cmd.trajectory.duration} if cmd.trajectory else {}
         return Reply(True, "; ".join(cmd.notes), data)

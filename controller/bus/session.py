@@ -133,7 +133,7 @@ def declare_json_queryable(session: zenoh.Session, key_expr: str, handler: Comma
         try:
             query.reply(query.key_expr, reply.to_json(), encoding=zenoh.Encoding.APPLICATION_JSON)
         except Exception:
-            log.exception("could not reply to %s", key)
+            log.error("could not reply to %s\n%s", key, traceback.format_exc())
 
     return session.declare_queryable(key_expr, on_query)
 
