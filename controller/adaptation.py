@@ -140,10 +140,16 @@ class AdaptiveController(KinematicController):
         self.qp.reset()
 
     def step(self, t: float, q: np.ndarray, measurement: Measurement | None = None):
-        if measurement is not None and measurement.frame_t > self.last_frame_t:
-            self.last_frame_t = measurement.frame_t
-            self.adapt(t, q, measurement)
+        if measurement is not None:
+            self.offer(t, q, measurement)
         return super().step(t, q)
+
+    def offer(self, t: float, q: np.ndarray, m: Measurement) -> bool:
+        """Adapt on ``m`` if its frame is newer than the last one used; returns whether â changed."""
+        if m.frame_t <= self.last_frame_t:
+            return False
+        self.last_frame_t = m.frame_t
+        return self.adapt(t, q, m)
 
     def adapt(self, t: float, q: np.ndarray, m: Measurement) -> bool:
         """One adaptation update from measurement ``m``; returns whether â changed."""

@@ -86,8 +86,7 @@ def world_to_camera(x_cam, t_world) -> np.ndarray:
     if t.shape != (4,):
         raise ValueError(f"t_world must have shape (3,) or (4,), got {t.shape}")
     x = dq.dq(x_cam)
-    R = dq.rotation_matrix(x[:4])
-    return R.T @ (t[1:] - dq.translation(x)[1:])
+    return camera_point(dq.rotation_matrix(x[:4]), dq.translation(x)[1:], t[1:])
 
 
 def project(x_cam, t_world, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, float] | None:

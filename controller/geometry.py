@@ -52,23 +52,24 @@ def crossmatrix4(a) -> np.ndarray:
     return np.array([[0.0, 0, 0, 0], [0, 0, -z, y], [0, z, 0, -x], [0, -y, x, 0]])
 
 
+def _unit(v, name: str) -> np.ndarray:
+    """``v`` as a normalised pure quaternion (4,); ValueError naming ``name`` when it is zero."""
+    v = pure4(v)
+    n = np.linalg.norm(v)
+    if n == 0:
+        raise ValueError(f"{name} must be non-zero")
+    return v / n
+
+
 def plucker_line(direction, point) -> np.ndarray:
     """Line ``l + ε (p × l)`` (8,) through ``point`` along the (normalised) ``direction``."""
-    l = pure4(direction)
-    n = np.linalg.norm(l)
-    if n == 0:
-        raise ValueError("direction must be non-zero")
-    l = l / n
+    l = _unit(direction, "direction")
     return np.concatenate([l, dq.cross(pure4(point), l)])
 
 
 def plane(normal, point) -> np.ndarray:
     """Plane ``n + ε <p, n>`` (8,) through ``point`` with the (normalised) ``normal``."""
-    n = pure4(normal)
-    nn = np.linalg.norm(n)
-    if nn == 0:
-        raise ValueError("normal must be non-zero")
-    n = n / nn
+    n = _unit(normal, "normal")
     return np.concatenate([n, [np.dot(pure4(point), n)], np.zeros(3)])
 
 

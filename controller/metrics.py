@@ -49,14 +49,15 @@ class RunMetrics:
         est_ang = camera.angle_of(camera.camera_point(est_model.rotation_matrix(1), est_model.translation(1),
                                                       est_model.translation(0)))
         dist = float(np.linalg.norm(p_c))
-        self.in_fov += camera.in_real_fov(uv, self.K)
+        in_fov = camera.in_real_fov(uv, self.K)
+        self.in_fov += in_fov
         self.est_kept += est_ang <= self.theta_safe + ANGLE_TOL_RAD
         self.focus_kept += abs(dist - self.focus[0]) <= self.focus[1] + DIST_TOL_M
         self.max_angle = max(self.max_angle, ang)
         self.qp_failures += qp_status != "solved"
         collision = any(np.any(r.h < 0) for r in true_collision_rows)
         self.collisions += collision
-        self.last_in_fov, self.last_collision = camera.in_real_fov(uv, self.K), collision
+        self.last_in_fov, self.last_collision = in_fov, collision
         self.last_angle_deg, self.last_est_angle_deg = float(np.rad2deg(ang)), float(np.rad2deg(est_ang))
         for r in rows:
             m = float(r.h.min())

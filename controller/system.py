@@ -187,10 +187,9 @@ class SimCore:
         ctrl = self.ctrl
         updated = False
         if (self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible
-                and frame_t > ctrl.last_frame_t):
-            ctrl.last_frame_t = frame_t
+                and frame_t > ctrl.last_frame_t):  # checked here too: the q lookup only for new frames
             m = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t, self._q_at(frame_t))
-            updated = ctrl.adapt(t, q, m)
+            updated = ctrl.offer(t, q, m)
         model = evaluate_model(self.w.platform, q, ctrl.a_hat)
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
         if tip_target is not None:
