@@ -60,14 +60,15 @@ def _set_rot_line(L, c, w0, w1, w2, p):
 
 
 @njit(cache=True)
-def chain_eval(q, a, jt, last):
+def chain_eval(q, a, jt, jc, last):
     """Kinematics of a DH chain at (q, a).
 
     Args:
-        q (n,), a (6+4n+6,), jt (n,) joint types (0 revolute, 1 prismatic),
-        last: n for the full chain with effector, or k+1 for frame k (no effector).
+        q (n,), a (6+4n+6,), jt (n,) joint types (0 revolute, 1 prismatic), jc (n,) the parameter
+        column of each joint, last: n for the full chain with effector, or k+1 for frame k (no effector).
     Returns:
-        x (8,), frames_R (n+1, 3, 3), frames_p (n+1, 3), twists (6, p), t (3,), R_x (3, 3), J_all (8, p)
+        x (8,), frames_R (n+1, 3, 3), frames_p (n+1, 3), twists (6, p), t (3,), R_x (3, 3), J_all (8, p),
+        J_q (8, n) and joint twists (6, n) (the joint columns of J_all and twists)
     """
     n = q.size
     p = 6 + 4 * n + 6
@@ -160,7 +161,12 @@ def chain_eval(q, a, jt, last):
         J[5, c] = 0.5 * ((dw * o0 + dz * o1 - dy * o2) + (w * v0 + z * v1 - y * v2))
         J[6, c] = 0.5 * ((-dz * o0 + dw * o1 + dx * o2) + (-z * v0 + w * v1 + xx * v2))
         J[7, c] = 0.5 * ((dy * o0 - dx * o1 + dw * o2) + (y * v0 - xx * v1 + w * v2))
-    return x, R, P, L, t, R_x, J
+    J_q = np.empty((8, n))
+    tw_q = np.empty((6, n))
+    for i in range(n):
+        J_q[:, i] = J[:, jc[i]]
+        tw_q[:, i] = L[:, jc[i]]
+    return x, R, P, L, t, R_x, J, J_q, tw_q
 
 
 @njit(cache=True)

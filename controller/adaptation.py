@@ -93,9 +93,13 @@ def _enforce_exactly(a_dot, N_a, lyap):
     ȧ is projected onto null(N_a); if the Lyapunov row is still positive, its component along the
     (null-space projected) row is removed, which keeps N_a ȧ = 0 and makes the row exactly 0.
     """
-    N_pinv = np.linalg.pinv(N_a)
-    a_dot = a_dot - N_pinv @ (N_a @ a_dot)
-    v = lyap - N_pinv @ (N_a @ lyap)
+    # projection onto null(N_a): x − N_aᵀ (N_a N_aᵀ)⁻¹ N_a x (N_a has full row rank; pinv if not)
+    X = np.stack([a_dot, lyap], axis=1)
+    try:
+        Y = N_a.T @ np.linalg.solve(N_a @ N_a.T, N_a @ X)
+    except np.linalg.LinAlgError:
+        Y = np.linalg.pinv(N_a) @ (N_a @ X)
+    a_dot, v = a_dot - Y[:, 0], lyap - Y[:, 1]
     s = float(lyap @ a_dot)
     vv = float(v @ v)
     if s > 0 and vv > 0:
@@ -119,6 +123,7 @@ class AdaptiveController(KinematicController):
         sigma = np.concatenate([np.asarray(MISMATCH_PROFILES[profile][b.name])[parameter_kinds()]
                                 for b in platform.branches])
         self.Lambda2 = (gains.damping / sigma) ** 2  # diagonal of Λ_aᵀΛ_a
+        self._H_damping = 2 * np.diag(self.Lambda2)
         # B_a: families whose rows depend on â and must not jump into violation through adaptation.
         # The FoV and focus rows are excluded on purpose: they are functions of exactly what the
         # camera measures, and forbidding the estimate to move them would forbid it to learn that
@@ -178,7 +183,7 @@ class AdaptiveController(KinematicController):
         b_b = G.vfi_fraction * np.concatenate([r.eta * np.maximum(r.h, 0.0) for r in rows])
         C = np.vstack([lyap[None], A_b])
         u = np.concatenate([[0.0], b_b])
-        H = 2 * (J_y.T @ J_y + np.diag(self.Lambda2))
+        H = 2 * (J_y.T @ J_y) + self._H_damping
         g = 2 * G.eta_a * J_y.T @ y_err
         T = G.period_s
         lb = (self.a_min - self.a_hat) / T

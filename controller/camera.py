@@ -13,6 +13,7 @@ focus distance one pixel is 0.405 / 39 063 ≈ 10.4 µm, and the real FoV is ≈
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,10 +73,11 @@ def project_camera(p_c, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, floa
         p = p[1:]
     if p.shape != (3,):
         raise ValueError(f"p_c must have shape (3,) or (4,), got {p.shape}")
-    depth = -p[2]
+    x, y, z = p.tolist()
+    depth = -z
     if depth <= 1e-9:
         return None
-    return float(K.fx * p[0] / depth), float(K.fy * p[1] / depth)
+    return K.fx * x / depth, K.fy * y / depth
 
 
 def world_to_camera(x_cam, t_world) -> np.ndarray:
@@ -126,9 +128,10 @@ def camera_point(R_cam, t_cam, p_world) -> np.ndarray:
 
 
 def angle_of(p_c) -> float:
-    """Angle [rad] between the optical axis (−k) and the camera-frame point ``p_c``."""
-    n = float(np.linalg.norm(p_c))
-    return float(np.pi) if n == 0 else float(np.arccos(np.clip(-p_c[2] / n, -1.0, 1.0)))
+    """Angle [rad] between the optical axis (−k) and the camera-frame point ``p_c`` (3,)."""
+    x, y, z = np.asarray(p_c, dtype=np.float64).tolist()
+    n = math.sqrt(x * x + y * y + z * z)
+    return math.pi if n == 0 else math.acos(min(1.0, max(-1.0, -z / n)))
 
 
 def angle_to_axis(x_cam, t_world) -> float:

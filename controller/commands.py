@@ -89,6 +89,7 @@ class Trajectory:
         self.t = np.asarray(t, dtype=float).reshape(-1)
         self.position = np.asarray(position, dtype=float).reshape(-1, 3)
         self.orientation = None if orientation is None else np.asarray(orientation, dtype=float).reshape(-1, 4)
+        self._t_list = self.t.tolist()
         if self.position.shape[0] != self.t.size:
             raise ValidationError("position", f"has {self.position.shape[0]} rows, t has {self.t.size}")
         if self.orientation is not None and self.orientation.shape[0] != self.t.size:
@@ -107,12 +108,13 @@ class Trajectory:
         return float(self.t[-1] - self.t[0])
 
     def _segment(self, t: float) -> tuple[int, float]:
-        if t <= self.t[0] or len(self) == 1:
+        t_s = self._t_list
+        if t <= t_s[0] or len(t_s) == 1:
             return 0, 0.0
-        if t >= self.t[-1]:
-            return len(self) - 2, 1.0
+        if t >= t_s[-1]:
+            return len(t_s) - 2, 1.0
         i = int(np.searchsorted(self.t, t, side="right")) - 1
-        return i, float((t - self.t[i]) / (self.t[i + 1] - self.t[i]))
+        return i, (t - t_s[i]) / (t_s[i + 1] - t_s[i])
 
     def position_at(self, t: float) -> np.ndarray:
         """Tip position [m] (3,) at time ``t`` [s] (same clock as ``self.t``)."""
@@ -130,7 +132,14 @@ class Trajectory:
 
     def sample(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """(position [m], velocity [m/s] (feed-forward), orientation or None) at ``t`` [s]."""
-        return self.position_at(t), self.velocity_at(t), self.orientation_at(t)
+        if len(self) == 1:
+            return self.position_at(t), self.velocity_at(t), self.orientation_at(t)
+        i, s = self._segment(t)
+        p0, p1 = self.position[i], self.position[i + 1]
+        inside = self._t_list[0] <= t < self._t_list[-1]
+        v = (p1 - p0) / (self._t_list[i + 1] - self._t_list[i]) if inside else np.zeros(3)
+        r = None if self.orientation is None else slerp(self.orientation[i], self.orientation[i + 1], s)
+        return (1 - s) * p0 + s * p1, v, r
 
     def orientation_at(self, t: float) -> np.ndarray | None:
         """Unit quaternion (qw, qx, qy, qz) at ``t`` by slerp, or None without orientations."""

@@ -11,7 +11,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from controller.constraints import RobotCollision, StageCollision, default_constraints
+from controller.constraints import RobotCollision, StageCollision, default_constraints, merge_collision_specs
 from controller.hardware.sim import SimPlatform
 from controller.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
 from controller.metrics import RunMetrics
@@ -123,7 +123,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     sim = SimPlatform(platform, a_true, q0)
     pipeline = MeasurementPipeline(cfg.pipeline, make_tracker(cfg.tracker, cfg.seed), seed=cfg.seed + 1000)
     metrics = RunMetrics(keep_series=cfg.keep_series)
-    collision_checks = [StageCollision(platform), RobotCollision()]
+    collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
     dt = 1.0 / cfg.rate
     n_ticks = int(round(cfg.duration * cfg.rate))
     wall0 = time.perf_counter()
@@ -136,7 +136,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         cycle = time.perf_counter() - c0
         true_model = sim.true_model()
         metrics.add(t, true_model, est, res.status, ctrl.task.last_rows,
-                    [c.rows(true_model) for c in collision_checks], cycle)
+                    true_model.collision_rows(collision_spec)[0], cycle)
         if recorder is not None:
             _record_tick(recorder, k, t, q, res.q_dot, res.status, true_model, est, meas, ctrl, metrics)
         sim.step(res.q_dot, dt)

@@ -55,7 +55,7 @@ def solve_position_axis(
         err2 = float(e @ e)
         if err2 < tol:
             return q
-        tw = k.twists[:, chain.joint_columns]
+        tw = k.joint_twists
         J = np.vstack([point_jacobian(tw, t), axis_weight * direction_jacobian(tw, axis)])
         step = np.linalg.solve(J.T @ J + damping * np.eye(q.size), J.T @ e)
         q = np.clip(q + step, q_min, q_max)

@@ -59,6 +59,7 @@ class ChainKinematics(NamedTuple):
             the angular part ω, rows 3–5 the dual part ṫ − ω × t, so that a point p fixed to the
             moving frame has ṗ = ω × p + dual, and ``J = ½ haminus8(x) [0, ω, 0, dual]``.
         t: translation of ``x`` (3,) [m]; R_x: rotation matrix of ``x`` (3, 3).
+        joint_twists: (6, n) the joint columns of ``twists``.
     """
 
     x: np.ndarray
@@ -69,6 +70,7 @@ class ChainKinematics(NamedTuple):
     twists: np.ndarray
     t: np.ndarray
     R_x: np.ndarray
+    joint_twists: np.ndarray
 
 
 class DHChain:
@@ -135,8 +137,8 @@ class DHChain:
         if to_link is not None and not (0 <= int(to_link) < n):
             raise ValueError(f"to_link must be in [0, {n - 1}], got {to_link}")
         last = n if to_link is None else int(to_link) + 1
-        x, R, P, L, t, R_x, J = chain_eval(q, a, self.joint_types, last)
-        return ChainKinematics(x, J[:, self.joint_columns], J if parameters else None, R, P, L, t, R_x)
+        x, R, P, L, t, R_x, J, J_q, tw_q = chain_eval(q, a, self.joint_types, self.joint_columns, last)
+        return ChainKinematics(x, J_q, J if parameters else None, R, P, L, t, R_x, tw_q)
 
     # ----------------------------------------------------------------------------------------
     def fkm(self, q, a, to_link: int | None = None) -> np.ndarray:

@@ -9,6 +9,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from controller import camera
@@ -41,35 +43,39 @@ class RunMetrics:
         self.cycle_s: list[float] = []
         self.series: dict[str, list] = {k: [] for k in ("t", "u", "v", "angle_deg", "est_angle_deg", "focus_m")}
 
-    def add(self, t: float, true_model, est_model, qp_status: str, rows, true_collision_rows, cycle_s: float) -> None:
+    def add(self, t: float, true_model, est_model, qp_status: str, rows, true_collision_h, cycle_s: float) -> None:
+        """One tick: ``rows`` the controller's VFI rows (margins), ``true_collision_h`` (m,) the true
+        model's collision values (a collision when any is < 0), ``cycle_s`` the controller's time [s]."""
         self.ticks += 1
         p_c = camera.camera_point(true_model.rotation_matrix(1), true_model.translation(1), true_model.translation(0))
         uv = camera.project_camera(p_c, self.K)
         ang = camera.angle_of(p_c)
         est_ang = camera.angle_of(camera.camera_point(est_model.rotation_matrix(1), est_model.translation(1),
                                                       est_model.translation(0)))
-        dist = float(np.linalg.norm(p_c))
+        dist = math.sqrt(float(p_c @ p_c))
         in_fov = camera.in_real_fov(uv, self.K)
         self.in_fov += in_fov
         self.est_kept += est_ang <= self.theta_safe + ANGLE_TOL_RAD
         self.focus_kept += abs(dist - self.focus[0]) <= self.focus[1] + DIST_TOL_M
         self.max_angle = max(self.max_angle, ang)
         self.qp_failures += qp_status != "solved"
-        collision = any(np.any(r.h < 0) for r in true_collision_rows)
+        collision = bool(true_collision_h.min() < 0)
         self.collisions += collision
         self.last_in_fov, self.last_collision = in_fov, collision
-        self.last_angle_deg, self.last_est_angle_deg = float(np.rad2deg(ang)), float(np.rad2deg(est_ang))
+        self.last_angle_deg, self.last_est_angle_deg = math.degrees(ang), math.degrees(est_ang)
+        margins = self.margins
         for r in rows:
             m = float(r.h.min())
-            self.margins[r.family] = min(self.margins.get(r.family, np.inf), m)
+            if m < margins.get(r.family, math.inf):
+                margins[r.family] = m
         self.cycle_s.append(cycle_s)
         if self.keep_series:
             s = self.series
             s["t"].append(t)
             s["u"].append(np.nan if uv is None else uv[0])
             s["v"].append(np.nan if uv is None else uv[1])
-            s["angle_deg"].append(np.rad2deg(ang))
-            s["est_angle_deg"].append(np.rad2deg(est_ang))
+            s["angle_deg"].append(self.last_angle_deg)
+            s["est_angle_deg"].append(self.last_est_angle_deg)
             s["focus_m"].append(dist)
 
     def summary(self) -> dict:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from controller._kernels import collision_rows, points_kernel
+from controller._task_kernels import twist_direction_jacobian, twist_point_jacobian
 from controller.kinematics import ChainKinematics
 from controller.platform import Platform
 
@@ -20,14 +21,6 @@ __all__ = ["ModelState", "evaluate_model", "OPTICAL_AXIS", "EFFECTOR"]
 
 OPTICAL_AXIS = np.array([0.0, 0.0, -1.0])  # camera frame: optical axis is −k (paper)
 EFFECTOR = -1  # frame index meaning "the effector frame" in point specs
-_SK_IDX = np.array([[0, 2, 1], [2, 0, 0], [1, 0, 0]])
-_SK_SIGN = np.array([[0.0, -1.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 1.0, 0.0]])
-
-
-def _skew(P: np.ndarray) -> np.ndarray:
-    """(m, 3, 3) cross-product matrices of the rows of P (m, 3)."""
-    return P[:, _SK_IDX] * _SK_SIGN
-
 
 class ModelState:
     """Kinematics of both branches at one (q, a).
@@ -44,7 +37,7 @@ class ModelState:
         self.a = a
         self.kin: tuple[ChainKinematics, ChainKinematics] = kin
         self.parameters = parameters
-        self._tw_q = tuple(k.twists[:, b.chain.joint_columns] for k, b in zip(kin, platform.branches))
+        self._tw_q = (kin[0].joint_twists, kin[1].joint_twists)
 
     # -- poses --------------------------------------------------------------------------------
     def pose(self, i: int) -> np.ndarray:
@@ -79,8 +72,7 @@ class ModelState:
         P, J_q = points_kernel(k.frames_R, k.frames_p, k.t, k.R_x, self._tw_q[i], frames, offsets, 8 * i, 16, True)
         J_a = None
         if parameters:
-            if not self.parameters:
-                raise ValueError("parameter Jacobians need evaluate_model(..., parameters=True)")
+            self._need_parameters()
             _, J_a = points_kernel(k.frames_R, k.frames_p, k.t, k.R_x, k.twists, frames, offsets, 44 * i, 88, False)
         return P, J_q, J_a
 
@@ -89,12 +81,12 @@ class ModelState:
 
         Returns (h (m,), J_q (m, 16), J_a (m, 88) or None).
         """
+        if parameters:
+            self._need_parameters()
         k1, k2 = self.kin
         tw_a = (k1.twists, k2.twists)
         h, J_q, J_a = collision_rows(*spec, (k1.frames_R, k2.frames_R), (k1.frames_p, k2.frames_p), (k1.t, k2.t),
                                      (k1.R_x, k2.R_x), self._tw_q, tw_a, parameters)
-        if parameters and not self.parameters:
-            raise ValueError("parameter Jacobians need evaluate_model(..., parameters=True)")
         return h, J_q, J_a if parameters else None
 
     def point(self, i: int, frame: int | None, offset, parameters: bool = False):
@@ -106,20 +98,26 @@ class ModelState:
         """Effector origin of branch i with Jacobians (cached): (t (3,), J_q (3, 16), J_a | None)."""
         key = ("eff", i, parameters)
         if key not in self.__dict__:
-            self.__dict__[key] = self.point(i, None, (0.0, 0.0, 0.0), parameters)
+            k = self.kin[i]
+            J_a = None
+            if parameters:
+                self._need_parameters()
+                J_a = twist_point_jacobian(k.twists, k.t, 44 * i, 88)
+            self.__dict__[key] = (k.t, twist_point_jacobian(self._tw_q[i], k.t, 8 * i, 16), J_a)
         return self.__dict__[key]
 
     def axis(self, parameters: bool = False):
         """R2's optical axis with Jacobians: (l (3,), J_q (3, 16), J_a (3, 88) or None); l̇ = ω × l."""
         l = self.optical_axis()
-        S = _skew(l[None])[0]
-        J_q = np.zeros((3, 16))
-        J_q[:, 8:] = -S @ self._tw_q[1][:3]
         J_a = None
         if parameters:
-            J_a = np.zeros((3, 88))
-            J_a[:, 44:] = -S @ self.kin[1].twists[:3]
-        return l, J_q, J_a
+            self._need_parameters()
+            J_a = twist_direction_jacobian(self.kin[1].twists, l, 44, 88)
+        return l, twist_direction_jacobian(self._tw_q[1], l, 8, 16), J_a
+
+    def _need_parameters(self) -> None:
+        if not self.parameters:
+            raise ValueError("parameter Jacobians need evaluate_model(..., parameters=True)")
 
     def tip_in_camera(self, parameters: bool = False):
         """v = tip − optical centre (3,) [m] and l with their Jacobians, for FoV and focus rows.
@@ -144,7 +142,7 @@ def evaluate_model(platform: Platform, q, a, parameters: bool = False) -> ModelS
         raise ValueError(f"q must have shape (16,), got {q.shape}")
     if a.shape != (88,):
         raise ValueError(f"a must have shape (88,), got {a.shape}")
-    if not (np.isfinite(q).all() and np.isfinite(a).all()):
+    if not np.isfinite(q.sum() + a.sum()):  # a NaN or inf anywhere makes the sum non-finite
         raise ValueError("q and a must be finite")
     kin = (
         platform.r1.chain.evaluate(q[:8], a[:44], parameters=parameters),

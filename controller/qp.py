@@ -16,6 +16,8 @@ from typing import NamedTuple
 import numpy as np
 import proxsuite
 
+from controller._task_kernels import all_finite
+
 __all__ = ["DenseQP", "QPResult", "NoSolution"]
 
 _INF = 1e20
@@ -53,7 +55,12 @@ class DenseQP:
         self.eps_primal_inf = eps_primal_inf
         self._qp = None
         self._reset_mu = False
-        self.last_status = "not run"
+        self._status = None
+        self._sent = (None, None, None)
+        self._empty_eq = (np.zeros((0, n)), np.zeros(0))
+        self._empty_in = (np.zeros((0, n)), np.zeros(0))
+        self._l_free = np.full(n_in, -_INF)
+        self._box_free = (np.full(n, -_INF), np.full(n, _INF))
         self.solves = 0
         self.reinits = 0
 
@@ -72,41 +79,60 @@ class DenseQP:
         self._qp = None
 
     def solve(self, H, g, A=None, b=None, C=None, u=None, l=None, lb=None, ub=None) -> QPResult:
-        """Solve; on failure returns status "failed" and z = 0 (never NaN)."""
+        """Solve; on failure returns status "failed" and z = 0 (never NaN).
+
+        Arrays that are the same objects as in the previous call (constant bounds) are not re-sent.
+        """
         n = self.n
         if A is None:
-            A, b = np.zeros((0, n)), np.zeros(0)
+            A, b = self._empty_eq
         if C is None:
-            C, u = np.zeros((0, n)), np.zeros(0)
+            C, u = self._empty_in
         if l is None:
-            l = np.full(len(u), -_INF)
-        lb = np.full(n, -_INF) if lb is None else lb
-        ub = np.full(n, _INF) if ub is None else ub
+            l = self._l_free
+        lb = self._box_free[0] if lb is None else lb
+        ub = self._box_free[1] if ub is None else ub
         if A.shape != (self.n_eq, n) or C.shape != (self.n_in, n):
             raise ValueError(f"QP expects A ({self.n_eq}, {n}) and C ({self.n_in}, {n}); got {A.shape}, {C.shape}")
         # one finiteness check for the data that change every call (a NaN or inf anywhere makes its sum
         # non-finite); bounds are checked by proxsuite's result check below
-        if not np.isfinite(H.sum() + g.sum() + C.sum() + u.sum() + A.sum() + b.sum()):
+        if not (all_finite(H, g, C, u) and all_finite(A, b, A, b)):
             return QPResult(np.zeros(n), "failed", 0)
         if self._qp is None:
             self._qp = self._new()
             self._qp.init(H, g, A, b, C, l, u, lb, ub)
-        elif self._reset_mu:
-            self._qp.update(H=H, g=g, A=A, b=b, C=C, l=l, u=u, l_box=lb, u_box=ub, mu_in=1e-3, mu_eq=1e-5)
         else:
-            self._qp.update(H=H, g=g, A=A, b=b, C=C, l=l, u=u, l_box=lb, u_box=ub)
+            same = self._sent
+            kw = {} if not self._reset_mu else {"mu_in": 1e-3, "mu_eq": 1e-5}
+            if self.n_eq:
+                kw.update(A=A, b=b)
+            if l is not same[0]:
+                kw["l"] = l
+            if lb is not same[1] or ub is not same[2]:
+                kw.update(l_box=lb, u_box=ub)
+            self._qp.update(H=H, g=g, C=C, u=u, **kw)
+        self._sent = (l, lb, ub)
         self._qp.solve()
         res = self._qp.results
         it = int(res.info.iter)
-        self.last_status = str(res.info.status).rsplit(".", 1)[-1]
-        ok = res.info.status == _SOLVED and np.isfinite(res.x.sum())
+        status = res.info.status
+        x = res.x
+        ok = status == _SOLVED and np.isfinite(x.sum())
         self.solves += 1
-        z = np.array(res.x) if ok else np.zeros(n)
         self._reset_mu = False
-        if not ok:
-            self._qp = None  # a fresh solver after a failure
-            self.reinits += 1
-        elif it > self.reinit_iterations:
-            self._reset_mu = True  # restore the ALM penalties on the next update (perf.md §3)
-            self.reinits += 1
-        return QPResult(z, "solved" if ok else "failed", it)
+        if ok:
+            self._status = _SOLVED
+            z = np.array(x)
+            if it > self.reinit_iterations:
+                self._reset_mu = True  # restore the ALM penalties on the next update (perf.md §3)
+                self.reinits += 1
+            return QPResult(z, "solved", it)
+        self._status = status
+        self._qp = None  # a fresh solver after a failure
+        self.reinits += 1
+        return QPResult(np.zeros(n), "failed", it)
+
+    @property
+    def last_status(self) -> str:
+        """proxsuite's status of the last solve, e.g. "PROXQP_SOLVED" ("not run" before the first)."""
+        return "not run" if self._status is None else str(self._status).rsplit(".", 1)[-1]

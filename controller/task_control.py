@@ -19,6 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from controller import dq
+from controller._task_kernels import task_objective
 from controller.constraints import JointVelocityLimits, stack_rows
 from controller.model import ModelState
 from controller.platform import Platform
@@ -81,30 +82,21 @@ class TaskController:
         self.gains = gains
         self.lb, self.ub = JointVelocityLimits(platform, velocity_scale).bounds()
         self.n_in = sum(c.n_rows for c in constraints)
+        lam2 = gains.damping**2
+        self._w_t1, self._w_r1, self._w2 = gains.beta * gains.alpha, gains.beta * (1 - gains.alpha), 1 - gains.beta
+        self._lam2_1, self._lam2_2 = gains.beta * lam2, (1 - gains.beta) * lam2
         self.qp = DenseQP(16, 0, self.n_in)
         self.last_rows = None
 
     def objective(self, model: ModelState, target: TaskTarget) -> tuple[np.ndarray, np.ndarray]:
         """(H (16, 16), g (16,)) of the cost ½ zᵀHz + gᵀz (the paper's cost times ½·2)."""
         G = self.gains
-        eta, lam2 = G.eta_q, G.damping**2
+        k1 = model.kin[0]
         t1, J_t1, _ = model.effector_point(0)
         t2, J_t2, _ = model.effector_point(1)
-        J_t1, J_t2 = J_t1[:, :8], J_t2[:, 8:]
-        r1 = model.pose(0)[:4]
-        r_err = rotation_error(r1, target.r1)
-        N_r = dq.haminus4(target.r1) @ dq.C4 @ model.kin[0].J_x[:4]
-        e_t1 = eta * (t1 - target.t1) - target.t1_dot
-        e_r1 = eta * r_err
-        e_t2 = eta * (t2 - target.t2) - target.t2_dot
-        w_t1, w_r1, w2 = G.beta * G.alpha, G.beta * (1 - G.alpha), 1 - G.beta
-        H = np.zeros((16, 16))
-        g = np.zeros(16)
-        H[:8, :8] = w_t1 * J_t1.T @ J_t1 + w_r1 * N_r.T @ N_r + G.beta * lam2 * np.eye(8)
-        H[8:, 8:] = w2 * (J_t2.T @ J_t2 + lam2 * np.eye(8))
-        g[:8] = w_t1 * J_t1.T @ e_t1 + w_r1 * N_r.T @ e_r1
-        g[8:] = w2 * J_t2.T @ e_t2
-        return 2 * H, 2 * g
+        return task_objective(t1, J_t1[:, :8], k1.x[:4], k1.J_x[:4], t2, J_t2[:, 8:], target.t1, target.r1,
+                              target.t1_dot, target.t2, target.t2_dot, G.eta_q, self._w_t1, self._w_r1, self._w2,
+                              self._lam2_1, self._lam2_2)
 
     def step(self, model: ModelState, target: TaskTarget) -> TaskResult:
         """One tick: rows and cost at the current (q, â), solved; zero velocity on failure."""
@@ -113,5 +105,5 @@ class TaskController:
         self.last_rows = rows
         C, u = stack_rows(rows)
         res = self.qp.solve(H, g, C=C, u=u, lb=self.lb, ub=self.ub)
-        q_dot = np.clip(res.z, self.lb, self.ub) if res.status == "solved" else np.zeros(16)
+        q_dot = np.minimum(np.maximum(res.z, self.lb), self.ub) if res.status == "solved" else np.zeros(16)
         return TaskResult(q_dot, res.status, res.iterations)

@@ -1,6 +1,6 @@
 """Constraint families: each returns VFI rows in joint space and, on request, parameter space."""
 
-from controller.constraints.base import Constraint, VFIRows, stack_rows
+from controller.constraints.base import Constraint, VFIRows, merge_collision_specs, stack_rows
 from controller.constraints.environment import StageCollision
 from controller.constraints.focus import FocusBand
 from controller.constraints.fov import FieldOfViewCone
@@ -9,7 +9,7 @@ from controller.constraints.robots import RobotCollision
 
 __all__ = [
     "Constraint", "FieldOfViewCone", "FocusBand", "JointPositionLimits", "JointVelocityLimits",
-    "RobotCollision", "StageCollision", "VFIRows", "default_constraints", "stack_rows",
+    "RobotCollision", "StageCollision", "VFIRows", "default_constraints", "merge_collision_specs", "stack_rows",
 ]
 
 

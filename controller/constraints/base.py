@@ -17,7 +17,7 @@ import numpy as np
 
 from controller.model import ModelState
 
-__all__ = ["VFIRows", "Constraint", "stack_rows", "check_gain"]
+__all__ = ["VFIRows", "Constraint", "stack_rows", "check_gain", "merge_collision_specs"]
 
 
 class VFIRows(NamedTuple):
@@ -58,9 +58,15 @@ def stack_rows(rows: list[VFIRows], parameters: bool = False) -> tuple:
         return (np.zeros((0, 16)), empty) if not parameters else (np.zeros((0, 16)), empty, np.zeros((0, 88)), empty, empty)
     h = np.concatenate([r.h for r in rows])
     eta = np.concatenate([r.eta for r in rows])
-    A_q = -np.vstack([r.J_q for r in rows])
+    A_q = -np.concatenate([r.J_q for r in rows])
     b_q = eta * h
     if not parameters:
         return A_q, b_q
-    A_a = -np.vstack([r.J_a for r in rows])
+    A_a = -np.concatenate([r.J_a for r in rows])
     return A_q, b_q, A_a, h, eta
+
+
+def merge_collision_specs(families) -> tuple:
+    """One collision-kernel spec for several families (StageCollision, RobotCollision), so that
+    ``model.collision_rows(spec)`` evaluates all their rows in one compiled pass (rows in order)."""
+    return tuple(np.concatenate(parts) for parts in zip(*(f.spec for f in families)))

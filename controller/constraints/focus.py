@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller._task_kernels import focus_rows
 from controller.camera import FOCUS_BAND_M, FOCUS_DISTANCE_M
 from controller.constraints.base import VFIRows, check_gain
 from controller.model import ModelState
@@ -35,12 +36,6 @@ class FocusBand:
 
     def rows(self, model: ModelState, parameters: bool = False) -> VFIRows:
         v, J_vq, J_va, *_ = model.tip_in_camera(parameters)
-        D = v @ v
-        J_D = 2 * v @ J_vq
-        h = np.array([D - self.D_min, self.D_max - D])
-        J_q = np.vstack([J_D, -J_D])
-        J_a = None
-        if parameters:
-            J_Da = 2 * v @ J_va
-            J_a = np.vstack([J_Da, -J_Da])
+        h, J_q = focus_rows(v, J_vq, self.D_min, self.D_max)
+        J_a = focus_rows(v, J_va, self.D_min, self.D_max)[1] if parameters else None
         return VFIRows(self.family, h, J_q, J_a, self._eta)

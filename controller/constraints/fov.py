@@ -12,20 +12,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller._task_kernels import cone_cosine
 from controller.camera import THETA_SAFE_RAD
 from controller.constraints.base import VFIRows, check_gain
 from controller.model import ModelState
 
 __all__ = ["FieldOfViewCone", "cone_cosine"]
-
-
-def cone_cosine(v, J_v, l, J_l):
-    """``c = <v,l>/‖v‖`` and its Jacobian (k,) given J_v, J_l (3, k)."""
-    nv = np.linalg.norm(v)
-    vl = v @ l
-    c = vl / nv
-    J_c = (l @ J_v + v @ J_l) / nv - vl * (v @ J_v) / nv**3
-    return c, J_c
 
 
 class FieldOfViewCone:

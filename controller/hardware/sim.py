@@ -40,10 +40,11 @@ class SimPlatform:
     def step(self, q_dot, dt: float) -> None:
         """Advance ``dt`` [s] with joint velocities ``q_dot`` (16,); non-finite input stops the robot."""
         q_dot = np.asarray(q_dot, dtype=np.float64)
-        if q_dot.shape != (16,) or not np.all(np.isfinite(q_dot)):
+        if q_dot.shape != (16,) or not np.isfinite(q_dot.sum()):
             q_dot = np.zeros(16)
-        q_dot = np.clip(q_dot, -self._q_dot_max, self._q_dot_max)
-        self.q = np.clip(self.q + q_dot * dt, self.platform.q_min, self.platform.q_max)
+        v_max = self._q_dot_max
+        q = self.q + np.minimum(np.maximum(q_dot, -v_max), v_max) * dt
+        self.q = np.minimum(np.maximum(q, self.platform.q_min), self.platform.q_max)
         self.t += dt
         self._true_cache = None
 

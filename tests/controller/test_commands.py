@@ -81,3 +81,17 @@ def test_command_envelopes():
     c = parse_command("teleop", payload("teleop", linear=[1.0, 0, 0]))
     assert np.linalg.norm(c.linear) == pytest.approx(MAX_TELEOP_SPEED) and "clamped" in c.notes[0]
     assert parse_command("mode", payload("mode", mode="adaptive")).mode == "adaptive"
+
+
+def test_sample_matches_position_velocity_and_orientation_at():
+    t = np.array([0.0, 0.5, 1.5, 3.0])
+    p = np.array([[0.0, 0, 0.1], [0.01, 0, 0.1], [0.01, 0.02, 0.11], [0, 0, 0.12]])
+    o = np.array([[1.0, 0, 0, 0], [np.cos(0.1), np.sin(0.1), 0, 0], [np.cos(0.2), 0, np.sin(0.2), 0], [1.0, 0, 0, 0]])
+    for tr in (Trajectory(t, p), Trajectory(t, p, o), Trajectory(t[:1], p[:1], o[:1])):
+        for s in (-1.0, 0.0, 0.25, 0.5, 1.0, 2.9, 3.0, 4.0):
+            pos, vel, ori = tr.sample(s)
+            assert np.allclose(pos, tr.position_at(s)) and np.allclose(vel, tr.velocity_at(s))
+            if tr.orientation is None:
+                assert ori is None
+            else:
+                assert np.allclose(ori, tr.orientation_at(s))

@@ -92,3 +92,33 @@ def test_gains_are_validated():
         TaskGains(alpha=2)
     with pytest.raises(ValueError, match="eta_q"):
         TaskGains(eta_q=-1)
+
+
+def test_compiled_objective_matches_the_papers_cost_written_out():
+    """H, g from the kernel equal the cost of the module docstring, assembled with numpy."""
+    from controller import dq
+
+    rng = np.random.default_rng(3)
+    G = TaskGains()
+    ctrl = TaskController(P, [], G)
+    for _ in range(5):
+        m = evaluate_model(P, Q0 + 0.05 * rng.standard_normal(16), P.a_nominal)
+        r_d = m.pose(0)[:4] + 0.1 * rng.standard_normal(4)
+        r_d /= np.linalg.norm(r_d)
+        tg = TaskTarget(m.translation(0) + 0.01 * rng.standard_normal(3), r_d, 0.01 * rng.standard_normal(3),
+                        m.translation(1) + 0.01 * rng.standard_normal(3), 0.01 * rng.standard_normal(3))
+        H, g = ctrl.objective(m, tg)
+        t1, J1, _ = m.effector_point(0)
+        t2, J2, _ = m.effector_point(1)
+        J1, J2 = J1[:, :8], J2[:, 8:]
+        N_r = dq.haminus4(r_d) @ dq.C4 @ m.kin[0].J_x[:4]
+        e_t1 = G.eta_q * (t1 - tg.t1) - tg.t1_dot
+        e_r = G.eta_q * rotation_error(m.pose(0)[:4], r_d)
+        e_t2 = G.eta_q * (t2 - tg.t2) - tg.t2_dot
+        w1, wr, w2, lam2 = G.beta * G.alpha, G.beta * (1 - G.alpha), 1 - G.beta, G.damping**2
+        H_ref = np.zeros((16, 16))
+        H_ref[:8, :8] = w1 * J1.T @ J1 + wr * N_r.T @ N_r + G.beta * lam2 * np.eye(8)
+        H_ref[8:, 8:] = w2 * (J2.T @ J2 + lam2 * np.eye(8))
+        g_ref = np.concatenate([w1 * J1.T @ e_t1 + wr * N_r.T @ e_r, w2 * J2.T @ e_t2])
+        assert np.allclose(H, 2 * H_ref, rtol=1e-12, atol=1e-15)
+        assert np.allclose(g, 2 * g_ref, rtol=1e-12, atol=1e-15)
