@@ -55,7 +55,8 @@ class ControlLoop:
         self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
         self.tick = self.overruns = self.event_seq = self.commands_rejected = 0
         self.period_s, self._last_start = 0.0, None
-        self.lateness: collections.deque[float] = collections.deque(maxlen=int(rate_hz))
+        self.lateness: collections.deque[float] = collections.deque(maxlen=int(rate_hz))  # tick start − deadline [s]
+        self.durations: collections.deque[float] = collections.deque(maxlen=int(rate_hz))  # tick run time [s]
         self.last_q_dot = np.zeros(n)
         self.last_state: State | None = None
         self._fov = [0, 0]  # ticks in FoV, ticks with a known in_fov
@@ -230,12 +231,46 @@ class ControlLoop:
             self._sup_event(SupervisorEvent("fault", "driver", f"command failed: {e}"))
 
     # ------------------------------------------------------------------ timing
+    def _enter_realtime(self) -> None:
+        """Give the loop thread real-time priority and take start-up objects out of the GC's view.
+
+        ``SCHED_FIFO`` at ``$FOVCAM_RT_PRIORITY`` (default 50; 0 disables) needs root or
+        CAP_SYS_NICE / ``LimitRTPRIO`` (the systemd unit sets it); without it the loop runs at normal
+        priority and says so. ``gc.freeze()`` moves everything allocated at start-up (torch, numba,
+        the model) to the permanent generation, so a full collection cannot stall a tick for tens of ms.
+        """
+        import gc
+        import os
+
+        gc.freeze()  # O(1): no collection first, which would delay the first tick by up to ~0.1 s
+        prio = int(os.environ.get("FOVCAM_RT_PRIORITY", "50"))
+        self.realtime = False
+        if prio <= 0 or not hasattr(os, "sched_setscheduler"):
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))  # this thread only (Linux)
+            self.realtime = True
+            log.info("loop thread at SCHED_FIFO priority %d", prio)
+        except (OSError, ValueError) as e:
+            log.info("loop thread at normal priority (SCHED_FIFO %d refused: %s)", prio, e)
+
+    def _leave_realtime(self) -> None:
+        import os
+
+        if getattr(self, "realtime", False):
+            try:
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except OSError:
+                pass
+            self.realtime = False
+
     def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:
         """Run ticks at ``rate_hz`` until ``duration_s`` [s] of wall time or ``stop`` is set."""
         stop = stop or threading.Event()
         if self.record == "session" and self.recorder is None:
             self._open_recorder({"kind": "session"})
         period, spin = self.dt, self.spin_s
+        self._enter_realtime()
         t_start = next_t = time.perf_counter()
         self.emit("info", "started", f"controller loop at {self.rate_hz:g} Hz")
         try:
@@ -253,11 +288,13 @@ class ControlLoop:
                 self.step()
                 next_t += period
                 end = time.perf_counter()
+                self.durations.append(end - begin)
                 if end > next_t:
                     missed = int((end - next_t) // period) + 1
                     self.overruns += missed
                     next_t += missed * period
         finally:
+            self._leave_realtime()
             self._send(np.zeros(self.core.n))
             self.finish_recording({"end": "loop_exit"})
         return {"ticks": self.tick, "overruns": self.overruns, "wall_s": time.perf_counter() - t_start}

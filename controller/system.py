@@ -19,7 +19,7 @@ import numpy as np
 
 from controller import camera, dq
 from controller.adaptation import AdaptiveController, parameter_error_by_kind
-from controller.constraints import RobotCollision, StageCollision
+from controller.constraints import RobotCollision, StageCollision, merge_collision_specs
 from controller.core import CoreOutput
 from controller.hardware.interface import JointState
 from controller.hardware.sim import SimPlatform
@@ -36,14 +36,13 @@ __all__ = ["SimWorld", "SimCore", "SimDriver", "OracleTrackerSource", "make_sim_
 FRAME_EVERY = 8  # publish frame poses every 8th tick (31 Hz at 250 Hz)
 
 
-def model_frames(model) -> np.ndarray:
-    """(20, 8) poses for the console: per branch its base, frames 1..8 and effector (vec8)."""
-    out = np.empty((20, 8))
-    for i, k in enumerate(model.kin):
-        R = np.concatenate([k.frames_R, k.R_x[None]])
-        p = np.concatenate([k.frames_p, k.t[None]])
-        out[10 * i : 10 * i + 10] = dq.from_rt(dq.from_rotation_matrix(R), p)
-    return out
+def model_frames(*models) -> np.ndarray:
+    """(20 k, 8) poses for the console, 20 per model: per branch its base, frames 1..8 and effector
+    (vec8). All models in one batched conversion (this runs at ≤ 31 Hz inside a 250 Hz tick)."""
+    kins = [k for m in models for k in m.kin]
+    R = np.concatenate([np.concatenate([k.frames_R, k.R_x[None]]) for k in kins])
+    p = np.concatenate([np.concatenate([k.frames_p, k.t[None]]) for k in kins])
+    return dq.from_rt(dq.from_rotation_matrix(R), p)
 
 
 class SimWorld:
@@ -160,7 +159,7 @@ class SimCore:
         self.mode = "kinematic"
         self.set_mode(mode)
         self.true_metrics = true_metrics
-        self._checks = [StageCollision(P), RobotCollision()]
+        self._collision_spec = merge_collision_specs([StageCollision(P), RobotCollision()])
         self._q_hist: collections.deque = collections.deque(maxlen=256)
         self._tick = 0
         self._frames: dict[str, np.ndarray] = {}
@@ -211,13 +210,12 @@ class SimCore:
         self._tick += 1
         refresh = self._tick % FRAME_EVERY == 1  # the console's 3D view updates at ≤ 30 Hz
         p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
-        if refresh:
+        if refresh and not self.true_metrics:
             self._frames["frames_est"] = model_frames(est)
         out = {
-            "frames_est": self._frames.get("frames_est"),
             "tip_pixel_est": camera.project_camera(p_c),
             "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
-            "focus_distance_m": float(np.linalg.norm(p_c)),
+            "focus_distance_m": math.sqrt(float(p_c @ p_c)),
             "tip_position_est": est.translation(0).copy(),
             "camera_pose": est.pose(1).copy(),
             "a_hat": ctrl.a_hat.copy(),
@@ -228,7 +226,8 @@ class SimCore:
             tm = evaluate_model(self.w.platform, q, self.w.a_true)
             p_t = camera.camera_point(tm.rotation_matrix(1), tm.translation(1), tm.translation(0))
             if refresh:
-                self._frames["frames_true"] = model_frames(tm)
+                both = model_frames(est, tm)
+                self._frames["frames_est"], self._frames["frames_true"] = both[:20], both[20:]
             out.update({
                 "frames_true": self._frames.get("frames_true"),
                 "camera_pose_true": tm.pose(1).copy(),
@@ -237,8 +236,9 @@ class SimCore:
                 "in_fov": camera.in_real_fov(camera.project_camera(p_t)),
                 "tip_position_true": tm.translation(0).copy(),
                 "param_error": parameter_error_by_kind(ctrl.a_hat, self.w.a_true) if updated else None,
-                "collision": any(bool(np.any(c.rows(tm).h < 0)) for c in self._checks),
+                "collision": bool(tm.collision_rows(self._collision_spec)[0].min() < 0),
             })
+        out["frames_est"] = self._frames.get("frames_est")
         return out
 
 

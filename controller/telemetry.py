@@ -7,6 +7,7 @@ never reach the wire: they become None (``null``).
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -16,15 +17,15 @@ from controller.recording import pose_in_frame
 
 
 def _vec(x, n):
+    """(n,) vector as a list of floats, or None when absent, of another size, or not finite."""
     if x is None:
         return None
-    a = np.asarray(x, float).reshape(-1)
-    return a.tolist() if a.shape == (n,) and np.all(np.isfinite(a)) else None
+    v = x.tolist() if isinstance(x, np.ndarray) and x.ndim == 1 else np.asarray(x, float).reshape(-1).tolist()
+    return [float(e) for e in v] if len(v) == n and math.isfinite(sum(v)) else None
 
 
 def _num(x):
-    return float(x) if x is not None and np.isfinite(x) else None
-
+    return float(x) if x is not None and math.isfinite(x) else None
 
 
 def _mat(a) -> list | None:
@@ -32,7 +33,7 @@ def _mat(a) -> list | None:
     if a is None:
         return None
     a = np.asarray(a, dtype=float)
-    return a.tolist() if a.shape == (20, 8) and np.all(np.isfinite(a)) else None
+    return a.tolist() if a.shape == (20, 8) and math.isfinite(a.sum()) else None
 
 
 def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t) -> State:
@@ -46,7 +47,10 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
         loop._fov[0] += bool(in_fov)
         loop._fov[1] += 1
     teleop_live = sup._teleop_v is not None
-    lat = sorted(loop.lateness)
+    every_10hz = int(t * 10.0) != getattr(loop, "_last_10hz_slot", None)
+    if every_10hz or not hasattr(loop, "_lateness_p99"):  # the p99 of the last second, refreshed at 10 Hz
+        lat = sorted(loop.lateness)
+        loop._lateness_p99 = lat[int(0.99 * (len(lat) - 1))] if lat else 0.0
     state = State(
         t=t, q=js.q.tolist(), q_dot=q_dot.tolist(), mode=loop.mode,
         motion="teleop" if teleop_live and loop.motion.status != "running" else loop.motion.status,
@@ -55,7 +59,7 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
         camera_pose=_vec(m.get("camera_pose"), 8), angle_to_axis_deg=_num(m.get("angle_to_axis_deg")),
         focus_distance_m=_num(m.get("focus_distance_m")), in_fov=None if in_fov is None else bool(in_fov),
         fov_ratio_so_far=loop._fov[0] / loop._fov[1] if loop._fov[1] else None, period_s=loop.period_s,
-        lateness_p99_s=lat[int(0.99 * (len(lat) - 1))] if lat else 0.0, overruns=loop.overruns,
+        lateness_p99_s=loop._lateness_p99, overruns=loop.overruns,
         qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total, tick=loop.tick,
         commands_rejected=loop.commands_rejected,
         frames_true=_mat(m.get("frames_true")), frames_est=_mat(m.get("frames_est")),
@@ -67,9 +71,7 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
     if pubs:  # attachment: publish time, int64 little-endian Unix ns (latency monitoring)
         pubs["state"].put(state, attachment=time.time_ns().to_bytes(8, "little", signed=True))
     # 10 Hz by the clock (not by tick count), so the rate holds when ticks overrun
-    slot = int(t * 10.0)
-    every_10hz = slot != getattr(loop, "_last_10hz_slot", None)
-    loop._last_10hz_slot = slot
+    loop._last_10hz_slot = int(t * 10.0)
     a_hat = _vec(m.get("a_hat"), 88)
     params = Params(t, a_hat, m.get("param_error")) if a_hat is not None and every_10hz else None
     if params is not None and pubs:

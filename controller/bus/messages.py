@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import math
+
+import orjson
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any, ClassVar
 
@@ -144,6 +146,22 @@ def matrix(d: dict, name: str, rows: int, cols: int, *, optional: bool = False) 
 N_FRAMES = 20  # per model: R1 base, R1 frames after joints 1..8, R1 effector (drill tip), same for R2
 
 
+def _all_finite(x: Any) -> bool:
+    """True when every float in a JSON-ready value (dicts, lists, numbers, strings, None) is finite."""
+    if isinstance(x, float):
+        return math.isfinite(x)
+    if isinstance(x, dict):
+        return all(_all_finite(v) for v in x.values())
+    if isinstance(x, (list, tuple)):
+        if x and isinstance(x[0], (list, tuple, dict)):
+            return all(_all_finite(v) for v in x)
+        try:
+            return math.isfinite(sum(x))  # one pass for numeric lists; NaN/inf make the sum non-finite
+        except (TypeError, OverflowError):
+            return all(_all_finite(v) for v in x)
+    return True
+
+
 def _listify(x: Any) -> Any:
     if hasattr(x, "tolist"):
         return x.tolist()
@@ -160,7 +178,10 @@ class _Message:
 
     def to_json(self) -> str:
         """Compact JSON; raises ``ValueError`` on NaN/inf (never put non-finite numbers on the wire)."""
-        return json.dumps(self.to_dict(), separators=(",", ":"), allow_nan=False)
+        d = self.to_dict()
+        if not _all_finite(d):
+            raise ValueError(f"{self.SCHEMA}: non-finite number (NaN or inf) in a field")
+        return orjson.dumps(d, option=orjson.OPT_SERIALIZE_NUMPY).decode()
 
     @classmethod
     def from_json(cls, payload: bytes | str | dict):

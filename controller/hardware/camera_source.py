@@ -120,3 +120,45 @@ class OpenCVCamera:
             if self.cap is not None:
                 self.cap.release()
                 self.cap = None
+
+
+class ReplayCamera:
+    """Replays recorded or pre-rendered frames in a loop at ``rate_hz`` of wall time, stamped by ``clock``.
+
+    A stand-in for a capture card playing a fixed scene: benchmarks use it to run the tracker on
+    rendered frames without paying the renderer (which, in the simulator, stands for the camera
+    hardware) inside the measured process.
+
+    Args:
+        images: BGR uint8 frames; truths: optional true tip pixel per frame.
+        clock: timestamp source [s] (e.g. the driver's sim time); default monotonic wall time.
+    """
+
+    def __init__(self, images, rate_hz: float = 32.0, clock: Callable[[], float] | None = None, truths=None) -> None:
+        if len(images) == 0:
+            raise ValueError("images must hold at least one frame")
+        if not rate_hz > 0:
+            raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
+        self.images, self.truths = list(images), None if truths is None else list(truths)
+        self.period, self.clock = 1.0 / rate_hz, clock or time.monotonic
+        self._next = time.monotonic()
+        self._i = 0
+        self._closed = threading.Event()
+
+    def read(self, timeout: float | None = None) -> Frame | None:
+        wait = self._next - time.monotonic()
+        if timeout is not None and wait > timeout:
+            self._closed.wait(timeout)
+            return None
+        if wait > 0 and self._closed.wait(wait):
+            return None
+        if self._closed.is_set():
+            return None
+        self._next = max(self._next + self.period, time.monotonic() - self.period)  # drop, never queue
+        k = self._i % len(self.images)
+        self._i += 1
+        truth = None if self.truths is None else self.truths[k]
+        return Frame(self.images[k], float(self.clock()), self._i - 1, truth)
+
+    def close(self) -> None:
+        self._closed.set()
