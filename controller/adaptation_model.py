@@ -16,6 +16,10 @@ __all__ = ["estimated_line", "measurement_jacobian", "complementary_jacobian", "
 
 
 def _parts(model: ModelState):
+    """(r̂2, ĥ = t̂1 − t̂2, J_t1,a, J_t2,a, J_h, [0 J_r2,a]) of one model, computed once per model."""
+    cached = model.__dict__.get("_adaptation_parts")
+    if cached is not None:
+        return cached
     x1, x2 = model.pose(0), model.pose(1)
     J_a1, J_a2 = model.kin[0].J_a, model.kin[1].J_a
     if J_a1 is None:
@@ -26,7 +30,8 @@ def _parts(model: ModelState):
     J_r2[:, 44:] = J_a2[:4]  # [0, J_r2,a]
     J_h = np.hstack([J_t1, -J_t2])  # vec4(ḣ) = [J_t1,a, −J_t2,a] ȧ
     h = dq.translation(x1) - dq.translation(x2)
-    return x2[:4], h, J_t1, J_h, J_r2
+    out = model.__dict__["_adaptation_parts"] = (x2[:4], h, J_t1, J_t2, J_h, J_r2)
+    return out
 
 
 def estimated_line(model: ModelState) -> tuple[np.ndarray, np.ndarray]:
@@ -40,7 +45,7 @@ def estimated_line(model: ModelState) -> tuple[np.ndarray, np.ndarray]:
 
 def measurement_jacobian(model: ModelState) -> np.ndarray:
     """``J_ŷ,â = B1 + B2 + B3`` (4, 88) (eq. adaptation_jacobian), with ``vec4(ŷ̇) = J_ŷ,â ȧ``."""
-    r2, h, _, J_h, J_r2 = _parts(model)
+    r2, h, _, _, J_h, J_r2 = _parts(model)
     nh = np.linalg.norm(h)
     l21 = h / nh
     A1 = 0.5 * nh**-3 * dq.hamiplus4(h) @ (dq.hamiplus4(h) + dq.haminus4(h))
@@ -59,7 +64,7 @@ def complementary_jacobian(model: ModelState) -> np.ndarray:
     row of a pure quaternion is identically 0); N_a,2 = 2 vec4(l̂_2,1)ᵀ H⁻(r̂2*) [0 J_r2,a] forbids
     rotation about the measured line, which the camera cannot see.
     """
-    r2, h, J_t1, _, J_r2 = _parts(model)
+    r2, h, J_t1, _, _, J_r2 = _parts(model)
     l21 = h / np.linalg.norm(h)
     N1 = np.zeros((3, 88))
     N1[:, :44] = J_t1[1:]
@@ -77,10 +82,8 @@ def lyapunov_row(model: ModelState, target, gains) -> np.ndarray:
 
     a, b = gains.alpha, gains.beta
     x1, x2 = model.pose(0), model.pose(1)
-    J_a1, J_a2 = model.kin[0].J_a, model.kin[1].J_a
-    J_t1 = translation_jacobian(J_a1, x1)
-    J_t2 = translation_jacobian(J_a2, x2)
-    N_r1 = dq.haminus4(target.r1) @ dq.C4 @ J_a1[:4]
+    _, _, J_t1, J_t2, _, _ = _parts(model)
+    N_r1 = dq.haminus4(target.r1) @ dq.C4 @ model.kin[0].J_a[:4]
     t1_err = dq.translation(x1)[1:] - target.t1
     t2_err = dq.translation(x2)[1:] - target.t2
     r1_err = rotation_error(x1[:4], target.r1)

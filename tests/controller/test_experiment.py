@@ -86,16 +86,22 @@ def test_adaptation_does_not_hurt_an_exact_model():
 
 
 def test_recorded_experiment_reads_back_with_the_same_metrics(tmp_path):
+    """A 60 s adaptive run (15 000 ticks): every channel has its expected count (±1 %), the metrics
+    read back equal the experiment's, and ``fovcam runs show`` prints them."""
     from controller.recording import Recorder, read_run
 
     rec = Recorder(directory=tmp_path, run_id="exp")
-    r = run_experiment(ExperimentConfig(controller="adaptive", duration=3, seed=2, keep_series=False), recorder=rec)
+    r = run_experiment(ExperimentConfig(controller="adaptive", duration=60, seed=2, keep_series=False), recorder=rec)
     run = read_run(tmp_path / "exp.mcap")
-    ticks = int(3 * 250)
+    ticks = int(60 * 250)
+    pipe = r["pipeline"]
+    measurements = pipe["frames"] - pipe["dropped"] - pipe["not_visible"]
+    expected = {"/joint_states": ticks, "/fov_metrics": ticks, "/tip/pose_est": ticks / 5, "/tip/pose_true": ticks / 5,
+                "/camera/pose": ticks / 5, "/tracker": measurements, "/params": r["adaptation_updates"]}
     assert run.complete
-    assert run.counts["/joint_states"] == ticks and run.counts["/fov_metrics"] == ticks
-    assert abs(run.counts["/tip/pose_true"] - ticks / 5) <= 0.01 * ticks / 5
-    assert abs(run.counts["/params"] - r["adaptation_updates"]) <= 1
+    assert measurements >= 0.99 * 60 * 32 and r["adaptation_updates"] >= 0.99 * measurements
+    for channel, n in expected.items():
+        assert abs(run.counts[channel] - n) <= 0.01 * n, (channel, run.counts[channel], n)
     for key in ("duration_ratio", "max_deviation_deg", "estimated_fov_kept", "collisions", "qp_failures"):
         assert run.metrics[key] == pytest.approx(r[key]), key
     out = subprocess.run([sys.executable, "-m", "controller.cli", "runs", "--dir", str(tmp_path), "show", "exp"],
