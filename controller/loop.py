@@ -2,7 +2,7 @@
 
 :meth:`ControlLoop.step` is one tick and is what tests call; :meth:`ControlLoop.run` adds timing:
 a fixed period (default 250 Hz = 4 ms), waiting by ``sleep`` until ``spin_s`` before the deadline
-and then spinning. A tick that ends after the next deadline is an *overrun*: the missed deadlines
+(0.2 ms when the loop thread got real-time priority) and then spinning. A tick that ends after the next deadline is an *overrun*: the missed deadlines
 are counted (``overruns``), published in ``state`` and skipped, never silently absorbed.
 
 Commands arrive on the ``cmd/**`` queryable (Zenoh callback thread): they are validated there
@@ -269,8 +269,9 @@ class ControlLoop:
         stop = stop or threading.Event()
         if self.record == "session" and self.recorder is None:
             self._open_recorder({"kind": "session"})
-        period, spin = self.dt, self.spin_s
         self._enter_realtime()
+        # a SCHED_FIFO thread wakes within tens of µs: a shorter spin leaves the core to the others
+        period, spin = self.dt, (min(self.spin_s, 0.0002) if self.realtime else self.spin_s)
         t_start = next_t = time.perf_counter()
         self.emit("info", "started", f"controller loop at {self.rate_hz:g} Hz")
         try:
