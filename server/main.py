@@ -15,7 +15,9 @@ from fastapi.staticfiles import StaticFiles
 from server import telemetry
 from server.auth import COOKIE, Lease, TokenAuth, load_tokens
 from server.bridge import Bridge
+from server.metrics import RequestMetrics, RouteTemplates, ServerMetrics
 from server.routes import api_router
+from server.routes.metrics import router as metrics_router
 from server.settings import Settings
 from server.store import FrameHub, StateStore
 from server.trajectories import TrajectoryStore
@@ -73,7 +75,10 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
     st.bridge, st.scene = bridge, None
     st.hub, st.run_ratio = telemetry.TelemetryHub(), telemetry.RunRatio()
     st.trajectories = TrajectoryStore()
+    st.metrics = ServerMetrics(app)
+    app.add_middleware(RequestMetrics, metrics=st.metrics, templates=RouteTemplates(app))
     app.include_router(api_router)
+    app.include_router(metrics_router)
     app.include_router(viser_router)
     static = settings.static_dir
 

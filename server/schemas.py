@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, Field
+
+Finite = Annotated[float, Field(allow_inf_nan=False)]
 
 
 class CommandResult(BaseModel):
@@ -23,8 +25,8 @@ class ModeBody(BaseModel):
 class TeleopBody(BaseModel):
     """Tip velocity [m/s] (3,) and optional angular velocity [rad/s] (3,); the controller caps both."""
 
-    linear: list[float] = Field(min_length=3, max_length=3)
-    angular: list[float] | None = Field(default=None, min_length=3, max_length=3)
+    linear: list[Finite] = Field(min_length=3, max_length=3)
+    angular: list[Finite] | None = Field(default=None, min_length=3, max_length=3)
 
 
 class LeaseInfo(BaseModel):
@@ -35,6 +37,10 @@ class LeaseInfo(BaseModel):
 
 class LoginBody(BaseModel):
     token: str = Field(min_length=1, max_length=512)
+
+
+class LogoutOut(BaseModel):
+    ok: bool
 
 
 class Me(BaseModel):
@@ -53,3 +59,167 @@ class TrajectoryOut(BaseModel):
     name: str
     owner: str
     preview: dict
+
+
+class ErrorOut(BaseModel):
+    """A refused request: ``detail`` says which field or rule, and the limit."""
+
+    detail: str
+
+
+class FieldError(BaseModel):
+    field: str
+    reason: str
+    message: str
+
+
+class FieldErrorOut(BaseModel):
+    """422 of a trajectory upload: the field (e.g. ``position[3][0]``) and the limit it broke."""
+
+    detail: FieldError
+
+
+ERROR_TEXT = {
+    400: "Malformed request (e.g. a broken multipart body)",
+    401: "Missing or invalid token",
+    403: "Role is read-only (needs operator)",
+    404: "Not found",
+    409: "Refused: the lease is held by someone else or not taken, or the controller rejected the command",
+    413: "Body larger than the upload limit",
+    415: "Content type not accepted",
+    503: "No reply from the controller (offline or the bus is down)",
+}
+
+
+def errors(*codes: int) -> dict:
+    """The ``responses=`` entry of a route for the error ``codes`` it can return (detail text)."""
+    return {c: {"model": ErrorOut, "description": ERROR_TEXT[c]} for c in codes}
+
+
+class Health(BaseModel):
+    """Public health summary. Ages [s], rates [Hz] over the last 2 s; counters are totals."""
+
+    controller_online: bool
+    last_state_age_s: float | None
+    stale: bool
+    loop_overruns: int | None = Field(description="controller's missed loop deadlines since it started")
+    loop_period_s: float | None
+    loop_lateness_p99_s: float | None
+    qp_failures: int | None
+    commands_rejected: int | None = Field(description="commands the controller rejected since it started")
+    state_rate_hz: float
+    tracker_rate_hz: float
+    camera_rate_hz: float
+    telemetry_clients: int
+    mjpeg_clients: int
+    events_received: int
+    events_lost: int = Field(description="events missing by sequence number since this server started")
+    decode_errors: int
+
+
+class ParamsOut(BaseModel):
+    """Estimated parameters a_hat (88,) at controller time ``t`` [s]; ``error`` norms (sim only)."""
+
+    t: float
+    a_hat: list[float]
+    error: dict[str, float] | None = None
+    age_s: float | None
+
+
+class EventOut(BaseModel):
+    """One controller event; ``seq`` increases by one per event (a gap is a lost event)."""
+
+    seq: int
+    t: float
+    level: str
+    kind: str
+    message: str = ""
+
+
+class RunSummary(BaseModel):
+    id: str
+    size_bytes: int
+    modified_unix_s: float
+
+
+class RunDetail(BaseModel):
+    """A run's MCAP metadata: ``run`` (who, when, mode), ``metrics`` (duration ratio, max deviation
+    [deg], ...), ``complete`` False for a run still being written or cut off by a crash."""
+
+    id: str
+    size_bytes: int
+    run: dict[str, str]
+    metrics: dict
+    complete: bool
+    read_error: str | None = None
+
+
+class StateOut(BaseModel):
+    """The controller state fields the console shows (SI units; ``_deg`` degrees; pixels [px])."""
+
+    t: float
+    mode: str
+    motion: str
+    estop: bool
+    progress: float
+    angle_to_axis_deg: float | None
+    angle_to_axis_true_deg: float | None
+    focus_distance_m: float | None
+    in_fov: bool | None
+    fov_ratio_so_far: float | None
+    period_s: float
+    lateness_p99_s: float
+    overruns: int
+    qp_failures: int
+    adaptation_paused: int
+    tick: int
+    tip_position_est: list[float] | None
+    tip_position_true: list[float] | None
+    tip_target: list[float] | None
+    measurement_error_deg: float | None
+    tip_pixel_est: list[float] | None
+    tip_pixel_true: list[float] | None
+
+
+class RunRatioOut(BaseModel):
+    in_fov_ratio: float | None
+    samples: int
+    running: bool
+
+
+class TipOut(BaseModel):
+    """Latest tracker output: centre-adjusted pixel (u, v) [px], confidence [0, 1], ages [s]."""
+
+    u: float | None
+    v: float | None
+    confidence: float
+    visible: bool
+    frame_t: float
+    age_s: float | None
+
+
+class CameraOut(BaseModel):
+    seq: int
+    width: int | None
+    height: int | None
+    age_s: float | None
+
+
+class Telemetry(BaseModel):
+    """One telemetry message (also pushed on ``/api/v1/ws``). Times [s], rates [Hz]."""
+
+    type: Literal["telemetry"]
+    t_wall: float
+    online: bool
+    stale: bool
+    state_age_s: float | None
+    state: StateOut | None
+    run: RunRatioOut
+    tip: TipOut | None
+    tip_path: list[list[float]]
+    param_error: dict[str, float] | None
+    rates: dict[str, float]
+    camera: CameraOut
+    lease: LeaseInfo
+    events_total: int
+    events: list[EventOut]

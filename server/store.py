@@ -52,6 +52,9 @@ class StateStore:
         self._slots = {k: _Slot() for k in self.DECODERS}
         self.events: collections.deque[dict] = collections.deque(maxlen=max_events)
         self.event_count = 0
+        self.event_seq_gaps = 0  # events missing by sequence number (lost on the bus)
+        self.event_seq_restarts = 0  # seq went back: a new controller
+        self._last_event_seq: int | None = None
         self.decode_errors = 0
         self.online: bool = False
         self.online_changed = time.monotonic()
@@ -77,6 +80,12 @@ class StateStore:
         with self._lock:
             self.events.append(ev)
             self.event_count += 1
+            last, seq = self._last_event_seq, ev["seq"]
+            if last is not None and seq > last + 1:
+                self.event_seq_gaps += seq - last - 1
+            elif last is not None and seq <= last:
+                self.event_seq_restarts += 1
+            self._last_event_seq = seq
 
     def set_online(self, online: bool) -> None:
         with self._lock:

@@ -109,19 +109,30 @@ def snapshot(app) -> dict:
 
 
 def health(app) -> dict:
+    """The ``GET /api/v1/health`` summary (see :class:`server.schemas.Health`)."""
     st, now = app.state.store, time.monotonic()
     s = st.get("state")
     age = st.age("state", now)
+
+    def field(name):
+        return None if s is None else getattr(s, name)
+
     return {
         "controller_online": st.online,
         "last_state_age_s": age,
         "stale": age is None or age > app.state.settings.stale_after_s,
-        "loop_overruns": None if s is None else s.overruns,
-        "loop_period_s": None if s is None else s.period_s,
+        "loop_overruns": field("overruns"),
+        "loop_period_s": field("period_s"),
+        "loop_lateness_p99_s": field("lateness_p99_s"),
+        "qp_failures": field("qp_failures"),
+        "commands_rejected": field("commands_rejected"),
         "state_rate_hz": round(st.rates["state"].rate(now), 1),
         "tracker_rate_hz": round(st.rates["tip"].rate(now), 1),
         "camera_rate_hz": round(st.rates["camera"].rate(now), 1),
         "telemetry_clients": len(app.state.hub.clients),
+        "mjpeg_clients": app.state.metrics.mjpeg_clients,
+        "events_received": st.event_count,
+        "events_lost": st.event_seq_gaps,
         "decode_errors": st.decode_errors,
     }
 

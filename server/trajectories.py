@@ -18,6 +18,16 @@ from controller.commands import MAX_POINTS, Trajectory, validate_trajectory
 PREVIEW_POINTS = 200
 
 
+def _float(x, name: str) -> float:
+    """A JSON number as float; bools, strings and integers beyond float range raise naming ``name``."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        raise ValidationError(name, f"must be a number, got {type(x).__name__}")
+    try:
+        return float(x)
+    except OverflowError:
+        raise ValidationError(name, "must be a finite number (integer too large for a float)") from None
+
+
 def _rows(obj, name: str, n: int, width: int) -> np.ndarray:
     if not isinstance(obj, list) or len(obj) != n:
         raise ValidationError(
@@ -29,10 +39,7 @@ def _rows(obj, name: str, n: int, width: int) -> np.ndarray:
     for i, r in enumerate(obj):
         if not isinstance(r, list) or len(r) != width:
             raise ValidationError(f"{name}[{i}]", f"must be an array of {width} numbers")
-        for j, x in enumerate(r):
-            if isinstance(x, bool) or not isinstance(x, (int, float)):
-                raise ValidationError(f"{name}[{i}][{j}]", f"must be a number, got {type(x).__name__}")
-        out[i] = r
+        out[i] = [_float(x, f"{name}[{i}][{j}]") for j, x in enumerate(r)]
     return out
 
 
@@ -50,13 +57,11 @@ def from_json(d) -> Trajectory:
         raise ValidationError("t", "trajectory has no points (need >= 1)")
     if len(t) > MAX_POINTS:
         raise ValidationError("t", f"{len(t)} points exceed the limit of {MAX_POINTS}")
-    for i, x in enumerate(t):
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise ValidationError(f"t[{i}]", f"must be a number, got {type(x).__name__}")
+    times = np.array([_float(x, f"t[{i}]") for i, x in enumerate(t)])
     pos = _rows(d.get("position"), "position", len(t), 3)
     ori = d.get("orientation")
     ori = None if ori is None else _rows(ori, "orientation", len(t), 4)
-    return validate_trajectory(Trajectory(np.asarray(t, float), pos, ori))
+    return validate_trajectory(Trajectory(times, pos, ori))
 
 
 def from_csv(text: str) -> Trajectory:

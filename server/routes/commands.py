@@ -16,7 +16,15 @@ from controller.bus.messages import ValidationError
 from controller.commands import payload
 from server import trajectories as tj
 from server.auth import Principal, lease_holder, operator, principal
-from server.schemas import CommandResult, LeaseInfo, ModeBody, TeleopBody, TrajectoryOut
+from server.schemas import (
+    CommandResult,
+    FieldErrorOut,
+    LeaseInfo,
+    ModeBody,
+    TeleopBody,
+    TrajectoryOut,
+    errors,
+)
 
 router = APIRouter(tags=["commands"])
 Operator = Annotated[Principal, Depends(operator)]
@@ -27,10 +35,24 @@ Viewer = Annotated[Principal, Depends(principal)]
 async def send(request: Request, name: str, **fields) -> CommandResult:
     """Query the controller; raise 409/503 on rejection / no reply."""
     reply = await asyncio.to_thread(request.app.state.bridge.command, name, payload(name, **fields))
-    if not reply.accepted:
-        no_reply = reply.reason.startswith("no reply") or "no Zenoh session" in reply.reason
-        raise HTTPException(503 if no_reply else 409, f"{name}: {reply.reason}")
+    outcome = command_outcome(reply)
+    request.app.state.metrics.command(name, outcome)
+    if outcome != "accepted":
+        raise HTTPException(503 if outcome == "no_reply" else 409, f"{name}: {reply.reason}")
     return CommandResult(command=name, accepted=True, reason=reply.reason, data=reply.data)
+
+
+def command_outcome(reply) -> str:
+    """``accepted``, ``rejected`` (the controller said no) or ``no_reply`` (offline, bus down)."""
+    if reply.accepted:
+        return "accepted"
+    no_reply = reply.reason.startswith("no reply") or "no Zenoh session" in reply.reason
+    return "no_reply" if no_reply else "rejected"
+
+
+# what each kind of route can answer besides 200 (FastAPI adds 422 for routes with a typed body)
+COMMAND_ERRORS = errors(401, 403, 409, 503)  # 409: lease, or the controller said no
+LEASE_ERRORS = errors(401, 403, 409)
 
 
 def _bad(e: ValidationError) -> HTTPException:
@@ -80,6 +102,10 @@ UPLOAD_DOC = {
     response_model=TrajectoryOut,
     status_code=201,
     openapi_extra=UPLOAD_DOC,
+    responses={
+        **errors(400, 401, 403, 413, 415),
+        422: {"model": FieldErrorOut, "description": "Invalid trajectory: the field and its limit"},
+    },
     summary="Upload and validate a tip trajectory (JSON, CSV body or CSV file upload)",
 )
 async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
@@ -95,6 +121,8 @@ async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
                 d = json.loads(body)
             except ValueError as e:
                 raise ValidationError("body", f"not valid JSON ({e})") from None
+            except RecursionError:
+                raise ValidationError("body", "JSON nested too deeply") from None
             name = str(d.get("name") or name) if isinstance(d, dict) else name
             traj = await asyncio.to_thread(tj.from_json, d)
         elif ctype in ("text/csv", "text/plain"):
@@ -118,7 +146,12 @@ async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 
 
-@router.get("/trajectories/{tid}", response_model=TrajectoryOut, summary="A validated trajectory's preview")
+@router.get(
+    "/trajectories/{tid}",
+    response_model=TrajectoryOut,
+    responses=errors(401, 404),
+    summary="A validated trajectory's preview",
+)
 def get_trajectory(tid: str, request: Request, _: Viewer) -> TrajectoryOut:
     e = request.app.state.trajectories.get(tid)
     if e is None:
@@ -129,6 +162,7 @@ def get_trajectory(tid: str, request: Request, _: Viewer) -> TrajectoryOut:
 @router.post(
     "/trajectories/{tid}/start",
     response_model=CommandResult,
+    responses={**COMMAND_ERRORS, **errors(404)},
     summary="Load the trajectory into the controller and start it (needs the lease)",
 )
 async def start_trajectory(tid: str, request: Request, _: Holder) -> CommandResult:
@@ -147,29 +181,52 @@ async def start_trajectory(tid: str, request: Request, _: Holder) -> CommandResu
     return res
 
 
-@router.post("/motion/pause", response_model=CommandResult, summary="Pause the running trajectory")
+@router.post(
+    "/motion/pause",
+    response_model=CommandResult,
+    responses=COMMAND_ERRORS,
+    summary="Pause the running trajectory",
+)
 async def pause(request: Request, _: Holder) -> CommandResult:
     return await send(request, "pause")
 
 
-@router.post("/motion/resume", response_model=CommandResult, summary="Resume a paused trajectory")
+@router.post(
+    "/motion/resume",
+    response_model=CommandResult,
+    responses=COMMAND_ERRORS,
+    summary="Resume a paused trajectory",
+)
 async def resume(request: Request, _: Holder) -> CommandResult:
     return await send(request, "resume")
 
 
 @router.post(
-    "/motion/stop", response_model=CommandResult, summary="Stop: hold the tip, rewind, close the run"
+    "/motion/stop",
+    response_model=CommandResult,
+    responses=COMMAND_ERRORS,
+    summary="Stop: hold the tip, rewind, close the run",
 )
 async def stop(request: Request, _: Holder) -> CommandResult:
     return await send(request, "stop")
 
 
-@router.post("/mode", response_model=CommandResult, summary="Switch kinematic / adaptive control")
+@router.post(
+    "/mode",
+    response_model=CommandResult,
+    responses=COMMAND_ERRORS,
+    summary="Switch kinematic / adaptive control",
+)
 async def set_mode(body: ModeBody, request: Request, _: Holder) -> CommandResult:
     return await send(request, "mode", mode=body.mode)
 
 
-@router.post("/estimate/reset", response_model=CommandResult, summary="Reset a_hat to the nominal model")
+@router.post(
+    "/estimate/reset",
+    response_model=CommandResult,
+    responses=COMMAND_ERRORS,
+    summary="Reset a_hat to the nominal model",
+)
 async def reset_estimate(request: Request, _: Holder) -> CommandResult:
     return await send(request, "reset_estimate")
 
@@ -177,25 +234,39 @@ async def reset_estimate(request: Request, _: Holder) -> CommandResult:
 @router.post(
     "/teleop",
     response_model=CommandResult,
+    responses=COMMAND_ERRORS,
     summary="One teleop velocity sample (the controller stops after 100 ms without one)",
 )
 async def teleop(body: TeleopBody, request: Request, _: Holder) -> CommandResult:
     return await send(request, "teleop", linear=body.linear, angular=body.angular or [0.0, 0.0, 0.0])
 
 
-@router.post("/estop", response_model=CommandResult, summary="Emergency stop (any operator, lease or not)")
+@router.post(
+    "/estop",
+    response_model=CommandResult,
+    responses=COMMAND_ERRORS,
+    summary="Emergency stop (any operator, lease or not)",
+)
 async def estop(request: Request, _: Operator) -> CommandResult:
     return await send(request, "estop")
 
 
 @router.post(
-    "/estop/reset", response_model=CommandResult, summary="Release the latched e-stop (needs the lease)"
+    "/estop/reset",
+    response_model=CommandResult,
+    responses=COMMAND_ERRORS,
+    summary="Release the latched e-stop (needs the lease)",
 )
 async def estop_reset(request: Request, _: Holder) -> CommandResult:
     return await send(request, "estop_reset")
 
 
-@router.post("/lease", response_model=LeaseInfo, summary="Take (or renew) the operator lease; 409 if held")
+@router.post(
+    "/lease",
+    response_model=LeaseInfo,
+    responses=LEASE_ERRORS,
+    summary="Take (or renew) the operator lease; 409 if held",
+)
 def take_lease(request: Request, who: Operator, force: bool = False) -> LeaseInfo:
     ok, holder = request.app.state.lease.acquire(who, force=force)
     if not ok:
@@ -205,7 +276,12 @@ def take_lease(request: Request, who: Operator, force: bool = False) -> LeaseInf
     return LeaseInfo(**request.app.state.lease.info(), you=who.name)
 
 
-@router.delete("/lease", response_model=LeaseInfo, summary="Release the operator lease")
+@router.delete(
+    "/lease",
+    response_model=LeaseInfo,
+    responses=LEASE_ERRORS,
+    summary="Release the operator lease",
+)
 def release_lease(request: Request, who: Operator) -> LeaseInfo:
     if not request.app.state.lease.release(who):
         raise HTTPException(409, f"lease: not held by you (holder {request.app.state.lease.current()!r})")

@@ -8,7 +8,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse
 
 from server.auth import COOKIE, Principal, principal
-from server.schemas import LeaseInfo, LoginBody, Me
+from server.schemas import EventOut, LogoutOut, Health, LeaseInfo, LoginBody, Me, ParamsOut, Telemetry, errors
 from server.telemetry import health as health_dict
 from server.telemetry import snapshot
 
@@ -17,13 +17,21 @@ Viewer = Annotated[Principal, Depends(principal)]
 
 
 @router.get(
-    "/state", summary="Latest controller state + liveliness (same content as one WS telemetry message)"
+    "/state",
+    response_model=Telemetry,
+    responses=errors(401),
+    summary="Latest controller state + liveliness (same content as one WS telemetry message)",
 )
 def get_state(request: Request, _: Viewer) -> dict:
     return snapshot(request.app)
 
 
-@router.get("/params", summary="Latest parameter estimate a_hat (88,) and, in sim, its error norms")
+@router.get(
+    "/params",
+    response_model=ParamsOut,
+    responses=errors(401, 404),
+    summary="Latest parameter estimate a_hat (88,) and, in sim, its error norms",
+)
 def get_params(request: Request, _: Viewer) -> dict:
     st = request.app.state.store
     p = st.get("params")
@@ -32,32 +40,47 @@ def get_params(request: Request, _: Viewer) -> dict:
     return {"t": p.t, "a_hat": p.a_hat, "error": p.error, "age_s": st.age("params")}
 
 
-@router.get("/events", summary="Recent controller events (faults, mode and motion changes)")
+@router.get(
+    "/events",
+    response_model=list[EventOut],
+    responses=errors(401),
+    summary="Recent controller events (faults, mode and motion changes), oldest first; n clamped to [1, 500]",
+)
 def get_events(request: Request, _: Viewer, n: int = 100) -> list[dict]:
     return request.app.state.store.recent_events(max(1, min(n, 500)))
 
 
-@router.get("/health", summary="Controller liveliness, last state age [s], loop overruns, tracker rate [Hz]")
+@router.get(
+    "/health",
+    response_model=Health,
+    summary="Controller liveliness, last state age [s], loop overruns, tracker rate [Hz] (no token needed)",
+)
 def get_health(request: Request) -> dict:
     return health_dict(request.app)
 
 
-@router.get("/me", response_model=Me, summary="Your name, role and the lease holder")
+@router.get("/me", response_model=Me, responses=errors(401), summary="Your name, role and the lease holder")
 def me(request: Request, who: Viewer) -> Me:
     return Me(name=who.name, role=who.role, lease=LeaseInfo(**request.app.state.lease.info(), you=who.name))
 
 
-@router.post("/login", summary="Exchange a token for the HttpOnly session cookie (browser)")
+@router.post(
+    "/login",
+    response_model=Me,
+    responses=errors(401),
+    summary="Exchange a token for the HttpOnly session cookie (browser)",
+)
 def login(body: LoginBody, request: Request) -> JSONResponse:
     who = request.app.state.auth.check(body.token)
     if who is None:
         raise HTTPException(401, "token: not valid")
-    r = JSONResponse({"name": who.name, "role": who.role})
+    me = Me(name=who.name, role=who.role, lease=LeaseInfo(**request.app.state.lease.info(), you=who.name))
+    r = JSONResponse(me.model_dump())
     r.set_cookie(COOKIE, body.token, httponly=True, samesite="strict", path="/")
     return r
 
 
-@router.post("/logout", summary="Clear the session cookie")
+@router.post("/logout", response_model=LogoutOut, summary="Clear the session cookie")
 def logout() -> JSONResponse:
     r = JSONResponse({"ok": True})
     r.delete_cookie(COOKIE, path="/")

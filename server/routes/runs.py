@@ -9,12 +9,18 @@ from fastapi.responses import FileResponse
 
 from server import runs as runs_mod
 from server.auth import Principal, principal
+from server.schemas import RunDetail, RunSummary, errors
 
 router = APIRouter(tags=["runs"])
 Viewer = Annotated[Principal, Depends(principal)]
 
 
-@router.get("/runs", summary="Recorded runs, newest first (id, size [bytes], modified [Unix s])")
+@router.get(
+    "/runs",
+    response_model=list[RunSummary],
+    responses=errors(401),
+    summary="Recorded runs, newest first (id, size [bytes], modified [Unix s])",
+)
 def list_runs(request: Request, _: Viewer) -> list[dict]:
     return runs_mod.list_runs(request.app.state.settings.runs_dir)
 
@@ -27,14 +33,25 @@ def _path(request: Request, run_id: str):
 
 
 @router.get(
-    "/runs/{run_id}", summary="A run's metadata and metrics (duration ratio, max deviation [deg], ...)"
+    "/runs/{run_id}",
+    response_model=RunDetail,
+    responses=errors(401, 404),
+    summary="A run's metadata and metrics (duration ratio, max deviation [deg], ...)",
 )
 def get_run(run_id: str, request: Request, _: Viewer) -> dict:
     p = _path(request, run_id)
     return {"id": run_id, "size_bytes": p.stat().st_size, **runs_mod.read_metadata(p)}
 
 
-@router.get("/runs/{run_id}/mcap", summary="Download the run's MCAP file", response_class=FileResponse)
+@router.get(
+    "/runs/{run_id}/mcap",
+    summary="Download the run's MCAP file",
+    response_class=FileResponse,
+    responses={
+        200: {"content": {"application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}},
+        **errors(401, 404),
+    },
+)
 def download_run(run_id: str, request: Request, _: Viewer) -> FileResponse:
     return FileResponse(
         _path(request, run_id), media_type="application/octet-stream", filename=f"{run_id}.mcap"

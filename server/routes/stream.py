@@ -19,6 +19,8 @@ from fastapi.responses import Response, StreamingResponse
 
 from controller.commands import payload
 from server.auth import Principal, principal
+from server.routes.commands import command_outcome
+from server.schemas import errors
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["streams"])
@@ -26,10 +28,29 @@ Viewer = Annotated[Principal, Depends(principal)]
 BOUNDARY = "fovcamframe"
 
 
+class CountedStream(StreamingResponse):
+    """A StreamingResponse that counts itself in ``metrics.mjpeg_clients`` while it is being sent."""
+
+    def __init__(self, metrics, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.metrics = metrics
+
+    async def __call__(self, scope, receive, send) -> None:
+        self.metrics.mjpeg_clients += 1
+        try:
+            await super().__call__(scope, receive, send)
+        finally:
+            self.metrics.mjpeg_clients -= 1
+
+
 @router.get(
     "/camera.mjpeg",
     summary="Camera as MJPEG (multipart/x-mixed-replace), newest frame wins",
     response_class=StreamingResponse,
+    responses={
+        200: {"content": {"multipart/x-mixed-replace": {"schema": {"type": "string", "format": "binary"}}}},
+        **errors(401),
+    },
 )
 async def camera_mjpeg(request: Request, _: Viewer) -> StreamingResponse:
     frames = request.app.state.frames
@@ -52,14 +73,23 @@ async def camera_mjpeg(request: Request, _: Viewer) -> StreamingResponse:
                 + b"\r\n"
             )
 
-    return StreamingResponse(
+    return CountedStream(
+        request.app.state.metrics,
         gen(),
         media_type=f"multipart/x-mixed-replace; boundary={BOUNDARY}",
         headers={"Cache-Control": "no-store"},
     )
 
 
-@router.get("/camera/latest.jpg", summary="The newest camera frame as one JPEG")
+@router.get(
+    "/camera/latest.jpg",
+    summary="The newest camera frame as one JPEG",
+    response_class=Response,
+    responses={
+        200: {"content": {"image/jpeg": {"schema": {"type": "string", "format": "binary"}}}},
+        **errors(401, 404),
+    },
+)
 def camera_latest(request: Request, _: Viewer) -> Response:
     fr = request.app.state.frames
     if fr.jpeg is None:
@@ -86,6 +116,7 @@ async def telemetry_ws(ws: WebSocket):
 
     async def command(name: str, **fields):
         reply = await asyncio.to_thread(app.state.bridge.command, name, payload(name, **fields))
+        app.state.metrics.command(name, command_outcome(reply))
         if not reply.accepted:
             await ws.send_text(json.dumps({"type": "error", "command": name, "reason": reply.reason}))
 

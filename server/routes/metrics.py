@@ -1,0 +1,24 @@
+"""``GET /metrics``: Prometheus text exposition (any valid token: scrape with a viewer token)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, Request
+from fastapi.responses import Response
+
+from server.auth import Principal, principal
+from server.metrics import CONTENT_TYPE
+from server.schemas import errors
+
+router = APIRouter(tags=["monitor"])
+
+
+@router.get(
+    "/metrics",
+    summary="Prometheus metrics: loop timing, QP failures, rejected commands, rates, viewers",
+    response_class=Response,
+    responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}}, **errors(401)},
+)
+def metrics(request: Request, _: Annotated[Principal, Depends(principal)]) -> Response:
+    return Response(request.app.state.metrics.render(), media_type=CONTENT_TYPE)
