@@ -162,7 +162,10 @@ class Trajectory:
     @classmethod
     def from_csv(cls, text: str) -> Trajectory:
         """Parse ``t,x,y,z[,qw,qx,qy,qz]`` rows (an optional header line starting with ``t``)."""
-        rows = [r for r in csv.reader(io.StringIO(text)) if r and any(c.strip() for c in r)]
+        try:
+            rows = [r for r in csv.reader(io.StringIO(text, newline="")) if r and any(c.strip() for c in r)]
+        except csv.Error as e:  # e.g. a NUL byte or an unbalanced quote
+            raise ValidationError("csv", f"not parseable as CSV ({e})") from None
         if rows and rows[0][0].strip().lower() == "t":
             rows = rows[1:]
         if not rows:

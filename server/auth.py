@@ -16,8 +16,10 @@ import secrets
 import threading
 import time
 from dataclasses import dataclass
+from typing import Annotated
 
-from fastapi import HTTPException, Request, WebSocket
+from fastapi import Depends, HTTPException, Request, WebSocket
+from fastapi.security import APIKeyCookie, HTTPBearer
 
 ROLES = ("viewer", "operator", "admin")
 COOKIE = "fovcam_token"
@@ -118,7 +120,18 @@ class Lease:
 
 
 # ---------------------------------------------------------------- FastAPI dependencies
-def principal(request: Request) -> Principal:
+# The two schemes only document the API (OpenAPI "security"); TokenAuth.from_conn does the check.
+BEARER = HTTPBearer(auto_error=False, description="a token of role viewer, operator or admin")
+COOKIE_AUTH = APIKeyCookie(
+    name=COOKIE, auto_error=False, description="set by GET /?token= or POST /api/v1/login"
+)
+
+
+def principal(
+    request: Request,
+    _bearer: Annotated[object, Depends(BEARER)] = None,
+    _cookie: Annotated[object, Depends(COOKIE_AUTH)] = None,
+) -> Principal:
     """Any valid token (viewer and up); 401 otherwise."""
     p = request.app.state.auth.from_conn(request)
     if p is None:
@@ -130,17 +143,15 @@ def principal(request: Request) -> Principal:
     return p
 
 
-def operator(request: Request) -> Principal:
+def operator(p: Annotated[Principal, Depends(principal)]) -> Principal:
     """Role operator or admin; 401 without a token, 403 for viewers."""
-    p = principal(request)
     if not p.at_least("operator"):
         raise HTTPException(403, f"role {p.role!r} is read-only: this needs role 'operator'")
     return p
 
 
-def lease_holder(request: Request) -> Principal:
+def lease_holder(request: Request, p: Annotated[Principal, Depends(operator)]) -> Principal:
     """An operator who holds the lease (renewed by this call); 409 when someone else holds it."""
-    p = operator(request)
     lease: Lease = request.app.state.lease
     holder = lease.current()
     if holder != p.name:

@@ -80,7 +80,7 @@ class FieldErrorOut(BaseModel):
 
 
 ERROR_TEXT = {
-    400: "Malformed request (e.g. a broken multipart body)",
+    400: "Malformed body (not JSON where JSON is expected, a broken multipart body)",
     401: "Missing or invalid token",
     403: "Role is read-only (needs operator)",
     404: "Not found",

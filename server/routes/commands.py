@@ -52,6 +52,7 @@ def command_outcome(reply) -> str:
 
 # what each kind of route can answer besides 200 (FastAPI adds 422 for routes with a typed body)
 COMMAND_ERRORS = errors(401, 403, 409, 503)  # 409: lease, or the controller said no
+BODY_COMMAND_ERRORS = errors(400, 401, 403, 409, 503)  # + 400: a body that is not JSON
 LEASE_ERRORS = errors(401, 403, 409)
 
 
@@ -214,7 +215,7 @@ async def stop(request: Request, _: Holder) -> CommandResult:
 @router.post(
     "/mode",
     response_model=CommandResult,
-    responses=COMMAND_ERRORS,
+    responses=BODY_COMMAND_ERRORS,
     summary="Switch kinematic / adaptive control",
 )
 async def set_mode(body: ModeBody, request: Request, _: Holder) -> CommandResult:
@@ -234,7 +235,7 @@ async def reset_estimate(request: Request, _: Holder) -> CommandResult:
 @router.post(
     "/teleop",
     response_model=CommandResult,
-    responses=COMMAND_ERRORS,
+    responses=BODY_COMMAND_ERRORS,
     summary="One teleop velocity sample (the controller stops after 100 ms without one)",
 )
 async def teleop(body: TeleopBody, request: Request, _: Holder) -> CommandResult:

@@ -67,7 +67,7 @@ def me(request: Request, who: Viewer) -> Me:
 @router.post(
     "/login",
     response_model=Me,
-    responses=errors(401),
+    responses=errors(400, 401),
     summary="Exchange a token for the HttpOnly session cookie (browser)",
 )
 def login(body: LoginBody, request: Request) -> JSONResponse:
