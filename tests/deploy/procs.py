@@ -17,7 +17,8 @@ import zenoh
 from controller.bus.keys import Keys
 from tests.controller.zenoh_util import free_port
 
-DEPLOY = Path(__file__).resolve().parents[2] / "deploy"
+REPO = Path(__file__).resolve().parents[2]
+DEPLOY = REPO / "deploy"
 RETRY = {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}
 
 
@@ -40,6 +41,7 @@ def fovcam(*args: str, env: dict | None = None, log: Path | None = None) -> subp
     """Start ``python -m controller.cli ARGS`` (stdout/stderr to ``log`` or discarded)."""
     out = open(log, "ab") if log is not None else subprocess.DEVNULL
     return subprocess.Popen([sys.executable, "-m", "controller.cli", *args], env=dict(os.environ, **(env or {})),
+                            cwd=REPO,
                             stdout=out, stderr=subprocess.STDOUT if log is not None else subprocess.DEVNULL)
 
 
