@@ -19,6 +19,7 @@ BENCHES = {
     "loop": "bench.loop_bench",
     "console": "bench.console_bench",
     "deploy": "bench.deploy_bench",
+    "load": "bench.load_bench",
 }
 
 

@@ -56,11 +56,12 @@ def _health(port: int) -> dict:
         return json.loads(r.read())
 
 
-async def _mjpeg(port: int, stop: asyncio.Event, counts: list, i: int) -> None:
+async def _mjpeg(port: int, stop: asyncio.Event, counts: list, i: int, token: str = TOKEN) -> None:
+    """One MJPEG viewer: counts frame boundaries into ``counts[i]`` until ``stop``."""
     r, w = await asyncio.open_connection("127.0.0.1", port)
     w.write(
         f"GET /api/v1/camera.mjpeg HTTP/1.1\r\nHost: 127.0.0.1\r\n"
-        f"Authorization: Bearer {TOKEN}\r\n\r\n".encode()
+        f"Authorization: Bearer {token}\r\n\r\n".encode()
     )
     await w.drain()
     tail = b""
@@ -76,13 +77,14 @@ async def _mjpeg(port: int, stop: asyncio.Event, counts: list, i: int) -> None:
         w.close()
 
 
-async def _ws(port: int, stop: asyncio.Event, counts: list, i: int) -> None:
+async def _ws(port: int, stop: asyncio.Event, counts: list, i: int, token: str = TOKEN) -> None:
+    """One telemetry WebSocket viewer: counts messages into ``counts[i]`` until ``stop``."""
     import websockets
 
     async with websockets.connect(
         f"ws://127.0.0.1:{port}/api/v1/ws",
         max_size=None,
-        additional_headers={"Authorization": f"Bearer {TOKEN}"},
+        additional_headers={"Authorization": f"Bearer {token}"},
     ) as ws:
         while not stop.is_set():
             await asyncio.wait_for(ws.recv(), 5.0)

@@ -37,11 +37,20 @@ def write_config(cfg: dict, path: Path) -> Path:
     return path
 
 
-def fovcam(*args: str, env: dict | None = None, log: Path | None = None) -> subprocess.Popen:
-    """Start ``python -m controller.cli ARGS`` (stdout/stderr to ``log`` or discarded)."""
+def fovcam(*args: str, env: dict | None = None, log: Path | None = None, nice: int = 0) -> subprocess.Popen:
+    """Start ``python -m controller.cli ARGS`` (stdout/stderr to ``log`` or discarded) at ``nice``
+    (e.g. −5 as the systemd unit runs the controller; ignored where not permitted)."""
     out = open(log, "ab") if log is not None else subprocess.DEVNULL
+
+    def pre_exec():
+        if nice:
+            try:
+                os.nice(nice)
+            except OSError:
+                pass
+
     return subprocess.Popen([sys.executable, "-m", "controller.cli", *args], env=dict(os.environ, **(env or {})),
-                            cwd=REPO,
+                            cwd=REPO, preexec_fn=pre_exec,
                             stdout=out, stderr=subprocess.STDOUT if log is not None else subprocess.DEVNULL)
 
 

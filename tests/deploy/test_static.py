@@ -175,3 +175,30 @@ def test_readme_covers_operations():
     for word in ("FOVCAM_OPERATOR_TOKEN", "FOVCAM_VIEWER_TOKEN", "FOVCAM_TOKENS_FILE", "7447", "7448", "8000",
                  "rotate", "viewer", "Faults"):
         assert word in text, word
+
+
+def _exported_series() -> set[str]:
+    """Sample names of one /metrics rendering of an app whose store holds a controller state."""
+    from controller.bus.messages import State
+    from server.main import create_app
+    from server.settings import Settings
+
+    app = create_app(Settings(tokens={}, enable_viser=False))
+    app.state.store.put("state", State(t=1.0, q=[0.0] * 16, q_dot=[0.0] * 16).to_json().encode())
+    app.state.metrics.command("mode", "accepted")
+    app.state.metrics.http.labels("GET", "/metrics", "200").inc()
+    return set(re.findall(r"^(\w+)", app.state.metrics.render().decode(), re.M))
+
+
+def test_prometheus_scrape_config_and_alerts_use_real_series():
+    cfg = yaml.safe_load((DEPLOY / "prometheus" / "prometheus.yml").read_text())
+    jobs = cfg["scrape_configs"]
+    assert jobs and all(j["metrics_path"] == "/metrics" and j["authorization"]["type"] == "Bearer" for j in jobs)
+    assert {t for j in jobs for sc in j["static_configs"] for t in sc["targets"]} >= {"127.0.0.1:8000"}
+    rules = yaml.safe_load((DEPLOY / "prometheus" / "alerts.yml").read_text())["groups"][0]["rules"]
+    used = {m for r in rules for m in re.findall(r"\bfovcam_\w+", r["expr"])}
+    exported = _exported_series()
+    assert used and used <= exported, used - exported
+    readme = (DEPLOY / "README.md").read_text()
+    documented = set(re.findall(r"`(fovcam_\w+?)(?:\{[^}]*\})?`", readme))
+    assert {s for s in exported if s.startswith("fovcam_")} <= documented, exported - documented

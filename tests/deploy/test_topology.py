@@ -61,7 +61,8 @@ def test_mode_command_from_one_server_seen_by_the_other(topo):
         status, reply = topo.post(0, "/api/v1/mode", {"mode": new})
         assert status == 200 and reply["accepted"], reply
         wait(lambda: topo.state(1)["state"]["mode"] == new)
-        ev = wait(lambda: [e for e in topo.get(1, "/api/v1/events") if e["kind"] == "mode" and new in e["message"]])
+        ev = wait(lambda: [e for e in topo.get(1, "/api/v1/events")
+                           if e["kind"] == "mode" and e["message"].endswith(new)])
         assert ev[-1]["seq"] in {e["seq"] for e in topo.get(0, "/api/v1/events")}  # the same event on both
         assert topo.get(1, "/api/v1/health")["events_lost"] == 0
     finally:

@@ -14,7 +14,16 @@ import urllib.error
 import urllib.request
 from pathlib import Path
 
-from tests.deploy.procs import DEPLOY, client_config, fovcam, free_port, start_router, stop, tail, write_config
+from tests.deploy.procs import (
+    DEPLOY,
+    client_config,
+    fovcam,
+    free_port,
+    start_router,
+    stop,
+    tail,
+    write_config,
+)
 
 OPERATOR = "topology-operator-token-0123456789"
 VIEWER = "topology-viewer-token-0123456789"
@@ -22,11 +31,14 @@ VIEWER = "topology-viewer-token-0123456789"
 
 class Topology:
     """Args: ``workdir`` (configs, logs, runs), ``servers`` (how many), ``viser`` (3D view in the
-    servers; off by default to spare CPU), ``record`` (controller ``--record``). Context manager:
-    everything is up (state flowing into every server) on enter and stopped on exit."""
+    servers; off by default to spare CPU), ``record`` (controller ``--record``), ``controller_nice``
+    (−5: deploy/systemd/fovcam-controller.service's ``Nice=``). Context manager: everything is up
+    (state flowing into every server) on enter and stopped on exit."""
 
-    def __init__(self, workdir: Path, servers: int = 2, viser: bool = False, record: str = "off"):
+    def __init__(self, workdir: Path, servers: int = 2, viser: bool = False, record: str = "off",
+                 controller_nice: int = -5):
         self.dir, self.n_servers, self.viser, self.record = Path(workdir), servers, viser, record
+        self.controller_nice = controller_nice
         self.endpoint = f"tcp/127.0.0.1:{free_port()}"
         self.router = self.controller = None
         self.servers: list = []
@@ -40,7 +52,8 @@ class Topology:
             ctrl_cfg = write_config(client_config(self.endpoint), self.dir / "robot-pc.json5")
             env = {"FOVCAM_RUNS_DIR": str(self.dir / "runs")}
             self.controller = fovcam("controller", "--sim", "--zenoh-config", str(ctrl_cfg), "--record",
-                                     self.record, env=env, log=self.dir / "controller.log")
+                                     self.record, env=env, log=self.dir / "controller.log",
+                                     nice=self.controller_nice)
             srv_cfg = write_config(client_config(self.endpoint, DEPLOY / "zenoh" / "console-pc.json5"),
                                    self.dir / "console-pc.json5")
             env.update(FOVCAM_OPERATOR_TOKEN=OPERATOR, FOVCAM_VIEWER_TOKEN=VIEWER, FOVCAM_TOKENS_FILE="")
@@ -98,8 +111,8 @@ class Topology:
         if isinstance(body, dict):
             body = json.dumps(body)
         data = body.encode() if isinstance(body, str) else body
-        req = urllib.request.Request(self.url(i) + path, data=data, method=method,
-                                     headers={"Authorization": f"Bearer {token}", "Content-Type": content_type})
+        headers = {"Authorization": f"Bearer {token}", "Content-Type": content_type}
+        req = urllib.request.Request(self.url(i) + path, data=data, method=method, headers=headers)
         try:
             with urllib.request.urlopen(req, timeout=10) as r:
                 status, raw, ctype = r.status, r.read(), r.headers.get("content-type", "")
