@@ -91,6 +91,12 @@ ERROR_TEXT = {
 }
 
 
+def body_200(media_type: str, fmt: str | None = "binary") -> dict:
+    """The ``responses=`` entry of a route whose 200 is not JSON (an image, a file, a stream, text)."""
+    schema = {"type": "string", **({"format": fmt} if fmt else {})}
+    return {200: {"content": {media_type: {"schema": schema}}}}
+
+
 def errors(*codes: int) -> dict:
     """The ``responses=`` entry of a route for the error ``codes`` it can return (detail text)."""
     return {c: {"model": ErrorOut, "description": ERROR_TEXT[c]} for c in codes}

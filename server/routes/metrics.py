@@ -9,7 +9,7 @@ from fastapi.responses import Response
 
 from server.auth import Principal, principal
 from server.metrics import CONTENT_TYPE
-from server.schemas import errors
+from server.schemas import body_200, errors
 
 router = APIRouter(tags=["monitor"])
 
@@ -18,7 +18,7 @@ router = APIRouter(tags=["monitor"])
     "/metrics",
     summary="Prometheus metrics: loop timing, QP failures, rejected commands, rates, viewers",
     response_class=Response,
-    responses={200: {"content": {"text/plain": {"schema": {"type": "string"}}}}, **errors(401)},
+    responses={**body_200("text/plain", fmt=None), **errors(401)},
 )
 def metrics(request: Request, _: Annotated[Principal, Depends(principal)]) -> Response:
     return Response(request.app.state.metrics.render(), media_type=CONTENT_TYPE)

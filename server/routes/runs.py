@@ -9,7 +9,7 @@ from fastapi.responses import FileResponse
 
 from server import runs as runs_mod
 from server.auth import Principal, principal
-from server.schemas import RunDetail, RunSummary, errors
+from server.schemas import RunDetail, RunSummary, body_200, errors
 
 router = APIRouter(tags=["runs"])
 Viewer = Annotated[Principal, Depends(principal)]
@@ -47,10 +47,7 @@ def get_run(run_id: str, request: Request, _: Viewer) -> dict:
     "/runs/{run_id}/mcap",
     summary="Download the run's MCAP file",
     response_class=FileResponse,
-    responses={
-        200: {"content": {"application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}},
-        **errors(401, 404),
-    },
+    responses={**body_200("application/octet-stream"), **errors(401, 404)},
 )
 def download_run(run_id: str, request: Request, _: Viewer) -> FileResponse:
     return FileResponse(

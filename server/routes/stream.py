@@ -20,7 +20,7 @@ from fastapi.responses import Response, StreamingResponse
 from controller.commands import payload
 from server.auth import Principal, principal
 from server.routes.commands import command_outcome
-from server.schemas import errors
+from server.schemas import body_200, errors
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["streams"])
@@ -47,10 +47,7 @@ class CountedStream(StreamingResponse):
     "/camera.mjpeg",
     summary="Camera as MJPEG (multipart/x-mixed-replace), newest frame wins",
     response_class=StreamingResponse,
-    responses={
-        200: {"content": {"multipart/x-mixed-replace": {"schema": {"type": "string", "format": "binary"}}}},
-        **errors(401),
-    },
+    responses={**body_200("multipart/x-mixed-replace"), **errors(401)},
 )
 async def camera_mjpeg(request: Request, _: Viewer) -> StreamingResponse:
     frames = request.app.state.frames
@@ -85,10 +82,7 @@ async def camera_mjpeg(request: Request, _: Viewer) -> StreamingResponse:
     "/camera/latest.jpg",
     summary="The newest camera frame as one JPEG",
     response_class=Response,
-    responses={
-        200: {"content": {"image/jpeg": {"schema": {"type": "string", "format": "binary"}}}},
-        **errors(401, 404),
-    },
+    responses={**body_200("image/jpeg"), **errors(401, 404)},
 )
 def camera_latest(request: Request, _: Viewer) -> Response:
     fr = request.app.state.frames

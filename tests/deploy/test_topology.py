@@ -10,6 +10,7 @@ import pytest
 
 from server.trajectories import circle_csv
 from tests.deploy.topology import Topology
+from tests.server.harness import wait_for as wait
 
 pytestmark = pytest.mark.slow
 SLACK_TICKS = 50  # 0.2 s at 250 Hz: the two servers' copies of the stream may differ by delivery jitter
@@ -19,16 +20,6 @@ SLACK_TICKS = 50  # 0.2 s at 250 Hz: the two servers' copies of the stream may d
 def topo(tmp_path_factory):
     with Topology(tmp_path_factory.mktemp("topology"), servers=2, record="runs") as t:
         yield t
-
-
-def wait(pred, timeout_s: float = 5.0, every_s: float = 0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(every_s)
-    raise AssertionError(f"condition not met within {timeout_s} s")
 
 
 def test_both_servers_show_the_same_live_state(topo):

@@ -3,6 +3,7 @@ the series carry the controller's real numbers and move when something happens."
 
 from __future__ import annotations
 
+import contextlib
 import json
 import time
 
@@ -38,7 +39,11 @@ def test_metrics_need_a_token(live):
 
 def test_metrics_report_the_controller_loop(live):
     console, _ = live
-    m = wait_for(lambda: (m := scrape(console.url)) and value(m, "fovcam_bus_rate_hertz", key="state") > 50 and m)
+    def flowing():  # rates are over 2 s windows: wait for them to fill
+        m = scrape(console.url)
+        return value(m, "fovcam_bus_rate_hertz", key="state") > 50 and m
+
+    m = wait_for(flowing)
     assert value(m, "fovcam_controller_online") == 1.0
     assert value(m, "fovcam_loop_ticks_total") > 100
     assert 0.001 < value(m, "fovcam_loop_period_seconds") < 0.05  # 4 ms nominal, noisy machine
@@ -49,29 +54,36 @@ def test_metrics_report_the_controller_loop(live):
                  "fovcam_controller_commands_rejected_total", "process_resident_memory_bytes"):
         assert (name, ()) in m, name
     # the same numbers as the controller's own state
-    s = console.app.state.store.get("state")
+    before = console.app.state.store.get("state").overruns
     m2 = scrape(console.url)
-    assert s.overruns <= value(m2, "fovcam_loop_overruns_total") <= console.app.state.store.get("state").overruns
+    assert before <= value(m2, "fovcam_loop_overruns_total") <= console.app.state.store.get("state").overruns
+
+
+@contextlib.contextmanager
+def operator_client(console):
+    """An httpx client whose operator (OP1) holds the lease for the block."""
+    with httpx.Client(base_url=console.url, timeout=10) as c:
+        c.delete("/api/v1/lease", headers=auth(ADMIN))
+        assert c.post("/api/v1/lease", headers=auth(OP1)).status_code == 200
+        try:
+            yield c
+        finally:
+            c.delete("/api/v1/lease", headers=auth(OP1))
 
 
 def test_rejected_command_counts_on_both_sides(live):
     console, _ = live
     st = console.app.state.store
-    with httpx.Client(base_url=console.url, timeout=10) as c:
-        c.delete("/api/v1/lease", headers=auth(ADMIN))
-        assert c.post("/api/v1/lease", headers=auth(OP1)).status_code == 200
-        try:
-            if st.get("state").motion in ("running", "paused"):
-                c.post("/api/v1/motion/stop", headers=auth(OP1))
-                wait_for(lambda: st.get("state").motion not in ("running", "paused"))
-            m0, rej0 = scrape(console.url), st.get("state").commands_rejected
-            r = c.post("/api/v1/motion/resume", headers=auth(OP1))  # nothing paused: the controller says no
-            assert r.status_code == 409, r.text
-            assert c.get("/api/v1/state").status_code == 401
-            wait_for(lambda: st.get("state").commands_rejected > rej0)
-            m1 = scrape(console.url)
-        finally:
-            c.delete("/api/v1/lease", headers=auth(OP1))
+    with operator_client(console) as c:
+        if st.get("state").motion in ("running", "paused"):
+            c.post("/api/v1/motion/stop", headers=auth(OP1))
+            wait_for(lambda: st.get("state").motion not in ("running", "paused"))
+        m0, rej0 = scrape(console.url), st.get("state").commands_rejected
+        r = c.post("/api/v1/motion/resume", headers=auth(OP1))  # nothing paused: the controller says no
+        assert r.status_code == 409, r.text
+        assert c.get("/api/v1/state").status_code == 401
+        wait_for(lambda: st.get("state").commands_rejected > rej0)
+        m1 = scrape(console.url)
 
     def delta(name, **labels):
         return value(m1, name, **labels) - value(m0, name, **labels)
@@ -109,21 +121,16 @@ def test_viewer_gauges_go_up_and_down(live):
 def test_events_counted_and_no_seq_gaps(live):
     console, _ = live
     st = console.app.state.store
-    with httpx.Client(base_url=console.url, timeout=10) as c:
-        c.delete("/api/v1/lease", headers=auth(ADMIN))
-        assert c.post("/api/v1/lease", headers=auth(OP1)).status_code == 200
-        try:
-            m0 = scrape(console.url)
-            other = {"adaptive": "kinematic", "kinematic": "adaptive"}
-            mode = st.get("state").mode
-            for _ in range(4):  # each real change is one "mode" event
-                mode = other[mode]
-                assert c.post("/api/v1/mode", json={"mode": mode}, headers=auth(OP1)).status_code == 200
-                time.sleep(0.05)
-            wait_for(lambda: st.event_count >= value(m0, "fovcam_events_received_total") + 4, 5.0)
-            m1 = scrape(console.url)
-        finally:
-            c.delete("/api/v1/lease", headers=auth(OP1))
+    with operator_client(console) as c:
+        m0 = scrape(console.url)
+        other = {"adaptive": "kinematic", "kinematic": "adaptive"}
+        mode = st.get("state").mode
+        for _ in range(4):  # each real change is one "mode" event
+            mode = other[mode]
+            assert c.post("/api/v1/mode", json={"mode": mode}, headers=auth(OP1)).status_code == 200
+            time.sleep(0.05)
+        wait_for(lambda: st.event_count >= value(m0, "fovcam_events_received_total") + 4, 5.0)
+        m1 = scrape(console.url)
     assert value(m1, "fovcam_events_received_total") - value(m0, "fovcam_events_received_total") >= 4
     assert value(m1, "fovcam_events_lost_total") == 0
     h = httpx.get(console.url + "/api/v1/health").json()
