@@ -78,7 +78,8 @@ class ControlLoop:
         self._session = session
         self._pubs = {"state": JsonPublisher(session, k.state, priority=zenoh.Priority.REAL_TIME),
                       "tip": JsonPublisher(session, k.tip), "params": JsonPublisher(session, k.params),
-                      "events": JsonPublisher(session, k.events),
+                      # events carry sequence numbers: above the camera's priority, never blocking (DROP)
+                      "events": JsonPublisher(session, k.events, priority=zenoh.Priority.DATA_HIGH),
                       "camera": JsonPublisher(session, k.camera_jpeg, encoding=zenoh.Encoding.IMAGE_JPEG,
                                               express=False)}
         self._queryable = declare_json_queryable(session, k.cmd_all, lambda key, p: self.handle_command(key, p))
