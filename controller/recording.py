@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import orjson
 
 log = logging.getLogger(__name__)
 
@@ -194,6 +195,10 @@ class Recorder:
     def _run(self) -> None:
         # Wake every 50 ms and drain in a batch: one GIL hand-off per batch, not one per message,
         # so the control loop thread is not preempted at every write.
+        try:  # below the control loop: recording may lag, never the loop (Linux: per-thread nice)
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 5)
+        except (OSError, AttributeError):
+            pass
         last_flush = time.monotonic()
         done = False
         while not done:
@@ -215,7 +220,7 @@ class Recorder:
         try:
             if topic == "/camera/compressed":
                 msg = dict(msg, data=base64.b64encode(msg["data"]).decode())
-            data = json.dumps(msg, separators=(",", ":"), default=_json_default).encode()
+            data = orjson.dumps(msg, default=_json_default, option=orjson.OPT_SERIALIZE_NUMPY)
             ns = max(0, int(t * 1e9))
             self._writer.add_message(self._channels[topic], ns, data, ns)
         except Exception:  # noqa: BLE001
