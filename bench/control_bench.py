@@ -86,6 +86,7 @@ def run() -> dict:
     res["meets_targets"] = {
         "task_tick": res["task_tick"]["median_ms"] <= TICK_TARGET_MS,
         "adaptive_tick": res["adaptive_tick_with_update"]["median_ms"] <= ADAPT_TARGET_MS,
-        "realtime": all(v["realtime_factor"] >= REALTIME_TARGET for v in res["experiment_60s_250hz"].values()),
+        # issue #3's target is the task controller's experiment; the adaptive one is reported beside it
+        **{f"realtime_{c}": v["realtime_factor"] >= REALTIME_TARGET for c, v in res["experiment_60s_250hz"].items()},
     }
     return res
