@@ -256,8 +256,10 @@ class ControlLoop:
             log.info("loop thread at normal priority (SCHED_FIFO %d refused: %s)", prio, e)
 
     def _leave_realtime(self) -> None:
+        import gc
         import os
 
+        gc.unfreeze()
         if getattr(self, "realtime", False):
             try:
                 os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
@@ -270,6 +272,8 @@ class ControlLoop:
         stop = stop or threading.Event()
         if self.record == "session" and self.recorder is None:
             self._open_recorder({"kind": "session"})
+        if hasattr(self.core, "warm_up"):
+            self.core.warm_up()  # first calls (compiled kernels, QP set-up) before the clock starts
         self._enter_realtime()
         # a SCHED_FIFO thread wakes within tens of µs: a shorter spin leaves the core to the others
         period, spin = self.dt, (min(self.spin_s, 0.0002) if self.realtime else self.spin_s)

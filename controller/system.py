@@ -166,6 +166,23 @@ class SimCore:
         self._hold: np.ndarray | None = None
         self._last_t = None
 
+    def warm_up(self) -> None:
+        """Run every compute path once on a throwaway controller (numba kernels loaded, both QPs
+        built, telemetry conversions) so the loop's first timed ticks cost what later ones do.
+        Nothing of this core's state changes."""
+        P, q = self.w.platform, self.w.q0
+        ctrl = AdaptiveController(P, P.a_nominal, self.scenario)
+        model = evaluate_model(P, q, P.a_nominal)
+        ctrl.task.step(model, self.scenario.target(0.0, model))
+        uv = camera.project_camera(camera.camera_point(model.rotation_matrix(1), model.translation(1),
+                                                       model.translation(0)))
+        if uv is not None:
+            ctrl.adapt(0.0, q, Measurement(uv[0] + 1.0, uv[1], 1.0, 0.0, q))
+        tm = evaluate_model(P, q, self.w.a_true)
+        tm.collision_rows(self._collision_spec)
+        model_frames(model, tm)
+        parameter_error_by_kind(P.a_nominal, self.w.a_true)
+
     def set_mode(self, mode: str) -> None:
         if mode not in ("kinematic", "adaptive"):
             raise ValueError(f"mode must be kinematic|adaptive, got {mode!r}")
