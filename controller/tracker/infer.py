@@ -13,6 +13,7 @@ faster with unchanged accuracy (see the model card / bench); elsewhere fp32.
 from __future__ import annotations
 
 import os
+import warnings
 from dataclasses import dataclass
 
 import cv2
@@ -82,10 +83,14 @@ class TipTracker:
         threads: ``torch.set_num_threads`` value (1 leaves a core to a control loop; None: untouched).
         bf16: bf16 autocast; None = only when the CPU has AMX.
         threshold: visibility threshold on the confidence (default: the one stored with the weights).
+        script: run a traced, frozen TorchScript copy of the network (one C++ call per frame that
+            releases the GIL for the whole forward, so a control loop thread in the same process
+            is not made to wait between layers; same numbers as eager). Falls back to eager.
     """
 
     def __init__(self, weights: str | None = None, threads: int | None = 1, bf16: bool | None = None,
-                 threshold: float | None = None, K: Intrinsics = DEFAULT_INTRINSICS, size: int = 576) -> None:
+                 threshold: float | None = None, K: Intrinsics = DEFAULT_INTRINSICS, size: int = 576,
+                 script: bool = True) -> None:
         if threads is not None:
             torch.set_num_threads(threads)
         ck = torch.load(weights or DEFAULT_WEIGHTS, map_location="cpu", weights_only=True)
@@ -97,6 +102,22 @@ class TipTracker:
         self.threshold = float(ck["threshold"] if threshold is None else threshold)
         self.bf16 = has_amx() if bf16 is None else bool(bf16)
         self.K, self.size = K, size
+        self.scripted = self._script() if script else None
+
+    def _script(self):
+        # TorchScript is deprecated in favour of torch.compile/export, which need a C++ tool chain and
+        # minutes of compilation on this CPU; torch is pinned (2.13.0), where tracing still works.
+        try:
+            x = torch.zeros(1, 3, self.size, self.size).contiguous(memory_format=torch.channels_last)
+            with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16), \
+                    warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)
+                traced = torch.jit.freeze(torch.jit.trace(self.model, x, check_trace=False))
+                traced(x)  # the first calls optimise the graph
+                traced(x)
+            return traced
+        except Exception:  # noqa: BLE001 - eager is always correct, only slower
+            return None
 
     def preprocess(self, frame_bgr: np.ndarray) -> torch.Tensor:
         """Full-res BGR uint8 -> (1, 3, 576, 576) normalised channels_last tensor."""
@@ -106,8 +127,9 @@ class TipTracker:
 
     def heatmap(self, x: torch.Tensor) -> np.ndarray:
         """Network logits for a preprocessed batch, float32 (B, H/stride, W/stride)."""
+        net = self.model if self.scripted is None else self.scripted
         with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16):
-            return self.model(x).float().numpy()[:, 0]
+            return net(x).float().numpy()[:, 0]
 
     def decode(self, logits: np.ndarray) -> TipResult:
         """Heatmap logits -> full-resolution centre-adjusted result."""

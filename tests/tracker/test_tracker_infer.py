@@ -53,3 +53,14 @@ def test_predict_api_units(tracker):
         assert 0.0 <= r.confidence <= 1.0 and isinstance(r.visible, bool)
         hits += np.hypot(r.u - uv[0], r.v - uv[1]) < 15  # centre-adjusted full-res px
     assert hits >= 5
+
+
+def test_scripted_network_gives_the_eager_numbers():
+    import numpy as np
+
+    from controller.tracker.infer import TipTracker
+
+    eager, scripted = TipTracker(script=False), TipTracker(script=True)
+    assert scripted.scripted is not None
+    x = eager.preprocess(np.random.default_rng(0).integers(0, 255, (1080, 1920, 3), dtype=np.uint8))
+    assert np.allclose(eager.heatmap(x), scripted.heatmap(x), atol=1e-3)
