@@ -75,7 +75,7 @@ def _tracker(driver, w, n_frames: int = 32):
     replay = ReplayCamera([f.image for f in frames], 32.0, clock=lambda: driver.sim.t, truths=[f.truth for f in frames])
     net = load_tracker(threads=1)
     net.predict(frames[0].image)  # warm up (first call allocates)
-    return start_tracker(replay, net.predict, nice=int(__import__("os").environ.get("TRACKER_NICE", "10")))
+    return start_tracker(replay, net.predict, nice=int(__import__("os").environ.get("TRACKER_NICE", "0")))
 
 
 def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, tracker: bool = True) -> dict:

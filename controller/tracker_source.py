@@ -31,9 +31,15 @@ def _at_nice(predict, nice: int):
     return run
 
 
-def start_tracker(source, predict, nice: int = 10) -> "ThreadedTracker":
+def start_tracker(source, predict, nice: int = 0) -> "ThreadedTracker":
     """Start a TrackerThread on ``source`` (a CameraSource) with ``predict`` (e.g. TipTracker.predict)
-    at a lower CPU priority than the control loop, and return the loop's view of it."""
+    and return the loop's view of it.
+
+    ``nice`` > 0 lowers the thread's CPU priority. The default keeps it at the process's: the
+    thread holds the GIL between torch calls, and a niced GIL holder preempted by another process
+    makes the (real-time) loop thread wait for it; measured with a training job on the other core,
+    60 s: 123 overruns at nice 0 vs 177 at nice 10 (``bench/loop_bench.py``, ``TRACKER_NICE``).
+    """
     from controller.tracker.thread import TrackerThread
 
     return ThreadedTracker(TrackerThread(source, _at_nice(predict, nice)).start())
