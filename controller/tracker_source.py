@@ -38,7 +38,7 @@ def start_tracker(source, predict, nice: int = 0) -> "ThreadedTracker":
     ``nice`` > 0 lowers the thread's CPU priority. The default keeps it at the process's: the
     thread holds the GIL between torch calls, and a niced GIL holder preempted by another process
     makes the (real-time) loop thread wait for it; measured with a training job on the other core,
-    60 s: 123 overruns at nice 0 vs 177 at nice 10 (``bench/loop_bench.py``, ``TRACKER_NICE``).
+    40 s: 123 overruns at nice 0 vs 177 at nice 10 (``bench/loop_bench.py``, ``TRACKER_NICE``).
     """
     from controller.tracker.thread import TrackerThread
 
