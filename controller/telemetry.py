@@ -21,7 +21,7 @@ def _vec(x, n):
     if x is None:
         return None
     v = x.tolist() if isinstance(x, np.ndarray) and x.ndim == 1 else np.asarray(x, float).reshape(-1).tolist()
-    return [float(e) for e in v] if len(v) == n and math.isfinite(sum(v)) else None
+    return v if len(v) == n and math.isfinite(sum(v)) else None
 
 
 def _num(x):
