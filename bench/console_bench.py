@@ -132,6 +132,10 @@ async def _measure(port: int, seconds: float, viewers: int, server_pid: int) -> 
     }
 
 
+#: work per tick of the reference null loop [s]: about the controller's median tick
+REFERENCE_WORK_S = 0.0007
+
+
 def controller_priority() -> None:
     """Child pre-exec: the controller's priority as ``fovcam up`` sets it (SCHED_FIFO 10, else nice −10)."""
     _priority(os.environ.get("FOVCAM_CONTROLLER_PRIORITY", "rt"))
@@ -143,6 +147,9 @@ def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0) -> dict:
     after the children started; it cannot be undone, so use it in a process of its own."""
     import tempfile
 
+    from bench.loop_bench import null_loop
+
+    reference = null_loop(seconds, 250.0, REFERENCE_WORK_S)  # the machine's own floor, before anything starts
     zport, hport = _free_port(), _free_port()
     endpoint = f"tcp/127.0.0.1:{zport}"
     env = dict(
@@ -196,6 +203,7 @@ def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0) -> dict:
         seconds=seconds,
         cpu_count=os.cpu_count(),
         clients_nice=clients_nice,
+        reference_null_loop=reference,
         pass_fps=res["fps_min"] >= 30,
         pass_telemetry=res["telemetry_hz_min"] >= 25,
         pass_overruns=res["controller_overruns_during"] == 0,

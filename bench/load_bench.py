@@ -149,15 +149,22 @@ async def _measure(topo: Topology, seconds: float, ws_viewers: int, mjpeg_viewer
 
 
 def run(seconds: float = 60, ws_viewers: int = 50, mjpeg_viewers: int = 10, warmup_s: float = 10.0,
-        baseline_s: float = 10.0, viser: bool = True) -> dict:
+        baseline_s: float = 10.0, viser: bool = True, reference: bool = True) -> dict:
     """The load figure over ``seconds`` [s] after a ``baseline_s`` [s] window without viewers and
-    ``warmup_s`` [s] of connected viewers (plus ~10 s start-up)."""
+    ``warmup_s`` [s] of connected viewers (plus ~10 s start-up); ``reference``: first run
+    :func:`bench.loop_bench.null_loop` for ``seconds`` on the idle machine."""
+    from bench.console_bench import REFERENCE_WORK_S
+    from bench.loop_bench import null_loop
+
+    # the machine's own floor, before anything starts (same period, about the controller's work per tick)
+    reference = null_loop(seconds, 250.0, REFERENCE_WORK_S) if reference else None
     with Topology(Path(tempfile.mkdtemp(prefix="fovcam-load-")), servers=1, viser=viser) as topo:
         res = asyncio.run(_measure(topo, seconds, ws_viewers, mjpeg_viewers, warmup_s, baseline_s))
         nice = topo.controller_nice
     res.update(
         seconds=seconds, warmup_s=warmup_s, ws_viewers=ws_viewers, mjpeg_viewers=mjpeg_viewers, viser=viser,
-        cpu_count=os.cpu_count(), controller_nice=nice, load_average=[round(x, 2) for x in os.getloadavg()],
+        cpu_count=os.cpu_count(), controller_nice=nice, reference_null_loop=reference,
+        load_average=[round(x, 2) for x in os.getloadavg()],
         pass_telemetry=res["telemetry_hz_min"] >= 25,
         pass_memory=res["server_rss_growth_percent"] <= 10,
         pass_events=res["event_seq_gaps"] == 0 and res["events_lost_server"] == 0

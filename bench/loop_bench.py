@@ -1,19 +1,28 @@
-"""Benchmark of the controller process: the real loop at 250 Hz with the tracker thread running.
+"""Benchmark of the controller process: the real loop at 250 Hz with the tracker running on rendered frames.
 
 ``run(seconds)`` runs :class:`~controller.loop.ControlLoop` with the real control core
 (:class:`~controller.system.SimCore`, adaptive mode: task QP every tick, adaptation QP on each new
-tracked frame), the simulated robots in real time, the U-Net tracker in its own thread on frames
-rendered by :mod:`controller.tracker.render` (rendered once before the timed run and replayed at
-32 Hz, as a capture card would deliver them: the renderer stands for the camera hardware and is not
-part of the controller process), the console's 32 Hz JPEG feed, MCAP session recording, and a Zenoh
-peer on loopback. The robot holds the start pose, so the replayed frames match the true scene.
+tracked frame), the simulated robots in real time, MCAP session recording, a Zenoh peer on
+loopback, and the U-Net tracker on frames rendered by :mod:`controller.tracker.render` (rendered
+once before the timed run and replayed at 32 Hz, as a capture card would deliver them: the renderer
+stands for the camera hardware). The robot holds the start pose, so the replayed frames match the
+true scene. Where the tracker runs (``vision``):
+
+- ``"process"`` (default): in the controller's vision child process
+  (:class:`~controller.sim_vision.VisionProcess`, SCHED_IDLE), which also sends the console's
+  32 Hz JPEG feed: the layout ``fovcam controller --sim --camera unet`` uses;
+- ``"thread"``: in a thread of the loop's own process (:func:`~controller.tracker_source.start_tracker`),
+  beside a synthetic JPEG feed: the GIL is shared with the loop.
+
 It reports
 
 - tick start lateness (actual start − deadline) p50 / p99 / max [ms], tick duration p50 / p99 /
   max [ms] and overruns (missed deadlines);
 - tracker frames per second and adaptation updates;
 - ``state`` publish → subscriber latency [ms] median / p99, measured in a *separate process*
-  from the state's publish-time attachment (Unix ns; same host, same clock).
+  from the state's publish-time attachment (Unix ns; same host, same clock);
+- ``reference_null_loop``: :func:`null_loop`, the same schedule around a tick that only spins for
+  the measured median tick time: the overruns the machine itself causes.
 
 ``python bench/loop_bench.py [SECONDS]`` prints the result as JSON (``python -m bench loop``: 60 s).
 """
@@ -22,6 +31,7 @@ from __future__ import annotations
 
 import collections
 import json
+import os
 import socket
 import subprocess
 import sys
@@ -62,8 +72,76 @@ def _pct(xs, q) -> float:
     return float(np.percentile(xs, q)) if len(xs) else float("nan")
 
 
-def _tracker(driver, w, n_frames: int = 32):
-    """Tracker thread on ``n_frames`` frames rendered at the true start pose, stamped with sim time."""
+def _nice(v: str):
+    return v if v == "idle" else int(v)
+
+
+def _vision_process(driver, w, n_frames: int = 32):
+    """The controller's vision child process on ``n_frames`` replayed frames of the true start pose."""
+    from controller.sim_vision import VisionProcess
+
+    vision = VisionProcess(driver, w.platform, w.a_true, source="replay", replay_frames=n_frames,
+                           nice=_nice(os.environ.get("VISION_NICE", "idle")))
+    if not vision.wait_ready(180):
+        vision.close()
+        raise RuntimeError("vision process did not start within 180 s")
+    return vision.tracker(), vision
+
+
+def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
+    """The platform's floor: the same scheduling as :meth:`ControlLoop.run` (real-time priority, sleep
+    then spin to the deadline) around a tick that only spins for ``work_s`` [s], no GC, no threads.
+    Its overruns come from the machine (on a VM: the hypervisor descheduling the vCPU), not from fovcam.
+    """
+    import gc
+
+    prio = int(os.environ.get("FOVCAM_RT_PRIORITY", "50"))
+    rt = False
+    if prio > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+            rt = True
+        except (OSError, ValueError, AttributeError):
+            pass
+    enabled = gc.isenabled()
+    gc.disable()
+    period, spin = 1.0 / rate_hz, 0.0002 if rt else 0.0005
+    late, ticks, overruns, stalls = [], 0, 0, []
+    try:
+        t0 = next_t = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            delay = next_t - time.perf_counter()
+            if delay > spin:
+                time.sleep(delay - spin)
+            while time.perf_counter() < next_t:
+                pass
+            begin = last = time.perf_counter()
+            late.append(begin - next_t)
+            while last - begin < work_s:
+                now = time.perf_counter()
+                if now - last > 0.0005:
+                    stalls.append(now - last)  # the thread did not run for this long mid-tick
+                last = now
+            ticks += 1
+            next_t += period
+            end = time.perf_counter()
+            if end > next_t:
+                missed = int((end - next_t) // period) + 1
+                overruns += missed
+                next_t += missed * period
+    finally:
+        if enabled:
+            gc.enable()
+        if rt:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    late_ms = np.asarray(late) * 1e3
+    return {"seconds": seconds, "work_ms": work_s * 1e3, "realtime": rt, "ticks": ticks, "overruns": overruns,
+            "lateness_ms_p99": _pct(late_ms, 99), "lateness_ms_max": float(late_ms.max()),
+            "stalls_over_0.5ms": len(stalls), "stall_ms_max": float(max(stalls) * 1e3) if stalls else 0.0}
+
+
+def _tracker_thread(driver, w, n_frames: int = 32):
+    """Tracker thread in this process on ``n_frames`` frames rendered at the true start pose, stamped with sim time."""
     from controller.hardware.camera_source import ReplayCamera, SimCamera
     from controller.model import evaluate_model
     from controller.tracker import load_tracker
@@ -75,23 +153,35 @@ def _tracker(driver, w, n_frames: int = 32):
     replay = ReplayCamera([f.image for f in frames], 32.0, clock=lambda: driver.sim.t, truths=[f.truth for f in frames])
     net = load_tracker(threads=1)
     net.predict(frames[0].image)  # warm up (first call allocates)
-    return start_tracker(replay, net.predict, nice=int(__import__("os").environ.get("TRACKER_NICE", "0")))
+    return start_tracker(replay, net.predict, nice=int(os.environ.get("TRACKER_NICE", "0")))
 
 
-def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, tracker: bool = True) -> dict:
-    """Run the loop for ``seconds`` [s] at ``rate_hz`` [Hz]; returns timing, tracker and latency stats."""
+def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, tracker: bool = True,
+        vision: str | None = None, reference: bool = True) -> dict:
+    """Run the loop for ``seconds`` [s] at ``rate_hz`` [Hz]; returns timing, tracker and latency stats.
+
+    ``vision``: ``"process"`` (default, ``$FOVCAM_BENCH_VISION``): camera + U-Net in the vision child
+    process, as ``fovcam controller --camera unet`` runs them; ``"thread"``: the U-Net in a thread of
+    this process beside a synthetic JPEG feed. ``reference``: also run :func:`null_loop` for as long.
+    """
+    vision = vision or os.environ.get("FOVCAM_BENCH_VISION", "process")
+    if vision not in ("process", "thread"):
+        raise ValueError(f"vision must be 'process' or 'thread', got {vision!r}")
     from controller.bus.session import open_session
     from controller.loop import ControlLoop
     from controller.synthetic import NullTracker, SyntheticCamera
     from controller.system import SimCore, SimDriver, SimWorld
 
-    sys.setswitchinterval(float(__import__("os").environ.get("SWI", "0.0005")))  # as in `fovcam controller`
+    sys.setswitchinterval(float(os.environ.get("SWI", "0.0005")))  # as in `fovcam controller`
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     session = open_session(listen=True, endpoint=endpoint)
     w = SimWorld(0, "typical")
     core, driver = SimCore(w, mode="adaptive"), SimDriver(w, 1 / rate_hz)
-    tip_source = _tracker(driver, w) if tracker else NullTracker()
-    camera = SyntheticCamera()
+    if tracker and vision == "process":
+        tip_source, camera = _vision_process(driver, w)
+    else:
+        tip_source = _tracker_thread(driver, w) if tracker else NullTracker()
+        camera = SyntheticCamera()
     runs = tempfile.TemporaryDirectory(prefix="fovcam-bench-")
     loop = ControlLoop(core, driver, tracker=tip_source, camera=camera, rate_hz=rate_hz, system="bench",
                        record="session" if record else None, runs_dir=runs.name)
@@ -121,9 +211,10 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
         camera.close()
         session.close()
         runs.cleanup()
-    return {
-        "seconds": seconds, "rate_hz": rate_hz, "record": record, "tracker": "unet thread, replayed rendered frames"
-        if tracker else "none", "ticks": stats["ticks"], "achieved_hz": stats["ticks"] / stats["wall_s"],
+    out = {
+        "seconds": seconds, "rate_hz": rate_hz, "record": record,
+        "tracker": ("unet in the vision process" if vision == "process" else "unet thread in this process")
+        + ", replayed rendered frames" if tracker else "none", "ticks": stats["ticks"], "achieved_hz": stats["ticks"] / stats["wall_s"],
         "overruns": stats["overruns"],
         "lateness_ms_p50": _pct(late_ms, 50), "lateness_ms_p99": _pct(late_ms, 99),
         "lateness_ms_max": float(late_ms.max()) if late_ms.size else float("nan"),
@@ -133,6 +224,11 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
         "state_msgs_received": len(lat), "state_latency_ms_median": _pct(lat, 50),
         "state_latency_ms_p99": _pct(lat, 99),
     }
+    if reference:  # the machine's own floor, side by side: same period, same work per tick
+        out["reference_null_loop"] = null_loop(seconds, rate_hz, out["tick_ms_p50"] * 1e-3)
+    out["meets_targets"] = {"lateness_p99_le_1ms": out["lateness_ms_p99"] <= 1.0, "zero_overruns": out["overruns"] == 0,
+                            "state_latency_p99_le_2ms": out["state_latency_ms_p99"] <= 2.0}
+    return out
 
 
 if __name__ == "__main__":

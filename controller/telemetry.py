@@ -69,7 +69,11 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
         tip_pixel_est=_vec(m.get("tip_pixel_est"), 2), tip_pixel_true=_vec(m.get("tip_pixel_true"), 2))
     loop.last_state = state
     if pubs:  # attachment: publish time, int64 little-endian Unix ns (latency monitoring)
-        pubs["state"].put(state, attachment=time.time_ns().to_bytes(8, "little", signed=True))
+        # every optional field went through _vec/_num/_mat and q_dot through the supervisor; only q
+        # (the driver's) is checked here, and a non-finite one takes the full check (which refuses it)
+        finite_q = math.isfinite(sum(state.q))
+        pubs["state"].put(state.to_json(check=False) if finite_q else state,
+                          attachment=time.time_ns().to_bytes(8, "little", signed=True))
     # 10 Hz by the clock (not by tick count), so the rate holds when ticks overrun
     loop._last_10hz_slot = int(t * 10.0)
     a_hat = _vec(m.get("a_hat"), 88)

@@ -176,10 +176,14 @@ class _Message:
         d.update({f.name: _listify(getattr(self, f.name)) for f in fields(self)})  # type: ignore[arg-type]
         return d
 
-    def to_json(self) -> str:
-        """Compact JSON; raises ``ValueError`` on NaN/inf (never put non-finite numbers on the wire)."""
+    def to_json(self, check: bool = True) -> str:
+        """Compact JSON; raises ``ValueError`` on NaN/inf (never put non-finite numbers on the wire).
+
+        ``check=False`` skips the finiteness walk, for a producer that built the message from
+        values it already made finite (the loop's telemetry); orjson writes any NaN left as null.
+        """
         d = self.to_dict()
-        if not _all_finite(d):
+        if check and not _all_finite(d):
             raise ValueError(f"{self.SCHEMA}: non-finite number (NaN or inf) in a field")
         return orjson.dumps(d, option=orjson.OPT_SERIALIZE_NUMPY).decode()
 

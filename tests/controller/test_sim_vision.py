@@ -35,3 +35,41 @@ def test_rendered_frames_and_unet_tips_arrive():
         assert tip.visible and np.hypot(tip.u - u, tip.v - v) < 30.0  # full-resolution pixels
     finally:
         vision.close()
+
+
+@pytest.mark.slow
+def test_replay_source_stamps_frames_in_sim_time_and_runs_at_32_hz():
+    w = SimWorld(seed=1)
+    drv = SimDriver(w, 0.004, realtime=True)
+    vision = VisionProcess(drv, w.platform, w.a_true, tracker=True, source="replay", replay_frames=4)
+    src = vision.tracker()
+    try:
+        assert vision.wait_ready(120)
+        n0, t_start = vision.frames, time.monotonic()
+        stamps = []
+        while time.monotonic() - t_start < 2.0:
+            drv.read()  # the sim advances in real time
+            tip, frame_t = src.latest()
+            if frame_t is not None and (not stamps or frame_t != stamps[-1]):
+                stamps.append(frame_t)
+                assert abs(frame_t - drv.sim.t) < 0.1  # a recent frame, on the driver's clock
+            time.sleep(0.004)
+        rate = (vision.frames - n0) / (time.monotonic() - t_start)
+        assert 25.0 <= rate <= 34.0, rate
+        assert np.all(np.diff(stamps) > 0)
+        f = vision.latest()
+        assert f.jpeg[:2] == b"\xff\xd8" and (f.width, f.height) == (960, 540)  # the console's copy
+        m = evaluate_model(w.platform, drv.sim.q, w.a_true)
+        u, v = camera.project(m.pose(1), m.translation(0))
+        assert tip.visible and np.hypot(tip.u - u, tip.v - v) < 30.0
+    finally:
+        vision.close()
+
+
+def test_vision_process_rejects_bad_options():
+    w = SimWorld(seed=1)
+    drv = SimDriver(w, 0.004)
+    with pytest.raises(ValueError, match="source"):
+        VisionProcess(drv, w.platform, w.a_true, source="webcam")
+    with pytest.raises(ValueError, match="nice"):
+        VisionProcess(drv, w.platform, w.a_true, nice="low")

@@ -23,7 +23,7 @@ OVERRUN_FRACTION_MAX = 0.05  # of the window's ticks (idle 2-core machine, 60 s 
 
 @pytest.mark.timeout(240)
 def test_50_websockets_10_mjpeg_through_the_router():
-    r = run(seconds=SECONDS, ws_viewers=50, mjpeg_viewers=10, warmup_s=5.0, baseline_s=5.0)
+    r = run(seconds=SECONDS, ws_viewers=50, mjpeg_viewers=10, warmup_s=5.0, baseline_s=5.0, reference=False)
     print("\nload: " + json.dumps(r))
     assert r["ws_viewers_connected"] == 50 and r["mjpeg_viewers_connected"] == 10
     assert r["viewer_errors_at_close"] == 0
