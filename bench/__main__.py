@@ -20,6 +20,7 @@ BENCHES = {
     "console": "bench.console_bench",
     "deploy": "bench.deploy_bench",
     "load": "bench.load_bench",
+    "tracker": "bench.tracker_bench",
 }
 
 

@@ -76,7 +76,12 @@ def run(quick: bool = False) -> dict:
     from controller.tracker.render import Style, TextureBank, render_scene
 
     n_lite, n_r18 = (10, 2) if quick else (40, 5)
-    out: dict = {"amx_bf16": has_amx(), "input": [576, 576], "batch": 1, "nets": {}}
+    out: dict = {"amx_bf16": has_amx(), "input": [576, 576], "batch": 1,
+                 "settings": {"channels_last": True, "inference_mode": True, "bn_folded": True,
+                              "bf16_autocast": "rows *_bf16_* (AMX-BF16 present: %s); TipTracker default: %s"
+                                               % (has_amx(), "bf16" if has_amx() else "fp32"),
+                              "busy": "*_busy rows: a second Python thread runs numpy work (control-loop stand-in)"},
+                 "nets": {}}
     for threads in (2, 1):
         for bf16 in (False, True):
             for busy in (False, True):
@@ -105,6 +110,11 @@ def run(quick: bool = False) -> dict:
         out["preprocess_ms"] = round(_median_ms(lambda: trk.preprocess(frame), 20), 2)
         out["predict_end_to_end_ms_1thr"] = round(_median_ms(lambda: trk.predict(frame), 20), 2)
         out["predict_bf16"] = trk.bf16
+        out["predict_torchscript"] = trk.scripted is not None
+        out["threshold"] = trk.threshold
+        d = out["nets"]["lite_bf16_1thr_busy" if trk.bf16 else "lite_fp32_1thr_busy"]
+        out["default_model_fps_busy_1thr"] = d["fps"]
+        out["meets_32fps"] = d["fps"] >= 32
     except FileNotFoundError:
         pass
     return out

@@ -10,7 +10,8 @@ def _train(args: argparse.Namespace) -> int:
     from controller.tracker.train import train
 
     card = train(args.out, model_name=args.model, images=args.images, epochs=args.epochs, seed=args.seed,
-                 batch=args.batch, threads=args.threads, workers=args.workers,
+                 batch=args.batch, threads=args.threads, workers=args.workers, neg_fraction=args.neg_fraction,
+                 val_negatives=args.val_negatives, threshold=args.threshold,
                  bf16={"auto": None, "on": True, "off": False}[args.bf16])
     print(json.dumps(card["validation"], indent=2))
     print(f"wrote {args.out} ({card['wall_s']:.0f} s)")
@@ -18,7 +19,19 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    import os
+    import sys
+
     from controller.tracker.evaluate import evaluate
+    from controller.tracker.infer import DEFAULT_WEIGHTS
+
+    card_path = os.path.splitext(args.weights or DEFAULT_WEIGHTS)[0] + ".json"
+    if os.path.exists(card_path):
+        with open(card_path) as f:
+            train_seed = json.load(f).get("seed")
+        if train_seed == args.seed:
+            print(f"warning: --seed {args.seed} is the training data seed; these frames are not held out",
+                  file=sys.stderr)
 
     res, extra = evaluate(frames=args.frames, seed=args.seed, weights=args.weights, negatives=args.negatives,
                           threads=args.threads, bf16={"auto": None, "on": True, "off": False}[args.bf16])
@@ -35,11 +48,15 @@ def add_parser(subparsers) -> None:
     t = sub.add_parser("train", help="render synthetic data and train a tip-heatmap U-Net")
     t.add_argument("--out", default="controller/tracker/weights/lite.pt", help="weights file (.pt); card .json beside")
     t.add_argument("--model", choices=["lite", "resnet18"], default="lite")
-    t.add_argument("--images", type=int, default=2000, help="full-res frames to render (9:1 train/val)")
-    t.add_argument("--epochs", type=int, default=14)
+    t.add_argument("--images", type=int, default=4000, help="full-res frames to render (9:1 train/val)")
+    t.add_argument("--epochs", type=int, default=55)
+    t.add_argument("--neg-fraction", type=float, default=0.35, help="tip-absent share (mostly hard negatives)")
+    t.add_argument("--val-negatives", type=int, default=400, help="extra tip-absent validation frames")
+    t.add_argument("--threshold", type=float, default=None,
+                   help="confidence threshold (default: calibrated, <= 0.5%% false detections on validation)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--batch", type=int, default=16)
-    t.add_argument("--threads", type=int, default=1, help="torch threads (1 is faster on a shared 2-core box)")
+    t.add_argument("--threads", type=int, default=2, help="torch threads")
     t.add_argument("--workers", type=int, default=2, help="rendering processes")
     t.add_argument("--bf16", choices=["auto", "on", "off"], default="auto", help="bf16 autocast (auto: AMX only)")
     t.set_defaults(func=_train)

@@ -4,8 +4,10 @@ Poses (SI units): the tip sits near the world origin; the camera looks down obli
 (elevation 40–80° above the specimen plane, any azimuth, random roll about its axis) from
 0.395–0.415 m; the drill comes in from above, tilted 10–55° from vertical, and is kept at most
 55° out of the image plane so its projection is never end-on. The camera position is solved so
-that the tip lands on a chosen pixel: uniform over the image for positives, 20–1500 px outside
-it for negatives (the shaft may still cross the image) or with no drill at all.
+that the tip lands on a chosen pixel: uniform over the image for positives; for negatives 20–100 px
+outside an edge or corner with the shaft entering the image ("edge"), 80–2500 px outside with the
+shaft or chuck crossing it ("shaft"), 20–1500 px outside ("outside") or with no drill in view
+("far"); see :func:`kind_for` for the mix.
 
 Training images are produced by the *same* full-resolution renderer as the evaluation
 (1920×1080 → INTER_AREA resize to 576×576, exactly what :class:`~controller.tracker.infer.TipTracker`
@@ -17,9 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller import dq
+from controller import camera, dq
 from controller.camera import DEFAULT_INTRINSICS, Intrinsics
-from controller.tracker.render import Style, TextureBank, render_scene
+from controller.tracker.render import ABSENT, PARTIAL, TIP_BACK_M, VISIBLE, Style, TextureBank, render_scene
+
+STATUS_CODE = {VISIBLE: 0, PARTIAL: 1, ABSENT: 2}
+N_TEXTURES = 32  # specimen textures per data-set seed
 
 NET_SIZE = 576
 
@@ -52,12 +57,52 @@ def _frame_with_z(z: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
-def sample_poses(rng: np.random.Generator, kind: str = "visible", K: Intrinsics = DEFAULT_INTRINSICS):
-    """Draw ``(x_cam, x_tip)``; ``kind`` is "visible" (tip in the image), "outside" or "far".
+NEG_KINDS = ("edge", "shaft", "outside", "far")
+SHAFT_CHECK_M = 0.03  # "shaft in view" = the projected segment apex .. 30 mm up the bit crosses the image
 
-    "outside": tip 20–1500 px beyond an image edge (shaft may cross the image); "far": tip
-    ≥ 30 mm away (no drill in view).
+
+def _segment_hits_image(p0, p1, K: Intrinsics, margin: float = 0.0) -> bool:
+    """Whether the segment p0–p1 (centre-adjusted px) crosses the image rectangle (Liang–Barsky)."""
+    lo = np.array([-K.width / 2 + margin, -K.height / 2 + margin])
+    hi = -lo
+    p0, d = np.asarray(p0, float), np.asarray(p1, float) - np.asarray(p0, float)
+    t0, t1 = 0.0, 1.0
+    for k in range(2):
+        if abs(d[k]) < 1e-12:
+            if not lo[k] <= p0[k] <= hi[k]:
+                return False
+            continue
+        a, b = (lo[k] - p0[k]) / d[k], (hi[k] - p0[k]) / d[k]
+        t0, t1 = max(t0, min(a, b)), min(t1, max(a, b))
+    return t0 <= t1
+
+
+def sample_poses(rng: np.random.Generator, kind: str = "visible", K: Intrinsics = DEFAULT_INTRINSICS):
+    """Draw ``(x_cam, x_tip)`` for a frame of the given kind.
+
+    * "visible": tip uniform in the image (a tip within ~35 px of the border may come out "partial",
+      see :func:`~controller.tracker.render.tip_status`);
+    * "outside": tip 20–1500 px beyond an image edge (the shaft may or may not cross the image);
+    * "far": tip ≥ 3000 px away (no drill in view);
+    * "edge" (hard negative): apex 20–100 px outside an edge or a corner, the shaft entering the image;
+    * "shaft" (hard negative): apex 80–2500 px outside, the shaft (or at long range the chuck)
+      crossing the image.
     """
+    for _ in range(200):
+        out = _sample_poses_once(rng, kind, K)
+        if kind not in ("edge", "shaft"):
+            return out
+        x_cam, x_tip = out
+        tip = dq.translation(x_tip)[1:]
+        kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
+        p0 = camera.project(x_cam, tip, K)
+        p1 = camera.project(x_cam, tip - SHAFT_CHECK_M * kdir, K)
+        if p0 is not None and p1 is not None and _segment_hits_image(p0, p1, K, margin=8.0):
+            return out
+    return out
+
+
+def _sample_poses_once(rng: np.random.Generator, kind: str, K: Intrinsics):
     tip = rng.uniform(-2e-3, 2e-3, 3)
     el = np.deg2rad(rng.uniform(40, 80))
     az = rng.uniform(0, 2 * np.pi)
@@ -73,9 +118,18 @@ def sample_poses(rng: np.random.Generator, kind: str = "visible", K: Intrinsics 
         u = rng.uniform(-K.width / 2 + 2, K.width / 2 - 2)
         v = rng.uniform(-K.height / 2 + 2, K.height / 2 - 2)
     else:
-        off = rng.uniform(20, 1500) if kind == "outside" else rng.uniform(3000, 6000)
+        if kind == "outside":
+            off = rng.uniform(20, 1500)
+        elif kind == "edge":
+            off = rng.uniform(20.5, 100)
+        elif kind == "shaft":
+            off = float(np.exp(rng.uniform(np.log(80), np.log(2500))))
+        else:
+            off = rng.uniform(3000, 6000)
         side = rng.integers(4)
-        along = rng.uniform(-0.6, 0.6)
+        along = rng.uniform(-0.6, 0.6)  # × the full width/height: beyond the corners too
+        if kind in ("edge", "shaft") and rng.random() < 0.3:  # near a corner
+            along = float(np.sign(rng.uniform(-1, 1)) * rng.uniform(0.42, 0.58))
         u, v = [(K.width / 2 + off, along * K.height), (-K.width / 2 - off, along * K.height),
                 (along * K.width, K.height / 2 + off), (along * K.width, -K.height / 2 - off)][side]
     dist = rng.uniform(0.395, 0.415)
@@ -89,36 +143,53 @@ def sample_poses(rng: np.random.Generator, kind: str = "visible", K: Intrinsics 
 
 def sample_frame(rng: np.random.Generator, bank: TextureBank, kind: str = "visible",
                  surface_offset: tuple[float, float] = (2e-3, 25e-3), K: Intrinsics = DEFAULT_INTRINSICS,
-                 with_axis: bool = False):
-    """Render one random full-resolution frame; returns ``(frame_bgr, uv_or_None)``.
+                 with_axis: bool = False, with_status: bool = False):
+    """Render one random full-resolution frame; returns ``(frame_bgr, uv_or_None[, status][, axis])``.
 
-    ``with_axis=True`` adds a third item: the centre-adjusted projections [px] of the tip and of the
-    point 2 mm up the shaft, shape (2, 2), even when the tip is outside the image (NaN: no drill).
+    ``uv``: apex pixel when it is in the image. ``with_status=True`` adds the ground-truth status
+    ("visible" / "partial" / "absent", :func:`~controller.tracker.render.tip_status`).
+    ``with_axis=True`` adds the centre-adjusted projections [px] of the apex, of the point 0.2 mm
+    and of the point 2 mm up the bit, shape (3, 2), even when the apex is outside the image (NaN:
+    no drill drawn).
     """
     x_cam, x_tip = sample_poses(rng, kind, K)
     style = Style.random(rng, len(bank.textures))
     surface_z = float(dq.translation(x_tip)[3] - rng.uniform(*surface_offset))
     draw = kind != "far" or rng.random() < 0.5
-    frame, uv = render_scene(x_cam, x_tip, style, bank, surface_z=surface_z, K=K, rng=rng, draw_drill=draw)
-    if not with_axis:
-        return frame, uv
-    from controller import camera
+    frame, uv, status = render_scene(x_cam, x_tip, style, bank, surface_z=surface_z, K=K, rng=rng,
+                                     draw_drill=draw, return_status=True)
+    out = [frame, uv]
+    if with_status:
+        out.append(status)
+    if with_axis:
+        tip = dq.translation(x_tip)[1:]
+        kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
+        ps = [camera.project(x_cam, tip - d * kdir, K) for d in (0.0, TIP_BACK_M, 2e-3)]
+        axis = (np.array(ps, float) if (draw and all(p is not None for p in ps)) else np.full((3, 2), np.nan))
+        out.append(axis)
+    return tuple(out)
 
-    tip = dq.translation(x_tip)[1:]
-    kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
-    p0, p1 = camera.project(x_cam, tip, K), camera.project(x_cam, tip - 2e-3 * kdir, K)
-    axis = np.array([p0, p1], float) if (draw and p0 is not None and p1 is not None) else np.full((2, 2), np.nan)
-    return frame, uv, axis
+
+NEG_MIX = (("edge", 0.35), ("shaft", 0.30), ("outside", 0.15), ("far", 0.20))  # tip-absent frames
 
 
 def kind_for(i: int, neg_fraction: float) -> str:
-    """Deterministic positive/negative schedule: every 1/neg_fraction-th frame is a negative."""
-    if neg_fraction <= 0:
+    """Deterministic frame-kind schedule (a golden-ratio sequence over the index).
+
+    A fraction ``neg_fraction`` of the frames are tip-absent, mixed as :data:`NEG_MIX`: mostly hard
+    negatives (shaft in view, apex just outside an edge or corner; shaft / chuck crossing the image),
+    the rest tip 20–1500 px outside or no drill. ``neg_fraction=1`` gives negatives only.
+    """
+    r = (i * 0.6180339887498949) % 1.0
+    if r >= neg_fraction:
         return "visible"
-    period = max(int(round(1 / neg_fraction)), 2)
-    if i % period != period - 1:
-        return "visible"
-    return "outside" if (i // period) % 3 != 2 else "far"
+    r = r / neg_fraction
+    acc = 0.0
+    for kind, w in NEG_MIX:
+        acc += w
+        if r < acc:
+            return kind
+    return NEG_MIX[-1][0]
 
 
 def uv_to_net(uv, K: Intrinsics = DEFAULT_INTRINSICS, size: int = NET_SIZE) -> tuple[float, float]:
@@ -138,11 +209,13 @@ def to_net(frame: np.ndarray, uv, K: Intrinsics = DEFAULT_INTRINSICS, size: int 
     return img, (None if uv is None else uv_to_net(uv, K, size))
 
 
-def render_net_frames(seed: int, start: int, stop: int, neg_fraction: float = 0.2, n_textures: int = 8):
+def render_net_frames(seed: int, start: int, stop: int, neg_fraction: float = 0.35, n_textures: int = N_TEXTURES):
     """Frames ``start..stop-1`` of data set ``seed`` at 576×576.
 
-    Returns uint8 images (n, 576, 576, 3), visible-tip xy (n, 2) (NaN: none) and the projected
-    axis (n, 4): tip and a point 2 mm up the shaft, in network pixels, even off-image (NaN: no drill).
+    Returns uint8 images (n, 576, 576, 3); the apex xy (n, 2) when it is in the image (NaN: not);
+    the ground-truth status code (n,) (:data:`STATUS_CODE`: 0 visible, 1 partial, 2 absent); the
+    projected axis (n, 6): apex, the point 0.2 mm and the point 2 mm up the bit, in network pixels,
+    even off-image (NaN: no drill).
 
     Frame i uses ``default_rng([seed, i])`` and the texture bank of ``seed``, so any split of the
     index range over worker processes gives identical data.
@@ -151,22 +224,25 @@ def render_net_frames(seed: int, start: int, stop: int, neg_fraction: float = 0.
     n = stop - start
     imgs = np.empty((n, NET_SIZE, NET_SIZE, 3), np.uint8)
     xy = np.full((n, 2), np.nan, np.float32)
-    axis = np.full((n, 4), np.nan, np.float32)
+    status = np.full(n, STATUS_CODE[ABSENT], np.int8)
+    axis = np.full((n, 6), np.nan, np.float32)
     for k, i in enumerate(range(start, stop)):
-        frame, uv, ax = sample_frame(np.random.default_rng([seed, i]), bank, kind_for(i, neg_fraction),
-                                     with_axis=True)
+        frame, uv, st, ax = sample_frame(np.random.default_rng([seed, i]), bank, kind_for(i, neg_fraction),
+                                         with_status=True, with_axis=True)
         imgs[k], p = to_net(frame, uv)
+        status[k] = STATUS_CODE[st]
         if p is not None:
             xy[k] = p
         if not np.isnan(ax[0, 0]):
-            axis[k] = [*uv_to_net(ax[0]), *uv_to_net(ax[1])]
-    return imgs, xy, axis
+            axis[k] = [c for q in ax for c in uv_to_net(q)]
+    return imgs, xy, status, axis
 
 
-def build_set(n: int, seed: int, neg_fraction: float = 0.2, n_textures: int = 8, workers: int = 1, log=None):
-    """Render ``n`` frames of data set ``seed`` (see :func:`render_net_frames`), in ``workers`` processes."""
-    chunk = 250
-    jobs = [(seed, a, min(a + chunk, n), neg_fraction, n_textures) for a in range(0, n, chunk)]
+def build_set(n: int, seed: int, neg_fraction: float = 0.35, n_textures: int = N_TEXTURES, workers: int = 1,
+              log=None, start: int = 0):
+    """Render frames ``start..start+n-1`` of data set ``seed`` (:func:`render_net_frames`) in ``workers`` processes."""
+    chunk = 125
+    jobs = [(seed, a, min(a + chunk, start + n), neg_fraction, n_textures) for a in range(start, start + n, chunk)]
     if workers <= 1:
         parts = [render_net_frames(*j) for j in jobs]
     else:
@@ -176,9 +252,9 @@ def build_set(n: int, seed: int, neg_fraction: float = 0.2, n_textures: int = 8,
             parts = []
             for r in pool.imap(_render_job, jobs):
                 parts.append(r)
-                if log:
+                if log and len(parts) % 4 == 0:
                     log(f"rendered {sum(len(p[0]) for p in parts)}/{n}")
-    return tuple(np.concatenate([p[j] for p in parts]) for j in range(3))
+    return tuple(np.concatenate([p[j] for p in parts]) for j in range(4))
 
 
 def _render_job(args):

@@ -34,6 +34,10 @@ from controller import camera, dq
 from controller.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
 
 SURFACE_OFFSET_M = 0.015  # default specimen plane: this far below the tip [m]
+TIP_BACK_M = 0.2e-3  # "visible" needs the bit's whole last 0.2 mm in the image (apex and this far back)
+ABSENT_MARGIN_PX = 20.0  # "absent" needs the apex at least this far outside the image [full-res px]
+
+VISIBLE, PARTIAL, ABSENT = "visible", "partial", "absent"
 TEXEL_M = 20e-6  # texture sampling step on the specimen [m]
 
 
@@ -49,30 +53,59 @@ def _periodic_noise(rng: np.random.Generator, n: int, beta: float, lo: float, hi
     return (out - out.mean()) / (out.std() + 1e-8)
 
 
-def make_texture(rng: np.random.Generator, n: int = 1024) -> np.ndarray:
-    """One periodic n×n BGR uint8 specimen texture: skull-like bone or eggshell (chosen at random)."""
-    kind = rng.choice(["skull", "eggshell", "bone"])
-    base = _periodic_noise(rng, n, 1.2, 2, n // 3)
-    fine = _periodic_noise(rng, n, 0.6, n // 16, n // 2)
+TEXTURE_KINDS = ("skull", "eggshell", "bone", "cortical", "tissue", "dura")
+
+
+def make_texture(rng: np.random.Generator, n: int = 1024, kind: str | None = None) -> np.ndarray:
+    """One periodic n×n BGR uint8 specimen texture.
+
+    ``kind`` (default: drawn at random) is one of :data:`TEXTURE_KINDS`: skull-like bone with blood
+    vessels and pores, eggshell (pale, speckled), bone, cortical bone (bright, fine scratches),
+    tissue (pink-red, wet highlights) or dura (grey-brown membrane). Colours, contrast, grain and
+    pore density are drawn per texture, so a bank of ~32 gives a diverse background.
+    """
+    kind = str(rng.choice(TEXTURE_KINDS)) if kind is None else kind
+    base = _periodic_noise(rng, n, rng.uniform(0.9, 1.5), 2, n // 3)
+    fine = _periodic_noise(rng, n, rng.uniform(0.4, 0.9), n // 16, n // 2)
     if kind == "eggshell":
         c0 = np.array([190, 215, 235]) + rng.uniform(-25, 15, 3)
         c1 = np.array([120, 150, 185]) + rng.uniform(-25, 25, 3)
+    elif kind == "cortical":
+        c0 = np.array([205, 222, 238]) + rng.uniform(-25, 12, 3)
+        c1 = np.array([140, 165, 195]) + rng.uniform(-30, 25, 3)
+    elif kind == "tissue":
+        c0 = np.array([120, 135, 215]) + rng.uniform(-30, 30, 3)
+        c1 = np.array([55, 50, 140]) + rng.uniform(-25, 30, 3)
+    elif kind == "dura":
+        c0 = np.array([150, 165, 185]) + rng.uniform(-35, 30, 3)
+        c1 = np.array([85, 100, 125]) + rng.uniform(-30, 30, 3)
     else:
         c0 = np.array([175, 200, 225]) + rng.uniform(-30, 20, 3)
         c1 = np.array([95, 120, 170]) + rng.uniform(-30, 30, 3)
-    t = np.clip(0.5 + 0.22 * base + 0.08 * fine, 0, 1)[..., None]
+    t = np.clip(0.5 + rng.uniform(0.12, 0.3) * base + rng.uniform(0.04, 0.14) * fine, 0, 1)[..., None]
     img = c0 * (1 - t) + c1 * t
     spots = _periodic_noise(rng, n, 0.3, n // 10, n // 2)
-    thr = rng.uniform(2.0, 2.8)
+    thr = rng.uniform(1.8, 3.0)
     pores = np.clip((spots - thr) * 2.0, 0, 1)[..., None]
     img = img * (1 - 0.6 * pores) + np.array([40, 50, 90]) * 0.6 * pores
-    if kind != "eggshell":  # blood vessels: thin ridges of a smooth noise field
+    if kind in ("skull", "bone", "tissue", "dura"):  # blood vessels: thin ridges of a smooth noise field
         ridge = np.abs(_periodic_noise(rng, n, 1.6, 2, n // 8))
         vessel = np.clip(1 - ridge / rng.uniform(0.03, 0.08), 0, 1)[..., None] * rng.uniform(0.3, 0.8)
         img = img * (1 - vessel) + np.array([50, 45, 150]) * vessel
     else:
         speck = np.clip((-spots - thr) * 2.0, 0, 1)[..., None]
         img = img * (1 - 0.5 * speck) + np.array([60, 90, 130]) * 0.5 * speck
+    if kind in ("cortical", "bone") and rng.random() < 0.7:  # fine straight scratches (burr marks)
+        lines = np.zeros((n, n), np.float32)
+        for _ in range(int(rng.integers(20, 80))):
+            p = rng.uniform(0, n, 2)
+            d = rng.uniform(-1, 1, 2) * rng.uniform(40, 300)
+            cv2.line(lines, tuple(int(v) for v in p), tuple(int(v) for v in p + d), float(rng.uniform(0.3, 1)), 1,
+                     cv2.LINE_AA)
+        img = img * (1 - 0.25 * lines[..., None]) + 255.0 * 0.25 * lines[..., None] * (rng.random() < 0.5)
+    if kind == "tissue":  # wet specular glints
+        glint = np.clip((_periodic_noise(rng, n, 0.5, n // 20, n // 3) - 2.4) * 3, 0, 1)[..., None]
+        img = img * (1 - glint) + 250.0 * glint
     return np.clip(img, 0, 255).astype(np.uint8)
 
 
@@ -81,16 +114,18 @@ class TextureBank:
 
     _cache: dict[tuple[int, int, int], "TextureBank"] = {}
 
-    def __init__(self, seed: int, n_textures: int = 6, size: int = 1024,
+    def __init__(self, seed: int, n_textures: int = 32, size: int = 1024,
                  K: Intrinsics = DEFAULT_INTRINSICS) -> None:
         rng = np.random.default_rng(seed)
-        self.textures = [make_texture(rng, size) for _ in range(n_textures)]
+        k0 = int(rng.integers(len(TEXTURE_KINDS)))  # every kind is in a bank of ≥ 6
+        self.textures = [make_texture(rng, size, TEXTURE_KINDS[(k0 + i) % len(TEXTURE_KINDS)])
+                         for i in range(n_textures)]
         self.size = size
         noise = rng.normal(128.0, 12.0, (K.height + 64, K.width + 64, 3))
         self.noise = np.clip(noise, 0, 255).astype(np.uint8)
 
     @classmethod
-    def get(cls, seed: int, n_textures: int = 6, size: int = 1024) -> "TextureBank":
+    def get(cls, seed: int, n_textures: int = 32, size: int = 1024) -> "TextureBank":
         key = (seed, n_textures, size)
         if key not in cls._cache:
             cls._cache[key] = cls(seed, n_textures, size)
@@ -141,6 +176,40 @@ class Style:
             gradient=tuple(rng.uniform(-0.35, 0.35, 2)), vignette=float(rng.uniform(0.0, 0.6)),
             noise=float(rng.uniform(0.2, 1.0)), jpeg_quality=int(rng.integers(55, 96)),
         )
+
+
+def _outside_distance(uv, K: Intrinsics) -> float:
+    """Distance [px] of a centre-adjusted pixel from the image rectangle (0 inside; inf if None)."""
+    if uv is None:
+        return float("inf")
+    col, row = camera.to_image(*uv, K)
+    dx = max(-col, 0.0, col - (K.width - 1))
+    dy = max(-row, 0.0, row - (K.height - 1))
+    return float(np.hypot(dx, dy))
+
+
+def tip_status(x_cam, x_tip, K: Intrinsics = DEFAULT_INTRINSICS, *, back_m: float = TIP_BACK_M,
+               margin_px: float = ABSENT_MARGIN_PX) -> tuple[str, tuple[float, float] | None]:
+    """Ground-truth visibility of the drill tip: ``(status, uv_apex_or_None)``.
+
+    * ``"visible"``: the bit's whole last ``back_m`` (the apex and the point ``back_m`` back along
+      the bit axis, both via :func:`camera.project`) lies in the image;
+    * ``"absent"``: the apex is clearly outside: behind the camera, or more than ``margin_px``
+      from the image rectangle;
+    * ``"partial"``: anything in between (apex in the image but the tip cut by the border, or apex
+      just outside). Training ignores such frames/crops and the evaluation leaves them out.
+
+    ``uv`` is the apex pixel when the apex is in the image (visible or partial), else None.
+    """
+    tip = dq.translation(x_tip)[1:]
+    kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
+    uv = camera.project(x_cam, tip, K)
+    back = camera.project(x_cam, tip - back_m * kdir, K)
+    if camera.in_image(uv, K) and camera.in_image(back, K):
+        return VISIBLE, uv
+    if _outside_distance(uv, K) > margin_px:
+        return ABSENT, None
+    return PARTIAL, (uv if camera.in_image(uv, K) else None)
 
 
 def _surface_background(x_cam, style: Style, bank: TextureBank, surface_z: float, K: Intrinsics,
@@ -215,11 +284,13 @@ def _blur_rows(pre: np.ndarray, sig0: float, sig1: float) -> np.ndarray:
 
 def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: float | None = None,
                  K: Intrinsics = DEFAULT_INTRINSICS, rng: np.random.Generator | None = None,
-                 draw_drill: bool = True) -> tuple[np.ndarray, tuple[float, float] | None]:
+                 draw_drill: bool = True, return_status: bool = False):
     """Render one BGR uint8 frame (K.height × K.width) and the true tip pixel.
 
     Returns ``(frame, uv)`` with ``uv`` the centre-adjusted tip pixel from :func:`camera.project`,
     or None when the tip is behind the camera, outside the image, or ``draw_drill`` is False.
+    ``return_status=True`` returns ``(frame, uv, status)`` with status from :func:`tip_status`
+    ("visible" / "partial" / "absent"; "absent" when no drill is drawn).
     """
     rng = rng if rng is not None else np.random.default_rng()
     tip = dq.translation(x_tip)[1:]
@@ -283,6 +354,9 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
     frame = _camera_effects(frame, style, bank, K, rng)
     if not draw_drill or uv is None or not camera.in_image(uv, K):
         uv = None
+    if return_status:
+        status = tip_status(x_cam, x_tip, K)[0] if draw_drill else ABSENT
+        return frame, uv, status
     return frame, uv
 
 

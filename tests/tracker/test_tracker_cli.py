@@ -31,6 +31,10 @@ def test_eval_writes_exactly_the_report_keys(tmp_path):
 def test_train_end_to_end_small(tmp_path):
     from controller.tracker.train import train
 
-    card = train(str(tmp_path / "t.pt"), images=40, epochs=2, workers=1, log=lambda *_: None)
+    card = train(str(tmp_path / "t.pt"), images=40, epochs=2, workers=1, val_negatives=8, log=lambda *_: None)
     assert (tmp_path / "t.pt").exists() and (tmp_path / "t.json").exists()
-    assert card["steps"] == 4 and card["train_images"] == 36
+    assert card["steps"] == 4 and card["train_images"] == 36 and card["val_images"] == 12
+    assert 0.1 <= card["threshold"] <= 0.95 and card["validation"]["threshold"] == card["threshold"]
+    import torch
+
+    assert torch.load(tmp_path / "t.pt", weights_only=True)["threshold"] == card["threshold"]

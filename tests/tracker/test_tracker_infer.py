@@ -34,6 +34,12 @@ def test_model_card_next_to_weights():
     assert os.path.getsize(DEFAULT_WEIGHTS) < 5e6
 
 
+def test_tracker_uses_the_calibrated_threshold_of_the_model_card(tracker):
+    card = json.load(open(os.path.splitext(DEFAULT_WEIGHTS)[0] + ".json"))
+    assert tracker.threshold == card["threshold"]
+    assert card["validation"]["false_detection_rate"] <= 0.01
+
+
 def test_shipped_weights_relaxed_accuracy_on_50_frames(tracker):
     m, extra = evaluate(frames=40, negatives=10, seed=4242, tracker=tracker)
     assert set(m) == {"median_px", "p95_px", "detection_rate", "false_detection_rate", "ms_per_frame", "fps"}

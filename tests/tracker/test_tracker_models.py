@@ -55,3 +55,41 @@ def test_tiny_model_loss_falls():
         opt.step()
         losses.append(float(loss.detach()))
     assert losses[-1] < 0.6 * losses[0]
+
+
+def test_ignored_samples_do_not_contribute_to_the_loss():
+    torch.manual_seed(1)
+    logits = torch.randn(3, 1, 8, 8)
+    tg = torch.from_numpy(np.stack([heatmaps.gaussian_target(8, 8, (3.0, 4.0)), heatmaps.gaussian_target(8, 8, None),
+                                    heatmaps.gaussian_target(8, 8, (1.0, 1.0))]))
+    per = spatial_ce(logits, tg, reduce=False)
+    w = torch.tensor([1.0, 0.0, 1.0])
+    assert torch.allclose(spatial_ce(logits, tg, w), (per[0] + per[2]) / 2)
+    assert torch.allclose(spatial_ce(logits, tg), per.mean())
+
+
+def test_crop_status_and_partial_crops():
+    from controller.tracker.train import augment_crop, crop_status
+
+    M = np.array([[1.0, 0, -100], [0, 1.0, -100]])  # crop = image [100, 324)²
+    ax = lambda apex, back: np.array([*apex, *back, *back], np.float32)  # noqa: E731
+    assert crop_status(ax((200, 200), (210, 200)), M, 224) == 0  # visible
+    assert crop_status(ax((102, 200), (95, 200)), M, 224) == 1  # the tip's last 0.2 mm is cut by the crop
+    assert crop_status(ax((90, 200), (80, 200)), M, 224) == 2  # apex clearly outside the crop
+    assert crop_status(ax((200, 200), (200, 590)), M, 224) == 1  # back point beyond the image edge
+    assert crop_status(np.full(6, np.nan, np.float32), M, 224) == 2
+    rng = np.random.default_rng(0)
+    img = np.full((576, 576, 3), 100, np.uint8)
+    for _ in range(50):
+        c, p, st = augment_crop(img, np.array([300.0, 300.0]), rng, axis=ax((300, 300), (310, 300)), status=0)
+        assert c.shape == (224, 224, 3)
+        assert (p is not None) == (st == 0)
+
+
+def test_threshold_calibration():
+    from controller.tracker.train import calibrate_threshold
+
+    neg = np.linspace(0.0, 0.8, 400)  # 400 negatives: 2 may be above the threshold
+    t = calibrate_threshold(neg, 0.005)
+    assert (neg >= t).sum() <= 2 and (neg >= t - 1e-3).sum() >= 2
+    assert calibrate_threshold(np.full(100, 0.01), 0.005) == 0.1  # floor

@@ -87,3 +87,80 @@ def test_appearance_varies_with_seed():
     b = TextureBank(2, 1, 256).textures[0].astype(float)
     assert np.abs(a - b).mean() > 5
     assert a.std() > 3  # textured, not flat
+
+
+def _pose_with_apex_at(rng, u, v):
+    """A random pose, then the camera shifted so that the apex projects to (u, v) exactly (re-aims)."""
+    from controller.tracker.dataset import _frame_with_z, _quat_from_matrix
+
+    x_cam, x_tip = sample_poses(rng)
+    R = dq.rotation_matrix(dq.rotation(x_cam))
+    tip = dq.translation(x_tip)[1:]
+    K = camera.DEFAULT_INTRINSICS
+    ray = R @ np.array([u / K.fx, v / K.fy, -1.0])
+    c = tip - 0.405 * ray / np.linalg.norm(ray)
+    return dq.from_rt(dq.rotation(x_cam), c), x_tip
+
+
+def test_tip_status_definition_agrees_with_camera_projection():
+    from controller.tracker.render import ABSENT, ABSENT_MARGIN_PX, PARTIAL, TIP_BACK_M, VISIBLE, tip_status
+
+    rng = np.random.default_rng(11)
+    K = camera.DEFAULT_INTRINSICS
+    seen = set()
+    for i in range(300):
+        # apex anywhere from well inside to well outside the image
+        u = rng.uniform(-K.width / 2 - 60, K.width / 2 + 60)
+        v = rng.uniform(-K.height / 2 - 60, K.height / 2 + 60)
+        x_cam, x_tip = _pose_with_apex_at(rng, u, v)
+        st, uv = tip_status(x_cam, x_tip)
+        tip = dq.translation(x_tip)[1:]
+        kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
+        apex = camera.project(x_cam, tip)
+        back = camera.project(x_cam, tip - TIP_BACK_M * kdir)
+        assert np.allclose(apex, (u, v), atol=1e-6)
+        col, row = camera.to_image(*apex)
+        out = np.hypot(max(-col, 0, col - (K.width - 1)), max(-row, 0, row - (K.height - 1)))
+        if camera.in_image(apex) and camera.in_image(back):
+            assert st == VISIBLE and np.allclose(uv, apex)
+        elif out > ABSENT_MARGIN_PX:
+            assert st == ABSENT and uv is None
+        else:
+            assert st == PARTIAL
+        seen.add(st)
+        # render_scene agrees: uv is the apex when it is in the image, status identical
+        if i < 6:
+            frame, uv_r, st_r = render_scene(x_cam, x_tip, Style.random(rng, 2), TextureBank.get(123, 2, 512),
+                                             rng=rng, return_status=True)
+            assert st_r == st
+            assert (uv_r is None) == (not camera.in_image(apex))
+    assert seen == {VISIBLE, PARTIAL, ABSENT}
+
+
+def test_hard_negative_kinds_have_the_shaft_in_view_and_no_tip():
+    from controller.tracker.dataset import SHAFT_CHECK_M, _segment_hits_image, kind_for
+    from controller.tracker.render import ABSENT, tip_status
+
+    rng = np.random.default_rng(5)
+    for kind in ("edge", "shaft"):
+        for _ in range(30):
+            x_cam, x_tip = sample_poses(rng, kind)
+            assert tip_status(x_cam, x_tip)[0] == ABSENT
+            tip = dq.translation(x_tip)[1:]
+            kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
+            p0, p1 = camera.project(x_cam, tip), camera.project(x_cam, tip - SHAFT_CHECK_M * kdir)
+            assert _segment_hits_image(p0, p1, camera.DEFAULT_INTRINSICS)
+    kinds = [kind_for(i, 0.4) for i in range(2000)]
+    assert abs(kinds.count("visible") / 2000 - 0.6) < 0.02
+    assert all(k != "visible" for k in (kind_for(i, 1.0) for i in range(200)))
+    assert kinds.count("edge") > kinds.count("outside")  # hard negatives dominate
+
+
+def test_texture_bank_has_32_diverse_textures():
+    from controller.tracker.dataset import N_TEXTURES
+
+    assert N_TEXTURES >= 32
+    bank = TextureBank(3, 12, 128)
+    means = np.array([t.reshape(-1, 3).mean(0) for t in bank.textures])
+    assert len(bank.textures) == 12
+    assert np.ptp(means, axis=0).max() > 40  # colours differ across the bank
