@@ -32,104 +32,13 @@ import numpy as np
 
 from controller import camera, dq
 from controller.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
+from controller.tracker.textures import TEXEL_M, TEXTURE_KINDS, TextureBank, make_texture  # noqa: F401 (re-exported)
 
 SURFACE_OFFSET_M = 0.015  # default specimen plane: this far below the tip [m]
 TIP_BACK_M = 0.2e-3  # "visible" needs the bit's whole last 0.2 mm in the image (apex and this far back)
 ABSENT_MARGIN_PX = 20.0  # "absent" needs the apex at least this far outside the image [full-res px]
 
 VISIBLE, PARTIAL, ABSENT = "visible", "partial", "absent"
-TEXEL_M = 20e-6  # texture sampling step on the specimen [m]
-
-
-def _periodic_noise(rng: np.random.Generator, n: int, beta: float, lo: float, hi: float) -> np.ndarray:
-    """Periodic (tileable) n×n noise with a 1/f^beta spectrum in the band [lo, hi] cycles/texture; ~N(0,1)."""
-    w = rng.standard_normal((n, n)).astype(np.float32)
-    f = np.fft.rfft2(w)
-    fy = np.fft.fftfreq(n)[:, None] * n
-    fx = np.fft.rfftfreq(n)[None, :] * n
-    r = np.sqrt(fx * fx + fy * fy)
-    amp = np.where((r >= lo) & (r <= hi), 1.0 / np.maximum(r, 1.0) ** beta, 0.0)
-    out = np.fft.irfft2(f * amp, s=(n, n)).astype(np.float32)
-    return (out - out.mean()) / (out.std() + 1e-8)
-
-
-TEXTURE_KINDS = ("skull", "eggshell", "bone", "cortical", "tissue", "dura")
-
-
-def make_texture(rng: np.random.Generator, n: int = 1024, kind: str | None = None) -> np.ndarray:
-    """One periodic n×n BGR uint8 specimen texture.
-
-    ``kind`` (default: drawn at random) is one of :data:`TEXTURE_KINDS`: skull-like bone with blood
-    vessels and pores, eggshell (pale, speckled), bone, cortical bone (bright, fine scratches),
-    tissue (pink-red, wet highlights) or dura (grey-brown membrane). Colours, contrast, grain and
-    pore density are drawn per texture, so a bank of ~32 gives a diverse background.
-    """
-    kind = str(rng.choice(TEXTURE_KINDS)) if kind is None else kind
-    base = _periodic_noise(rng, n, rng.uniform(0.9, 1.5), 2, n // 3)
-    fine = _periodic_noise(rng, n, rng.uniform(0.4, 0.9), n // 16, n // 2)
-    if kind == "eggshell":
-        c0 = np.array([190, 215, 235]) + rng.uniform(-25, 15, 3)
-        c1 = np.array([120, 150, 185]) + rng.uniform(-25, 25, 3)
-    elif kind == "cortical":
-        c0 = np.array([205, 222, 238]) + rng.uniform(-25, 12, 3)
-        c1 = np.array([140, 165, 195]) + rng.uniform(-30, 25, 3)
-    elif kind == "tissue":
-        c0 = np.array([120, 135, 215]) + rng.uniform(-30, 30, 3)
-        c1 = np.array([55, 50, 140]) + rng.uniform(-25, 30, 3)
-    elif kind == "dura":
-        c0 = np.array([150, 165, 185]) + rng.uniform(-35, 30, 3)
-        c1 = np.array([85, 100, 125]) + rng.uniform(-30, 30, 3)
-    else:
-        c0 = np.array([175, 200, 225]) + rng.uniform(-30, 20, 3)
-        c1 = np.array([95, 120, 170]) + rng.uniform(-30, 30, 3)
-    t = np.clip(0.5 + rng.uniform(0.12, 0.3) * base + rng.uniform(0.04, 0.14) * fine, 0, 1)[..., None]
-    img = c0 * (1 - t) + c1 * t
-    spots = _periodic_noise(rng, n, 0.3, n // 10, n // 2)
-    thr = rng.uniform(1.8, 3.0)
-    pores = np.clip((spots - thr) * 2.0, 0, 1)[..., None]
-    img = img * (1 - 0.6 * pores) + np.array([40, 50, 90]) * 0.6 * pores
-    if kind in ("skull", "bone", "tissue", "dura"):  # blood vessels: thin ridges of a smooth noise field
-        ridge = np.abs(_periodic_noise(rng, n, 1.6, 2, n // 8))
-        vessel = np.clip(1 - ridge / rng.uniform(0.03, 0.08), 0, 1)[..., None] * rng.uniform(0.3, 0.8)
-        img = img * (1 - vessel) + np.array([50, 45, 150]) * vessel
-    else:
-        speck = np.clip((-spots - thr) * 2.0, 0, 1)[..., None]
-        img = img * (1 - 0.5 * speck) + np.array([60, 90, 130]) * 0.5 * speck
-    if kind in ("cortical", "bone") and rng.random() < 0.7:  # fine straight scratches (burr marks)
-        lines = np.zeros((n, n), np.float32)
-        for _ in range(int(rng.integers(20, 80))):
-            p = rng.uniform(0, n, 2)
-            d = rng.uniform(-1, 1, 2) * rng.uniform(40, 300)
-            cv2.line(lines, tuple(int(v) for v in p), tuple(int(v) for v in p + d), float(rng.uniform(0.3, 1)), 1,
-                     cv2.LINE_AA)
-        img = img * (1 - 0.25 * lines[..., None]) + 255.0 * 0.25 * lines[..., None] * (rng.random() < 0.5)
-    if kind == "tissue":  # wet specular glints
-        glint = np.clip((_periodic_noise(rng, n, 0.5, n // 20, n // 3) - 2.4) * 3, 0, 1)[..., None]
-        img = img * (1 - glint) + 250.0 * glint
-    return np.clip(img, 0, 255).astype(np.uint8)
-
-
-class TextureBank:
-    """Pre-generated periodic specimen textures and a sensor-noise bank (built once per seed)."""
-
-    _cache: dict[tuple[int, int, int], "TextureBank"] = {}
-
-    def __init__(self, seed: int, n_textures: int = 32, size: int = 1024,
-                 K: Intrinsics = DEFAULT_INTRINSICS) -> None:
-        rng = np.random.default_rng(seed)
-        k0 = int(rng.integers(len(TEXTURE_KINDS)))  # every kind is in a bank of ≥ 6
-        self.textures = [make_texture(rng, size, TEXTURE_KINDS[(k0 + i) % len(TEXTURE_KINDS)])
-                         for i in range(n_textures)]
-        self.size = size
-        noise = rng.normal(128.0, 12.0, (K.height + 64, K.width + 64, 3))
-        self.noise = np.clip(noise, 0, 255).astype(np.uint8)
-
-    @classmethod
-    def get(cls, seed: int, n_textures: int = 32, size: int = 1024) -> "TextureBank":
-        key = (seed, n_textures, size)
-        if key not in cls._cache:
-            cls._cache[key] = cls(seed, n_textures, size)
-        return cls._cache[key]
 
 
 @dataclass

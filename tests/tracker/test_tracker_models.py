@@ -69,7 +69,7 @@ def test_ignored_samples_do_not_contribute_to_the_loss():
 
 
 def test_crop_status_and_partial_crops():
-    from controller.tracker.train import augment_crop, crop_status
+    from controller.tracker.crops import augment_crop, crop_status
 
     M = np.array([[1.0, 0, -100], [0, 1.0, -100]])  # crop = image [100, 324)²
     ax = lambda apex, back: np.array([*apex, *back, *back], np.float32)  # noqa: E731
