@@ -1,5 +1,7 @@
 """Tracker benchmark: U-Net latency at 576×576 batch 1 (lite and ResNet-18 U-Net), with and without a
-busy numpy thread in the same process, plus renderer and pre-processing costs.
+busy numpy thread in the same process, plus renderer and pre-processing costs, and the deployed
+``TipTracker.predict`` (full-resolution frame in, pixel out) while the real 250 Hz control loop
+runs in a thread of the same process.
 
 ``run() -> dict`` (JSON-able). Times are medians in ms; fps = 1000 / ms. Models run as deployed by
 :class:`~controller.tracker.infer.TipTracker`: BN folded, channels_last, ``torch.inference_mode``.
@@ -68,6 +70,31 @@ def _net_ms(name: str, threads: int, bf16: bool, n: int, busy: bool = False) -> 
     return _median_ms(step, n)
 
 
+def _with_control_loop(trk, frame, seconds: float) -> dict:
+    """``trk.predict(frame)`` back to back for ``seconds`` [s] while :class:`~controller.loop.ControlLoop`
+    (real SimCore, adaptive, oracle measurements at 32 Hz, no bus, no recording) runs at 250 Hz in a
+    thread of this process; frames/s of the tracker and the loop's ticks and overruns."""
+    from controller.loop import ControlLoop
+    from controller.system import OracleTrackerSource, SimCore, SimDriver, SimWorld
+
+    w = SimWorld(0, "typical")
+    core, driver = SimCore(w, mode="adaptive"), SimDriver(w, 1 / 250)
+    loop = ControlLoop(core, driver, tracker=OracleTrackerSource(driver), record=None)
+    core.warm_up()
+    stats: dict = {}
+    th = threading.Thread(target=lambda: stats.update(loop.run(seconds + 1.0)), name="control-loop", daemon=True)
+    th.start()
+    time.sleep(0.5)  # the loop is at its rate
+    n, t0 = 0, time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        trk.predict(frame)
+        n += 1
+    dt = time.perf_counter() - t0
+    th.join()
+    return {"seconds": round(dt, 2), "frames": n, "fps": round(n / dt, 1), "loop_ticks": stats.get("ticks"),
+            "loop_overruns": stats.get("overruns"), "adaptation_updates": core.ctrl.updates}
+
+
 def run(quick: bool = False) -> dict:
     import numpy as np
 
@@ -114,7 +141,9 @@ def run(quick: bool = False) -> dict:
         out["threshold"] = trk.threshold
         d = out["nets"]["lite_bf16_1thr_busy" if trk.bf16 else "lite_fp32_1thr_busy"]
         out["default_model_fps_busy_1thr"] = d["fps"]
-        out["meets_32fps"] = d["fps"] >= 32
+        loop = _with_control_loop(trk, frame, 5.0 if quick else 20.0)
+        out["predict_with_control_loop"] = loop
+        out["meets_32fps"] = loop["fps"] >= 32
     except FileNotFoundError:
         pass
     return out
