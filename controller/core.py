@@ -18,12 +18,12 @@ import numpy as np
 
 from controller.hardware.integrator import IntegratorDriver
 from controller.hardware.interface import RobotDriver, TipResultLike
+from controller.metrics import THETA_SAFE_DEG
 
 log = logging.getLogger(__name__)
 
 N_JOINTS = 16
 N_PARAMS = 88
-THETA_SAFE_DEG = 0.55
 
 #: Keys the loop reads from ``CoreOutput.metrics`` (all optional; missing -> None on the bus).
 METRIC_KEYS = (

@@ -10,17 +10,19 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from controller import camera
 
-__all__ = ["RunMetrics", "ANGLE_TOL_RAD", "DIST_TOL_M"]
+__all__ = ["ANGLE_TOL_RAD", "DIST_TOL_M", "THETA_SAFE_DEG", "RowMetrics", "RunMetrics"]
 
 # A VFI holds its boundary to solver precision (the cone row is active whenever R2 is dragged by
 # the tip); "kept" allows that numerical slack: 1e-6 rad (0.00006°) and 1 µm.
 ANGLE_TOL_RAD = 1e-6
 DIST_TOL_M = 1e-6
+THETA_SAFE_DEG = 0.55  # the paper's θ_safe [deg] (camera.THETA_SAFE_RAD in rad)
 
 
 class RunMetrics:
@@ -91,3 +93,48 @@ class RunMetrics:
             "qp_failures": int(self.qp_failures),
             "cycle_ms": {"median": float(np.median(cyc)), "p99": float(np.percentile(cyc, 99))},
         }
+
+
+@dataclass
+class RowMetrics:
+    """The same metrics from recorded ``/fov_metrics`` rows (the controller process and ``fovcam runs``):
+    the in-FoV flag, angles [deg] and counters the loop publishes, where :class:`RunMetrics` has the models."""
+
+    ticks: int = 0
+    in_fov: int = 0
+    in_fov_known: int = 0
+    est_kept: int = 0
+    est_known: int = 0
+    max_angle_true_deg: float = -np.inf
+    collisions: int = 0
+    qp_failures: int = 0
+    overruns: int = 0
+    t_first: float | None = None
+    t_last: float | None = None
+
+    def update(self, row: dict) -> None:
+        self.ticks += 1
+        self.t_first = row["t"] if self.t_first is None else self.t_first
+        self.t_last = row["t"]
+        if row.get("in_fov") is not None:
+            self.in_fov_known += 1
+            self.in_fov += bool(row["in_fov"])
+        if row.get("angle_to_axis_deg") is not None:
+            self.est_known += 1
+            self.est_kept += row["angle_to_axis_deg"] <= THETA_SAFE_DEG
+        a = row.get("angle_to_axis_true_deg")
+        if a is not None:
+            self.max_angle_true_deg = max(self.max_angle_true_deg, a)
+        self.collisions += bool(row.get("collision"))
+        self.qp_failures = max(self.qp_failures, int(row.get("qp_failures") or 0))
+        self.overruns = max(self.overruns, int(row.get("overruns") or 0))
+
+    def result(self) -> dict:
+        ratio = lambda a, b: (a / b) if b else None
+        return {"ticks": self.ticks,
+                "duration_s": (self.t_last - self.t_first) if self.ticks else 0.0,
+                "duration_ratio": ratio(self.in_fov, self.in_fov_known),
+                "max_deviation_deg": (self.max_angle_true_deg - THETA_SAFE_DEG)
+                if np.isfinite(self.max_angle_true_deg) else None,
+                "estimated_fov_kept": ratio(self.est_kept, self.est_known),
+                "qp_failures": self.qp_failures, "overruns": self.overruns, "collisions": self.collisions}

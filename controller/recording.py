@@ -38,10 +38,11 @@ from pathlib import Path
 import numpy as np
 import orjson
 
+from controller.metrics import RowMetrics
+
 log = logging.getLogger(__name__)
 
 RUNS_ENV = "FOVCAM_RUNS_DIR"
-THETA_SAFE_DEG = 0.55
 
 _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
 _V3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
@@ -97,50 +98,6 @@ def pose_in_frame(t: float, x: np.ndarray, frame_id: str = "world") -> dict:
         "orientation": {"x": float(r[1]), "y": float(r[2]), "z": float(r[3]), "w": float(r[0])}}}
 
 
-@dataclass
-class RunMetrics:
-    """Accumulates the run metrics (ARCHITECTURE.md "Metrics") from ``/fov_metrics`` rows."""
-
-    ticks: int = 0
-    in_fov: int = 0
-    in_fov_known: int = 0
-    est_kept: int = 0
-    est_known: int = 0
-    max_angle_true_deg: float = -np.inf
-    collisions: int = 0
-    qp_failures: int = 0
-    overruns: int = 0
-    t_first: float | None = None
-    t_last: float | None = None
-
-    def update(self, row: dict) -> None:
-        self.ticks += 1
-        self.t_first = row["t"] if self.t_first is None else self.t_first
-        self.t_last = row["t"]
-        if row.get("in_fov") is not None:
-            self.in_fov_known += 1
-            self.in_fov += bool(row["in_fov"])
-        if row.get("angle_to_axis_deg") is not None:
-            self.est_known += 1
-            self.est_kept += row["angle_to_axis_deg"] <= THETA_SAFE_DEG
-        a = row.get("angle_to_axis_true_deg")
-        if a is not None:
-            self.max_angle_true_deg = max(self.max_angle_true_deg, a)
-        self.collisions += bool(row.get("collision"))
-        self.qp_failures = max(self.qp_failures, int(row.get("qp_failures") or 0))
-        self.overruns = max(self.overruns, int(row.get("overruns") or 0))
-
-    def result(self) -> dict:
-        ratio = lambda a, b: (a / b) if b else None
-        return {"ticks": self.ticks,
-                "duration_s": (self.t_last - self.t_first) if self.ticks else 0.0,
-                "duration_ratio": ratio(self.in_fov, self.in_fov_known),
-                "max_deviation_deg": (self.max_angle_true_deg - THETA_SAFE_DEG)
-                if np.isfinite(self.max_angle_true_deg) else None,
-                "estimated_fov_kept": ratio(self.est_kept, self.est_known),
-                "qp_failures": self.qp_failures, "overruns": self.overruns, "collisions": self.collisions}
-
-
 class Recorder:
     """Write one run to ``<directory>/<run_id>.mcap`` from any thread (non-blocking ``write``)."""
 
@@ -168,7 +125,7 @@ class Recorder:
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self.counts: dict[str, int] = {t: 0 for t in TOPICS}
         self.dropped = 0
-        self.metrics = RunMetrics()
+        self.metrics = RowMetrics()
         self._closed = False
         self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"recorder-{self.run_id}", daemon=True)
@@ -267,7 +224,7 @@ class RunFile:
         """Stored metrics if the run finished, else recomputed from ``/fov_metrics``."""
         if "metrics" in self.metadata:
             return {k: json.loads(v) for k, v in self.metadata["metrics"].items()}
-        m = RunMetrics()
+        m = RowMetrics()
         for topic, _, msg in self.messages:
             if topic == "/fov_metrics":
                 m.update(msg)
