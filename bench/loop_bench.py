@@ -21,8 +21,8 @@ It reports
 - tracker frames per second and adaptation updates;
 - ``state`` publish → subscriber latency [ms] median / p99, measured in a *separate process*
   from the state's publish-time attachment (Unix ns; same host, same clock);
-- ``reference_null_loop``: :func:`null_loop`, the same schedule around a tick that only spins for
-  the measured median tick time: the overruns the machine itself causes.
+- ``reference_null_loop``: :func:`null_loop`, the same schedule around a tick of fixed CPU work
+  that takes the measured median tick time on the idle machine: the overruns the machine itself causes.
 
 ``python bench/loop_bench.py [SECONDS]`` prints the result as JSON (``python -m bench loop``: 60 s).
 """
@@ -88,12 +88,55 @@ def _vision_process(driver, w, n_frames: int = 32):
     return vision.tracker(), vision
 
 
+def _work_units(n: int) -> float:
+    """``n`` units of fixed CPU work (a chain of float operations; ~25 ns each on this machine)."""
+    x = 0.5
+    for _ in range(n):
+        x = x * 0.999 + 0.0005
+    return x
+
+
 def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
     """The platform's floor: the same scheduling as :meth:`ControlLoop.run` (real-time priority, sleep
-    then spin to the deadline) around a tick that only spins for ``work_s`` [s], no GC, no threads.
-    Its overruns come from the machine (on a VM: the hypervisor descheduling the vCPU), not from fovcam.
+    then spin to the deadline) around a tick of *fixed CPU work* that takes ``work_s`` [s] on the
+    idle machine (calibrated first), no GC, no other threads. Its overruns come from the machine (on a
+    VM: the hypervisor descheduling or slowing the vCPU), not from fovcam; ``tick_ms_p99`` shows how
+    much the same work varies.
     """
     import gc
+
+    chunk = 200  # units between clock reads (~5 µs): stalls longer than 0.5 ms are seen
+
+    def chunks(n: int) -> float:  # the tick's body; returns the longest gap between clock reads [s]
+        last, worst = time.perf_counter(), 0.0
+        for _ in range(0, n, chunk):
+            _work_units(chunk)
+            now = time.perf_counter()
+            worst, last = max(worst, now - last), now
+        return worst
+
+    def schedule(duration: float, n_units: int):
+        late, dur, overruns, stalls = [], [], 0, []
+        t0 = next_t = time.perf_counter()
+        while time.perf_counter() - t0 < duration:
+            delay = next_t - time.perf_counter()
+            if delay > spin:
+                time.sleep(delay - spin)
+            while time.perf_counter() < next_t:
+                pass
+            begin = time.perf_counter()
+            late.append(begin - next_t)
+            worst = chunks(n_units)
+            if worst > 0.0005:
+                stalls.append(worst)  # 200 units took > 0.5 ms: the thread did not run for a while
+            next_t += period
+            end = time.perf_counter()
+            dur.append(end - begin)
+            if end > next_t:
+                missed = int((end - next_t) // period) + 1
+                overruns += missed
+                next_t += missed * period
+        return late, dur, overruns, stalls
 
     prio = int(os.environ.get("FOVCAM_RT_PRIORITY", "50"))
     rt = False
@@ -106,38 +149,23 @@ def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
     enabled = gc.isenabled()
     gc.disable()
     period, spin = 1.0 / rate_hz, 0.0002 if rt else 0.0005
-    late, ticks, overruns, stalls = [], 0, 0, []
     try:
-        t0 = next_t = time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            delay = next_t - time.perf_counter()
-            if delay > spin:
-                time.sleep(delay - spin)
-            while time.perf_counter() < next_t:
-                pass
-            begin = last = time.perf_counter()
-            late.append(begin - next_t)
-            while last - begin < work_s:
-                now = time.perf_counter()
-                if now - last > 0.0005:
-                    stalls.append(now - last)  # the thread did not run for this long mid-tick
-                last = now
-            ticks += 1
-            next_t += period
-            end = time.perf_counter()
-            if end > next_t:
-                missed = int((end - next_t) // period) + 1
-                overruns += missed
-                next_t += missed * period
+        n_units = 20_000
+        for _ in range(3):  # calibrate on the schedule itself (a tick after a sleep runs slower than a hot loop)
+            n_units = max(chunk, int(n_units * work_s / float(np.median(schedule(0.4, n_units)[1]))))
+        late, dur, overruns, stalls = schedule(seconds, n_units)
     finally:
         if enabled:
             gc.enable()
         if rt:
             os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    late_ms = np.asarray(late) * 1e3
-    return {"seconds": seconds, "work_ms": work_s * 1e3, "realtime": rt, "ticks": ticks, "overruns": overruns,
-            "lateness_ms_p99": _pct(late_ms, 99), "lateness_ms_max": float(late_ms.max()),
-            "stalls_over_0.5ms": len(stalls), "stall_ms_max": float(max(stalls) * 1e3) if stalls else 0.0}
+    ticks = len(dur)
+    late_ms, dur_ms = np.asarray(late) * 1e3, np.asarray(dur) * 1e3
+    return {"seconds": seconds, "work_ms": work_s * 1e3, "work_units": n_units, "realtime": rt, "ticks": ticks,
+            "overruns": overruns, "tick_ms_p50": _pct(dur_ms, 50), "tick_ms_p99": _pct(dur_ms, 99),
+            "tick_ms_max": float(dur_ms.max()), "lateness_ms_p99": _pct(late_ms, 99),
+            "lateness_ms_max": float(late_ms.max()), "stalls_over_0.5ms": len(stalls),
+            "stall_ms_max": float(max(stalls) * 1e3) if stalls else 0.0}
 
 
 def _tracker_thread(driver, w, n_frames: int = 32):

@@ -107,6 +107,21 @@ def _enforce_exactly(a_dot, N_a, lyap):
     return a_dot
 
 
+@dataclass(frozen=True)
+class PreparedUpdate:
+    """An adaptation update between :meth:`AdaptiveController.prepare` and ``complete``: the frame's
+    joint positions ``q``, the â it was built on, ``N_a`` (4, 88), the QP's ``H`` (88, 88) and ``g``
+    (88,), the model at the frame, and the measurement error [rad]."""
+
+    q: np.ndarray
+    a_hat: np.ndarray
+    N_a: np.ndarray
+    H: np.ndarray
+    g: np.ndarray
+    model_f: object
+    error_rad: float
+
+
 class AdaptiveController(KinematicController):
     """Task QP every tick on the current â; adaptation QP on each new, valid measurement."""
 
@@ -158,13 +173,23 @@ class AdaptiveController(KinematicController):
 
     def adapt(self, t: float, q: np.ndarray, m: Measurement) -> bool:
         """One adaptation update from measurement ``m``; returns whether â changed."""
+        p = self.prepare(t, m)
+        return p is not None and self.complete(t, q, p)
+
+    def prepare(self, t: float, m: Measurement) -> "PreparedUpdate | None":
+        """First half of an update: gate ``m`` and build its measurement terms at the frame's q.
+
+        Returns None when ``m`` is rejected (counted). :meth:`complete` finishes it, in the same tick
+        (:meth:`adapt`) or in the next one: the real-time loop splits an update over two ticks so
+        that no tick carries the whole ~1 ms.
+        """
         G = self.gains
         if t - m.frame_t > G.max_age_s:
             self.rejected["stale"] += 1
-            return False
+            return None
         if m.confidence < G.min_confidence:
             self.rejected["low_confidence"] += 1
-            return False
+            return None
         model_f = evaluate_model(self.platform, m.q, self.a_hat, parameters=True)
         y = camera.pixel_to_line(m.u, m.v, self.K)
         y_hat, _ = estimated_line(model_f)
@@ -173,22 +198,33 @@ class AdaptiveController(KinematicController):
         self.last_error_rad = 2 * np.arcsin(min(err / 2, 1.0))
         if err > G.max_error_rad:
             self.rejected["outlier"] += 1
-            return False
+            return None
         J_y = measurement_jacobian(model_f)
-        N_a = complementary_jacobian(model_f)
-        model_now = model_f if np.array_equal(m.q, q) else evaluate_model(self.platform, q, self.a_hat, True)
+        H = 2 * (J_y.T @ J_y) + self._H_damping
+        g = 2 * G.eta_a * J_y.T @ y_err
+        return PreparedUpdate(m.q, self.a_hat, complementary_jacobian(model_f), H, g,
+                              model_f, self.last_error_rad)
+
+    def complete(self, t: float, q: np.ndarray, p: "PreparedUpdate") -> bool:
+        """Second half: the Lyapunov row and parameter-space VFIs at the current ``q``, the QP, â ← â + T ȧ.
+
+        A prepared update whose â has changed since (another update, a reset) is dropped.
+        """
+        G = self.gains
+        if p.a_hat is not self.a_hat:
+            return False
+        model_now = p.model_f if np.array_equal(p.q, q) else evaluate_model(self.platform, q, self.a_hat, True)
         lyap = lyapunov_row(model_now, self.scenario.target(t, model_now), self.task.gains)
         rows = [c.rows(model_now, parameters=True) for c in self.param_constraints]
         A_b = -np.vstack([r.J_a for r in rows])
         b_b = G.vfi_fraction * np.concatenate([r.eta * np.maximum(r.h, 0.0) for r in rows])
         C = np.vstack([lyap[None], A_b])
         u = np.concatenate([[0.0], b_b])
-        H = 2 * (J_y.T @ J_y) + self._H_damping
-        g = 2 * G.eta_a * J_y.T @ y_err
+        N_a = p.N_a
         T = G.period_s
         lb = (self.a_min - self.a_hat) / T
         ub = (self.a_max - self.a_hat) / T
-        res = self.qp.solve(H, g, A=N_a, b=np.zeros(4), C=C, u=u, lb=np.minimum(lb, 0), ub=np.maximum(ub, 0))
+        res = self.qp.solve(p.H, p.g, A=N_a, b=np.zeros(4), C=C, u=u, lb=np.minimum(lb, 0), ub=np.maximum(ub, 0))
         if res.status != "solved":
             self.rejected["qp_failed"] += 1
             return False
@@ -199,7 +235,7 @@ class AdaptiveController(KinematicController):
         self.updates += 1
         s = self.series
         s["adapt_t"].append(t)
-        s["measurement_error_deg"].append(np.rad2deg(self.last_error_rad))
+        s["measurement_error_deg"].append(np.rad2deg(p.error_rad))
         if self._a_true_for_series is not None:
             s["param_err"].append(parameter_error_by_kind(self.a_hat, self._a_true_for_series))
         return True

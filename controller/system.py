@@ -145,7 +145,12 @@ class OracleTrackerSource:
 
 
 class SimCore:
-    """Task QP every tick, adaptation on each gated measurement (mode "adaptive")."""
+    """Task QP every tick, adaptation on each gated measurement (mode "adaptive").
+
+    An adaptation update is spread over two ticks (:meth:`AdaptiveController.prepare` in the tick
+    after the frame's result arrives, ``complete`` in the next), so that no 4 ms tick carries the
+    whole update; the headless experiment runs both halves in one tick.
+    """
 
     n = 16
 
@@ -165,6 +170,8 @@ class SimCore:
         self._frames: dict[str, np.ndarray] = {}
         self._hold: np.ndarray | None = None
         self._last_t = None
+        self._queued: Measurement | None = None  # newest new measurement, not yet prepared
+        self._prepared = None  # a PreparedUpdate to complete in the next tick
 
     def warm_up(self) -> None:
         """Run every compute path once on a throwaway controller (numba kernels loaded, both QPs
@@ -204,8 +211,17 @@ class SimCore:
         updated = False
         if (self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible
                 and frame_t > ctrl.last_frame_t):  # checked here too: the q lookup only for new frames
-            m = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t, self._q_at(frame_t))
-            updated = ctrl.offer(t, q, m)
+            ctrl.last_frame_t = frame_t
+            self._queued = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t,
+                                       self._q_at(frame_t))
+        # one half of an adaptation update per tick (~0.5 ms each, not ~1 ms in one tick): finish the
+        # prepared one, else prepare the newest queued measurement; the task QP below uses â as it is
+        if self._prepared is not None:
+            updated = self.mode == "adaptive" and ctrl.complete(t, q, self._prepared)
+            self._prepared = None
+        elif self._queued is not None:
+            self._prepared = ctrl.prepare(t, self._queued) if self.mode == "adaptive" else None
+            self._queued = None
         model = evaluate_model(self.w.platform, q, ctrl.a_hat)
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
         if tip_target is not None:
