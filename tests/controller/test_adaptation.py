@@ -88,6 +88,24 @@ def test_zero_residual_gives_no_parameter_change():
     assert np.abs(ctrl.a_hat - P.a_nominal).max() < 1e-9
 
 
+def test_update_split_over_two_ticks_equals_one_update():
+    """prepare (tick k) + complete (tick k+1, later q) is the same update as adapt at that q, and a
+    prepared update whose estimate changed in between (a reset) is dropped."""
+    one, q, a_true = _controller(2)
+    two, _, _ = _controller(2)
+    u, v = _true_pixel(q, a_true)
+    q_later = q + 1e-4  # the robot moved between the frame and the completing tick
+    m = Measurement(u, v, 1.0, 0.0, q)
+    p = two.prepare(0.004, m)
+    assert p is not None and two.complete(0.004, q_later, p)
+    assert one.adapt(0.004, q_later, m)
+    assert np.allclose(two.a_hat, one.a_hat, atol=1e-12)
+    assert two.lyapunov_max <= 1e-12 and two.equality_max < 1e-9
+    stale = two.prepare(0.008, Measurement(u, v, 1.0, 0.004, q))
+    two.reset_estimate()
+    assert not two.complete(0.012, q_later, stale) and np.array_equal(two.a_hat, P.a_nominal)
+
+
 def test_gating_counts_and_never_updates():
     ctrl, q, a_true = _controller(1, max_age_s=0.1)
     u, v = _true_pixel(q, a_true)
