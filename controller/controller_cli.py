@@ -21,7 +21,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--sim", action="store_true", help="simulated robot and camera")
     p.add_argument("--camera", choices=("synthetic", "render", "unet"), default=None,
                    help="sim camera: synthetic test pattern + oracle tracker (default), rendered microscope "
-                        "view + oracle, or rendered view tracked by the U-Net ($FOVCAM_SIM_CAMERA)")
+                        "view + oracle, or rendered view tracked by the U-Net; rendering and the U-Net run in a child "
+                        "process at SCHED_IDLE ($FOVCAM_SIM_CAMERA)")
     p.add_argument("--system", default="sim", help="system name in the keys fovcam/<system>/... (default sim)")
     p.add_argument("--zenoh-config", default=None, help="Zenoh JSON5 config file (client mode unless set)")
     p.add_argument("--endpoint", default=None, help="listen endpoint (default $FOVCAM_ZENOH_ENDPOINT or "

@@ -5,7 +5,7 @@ to keep CI time down, and asserts the same properties.
 
 Loop overruns are asserted against a bound (5 % of ticks), not 0: on this 2-core machine the
 router, controller, server and 60 viewer clients share the cores; the number is printed and the
-60 s bench reports it (0.42 % measured idle, from 25 % before the loop thread ran at SCHED_FIFO).
+60 s bench reports it (0.013 % to 0.68 % measured idle, from 25 % before the loop thread ran at SCHED_FIFO).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from bench.load_bench import MODE_EVERY_S, run
 
 pytestmark = pytest.mark.slow
 SECONDS = 20.0
-OVERRUN_FRACTION_MAX = 0.05  # of the window's ticks (idle 2-core machine, 60 s bench: 0.42 %)
+OVERRUN_FRACTION_MAX = 0.05  # of the window's ticks (idle 2-core machine, 60 s bench: 0.013–0.68 %)
 
 
 @pytest.mark.timeout(240)
