@@ -30,6 +30,16 @@ def _periodic_noise(rng: np.random.Generator, n: int, beta: float, lo: float, hi
 TEXTURE_KINDS = ("skull", "eggshell", "bone", "cortical", "tissue", "dura")
 
 
+#: per kind: (light BGR base, jitter low, high), (dark BGR base, jitter low, high); skull and bone share one
+_COLOURS = {
+    "eggshell": (((190, 215, 235), -25, 15), ((120, 150, 185), -25, 25)),
+    "cortical": (((205, 222, 238), -25, 12), ((140, 165, 195), -30, 25)),
+    "tissue": (((120, 135, 215), -30, 30), ((55, 50, 140), -25, 30)),
+    "dura": (((150, 165, 185), -35, 30), ((85, 100, 125), -30, 30)),
+    "bone": (((175, 200, 225), -30, 20), ((95, 120, 170), -30, 30)),
+}
+
+
 def make_texture(rng: np.random.Generator, n: int = 1024, kind: str | None = None) -> np.ndarray:
     """One periodic n×n BGR uint8 specimen texture.
 
@@ -41,21 +51,9 @@ def make_texture(rng: np.random.Generator, n: int = 1024, kind: str | None = Non
     kind = str(rng.choice(TEXTURE_KINDS)) if kind is None else kind
     base = _periodic_noise(rng, n, rng.uniform(0.9, 1.5), 2, n // 3)
     fine = _periodic_noise(rng, n, rng.uniform(0.4, 0.9), n // 16, n // 2)
-    if kind == "eggshell":
-        c0 = np.array([190, 215, 235]) + rng.uniform(-25, 15, 3)
-        c1 = np.array([120, 150, 185]) + rng.uniform(-25, 25, 3)
-    elif kind == "cortical":
-        c0 = np.array([205, 222, 238]) + rng.uniform(-25, 12, 3)
-        c1 = np.array([140, 165, 195]) + rng.uniform(-30, 25, 3)
-    elif kind == "tissue":
-        c0 = np.array([120, 135, 215]) + rng.uniform(-30, 30, 3)
-        c1 = np.array([55, 50, 140]) + rng.uniform(-25, 30, 3)
-    elif kind == "dura":
-        c0 = np.array([150, 165, 185]) + rng.uniform(-35, 30, 3)
-        c1 = np.array([85, 100, 125]) + rng.uniform(-30, 30, 3)
-    else:
-        c0 = np.array([175, 200, 225]) + rng.uniform(-30, 20, 3)
-        c1 = np.array([95, 120, 170]) + rng.uniform(-30, 30, 3)
+    (b0, lo0, hi0), (b1, lo1, hi1) = _COLOURS.get(kind, _COLOURS["bone"])
+    c0 = np.array(b0) + rng.uniform(lo0, hi0, 3)
+    c1 = np.array(b1) + rng.uniform(lo1, hi1, 3)
     t = np.clip(0.5 + rng.uniform(0.12, 0.3) * base + rng.uniform(0.04, 0.14) * fine, 0, 1)[..., None]
     img = c0 * (1 - t) + c1 * t
     spots = _periodic_noise(rng, n, 0.3, n // 10, n // 2)
