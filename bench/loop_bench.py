@@ -138,14 +138,9 @@ def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
                 next_t += missed * period
         return late, dur, overruns, stalls
 
-    prio = int(os.environ.get("FOVCAM_RT_PRIORITY", "50"))
-    rt = False
-    if prio > 0:
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-            rt = True
-        except (OSError, ValueError, AttributeError):
-            pass
+    from controller.loop import enter_realtime, leave_realtime
+
+    rt = enter_realtime()
     enabled = gc.isenabled()
     gc.disable()
     period, spin = 1.0 / rate_hz, 0.0002 if rt else 0.0005
@@ -158,7 +153,7 @@ def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
         if enabled:
             gc.enable()
         if rt:
-            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            leave_realtime()
     ticks = len(dur)
     late_ms, dur_ms = np.asarray(late) * 1e3, np.asarray(dur) * 1e3
     return {"seconds": seconds, "work_ms": work_s * 1e3, "work_units": n_units, "realtime": rt, "ticks": ticks,
@@ -242,7 +237,8 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
     out = {
         "seconds": seconds, "rate_hz": rate_hz, "record": record,
         "tracker": ("unet in the vision process" if vision == "process" else "unet thread in this process")
-        + ", replayed rendered frames" if tracker else "none", "ticks": stats["ticks"], "achieved_hz": stats["ticks"] / stats["wall_s"],
+        + ", replayed rendered frames" if tracker else "none",
+        "ticks": stats["ticks"], "achieved_hz": stats["ticks"] / stats["wall_s"],
         "overruns": stats["overruns"],
         "lateness_ms_p50": _pct(late_ms, 50), "lateness_ms_p99": _pct(late_ms, 99),
         "lateness_ms_max": float(late_ms.max()) if late_ms.size else float("nan"),

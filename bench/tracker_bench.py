@@ -80,11 +80,10 @@ def _with_control_loop(trk, frame, seconds: float) -> dict:
     w = SimWorld(0, "typical")
     core, driver = SimCore(w, mode="adaptive"), SimDriver(w, 1 / 250)
     loop = ControlLoop(core, driver, tracker=OracleTrackerSource(driver), record=None)
-    core.warm_up()
     stats: dict = {}
     th = threading.Thread(target=lambda: stats.update(loop.run(seconds + 1.0)), name="control-loop", daemon=True)
     th.start()
-    time.sleep(0.5)  # the loop is at its rate
+    time.sleep(1.0)  # the loop warmed up its core (ControlLoop.run) and is at its rate
     n, t0 = 0, time.perf_counter()
     while time.perf_counter() - t0 < seconds:
         trk.predict(frame)

@@ -235,36 +235,20 @@ class ControlLoop:
     def _enter_realtime(self) -> None:
         """Give the loop thread real-time priority and take start-up objects out of the GC's view.
 
-        ``SCHED_FIFO`` at ``$FOVCAM_RT_PRIORITY`` (default 50; 0 disables) needs root or
-        CAP_SYS_NICE / ``LimitRTPRIO`` (the systemd unit sets it); without it the loop runs at normal
-        priority and says so. ``gc.freeze()`` moves everything allocated at start-up (torch, numba,
-        the model) to the permanent generation, so a full collection cannot stall a tick for tens of ms.
+        ``gc.freeze()`` moves everything allocated at start-up (torch, numba, the model) to the
+        permanent generation, so a full collection cannot stall a tick for tens of ms.
         """
         import gc
-        import os
 
         gc.freeze()  # O(1): no collection first, which would delay the first tick by up to ~0.1 s
-        prio = int(os.environ.get("FOVCAM_RT_PRIORITY", "50"))
-        self.realtime = False
-        if prio <= 0 or not hasattr(os, "sched_setscheduler"):
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))  # this thread only (Linux)
-            self.realtime = True
-            log.info("loop thread at SCHED_FIFO priority %d", prio)
-        except (OSError, ValueError) as e:
-            log.info("loop thread at normal priority (SCHED_FIFO %d refused: %s)", prio, e)
+        self.realtime = enter_realtime()
 
     def _leave_realtime(self) -> None:
         import gc
-        import os
 
         gc.unfreeze()
         if getattr(self, "realtime", False):
-            try:
-                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-            except OSError:
-                pass
+            leave_realtime()
             self.realtime = False
 
     def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:
@@ -316,3 +300,33 @@ class ControlLoop:
         self.finish_recording({"end": "close"})
         self.detach_bus()
         self.driver.close()
+
+
+def enter_realtime() -> bool:
+    """SCHED_FIFO for the calling thread at ``$FOVCAM_RT_PRIORITY`` (default 50; 0 disables); True if granted.
+
+    Needs root or CAP_SYS_NICE / ``LimitRTPRIO`` (the systemd unit sets it); without it the thread
+    stays at normal priority and the log says so.
+    """
+    import os
+
+    prio = int(os.environ.get("FOVCAM_RT_PRIORITY", "50"))
+    if prio <= 0 or not hasattr(os, "sched_setscheduler"):
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))  # this thread only (Linux)
+    except (OSError, ValueError) as e:
+        log.info("loop thread at normal priority (SCHED_FIFO %d refused: %s)", prio, e)
+        return False
+    log.info("loop thread at SCHED_FIFO priority %d", prio)
+    return True
+
+
+def leave_realtime() -> None:
+    """Back to SCHED_OTHER for the calling thread."""
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        pass

@@ -134,7 +134,7 @@ class VisionProcess:
         if source not in ("render", "replay"):
             raise ValueError(f"source must be 'render' or 'replay', got {source!r}")
         self.driver, self.platform, self.a_true = driver, platform, np.asarray(a_true, float)
-        self.period, self.source = 1.0 / rate_hz, source
+        self.period = 1.0 / rate_hz
         opts = {"rate_hz": rate_hz, "scale": scale, "seed": seed, "tracker": tracker, "source": source,
                 "replay_frames": replay_frames, "nice": nice, "jpeg_width": jpeg_width}
         if source == "replay":

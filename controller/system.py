@@ -161,6 +161,8 @@ class SimCore:
         hold = Trajectory(np.array([0.0, 1.0]), np.stack([est0.translation(0)] * 2))
         self.scenario = Scenario(hold, est0.pose(0)[:4].copy(), est0.translation(1).copy())
         self.ctrl = AdaptiveController(P, P.a_nominal, self.scenario)
+        self._queued: Measurement | None = None  # newest new measurement, not yet prepared
+        self._prepared = None  # a PreparedUpdate to complete in the next tick
         self.mode = "kinematic"
         self.set_mode(mode)
         self.true_metrics = true_metrics
@@ -170,8 +172,6 @@ class SimCore:
         self._frames: dict[str, np.ndarray] = {}
         self._hold: np.ndarray | None = None
         self._last_t = None
-        self._queued: Measurement | None = None  # newest new measurement, not yet prepared
-        self._prepared = None  # a PreparedUpdate to complete in the next tick
 
     def warm_up(self) -> None:
         """Run every compute path once on a throwaway controller (numba kernels loaded, both QPs
@@ -194,6 +194,7 @@ class SimCore:
         if mode not in ("kinematic", "adaptive"):
             raise ValueError(f"mode must be kinematic|adaptive, got {mode!r}")
         self.mode = mode
+        self._queued = self._prepared = None  # an update in flight belongs to the old mode
 
     def reset_estimate(self) -> None:
         self.ctrl.reset_estimate()
@@ -217,10 +218,10 @@ class SimCore:
         # one half of an adaptation update per tick (~0.5 ms each, not ~1 ms in one tick): finish the
         # prepared one, else prepare the newest queued measurement; the task QP below uses â as it is
         if self._prepared is not None:
-            updated = self.mode == "adaptive" and ctrl.complete(t, q, self._prepared)
+            updated = ctrl.complete(t, q, self._prepared)
             self._prepared = None
         elif self._queued is not None:
-            self._prepared = ctrl.prepare(t, self._queued) if self.mode == "adaptive" else None
+            self._prepared = ctrl.prepare(t, self._queued)
             self._queued = None
         model = evaluate_model(self.w.platform, q, ctrl.a_hat)
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
