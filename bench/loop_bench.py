@@ -22,14 +22,16 @@ It reports
 - ``state`` publish → subscriber latency [ms] median / p99, measured in a *separate process*
   from the state's publish-time attachment (Unix ns; same host, same clock);
 - ``reference_null_loop``: :func:`null_loop`, the same schedule around a tick of fixed CPU work
-  that takes the measured median tick time on the idle machine: the overruns the machine itself causes.
+  that takes the measured median tick time on the idle machine, plus one ``state``-sized Zenoh put
+  per tick to its own subscriber process, run right after the loop *while the vision process is
+  still running* (the same background load): the overruns and the ``state`` latency that the
+  machine itself gives, side by side with the loop's.
 
 ``python bench/loop_bench.py [SECONDS]`` prints the result as JSON (``python -m bench loop``: 60 s).
 """
 
 from __future__ import annotations
 
-import collections
 import json
 import os
 import socket
@@ -96,12 +98,13 @@ def _work_units(n: int) -> float:
     return x
 
 
-def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
+def null_loop(seconds: float, rate_hz: float, work_s: float, publish=None) -> dict:
     """The platform's floor: the same scheduling as :meth:`ControlLoop.run` (real-time priority, sleep
     then spin to the deadline) around a tick of *fixed CPU work* that takes ``work_s`` [s] on the
-    idle machine (calibrated first), no GC, no other threads. Its overruns come from the machine (on a
-    VM: the hypervisor descheduling or slowing the vCPU), not from fovcam; ``tick_ms_p99`` shows how
-    much the same work varies.
+    idle machine (calibrated first), no GC, no other threads of its own. Its overruns come from the
+    machine (on a VM: the hypervisor descheduling or slowing the vCPU), not from fovcam;
+    ``tick_ms_p99`` shows how much the same work varies. ``publish``: called at the end of each timed
+    tick's work (e.g. a Zenoh put), not during calibration.
     """
     import gc
 
@@ -115,7 +118,7 @@ def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
             worst, last = max(worst, now - last), now
         return worst
 
-    def schedule(duration: float, n_units: int):
+    def schedule(duration: float, n_units: int, publish=None):
         late, dur, overruns, stalls = [], [], 0, []
         t0 = next_t = time.perf_counter()
         while time.perf_counter() - t0 < duration:
@@ -129,6 +132,8 @@ def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
             worst = chunks(n_units)
             if worst > 0.0005:
                 stalls.append(worst)  # 200 units took > 0.5 ms: the thread did not run for a while
+            if publish is not None:
+                publish()
             next_t += period
             end = time.perf_counter()
             dur.append(end - begin)
@@ -148,7 +153,7 @@ def null_loop(seconds: float, rate_hz: float, work_s: float) -> dict:
         n_units = 20_000
         for _ in range(3):  # calibrate on the schedule itself (a tick after a sleep runs slower than a hot loop)
             n_units = max(chunk, int(n_units * work_s / float(np.median(schedule(0.4, n_units)[1]))))
-        late, dur, overruns, stalls = schedule(seconds, n_units)
+        late, dur, overruns, stalls = schedule(seconds, n_units, publish)
     finally:
         if enabled:
             gc.enable()
@@ -179,13 +184,65 @@ def _tracker_thread(driver, w, n_frames: int = 32):
     return start_tracker(replay, net.predict, nice=int(os.environ.get("TRACKER_NICE", "0")))
 
 
+def _subscriber(endpoint: str, key: str) -> subprocess.Popen:
+    """A subscriber to ``key`` in another process (:data:`SUBSCRIBER`), declared and ready."""
+    sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, endpoint, key], stdin=subprocess.PIPE,
+                           stdout=subprocess.PIPE, text=True)
+    if sub.stdout.readline().strip() != "ready":
+        sub.kill()
+        raise RuntimeError("subscriber process did not start")
+    time.sleep(0.5)  # let the declaration propagate
+    return sub
+
+
+def _latencies(sub: subprocess.Popen) -> list[float]:
+    """Stop a :func:`_subscriber` and return its publish → receive latencies [ms]."""
+    sub.stdin.close()
+    return json.loads(sub.stdout.readline())
+
+
+def _stop(sub: subprocess.Popen | None) -> None:
+    if sub is not None:
+        if sub.poll() is None:
+            sub.kill()
+        sub.wait(timeout=10)
+
+
+def _reference(session, keys, payload: str, seconds: float, rate_hz: float, work_s: float, endpoint: str) -> dict:
+    """:func:`null_loop` with one put of ``payload`` per tick (the loop's ``state`` publisher settings)
+    to a subscriber in another process; adds its ``state``-sized latency median / p99 [ms]."""
+    import zenoh
+
+    from controller.bus.session import JsonPublisher
+
+    pub = JsonPublisher(session, f"fovcam/{keys.system}/reference/state", priority=zenoh.Priority.REAL_TIME)
+    sub = None
+    try:
+        sub = _subscriber(endpoint, pub.key)
+        ref = null_loop(seconds, rate_hz, work_s, lambda: pub.put(
+            payload, attachment=time.time_ns().to_bytes(8, "little", signed=True)))
+        lat = _latencies(sub)
+    finally:
+        _stop(sub)
+        pub.undeclare()
+    ref.update({"payload_bytes": len(payload), "state_msgs_received": len(lat),
+                "state_latency_ms_median": _pct(lat, 50), "state_latency_ms_p99": _pct(lat, 99)})
+    return ref
+
+
+def _targets(r: dict) -> dict:
+    return {"lateness_p99_le_1ms": r["lateness_ms_p99"] <= 1.0, "zero_overruns": r["overruns"] == 0,
+            "state_latency_p99_le_2ms": r["state_latency_ms_p99"] <= 2.0}
+
+
 def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, tracker: bool = True,
         vision: str | None = None, reference: bool = True) -> dict:
     """Run the loop for ``seconds`` [s] at ``rate_hz`` [Hz]; returns timing, tracker and latency stats.
 
     ``vision``: ``"process"`` (default, ``$FOVCAM_BENCH_VISION``): camera + U-Net in the vision child
     process, as ``fovcam controller --camera unet`` runs them; ``"thread"``: the U-Net in a thread of
-    this process beside a synthetic JPEG feed. ``reference``: also run :func:`null_loop` for as long.
+    this process beside a synthetic JPEG feed. ``reference``: then run :func:`null_loop` for as long,
+    with the tracker still running (see the module doc).
     """
     vision = vision or os.environ.get("FOVCAM_BENCH_VISION", "process")
     if vision not in ("process", "thread"):
@@ -209,25 +266,23 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
     loop = ControlLoop(core, driver, tracker=tip_source, camera=camera, rate_hz=rate_hz, system="bench",
                        record="session" if record else None, runs_dir=runs.name)
     loop.attach_bus(session)
-    sub = subprocess.Popen([sys.executable, "-c", SUBSCRIBER, endpoint, loop.keys.state], stdin=subprocess.PIPE,
-                           stdout=subprocess.PIPE, text=True)
+    sub, ref = None, None
     try:
-        assert sub.stdout.readline().strip() == "ready"
-        time.sleep(0.5)  # let the subscriber's declaration propagate
-        loop.lateness = collections.deque()  # keep every tick for the statistics
-        loop.durations = collections.deque()
+        sub = _subscriber(endpoint, loop.keys.state)
+        loop.timing_log = []  # every tick for the statistics (the loop's own windows stay one second long)
         frames0 = getattr(tip_source, "frames", 0)
         updates0 = core.ctrl.updates
         stats = loop.run(seconds)
         frames = getattr(tip_source, "frames", 0) - frames0
-        late_ms = np.asarray(loop.lateness) * 1e3
-        dur_ms = np.asarray(loop.durations) * 1e3
-        sub.stdin.close()
-        lat = json.loads(sub.stdout.readline())
+        late_ms, dur_ms = (np.asarray(loop.timing_log).reshape(-1, 2) * 1e3).T
+        lat = _latencies(sub)
+        if reference:  # the machine's own floor, side by side: same period, work, put and background
+            ref = _reference(session, loop.keys, loop.last_state.to_json(), seconds, rate_hz,
+                             _pct(dur_ms, 50) * 1e-3, endpoint)
+            ref["background"] = ("the vision process (U-Net on replayed frames)" if tracker and vision == "process"
+                                 else "the tracker thread" if tracker else "none")
     finally:
-        if sub.poll() is None:
-            sub.kill()
-        sub.wait(timeout=10)
+        _stop(sub)
         if hasattr(tip_source, "close"):
             tip_source.close()
         loop.close()
@@ -248,10 +303,10 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
         "state_msgs_received": len(lat), "state_latency_ms_median": _pct(lat, 50),
         "state_latency_ms_p99": _pct(lat, 99),
     }
-    if reference:  # the machine's own floor, side by side: same period, same work per tick
-        out["reference_null_loop"] = null_loop(seconds, rate_hz, out["tick_ms_p50"] * 1e-3)
-    out["meets_targets"] = {"lateness_p99_le_1ms": out["lateness_ms_p99"] <= 1.0, "zero_overruns": out["overruns"] == 0,
-                            "state_latency_p99_le_2ms": out["state_latency_ms_p99"] <= 2.0}
+    out["meets_targets"] = _targets(out)
+    if ref is not None:
+        ref["meets_targets"] = _targets(ref)
+        out["reference_null_loop"] = ref
     return out
 
 

@@ -57,6 +57,7 @@ class ControlLoop:
         self.period_s, self._last_start = 0.0, None
         self.lateness: collections.deque[float] = collections.deque(maxlen=int(rate_hz))  # tick start − deadline [s]
         self.durations: collections.deque[float] = collections.deque(maxlen=int(rate_hz))  # tick run time [s]
+        self.timing_log: list[tuple[float, float]] | None = None  # a benchmark's list: (lateness, run time) [s] of every tick
         self.last_q_dot = np.zeros(n)
         self.last_state: State | None = None
         self._fov = [0, 0]  # ticks in FoV, ticks with a known in_fov
@@ -271,7 +272,8 @@ class ControlLoop:
                 while time.perf_counter() < next_t:
                     time.sleep(0)  # spin, releasing the GIL for the Zenoh callback threads
                 begin = time.perf_counter()
-                self.lateness.append(begin - next_t)
+                late = begin - next_t
+                self.lateness.append(late)
                 if self._last_start is not None:
                     self.period_s = begin - self._last_start
                 self._last_start = begin
@@ -279,6 +281,8 @@ class ControlLoop:
                 next_t += period
                 end = time.perf_counter()
                 self.durations.append(end - begin)
+                if self.timing_log is not None:
+                    self.timing_log.append((late, end - begin))
                 if end > next_t:
                     missed = int((end - next_t) // period) + 1
                     self.overruns += missed

@@ -53,7 +53,7 @@ class DenseQP:
         self.max_iter = max_iter
         self.reinit_iterations = reinit_iterations
         self.eps_primal_inf = eps_primal_inf
-        self._qp = None
+        self._qp, self._fresh = self._new(), True  # allocated here, not in the first (timed) solve
         self._reset_mu = False
         self._status = None
         self._sent = (None, None, None)
@@ -75,8 +75,8 @@ class DenseQP:
         return qp
 
     def reset(self) -> None:
-        """Drop the warm start (after a discontinuity)."""
-        self._qp = None
+        """Drop the warm start (after a discontinuity): the next solve starts from a new solver."""
+        self._qp, self._fresh = self._new(), True
 
     def solve(self, H, g, A=None, b=None, C=None, u=None, l=None, lb=None, ub=None) -> QPResult:
         """Solve; on failure returns status "failed" and z = 0 (never NaN).
@@ -98,9 +98,9 @@ class DenseQP:
         # non-finite); bounds are checked by proxsuite's result check below
         if not (all_finite(H, g, C, u) and all_finite(A, b, A, b)):
             return QPResult(np.zeros(n), "failed", 0)
-        if self._qp is None:
-            self._qp = self._new()
+        if self._fresh:
             self._qp.init(H, g, A, b, C, l, u, lb, ub)
+            self._fresh = False
         else:
             same = self._sent
             kw = {} if not self._reset_mu else {"mu_in": 1e-3, "mu_eq": 1e-5}
@@ -128,7 +128,7 @@ class DenseQP:
                 self.reinits += 1
             return QPResult(z, "solved", it)
         self._status = status
-        self._qp = None  # a fresh solver after a failure
+        self.reset()  # a fresh solver after a failure
         self.reinits += 1
         return QPResult(np.zeros(n), "failed", it)
 

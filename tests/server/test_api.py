@@ -296,9 +296,9 @@ def test_telemetry_ws_and_mjpeg(live):
     url = console.url.replace("http", "ws") + "/api/v1/ws"
     with wsc.connect(url, additional_headers=auth(VIEWER), open_timeout=5) as ws:
         t0, msgs = time.monotonic(), []
-        while time.monotonic() - t0 < 1.0:
+        while time.monotonic() - t0 < 3.0:  # 3 s: a short stall of this shared machine averages out
             msgs.append(json.loads(ws.recv(timeout=2)))
-        assert len(msgs) >= 20 and msgs[-1]["online"] and msgs[-1]["state"]["t"] > msgs[0]["state"]["t"]
+        assert len(msgs) >= 60 and msgs[-1]["online"] and msgs[-1]["state"]["t"] > msgs[0]["state"]["t"]
         ws.send(json.dumps({"type": "teleop", "linear": [0.001, 0, 0]}))  # viewer: refused
         err = next(m for m in (json.loads(ws.recv(timeout=2)) for _ in range(40)) if m["type"] == "error")
         assert "lease" in err["reason"]

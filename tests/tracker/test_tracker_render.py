@@ -91,8 +91,6 @@ def test_appearance_varies_with_seed():
 
 def _pose_with_apex_at(rng, u, v):
     """A random pose, then the camera shifted so that the apex projects to (u, v) exactly (re-aims)."""
-    from controller.tracker.dataset import _frame_with_z, _quat_from_matrix
-
     x_cam, x_tip = sample_poses(rng)
     R = dq.rotation_matrix(dq.rotation(x_cam))
     tip = dq.translation(x_tip)[1:]
