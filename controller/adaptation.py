@@ -164,12 +164,16 @@ class AdaptiveController(KinematicController):
             self.offer(t, q, measurement)
         return super().step(t, q)
 
+    def take_frame(self, frame_t: float) -> bool:
+        """True, and remembered, when ``frame_t`` [s] is newer than the last frame used (each frame adapts once)."""
+        if frame_t <= self.last_frame_t:
+            return False
+        self.last_frame_t = frame_t
+        return True
+
     def offer(self, t: float, q: np.ndarray, m: Measurement) -> bool:
         """Adapt on ``m`` if its frame is newer than the last one used; returns whether â changed."""
-        if m.frame_t <= self.last_frame_t:
-            return False
-        self.last_frame_t = m.frame_t
-        return self.adapt(t, q, m)
+        return self.take_frame(m.frame_t) and self.adapt(t, q, m)
 
     def adapt(self, t: float, q: np.ndarray, m: Measurement) -> bool:
         """One adaptation update from measurement ``m``; returns whether â changed."""

@@ -211,8 +211,7 @@ class SimCore:
         ctrl = self.ctrl
         updated = False
         if (self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible
-                and frame_t > ctrl.last_frame_t):  # checked here too: the q lookup only for new frames
-            ctrl.last_frame_t = frame_t
+                and ctrl.take_frame(frame_t)):  # before the q lookup: only new frames need it
             self._queued = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t,
                                        self._q_at(frame_t))
         # one half of an adaptation update per tick (~0.5 ms each, not ~1 ms in one tick): finish the
