@@ -52,6 +52,16 @@ class Workspace:
     z_min_m: float = 0.10
     z_max_m: float = 0.20
 
+    def clamp(self, p: np.ndarray) -> np.ndarray:
+        """The point of the workspace closest to ``p`` (3,) [m] (``p`` itself when inside)."""
+        p = np.array(p, dtype=float)
+        c = np.asarray(self.center_xy, dtype=float)
+        r = float(np.hypot(*(p[:2] - c)))
+        if r > self.radius_m:
+            p[:2] = c + (p[:2] - c) * (self.radius_m / r)
+        p[2] = min(max(p[2], self.z_min_m), self.z_max_m)
+        return p
+
     def check(self, p: np.ndarray, name: str = "position") -> None:
         """Raise ``ValidationError`` for the first point of ``p`` (N, 3) outside the workspace."""
         p = np.atleast_2d(p)

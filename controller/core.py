@@ -61,7 +61,11 @@ class ControlCore(Protocol):
         ...
 
     def reset_estimate(self) -> None:
-        """Reset ``a_hat`` to the nominal parameters."""
+        """Reset ``a_hat`` to the nominal parameters (and hold the tip where the new model puts it)."""
+        ...
+
+    def reanchor(self) -> None:
+        """Hold the tip where it is now: the next ``step`` without a target holds the current tip."""
         ...
 
     def step(self, t: float, q: np.ndarray, tip_target: np.ndarray | None, tip_velocity: np.ndarray | None,
@@ -69,7 +73,8 @@ class ControlCore(Protocol):
         """One control tick at time ``t`` [s] with joint positions ``q`` (16,).
 
         ``tip_target`` (3,) [m] desired tip position, None = hold the current one; ``tip_velocity``
-        (3,) [m/s] teleop feed-forward or None; ``measurement`` a new, gated tracker result (None
+        (3,) [m/s] the target's velocity (feed-forward) with a target, the teleop velocity without
+        one, or None; ``measurement`` a new, gated tracker result (None
         when there is none or the supervisor paused adaptation), ``frame_t`` its frame time [s].
         May raise; the loop treats an exception like ``status="qp_failed"``.
         """
@@ -106,6 +111,9 @@ class StubCore:
 
     def reset_estimate(self) -> None:
         self.a_hat[:] = 0.0
+
+    def reanchor(self) -> None:
+        pass  # the stub servoes to targets only; with none it holds
 
     def tip(self, q: np.ndarray) -> np.ndarray:
         return self.center + self.L * q[0:3]

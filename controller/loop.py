@@ -50,7 +50,8 @@ class ControlLoop:
         n = core.n
         self.supervisor = supervisor or Supervisor(getattr(core, "q_min", np.full(n, -np.inf)),
                                                    getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt)
-        self.motion, self.mode = Motion(), getattr(core, "mode", "kinematic")
+        self.motion, self.mode = Motion(self.workspace), getattr(core, "mode", "kinematic")
+        self.tip_est: np.ndarray | None = None  # the estimated tip [m] after the last tick
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
         self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
         self.tick = self.overruns = self.event_seq = self.commands_rejected = 0
@@ -109,7 +110,8 @@ class ControlLoop:
                 raise ValidationError("command", str(e)) from None
             cmd = parse_command(name, payload, self.workspace)
             with self._cmd_lock:
-                self.motion.check(cmd, self._estop_view)
+                self.motion.check(cmd, self._estop_view, self.tip_est)
+                data = self.motion.approach_estimate(self.tip_est) if cmd.name in ("start", "resume") else {}
                 if cmd.name == "estop":
                     self.supervisor.estop = True  # latch now; the event is emitted at the next tick
                     self._estop_view = True
@@ -124,7 +126,8 @@ class ControlLoop:
             # text, not exc_info: this runs inside a Zenoh query callback (see bus.session)
             log.error("command %s: validation raised\n%s", key_or_name, traceback.format_exc())
             return Reply(False, f"internal error: {type(e).__name__}: {e}")
-        data = {"points": len(cmd.trajectory), "duration_s": cmd.trajectory.duration} if cmd.trajectory else {}
+        if cmd.trajectory:
+            data = {"points": len(cmd.trajectory), "duration_s": cmd.trajectory.duration}
         return Reply(True, "; ".join(cmd.notes), data)
 
     def emit(self, level: str, kind: str, message: str, t: float | None = None) -> Event:
@@ -150,11 +153,13 @@ class ControlLoop:
             self._sup_event(sup.trigger_estop())
         elif cmd.name == "estop_reset":
             self._sup_event(sup.reset_estop())
+            self.core.reanchor()  # hold where the tip is now, not where it was asked to be
         elif cmd.name == "teleop":
             if not sup.estop:
                 sup.teleop(cmd.linear, now)
         elif cmd.name == "mode":
             self.core.set_mode(cmd.mode)
+            self.core.reanchor()
             if cmd.mode != self.mode:
                 self.emit("info", "mode", f"mode {self.mode} -> {cmd.mode}")
             self.mode = cmd.mode
@@ -195,7 +200,11 @@ class ControlLoop:
                     self._apply(*self.inbox.get_nowait(), now)
                 except queue.Empty:
                     break
-            target, progress, finished = self.motion.target(self.dt)
+            goal = self.motion.target(self.dt, self.tip_est)
+            approach, self.motion.last_approach = self.motion.last_approach, None
+        if approach is not None:
+            self.emit("info", "approach", f"approach to the trajectory: {1e3 * approach.distance_m:.1f} mm in "
+                                          f"{approach.duration_s:.2f} s at up to {1e3 * approach.peak_speed_m_s:.1f} mm/s")
         sup = self.supervisor
         try:
             js = self.driver.read()
@@ -206,11 +215,14 @@ class ControlLoop:
             self.tick += 1
             return self.last_state
         self.driver_t = t = float(js.t)
-        if finished:
+        target, progress = goal.position, goal.progress
+        if goal.finished:
             self.emit("info", "motion", "motion -> done")
             self._recording_transition("done")
         tip_v, ev = sup.teleop_velocity(now)
         self._sup_event(ev)
+        if target is not None:
+            tip_v = goal.velocity  # the target's own velocity is the feed-forward
         result, frame_t = self.tracker.latest() if self.tracker is not None else (None, None)
         meas = sup.gate_measurement(result, frame_t, t)
         try:
@@ -218,6 +230,8 @@ class ControlLoop:
         except Exception as e:
             log.debug("core.step raised", exc_info=True)
             out = CoreOutput(np.full(self.core.n, np.nan), f"exception: {type(e).__name__}: {e}", {})
+        tip = out.metrics.get("tip_position_est")
+        self.tip_est = None if tip is None else np.asarray(tip, dtype=float)
         q_dot, ev = sup.filter(js.q, out.q_dot, out.status)
         self._sup_event(ev)
         self._send(q_dot)

@@ -27,7 +27,8 @@ from controller.measurement import Measurement, TipSample, oracle_tracker
 from controller.model import evaluate_model
 from controller.platform import TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z, make_platform, mismatch
 from controller.scenario import Scenario, initial_configuration
-from controller.commands import Trajectory
+from controller.approach import limit_tip_error
+from controller.commands import Trajectory, TrajectoryLimits, Workspace
 
 __all__ = ["SimWorld", "SimCore", "SimDriver", "OracleTrackerSource", "make_sim_core", "make_sim_driver",
            "make_sim_sources", "world", "TRACKER_FAULT_ENV"]
@@ -154,8 +155,10 @@ class SimCore:
 
     n = 16
 
-    def __init__(self, w: SimWorld, mode: str = "adaptive", true_metrics: bool = True):
+    def __init__(self, w: SimWorld, mode: str = "adaptive", true_metrics: bool = True,
+                 workspace: Workspace | None = None, limits: TrajectoryLimits | None = None):
         P = w.platform
+        self.workspace, self.max_tip_speed = workspace or Workspace(), (limits or TrajectoryLimits()).max_speed
         self.w, self.q_dot_max, self.q_min, self.q_max = w, P.q_dot_max, P.q_min, P.q_max
         est0 = evaluate_model(P, w.q0, P.a_nominal)
         hold = Trajectory(np.array([0.0, 1.0]), np.stack([est0.translation(0)] * 2))
@@ -198,6 +201,11 @@ class SimCore:
 
     def reset_estimate(self) -> None:
         self.ctrl.reset_estimate()
+        self.reanchor()
+
+    def reanchor(self) -> None:
+        """Hold the tip where the (current) estimated model puts it: nothing moves until a target does."""
+        self._hold = None
 
     def _q_at(self, frame_t: float) -> np.ndarray:
         best = min(self._q_hist, key=lambda tq: abs(tq[0] - frame_t))
@@ -223,17 +231,21 @@ class SimCore:
             self._prepared = ctrl.prepare(t, self._queued)
             self._queued = None
         model = evaluate_model(self.w.platform, q, ctrl.a_hat)
+        t_hat = model.translation(0)
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
-        if tip_target is not None:
-            tip_target = np.asarray(tip_target, dtype=np.float64)
-            if self._hold is not None and dt > 0:  # feed-forward from successive trajectory samples
-                v = v + np.clip((tip_target - self._hold) / dt, -0.05, 0.05)
-            self._hold = tip_target.copy()
+        eta, v_max = ctrl.task.gains.eta_q, self.max_tip_speed
+        if tip_target is not None:  # tip_velocity is then the target's velocity (feed-forward)
+            self._hold = self.workspace.clamp(tip_target)
         elif self._hold is None:
-            self._hold = model.translation(0).copy()
-        if tip_target is None:
-            self._hold = self._hold + v * dt  # teleop integrates its velocity into the target
-        target = self.scenario.target(0.0, model)._replace(t1=self._hold, t1_dot=v, t2_dot=v)
+            self._hold = t_hat.copy()
+        if tip_target is None:  # teleop integrates its velocity into the target, which never runs
+            # more than the cap's worth of error ahead of the tip, nor out of the workspace
+            ahead = self._hold + v * dt - t_hat
+            n = float(np.linalg.norm(ahead))
+            self._hold = self.workspace.clamp(t_hat + (ahead * (v_max / eta / n) if n > v_max / eta else ahead))
+        # the last guard: whatever moved the target or the model, the tip is never asked to go faster
+        t1, v, _ = limit_tip_error(t_hat, self._hold, v, eta, v_max)
+        target = self.scenario.target(0.0, model)._replace(t1=t1, t1_dot=v, t2_dot=v)
         res = ctrl.task.step(model, target)
         metrics = self._metrics(model, q, updated)
         return CoreOutput(res.q_dot, "ok" if res.status == "solved" else "qp_failed", metrics)

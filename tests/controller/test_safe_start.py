@@ -1,0 +1,159 @@
+"""Safe start: no motion the controller makes moves the *true* tip faster than the speed cap.
+
+The loop runs in-process with the real core on the simulated platform (typical mismatch), and the
+true tip is read from each tick's published state; its speed is measured over 20 ms windows.
+"""
+
+import numpy as np
+import pytest
+
+from controller.approach import approach_profile, limit_tip_error, plan_approach
+from controller.bus.messages import ValidationError
+from controller.commands import MAX_TIP_ACCEL, MAX_TIP_SPEED, Workspace, circle, payload, validate_trajectory
+from controller.loop import ControlLoop
+from controller.recording import read_run
+from controller.system import OracleTrackerSource, SimCore, SimDriver, SimWorld
+
+WINDOW_TICKS = 5  # 20 ms at 250 Hz
+
+
+def test_plan_approach_respects_both_caps_and_ends_at_the_goal():
+    p0, p1 = np.array([0.01, -0.02, 0.15]), np.array([0.04, 0.0, 0.12])
+    traj = plan_approach(p0, p1, MAX_TIP_SPEED, MAX_TIP_ACCEL)
+    validate_trajectory(traj)  # the upload checks accept it: speed and acceleration within the caps
+    assert np.allclose(traj.position[0], p0) and np.allclose(traj.position[-1], p1, atol=1e-12)
+    v = np.linalg.norm(np.diff(traj.position, axis=0), axis=1) / np.diff(traj.t)
+    assert v.max() <= 0.75 * MAX_TIP_SPEED * (1 + 1e-9)
+    T, peak = approach_profile(np.linalg.norm(p1 - p0), 0.75 * MAX_TIP_SPEED, 0.75 * MAX_TIP_ACCEL)
+    assert traj.duration == pytest.approx(T) and peak == pytest.approx(0.75 * MAX_TIP_SPEED)
+    short = plan_approach(p0, p0 + [1e-3, 0, 0], MAX_TIP_SPEED, MAX_TIP_ACCEL)  # triangle profile
+    assert np.allclose(short.position[-1], p0 + [1e-3, 0, 0])
+    assert len(plan_approach(p1, p1, MAX_TIP_SPEED, MAX_TIP_ACCEL)) == 1
+
+
+def test_limit_tip_error_keeps_the_demand_under_the_cap():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        t_hat, t_d, ff = rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.05, rng.normal(size=3) * 0.03
+        t1, v, limited = limit_tip_error(t_hat, t_d, ff, 3.0, MAX_TIP_SPEED)
+        demand = np.linalg.norm(3.0 * (t1 - t_hat)) + np.linalg.norm(v)
+        assert demand <= MAX_TIP_SPEED * (1 + 1e-9)
+        e0, e1 = t_d - t_hat, t1 - t_hat
+        assert np.dot(e0, e1) >= 0 and np.linalg.norm(np.cross(e0, e1)) <= 1e-12  # same direction
+    t1, v, limited = limit_tip_error(np.zeros(3), np.array([1e-3, 0, 0]), np.zeros(3), 3.0, MAX_TIP_SPEED)
+    assert not limited and np.allclose(t1, [1e-3, 0, 0])
+
+
+def test_workspace_clamp_projects_onto_the_cylinder():
+    ws = Workspace()
+    assert np.allclose(ws.clamp([0.0, 0.0, 0.15]), [0.0, 0.0, 0.15])
+    assert np.allclose(ws.clamp([0.16, 0.0, 0.0]), [0.08, 0.0, 0.10])
+    ws.check(ws.clamp([0.3, -0.4, 0.5])[None])
+
+
+@pytest.fixture(scope="module")
+def world():
+    return SimWorld(0, "typical")
+
+
+def make_loop(world, tmp_path):
+    drv = SimDriver(world, 0.004, realtime=False)
+    core = SimCore(world, mode="kinematic")
+    loop = ControlLoop(core, drv, tracker=OracleTrackerSource(drv), rate_hz=250, runs_dir=tmp_path)
+    return loop
+
+
+def cmd(loop, name, **fields):
+    r = loop.handle_command(name, payload(name, **fields))
+    assert r.accepted, (name, r.reason)
+    return r
+
+
+def run(loop, ticks, tips, **teleop):
+    for _ in range(ticks):
+        if teleop:
+            cmd(loop, "teleop", **teleop)
+        s = loop.step()
+        tips.append((s.t, np.array(s.tip_position_true)))
+
+
+def max_window_speed(tips) -> float:
+    t = np.array([x[0] for x in tips])
+    p = np.array([x[1] for x in tips])
+    k = WINDOW_TICKS
+    return float(np.max(np.linalg.norm(p[k:] - p[:-k], axis=1) / (t[k:] - t[:-k])))
+
+
+def test_no_motion_moves_the_true_tip_faster_than_the_cap(world, tmp_path):
+    loop = make_loop(world, tmp_path)
+    tips: list = []
+    run(loop, 25, tips)
+    tip0 = tips[-1][1]
+    # the first point of this circle lies 3 cm from the tip (the issue's case: 94 mm/s before)
+    traj = circle(center=(tip0[0] - 0.04, tip0[1] + 0.03, tip0[2]))
+    assert np.linalg.norm(traj.position[0] - tip0) == pytest.approx(0.03, abs=2e-3)
+    cmd(loop, "load_trajectory", **{k: v for k, v in traj.to_payload().items() if k not in ("schema", "version")})
+    r = cmd(loop, "start")
+    assert r.data["approach_m"] == pytest.approx(0.03, abs=2e-3) and 2.0 < r.data["approach_s"] < 3.0
+    run(loop, 700, tips)  # the approach (≈ 2.6 s) and the start of the circle
+    kinds = [e.kind for e in loop.events]
+    assert "approach" in kinds
+    assert loop.motion.clock > 0.3, "the trajectory clock runs once the approach is done"
+    target = loop.last_state.tip_target
+    assert np.linalg.norm(np.array(target) - traj.position_at(loop.motion.clock)) < 1e-3
+    checks = {"start 3 cm away": max_window_speed(tips)}
+
+    # resume after teleop: pause, drive 8 mm away, resume → an approach back, not a jump
+    tips.clear()
+    cmd(loop, "pause")
+    run(loop, 200, tips, linear=[0.0, 0.0, 0.01])
+    run(loop, 10, tips)
+    cmd(loop, "resume")
+    run(loop, 500, tips)
+    checks["resume after teleop"] = max_window_speed(tips)
+
+    # mode switches and an estimate reset while the trajectory runs
+    tips.clear()
+    cmd(loop, "mode", mode="adaptive")
+    run(loop, 400, tips)
+    cmd(loop, "reset_estimate")
+    run(loop, 50, tips)
+    cmd(loop, "mode", mode="kinematic")
+    run(loop, 100, tips)
+    checks["mode switches"] = max_window_speed(tips)
+
+    # e-stop, reset, start again from where the tip stopped
+    tips.clear()
+    cmd(loop, "estop")
+    run(loop, 25, tips)
+    cmd(loop, "estop_reset")
+    run(loop, 25, tips)
+    cmd(loop, "start")
+    run(loop, 400, tips)
+    checks["e-stop reset, start"] = max_window_speed(tips)
+    for name, v in checks.items():
+        assert v <= MAX_TIP_SPEED, f"{name}: true tip at {1e3 * v:.1f} mm/s > cap {1e3 * MAX_TIP_SPEED} mm/s"
+    loop.close()
+
+    # the recorded true tip (one pose every 20 ms) says the same, in every run recorded
+    runs = sorted(tmp_path.glob("*.mcap"))
+    assert len(runs) == 2  # start → stop (the e-stop), start → close
+    for path in runs:
+        rows = [(1e-9 * log_time, np.array([m["pose"]["position"][k] for k in "xyz"]))
+                for topic, log_time, m in read_run(path, {"/tip/pose_true"}).messages if topic == "/tip/pose_true"]
+        p = np.array([r[1] for r in rows])
+        t = np.array([r[0] for r in rows])
+        assert len(rows) > 50
+        assert np.max(np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)) <= MAX_TIP_SPEED
+
+
+def test_start_refused_while_the_tip_is_outside_the_workspace(world, tmp_path):
+    loop = make_loop(world, tmp_path)
+    loop.step()
+    cmd(loop, "load_trajectory", **{k: v for k, v in circle().to_payload().items() if k not in ("schema", "version")})
+    loop.tip_est = np.array([0.0, 0.0, 0.05])  # as if the tip were below the workspace
+    r = loop.handle_command("start", payload("start"))
+    assert not r.accepted and "tip" in r.reason and "0.1" in r.reason
+    with pytest.raises(ValidationError):
+        Workspace().check(loop.tip_est[None], "tip")
+    loop.close()
