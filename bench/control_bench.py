@@ -9,14 +9,15 @@ import time
 
 import numpy as np
 
-from controller.camera import project
-from controller.experiment import ExperimentConfig, KinematicController, run_experiment
-from controller.hardware.sim import SimPlatform
-from controller.measurement import Measurement
-from controller.model import evaluate_model
-from controller.platform import make_platform, mismatch
-from controller.scenario import Scenario, initial_configuration
-from controller.commands import circle
+from controller.kinematics.camera import project
+from controller.experiment.run import ExperimentConfig, run_experiment
+from controller.control.kinematic import KinematicController
+from controller.sim.platform import SimPlatform
+from controller.control.measurement import Measurement
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import make_platform, mismatch
+from controller.control.scenario import Scenario, initial_configuration
+from controller.control.trajectory import circle
 
 TICK_TARGET_MS = 0.5
 ADAPT_TARGET_MS = 1.0
@@ -24,7 +25,7 @@ REALTIME_TARGET = 20.0
 
 
 def _ticks(adaptive: bool, n: int = 1500, seed: int = 2):
-    from controller.adaptation import AdaptiveController
+    from controller.control.adaptive import AdaptiveController
 
     P = make_platform()
     a_true = mismatch(seed, "typical", P)

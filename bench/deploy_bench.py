@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from controller.bus.session import request
-from controller.commands import payload
+from controller.runtime.commands import payload
 from tests.deploy.procs import Observer, client_config, fovcam, free_port, start_router, stop, tail, write_config
 
 

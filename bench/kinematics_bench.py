@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from bench.timing import time_us
-from controller.kinematics import pose_from_xyz_rpy
-from controller.platform import make_platform
+from controller.kinematics.chain import pose_from_xyz_rpy
+from controller.kinematics.platform import make_platform
 
 TARGET_US = 60.0
 

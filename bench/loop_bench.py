@@ -1,7 +1,7 @@
 """Benchmark of the controller process: the real loop at 250 Hz with the tracker running on rendered frames.
 
-``run(seconds)`` runs :class:`~controller.loop.ControlLoop` with the real control core
-(:class:`~controller.system.SimCore`, adaptive mode: task QP every tick, adaptation QP on each new
+``run(seconds)`` runs :class:`~controller.runtime.loop.ControlLoop` with the real control core
+(:class:`~controller.runtime.core.ControllerCore`, adaptive mode: task QP every tick, adaptation QP on each new
 tracked frame), the simulated robots in real time, MCAP session recording, a Zenoh peer on
 loopback, and the U-Net tracker on frames rendered by :mod:`controller.tracker.render` (rendered
 once before the timed run and replayed at 32 Hz, as a capture card would deliver them: the renderer
@@ -9,9 +9,9 @@ stands for the camera hardware). The robot holds the start pose, so the replayed
 true scene. Where the tracker runs (``vision``):
 
 - ``"process"`` (default): in the controller's vision child process
-  (:class:`~controller.sim_vision.VisionProcess`, SCHED_IDLE), which also sends the console's
+  (:class:`~controller.sim.vision.VisionProcess`, SCHED_IDLE), which also sends the console's
   32 Hz JPEG feed: the layout ``fovcam controller --sim --camera unet`` uses;
-- ``"thread"``: in a thread of the loop's own process (:func:`~controller.tracker_source.start_tracker`),
+- ``"thread"``: in a thread of the loop's own process (:func:`~controller.tracker.source.start_tracker`),
   beside a synthetic JPEG feed: the GIL is shared with the loop.
 
 It reports
@@ -80,7 +80,7 @@ def _nice(v: str):
 
 def _vision_process(driver, w, n_frames: int = 32):
     """The controller's vision child process on ``n_frames`` replayed frames of the true start pose."""
-    from controller.sim_vision import VisionProcess
+    from controller.sim.vision import VisionProcess
 
     vision = VisionProcess(driver, w.platform, w.a_true, source="replay", replay_frames=n_frames,
                            nice=_nice(os.environ.get("VISION_NICE", "idle")))
@@ -143,7 +143,7 @@ def null_loop(seconds: float, rate_hz: float, work_s: float, publish=None) -> di
                 next_t += missed * period
         return late, dur, overruns, stalls
 
-    from controller.loop import enter_realtime, leave_realtime
+    from controller.runtime.loop import enter_realtime, leave_realtime
 
     rt = enter_realtime()
     enabled = gc.isenabled()
@@ -170,10 +170,11 @@ def null_loop(seconds: float, rate_hz: float, work_s: float, publish=None) -> di
 
 def _tracker_thread(driver, w, n_frames: int = 32):
     """Tracker thread in this process on ``n_frames`` frames rendered at the true start pose, stamped with sim time."""
-    from controller.hardware.camera_source import ReplayCamera, SimCamera
-    from controller.model import evaluate_model
+    from controller.hardware.camera import ReplayCamera
+    from controller.sim.camera import SimCamera
+    from controller.kinematics.model import evaluate_model
     from controller.tracker import load_tracker
-    from controller.tracker_source import start_tracker
+    from controller.tracker.source import start_tracker
 
     m = evaluate_model(w.platform, w.q0, w.a_true)
     cam = SimCamera(lambda t: (m.pose(1), m.pose(0)), seed=0)
@@ -248,15 +249,16 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
     if vision not in ("process", "thread"):
         raise ValueError(f"vision must be 'process' or 'thread', got {vision!r}")
     from controller.bus.session import open_session
-    from controller.loop import ControlLoop
-    from controller.synthetic import NullTracker, SyntheticCamera
-    from controller.system import SimCore, SimDriver, SimWorld
+    from controller.runtime.loop import ControlLoop
+    from controller.sim.synthetic import NullTracker, SyntheticCamera
+    from controller.cli.stack import sim_core
+    from controller.sim.world import SimDriver, SimWorld
 
     sys.setswitchinterval(float(os.environ.get("SWI", "0.0005")))  # as in `fovcam controller`
     endpoint = f"tcp/127.0.0.1:{_free_port()}"
     session = open_session(listen=True, endpoint=endpoint)
     w = SimWorld(0, "typical")
-    core, driver = SimCore(w, mode="adaptive"), SimDriver(w, 1 / rate_hz)
+    core, driver = sim_core(w, "adaptive"), SimDriver(w, 1 / rate_hz)
     if tracker and vision == "process":
         tip_source, camera = _vision_process(driver, w)
     else:

@@ -71,14 +71,15 @@ def _net_ms(name: str, threads: int, bf16: bool, n: int, busy: bool = False) -> 
 
 
 def _with_control_loop(trk, frame, seconds: float) -> dict:
-    """``trk.predict(frame)`` back to back for ``seconds`` [s] while :class:`~controller.loop.ControlLoop`
-    (real SimCore, adaptive, oracle measurements at 32 Hz, no bus, no recording) runs at 250 Hz in a
+    """``trk.predict(frame)`` back to back for ``seconds`` [s] while :class:`~controller.runtime.loop.ControlLoop`
+    (real ControllerCore, adaptive, oracle measurements at 32 Hz, no bus, no recording) runs at 250 Hz in a
     thread of this process; frames/s of the tracker and the loop's ticks and overruns."""
-    from controller.loop import ControlLoop
-    from controller.system import OracleTrackerSource, SimCore, SimDriver, SimWorld
+    from controller.runtime.loop import ControlLoop
+    from controller.sim.world import OracleTrackerSource, SimDriver, SimWorld
+    from controller.cli.stack import sim_core
 
     w = SimWorld(0, "typical")
-    core, driver = SimCore(w, mode="adaptive"), SimDriver(w, 1 / 250)
+    core, driver = sim_core(w, "adaptive"), SimDriver(w, 1 / 250)
     loop = ControlLoop(core, driver, tracker=OracleTrackerSource(driver), record=None)
     stats: dict = {}
     th = threading.Thread(target=lambda: stats.update(loop.run(seconds + 1.0)), name="control-loop", daemon=True)

@@ -1,7 +1,7 @@
 """fovcam operator console: FastAPI + uvicorn + viser, fed by the controller over Zenoh.
 
-The server imports only ``controller.bus`` (wire contract), ``controller.dq`` (pose conversion)
-and ``controller.commands`` (the controller's own trajectory validation, numpy-only), never the
+The server imports only ``controller.bus`` (wire contract), ``controller.kinematics.dq`` (pose conversion)
+and ``controller.runtime.commands`` (the controller's own trajectory validation, numpy-only), never the
 control core. Entry points: :func:`server.main.create_app`, ``fovcam server``, ``fovcam up``.
 """
 

@@ -1,5 +1,5 @@
 """Recorded runs (MCAP files the controller writes into ``$FOVCAM_RUNS_DIR``): list, metadata and
-metrics. Reads the file format directly with ``mcap`` (no import of controller.recording)."""
+metrics. Reads the file format directly with ``mcap`` (no import of controller.runtime.recording)."""
 
 from __future__ import annotations
 

@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from controller import dq
+from controller.kinematics import dq
 from server.scene_parts import (
     COLORS,
     FOCUS_M,

@@ -1,5 +1,5 @@
 """Uploaded trajectories: parse (JSON or CSV ``t,x,y,z[,qw,qx,qy,qz]``), validate with the
-controller's own rules (:func:`controller.commands.validate_trajectory`: finite, ≤ 100 000 points,
+controller's own rules (:func:`controller.runtime.commands.validate_trajectory`: finite, ≤ 100 000 points,
 strictly increasing ``t``, workspace cylinder, tip speed ≤ 0.02 m/s, acceleration ≤ 0.05 m/s²),
 keep them under an id, and build a preview. Nothing here talks to the controller.
 """
@@ -13,7 +13,7 @@ import uuid
 import numpy as np
 
 from controller.bus.messages import ValidationError
-from controller.commands import MAX_POINTS, Trajectory, validate_trajectory
+from controller.control.trajectory import MAX_POINTS, Trajectory, validate_trajectory
 
 PREVIEW_POINTS = 200
 

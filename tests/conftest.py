@@ -8,7 +8,7 @@ def rng():
 
 
 def random_chain(rng, n=8, types=None):
-    from controller.kinematics import DHChain
+    from controller.kinematics.chain import DHChain
 
     jt = rng.integers(0, 2, n) if types is None else np.asarray(types)
     return DHChain(

@@ -15,12 +15,12 @@ Integration API:
   ``TipTracker.predict(frame_bgr) -> TipResult(u, v, confidence, visible)``: (u, v) centre-adjusted
   full-resolution pixels [px], confidence in [0, 1], visible = confidence ≥ threshold.
 * ``TrackerThread`` (``controller.tracker.thread``) and ``SimCamera`` / ``OpenCVCamera``
-  (``controller.hardware.camera_source``) for a non-blocking 32 Hz pipeline.
+  (``controller.hardware.camera``) for a non-blocking 32 Hz pipeline.
 """
 
 from __future__ import annotations
 
-from controller.camera import DEFAULT_INTRINSICS, Intrinsics
+from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 
 __all__ = ["render_frame", "load_tracker"]
 

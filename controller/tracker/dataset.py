@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller import camera, dq
-from controller.camera import DEFAULT_INTRINSICS, Intrinsics
+from controller.kinematics import camera
+from controller.kinematics import dq
+from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 from controller.tracker.render import ABSENT, PARTIAL, TIP_BACK_M, VISIBLE, Style, TextureBank, render_scene
 
 STATUS_CODE = {VISIBLE: 0, PARTIAL: 1, ABSENT: 2}

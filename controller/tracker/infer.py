@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from controller.camera import DEFAULT_INTRINSICS, Intrinsics
+from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 from controller.tracker import heatmaps, models
 
 DEFAULT_WEIGHTS = os.path.join(os.path.dirname(__file__), "weights", "lite.pt")

@@ -4,7 +4,7 @@ Geometry (SI units, world z up):
 
 * camera pose ``x_cam`` (unit dual quaternion): the optical axis is −k of the camera frame, a
   centre-adjusted pixel (u, v) is the camera-frame point ``u s_x i + v s_y j − f k``
-  (:mod:`controller.camera`);
+  (:mod:`controller.kinematics.camera`);
 * tip pose ``x_tip``: translation at the drill tip, +k along the bit from chuck to tip, so the bit
   extends from the tip along −k of the tip frame (cone ~1.5 mm, cylinder Ø 0.5–1 mm, chuck Ø ~5 mm
   further up);
@@ -30,8 +30,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from controller import camera, dq
-from controller.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
+from controller.kinematics import camera
+from controller.kinematics import dq
+from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
 from controller.tracker.textures import TEXEL_M, TEXTURE_KINDS, TextureBank, make_texture  # noqa: F401 (re-exported)
 
 SURFACE_OFFSET_M = 0.015  # default specimen plane: this far below the tip [m]

@@ -10,7 +10,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from controller.camera import DEFAULT_INTRINSICS, Intrinsics
+from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 
 TEXEL_M = 20e-6  # texture sampling step on the specimen [m]
 

@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from controller.hardware.camera_source import CameraSource
+from controller.hardware.camera import CameraSource
 
 
 @dataclass(frozen=True)

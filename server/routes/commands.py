@@ -13,7 +13,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Request
 
 from controller.bus.messages import ValidationError
-from controller.commands import payload
+from controller.runtime.commands import payload
 from server import trajectories as tj
 from server.auth import Principal, lease_holder, operator, principal
 from server.schemas import (

@@ -17,7 +17,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response, StreamingResponse
 
-from controller.commands import payload
+from controller.runtime.commands import payload
 from server.auth import Principal, principal
 from server.routes.commands import command_outcome
 from server.schemas import body_200, errors

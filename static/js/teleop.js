@@ -1,7 +1,7 @@
 // Teleoperation: hold-to-move keys and the Gamepad API (RB = deadman). While input is held, send
 // {type: "teleop", linear [m/s]} over the telemetry WebSocket at 20 Hz; on release nothing is sent
 // and the controller's 100 ms deadman stops motion. Speed slider in mm/s, hard cap 10 mm/s
-// (= controller.commands.MAX_TELEOP_SPEED; the controller clamps again).
+// (= controller.runtime.commands.MAX_TELEOP_SPEED; the controller clamps again).
 const CAP_MM_S = 10, RATE_HZ = 20;
 const KEYS = { KeyW: [0, 1, 0], ArrowUp: [0, 1, 0], KeyS: [0, -1, 0], ArrowDown: [0, -1, 0],
   KeyA: [-1, 0, 0], ArrowLeft: [-1, 0, 0], KeyD: [1, 0, 0], ArrowRight: [1, 0, 0], KeyR: [0, 0, 1], KeyF: [0, 0, -1] };

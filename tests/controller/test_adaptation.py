@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from controller import dq
-from controller.adaptation import AdaptationGains, AdaptiveController
-from controller.adaptation_model import complementary_jacobian, estimated_line, measurement_jacobian
-from controller.camera import project
-from controller.experiment import ExperimentConfig, run_experiment
-from controller.measurement import Measurement
-from controller.model import evaluate_model
-from controller.platform import make_platform, mismatch
-from controller.scenario import Scenario, initial_configuration
-from controller.commands import circle
+from controller.kinematics import dq
+from controller.control.adaptive import AdaptationGains, AdaptiveController
+from controller.control.measurement_model import complementary_jacobian, estimated_line, measurement_jacobian
+from controller.kinematics.camera import project
+from controller.experiment.run import ExperimentConfig, run_experiment
+from controller.control.measurement import Measurement
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import make_platform, mismatch
+from controller.control.scenario import Scenario, initial_configuration
+from controller.control.trajectory import circle
 from tests.conftest import central_difference
 
 P = make_platform()

@@ -19,8 +19,8 @@ from controller.bus.messages import (
 
 
 def test_bus_imports_without_torch_or_proxsuite():
-    code = ("import sys, controller.bus, controller.bus.session, controller.commands, controller.safety, "
-            "controller.loop, controller.recording, controller.hardware.ros2, controller.core;"
+    code = ("import sys, controller.bus, controller.bus.session, controller.runtime.commands, controller.runtime.safety, "
+            "controller.runtime.loop, controller.runtime.recording, controller.hardware.ros2, controller.runtime.core_protocol;"
             "bad=[m for m in ('torch','proxsuite') if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stdout + r.stderr

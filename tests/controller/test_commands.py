@@ -2,17 +2,8 @@ import numpy as np
 import pytest
 
 from controller.bus.messages import ValidationError
-from controller.commands import (
-    MAX_TELEOP_SPEED,
-    Trajectory,
-    TrajectoryLimits,
-    Workspace,
-    circle,
-    parse_command,
-    payload,
-    slerp,
-    validate_trajectory,
-)
+from controller.runtime.commands import MAX_TELEOP_SPEED, parse_command, payload
+from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace, circle, slerp, validate_trajectory
 
 
 def test_circle_is_valid_and_interpolates():

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from controller.constraints import (
+from controller.control.constraints import (
     FieldOfViewCone, FocusBand, JointPositionLimits, RobotCollision, StageCollision, default_constraints, stack_rows,
 )
-from controller.model import evaluate_model
-from controller.platform import make_platform, mismatch
-from controller.scenario import initial_configuration
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import make_platform, mismatch
+from controller.control.scenario import initial_configuration
 from tests.conftest import central_difference
 
 P = make_platform()

@@ -15,8 +15,9 @@ import zenoh
 from controller.bus.keys import Keys
 from controller.bus.messages import State, parse_camera_attachment
 from controller.bus.session import open_session, request
-from controller.commands import circle, payload
-from controller.recording import read_run
+from controller.control.trajectory import circle
+from controller.runtime.commands import payload
+from controller.runtime.recording import read_run
 from tests.controller.zenoh_util import endpoint  # noqa: F401 (fixture)
 
 

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from controller import dq
+from controller.kinematics import dq
 
 finite = st.floats(-3.0, 3.0, allow_nan=False)
 tiny = st.floats(-1e-7, 1e-7, allow_nan=False)

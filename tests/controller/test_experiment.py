@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from controller.experiment import ExperimentConfig, run_experiment
-from controller.measurement import PipelineOptions
+from controller.experiment.run import ExperimentConfig, run_experiment
+from controller.sim.measurement import PipelineOptions
 
 KEYS = {"controller", "seed", "duration_s", "rate_hz", "duration_ratio", "max_deviation_deg", "estimated_fov_kept",
         "min_constraint_margin", "collisions", "qp_failures", "cycle_ms", "realtime_factor"}
@@ -88,7 +88,7 @@ def test_adaptation_does_not_hurt_an_exact_model():
 def test_recorded_experiment_reads_back_with_the_same_metrics(tmp_path):
     """A 60 s adaptive run (15 000 ticks): every channel has its expected count (±1 %), the metrics
     read back equal the experiment's, and ``fovcam runs show`` prints them."""
-    from controller.recording import Recorder, read_run
+    from controller.runtime.recording import Recorder, read_run
 
     rec = Recorder(directory=tmp_path, run_id="exp")
     r = run_experiment(ExperimentConfig(controller="adaptive", duration=60, seed=2, keep_series=False), recorder=rec)

@@ -6,8 +6,9 @@ from dqrobotics import DQ
 from dqrobotics.robot_modeling import DQ_Kinematics
 from dqrobotics.utils import DQ_Geometry
 
-from controller import dq, geometry as g
-from controller.platform import make_platform
+from controller.kinematics import dq
+from controller.kinematics import geometry as g
+from controller.kinematics.platform import make_platform
 from tests.conftest import central_difference
 
 

@@ -5,9 +5,9 @@ import pytest
 from dqrobotics import DQ
 from dqrobotics.robot_modeling import DQ_SerialManipulatorDH
 
-from controller import dq
-from controller.kinematics import DHChain, direction_jacobian, point_jacobian, pose_from_xyz_rpy
-from controller.platform import make_platform
+from controller.kinematics import dq
+from controller.kinematics.chain import DHChain, direction_jacobian, point_jacobian, pose_from_xyz_rpy
+from controller.kinematics.platform import make_platform
 from tests.conftest import central_difference, random_chain
 
 SEEDS = range(10)

@@ -5,11 +5,13 @@ import time
 import numpy as np
 import pytest
 
-from controller.commands import circle, payload
-from controller.core import StubCore
-from controller.hardware.integrator import IntegratorDriver
-from controller.loop import ControlLoop
-from controller.recording import read_run
+from controller.control.trajectory import circle
+
+from controller.runtime.commands import payload
+from tests.doubles import StubCore
+from tests.doubles import IntegratorDriver
+from controller.runtime.loop import ControlLoop
+from controller.runtime.recording import read_run
 
 
 def make(tmp_path, **kw):
@@ -158,7 +160,7 @@ class _Tip:
 
 
 def test_tracker_results_gate_adaptation_and_are_recorded(tmp_path):
-    from controller.synthetic import FixedTracker
+    from controller.sim.synthetic import FixedTracker
 
     tracker = FixedTracker()
     loop, core, drv = make(tmp_path, record="session")

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from controller import dq
-from controller.platform import (
+from controller.kinematics import dq
+from controller.kinematics.platform import (
     MISMATCH_PROFILES, make_platform, mismatch, parameter_bounds, parameter_kinds,
 )
 
@@ -57,8 +57,8 @@ def test_typical_mismatch_moves_tip_by_millimetres():
 
 
 def test_the_commanded_circle_is_the_platforms_experiment_circle():
-    from controller.commands import CIRCLE_CENTER, circle
-    from controller.platform import TIP_CIRCLE_PERIOD, TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z
+    from controller.control.trajectory import CIRCLE_CENTER, circle
+    from controller.kinematics.platform import TIP_CIRCLE_PERIOD, TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z
 
     assert CIRCLE_CENTER[2] == TIP_CIRCLE_Z
     tr = circle()

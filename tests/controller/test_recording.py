@@ -11,11 +11,11 @@ import time
 import numpy as np
 
 from controller.cli import main as fovcam
-from controller.recording import TOPICS, Recorder, read_run
+from controller.runtime.recording import TOPICS, Recorder, read_run
 
 WRITER = textwrap.dedent("""
     import sys, time
-    from controller.recording import Recorder
+    from controller.runtime.recording import Recorder
     rec = Recorder(sys.argv[1], run_id="killed", flush_interval_s=0.1, chunk_size=1 << 20)
     i = 0
     while True:

@@ -7,12 +7,14 @@ true tip is read from each tick's published state; its speed is measured over 20
 import numpy as np
 import pytest
 
-from controller.approach import approach_profile, limit_tip_error, plan_approach
+from controller.control.approach import approach_profile, limit_tip_error, plan_approach
 from controller.bus.messages import ValidationError
-from controller.commands import MAX_TIP_ACCEL, MAX_TIP_SPEED, Workspace, circle, payload, validate_trajectory
-from controller.loop import ControlLoop
-from controller.recording import read_run
-from controller.system import OracleTrackerSource, SimCore, SimDriver, SimWorld
+from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_SPEED, Workspace, circle, validate_trajectory
+from controller.runtime.commands import payload
+from controller.runtime.loop import ControlLoop
+from controller.runtime.recording import read_run
+from controller.sim.world import OracleTrackerSource, SimDriver, SimWorld
+from controller.cli.stack import sim_core
 
 WINDOW_TICKS = 5  # 20 ms at 250 Hz
 
@@ -58,7 +60,7 @@ def world():
 
 def make_loop(world, tmp_path):
     drv = SimDriver(world, 0.004, realtime=False)
-    core = SimCore(world, mode="kinematic")
+    core = sim_core(world, "kinematic")
     loop = ControlLoop(core, drv, tracker=OracleTrackerSource(drv), rate_hz=250, runs_dir=tmp_path)
     return loop
 

@@ -1,6 +1,6 @@
 import numpy as np
 
-from controller.safety import Supervisor
+from controller.runtime.safety import Supervisor
 
 
 def sup(**kw):

@@ -5,10 +5,10 @@ import time
 import numpy as np
 import pytest
 
-from controller import camera
-from controller.model import evaluate_model
-from controller.sim_vision import VisionProcess
-from controller.system import SimDriver, SimWorld
+from controller.kinematics import camera
+from controller.kinematics.model import evaluate_model
+from controller.sim.vision import VisionProcess
+from controller.sim.world import SimDriver, SimWorld
 
 
 @pytest.mark.slow

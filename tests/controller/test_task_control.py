@@ -3,13 +3,13 @@
 import numpy as np
 import pytest
 
-from controller.constraints import default_constraints
-from controller.hardware.sim import SimPlatform
-from controller.model import evaluate_model
-from controller.platform import make_platform
-from controller.qp import DenseQP
-from controller.scenario import initial_configuration
-from controller.task_control import TaskController, TaskGains, TaskTarget, rotation_error
+from controller.control.constraints import default_constraints
+from controller.sim.platform import SimPlatform
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import make_platform
+from controller.control.qp import DenseQP
+from controller.control.scenario import initial_configuration
+from controller.control.task import TaskController, TaskGains, TaskTarget, rotation_error
 
 P = make_platform()
 Q0 = initial_configuration(P, P.a_nominal, [0.04, 0.0, 0.12])
@@ -96,7 +96,7 @@ def test_gains_are_validated():
 
 def test_compiled_objective_matches_the_papers_cost_written_out():
     """H, g from the kernel equal the cost of the module docstring, assembled with numpy."""
-    from controller import dq
+    from controller.kinematics import dq
 
     rng = np.random.default_rng(3)
     G = TaskGains()

@@ -7,10 +7,10 @@ import time
 import numpy as np
 import pytest
 
-from controller.hardware.camera_source import ReplayCamera
-from controller.measurement import TipSample
+from controller.hardware.camera import ReplayCamera
+from controller.control.measurement import TipSample
 from controller.tracker.infer import TipResult
-from controller.tracker_source import start_tracker
+from controller.tracker.source import start_tracker
 
 
 def _images(n):

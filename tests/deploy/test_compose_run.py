@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from controller.bus.session import request
-from controller.commands import payload
+from controller.runtime.commands import payload
 from tests.deploy.procs import DEPLOY, Observer, client_config, fovcam, free_port, start_router, stop, tail, \
     write_config
 

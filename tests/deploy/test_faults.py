@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 
 from controller.bus.messages import MODES, Reply
 from controller.bus.session import request
-from controller.commands import COMMAND_NAMES, payload
+from controller.runtime.commands import COMMAND_NAMES, payload
 from tests.deploy.procs import Observer, client_config, fovcam, free_port, start_router, stop, tail, write_config
 
 pytestmark = pytest.mark.slow
@@ -207,7 +207,8 @@ def test_teleop_client_gone_deadman(topo):
 SERVER_CLIENT = textwrap.dedent("""
     import json, sys, zenoh
     from controller.bus.session import request
-    from controller.commands import circle, payload
+    from controller.control.trajectory import circle
+    from controller.runtime.commands import payload
     s = zenoh.open(zenoh.Config.from_json5(sys.argv[1]))
     r1 = request(s, "fovcam/sim/cmd/load_trajectory", circle(duration=60.0).to_payload(), 10)
     r2 = request(s, "fovcam/sim/cmd/start", payload("start"), 5)

@@ -9,7 +9,7 @@ import time
 import numpy as np
 import pytest
 
-from controller import dq
+from controller.kinematics import dq
 from controller.bus.messages import State, ValidationError
 from server.auth import Lease, Principal, TokenAuth, load_tokens
 from server.scene import pose_to_viser
@@ -187,12 +187,13 @@ def test_scene_uses_frames_and_shows_the_ghost():
 
 
 def test_server_imports_only_the_wire_contract():
-    """ARCHITECTURE: the server imports controller.bus and controller.dq, plus controller.commands
-    (the controller's own trajectory validation, numpy-only), never the control core."""
+    """docs/architecture.md: the server imports the wire contract (controller.bus, command payloads in
+    controller.runtime.commands), trajectory validation (controller.control.trajectory, numpy-only) and
+    controller.kinematics.dq for pose conversion, never the control core."""
     import re
     from pathlib import Path
 
-    allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.dq|\.commands)?$")
+    allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.kinematics(\.dq)?|\.runtime\.commands|\.control\.trajectory)?$")
     root = Path(__file__).resolve().parents[2] / "server"
     for f in root.rglob("*.py"):
         for m in re.finditer(r"^\s*(?:from|import)\s+(controller[\w.]*)", f.read_text(), re.M):

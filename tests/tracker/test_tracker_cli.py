@@ -3,7 +3,7 @@ import os
 
 import pytest
 
-from controller.tracker import cli
+from controller.cli import tracker as cli
 from controller.tracker.infer import DEFAULT_WEIGHTS
 
 

@@ -5,7 +5,9 @@ import cv2
 import numpy as np
 import pytest
 
-from controller.hardware.camera_source import CameraSource, Frame, OpenCVCamera, SimCamera
+from controller.hardware.camera import CameraSource, Frame, OpenCVCamera
+
+from controller.sim.camera import SimCamera
 from controller.tracker.dataset import sample_poses
 from controller.tracker.thread import TrackerThread
 

@@ -1,0 +1,151 @@
+"""``fovcam experiment``: the paper's experiment, headless, with a table, JSON and a figure."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+__all__ = ["add_parser"]
+
+
+def _positive(name):
+    def parse(s):
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--{name} must be a number, got {s!r}") from None
+        if not v > 0:
+            raise argparse.ArgumentTypeError(f"--{name} must be > 0, got {s}")
+        return v
+    return parse
+
+
+def _fraction(s):
+    v = float(s)
+    if not 0 <= v < 1:
+        raise argparse.ArgumentTypeError(f"--dropout must be in [0, 1), got {s}")
+    return v
+
+
+def _nonneg(name):
+    def parse(s):
+        v = float(s)
+        if not v >= 0:
+            raise argparse.ArgumentTypeError(f"--{name} must be ≥ 0, got {s}")
+        return v
+    return parse
+
+
+def add_parser(sub) -> None:
+    from controller.experiment.run import CONTROLLERS
+    from controller.kinematics.platform import MISMATCH_PROFILES
+
+    p = sub.add_parser(
+        "experiment",
+        help="run the paper's experiment headless (kinematic vs adaptive), faster than real time",
+        description="R1's drill tip follows a 4 cm circle (period 30 s) while R2's camera keeps it in view; "
+        "the simulator moves the true robots, the controller sees only joint positions and camera pixels.",
+    )
+    p.add_argument("--controller", choices=CONTROLLERS, default="kinematic", help="task QP only, or with adaptation")
+    p.add_argument("--duration", type=_positive("duration"), default=60.0, help="sim time [s] (default 60)")
+    p.add_argument("--seed", type=int, default=0, help="mismatch seed (default 0)")
+    p.add_argument("--mismatch", choices=sorted(MISMATCH_PROFILES), default="typical",
+                   help="error profile of the true parameters; none = model is exact")
+    p.add_argument("--rate", type=_positive("rate"), default=250.0, help="control rate [Hz] (default 250)")
+    p.add_argument("--tracker", choices=("oracle", "unet"), default="oracle",
+                   help="oracle = projected true tip; unet = rendered frames through the network")
+    p.add_argument("--neutral", choices=("centre", "fixed"), default="centre",
+                   help="R2's weak preference: keep the tip centred at the focus distance (default) "
+                   "or the paper's fixed start position")
+    p.add_argument("--pixel-noise", type=_nonneg("pixel-noise"), default=0.0, metavar="PX", help="tracker noise σ [px]")
+    p.add_argument("--latency-ms", type=_nonneg("latency-ms"), default=0.0, metavar="MS", help="frame latency [ms]")
+    p.add_argument("--dropout", type=_fraction, default=0.0, metavar="P", help="probability a frame is lost")
+    p.add_argument("--compare", action="store_true", help="run both controllers on the same seed(s)")
+    p.add_argument("--sweep", type=int, default=0, metavar="N", help="seeds 0..N-1 (implies a summary table)")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes for --sweep (default 2)")
+    p.add_argument("--json", metavar="FILE", help="write results as JSON")
+    p.add_argument("--record", action="store_true",
+                   help="also write each run as MCAP to $FOVCAM_RUNS_DIR (default ./runs); see `fovcam runs`")
+    p.add_argument("--plot", metavar="PNG", help="write a figure: tip path in the image, angle over time")
+    p.set_defaults(func=run)
+
+
+def _config(args, controller, seed, keep_series):
+    from controller.experiment.run import ExperimentConfig
+    from controller.sim.measurement import PipelineOptions
+
+    return ExperimentConfig(
+        controller=controller, duration=args.duration, seed=seed, mismatch=args.mismatch, rate=args.rate,
+        pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
+        tracker=args.tracker, neutral=args.neutral, keep_series=keep_series,
+    )
+
+
+def _row(r) -> str:
+    return (f"{r['controller']:<10} {r['seed']:>4} {100 * r['duration_ratio']:>9.1f} % {r['max_deviation_deg']:>+9.3f}"
+            f" {100 * r['estimated_fov_kept']:>8.1f} % {r['collisions']:>5} {r['qp_failures']:>5}"
+            f" {r['cycle_ms']['median']:>7.3f} {r['realtime_factor']:>6.1f}x")
+
+
+HEADER = (f"{'controller':<10} {'seed':>4} {'in FoV':>11} {'max dev°':>9} {'est. kept':>10} {'coll':>5} {'qpf':>5}"
+          f" {'tick ms':>7} {'RT':>7}")
+
+
+def _run_one(cfg, record=False):
+    from controller.experiment.run import run_experiment
+
+    if not record:
+        return run_experiment(cfg)
+    from controller.runtime.recording import Recorder, new_run_id
+
+    rec = Recorder(run_id=new_run_id(f"experiment-{cfg.controller}-s{cfg.seed}"),
+                   metadata={"source": "fovcam experiment", "controller": cfg.controller, "seed": cfg.seed,
+                             "mismatch": cfg.mismatch, "rate_hz": cfg.rate, "duration_s": cfg.duration})
+    return run_experiment(cfg, recorder=rec)
+
+
+def run(args) -> int:
+    if args.sweep < 0:
+        print(f"fovcam experiment: --sweep must be ≥ 0, got {args.sweep}", file=sys.stderr)
+        return 2
+    controllers = ["kinematic", "adaptive"] if args.compare else [args.controller]
+    seeds = list(range(args.sweep)) if args.sweep else [args.seed]
+    keep = bool(args.plot) and not args.sweep
+    cfgs = [_config(args, c, s, keep) for s in seeds for c in controllers]
+    try:
+        if len(cfgs) > 1 and args.jobs > 1:
+            import multiprocessing as mp
+
+            with mp.get_context("spawn").Pool(min(args.jobs, len(cfgs))) as pool:
+                results = pool.starmap(_run_one, [(c, args.record) for c in cfgs])
+        else:
+            results = [_run_one(c, args.record) for c in cfgs]
+    except ValueError as e:
+        print(f"fovcam experiment: {e}", file=sys.stderr)
+        return 2
+    print(HEADER)
+    for r in results:
+        print(_row(r))
+    out: dict | list = results[0] if len(results) == 1 else {"runs": results}
+    if len(results) > 1:
+        summary = {}
+        for c in controllers:
+            rs = [r for r in results if r["controller"] == c]
+            dr = [r["duration_ratio"] for r in rs]
+            md = [r["max_deviation_deg"] for r in rs]
+            summary[c] = {"duration_ratio": {"mean": sum(dr) / len(dr), "min": min(dr), "max": max(dr)},
+                          "max_deviation_deg": {"mean": sum(md) / len(md), "min": min(md), "max": max(md)},
+                          "seeds": [r["seed"] for r in rs]}
+            print(f"{c:<10} duration ratio mean {100 * summary[c]['duration_ratio']['mean']:.1f} % "
+                  f"(min {100 * min(dr):.1f}, max {100 * max(dr):.1f}); max deviation mean "
+                  f"{summary[c]['max_deviation_deg']['mean']:+.3f}° (min {min(md):+.3f}, max {max(md):+.3f})")
+        out["summary"] = summary
+    if args.plot:
+        from controller.experiment.plotting import plot_runs
+
+        plot_runs([r for r in results if "series" in r], args.plot)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(out, f, indent=1, default=float)
+    return 0

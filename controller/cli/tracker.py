@@ -1,0 +1,84 @@
+"""``fovcam tracker train|eval`` sub-commands (torch is imported only inside the handlers)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def _train(args: argparse.Namespace) -> int:
+    from controller.tracker.train import train
+
+    card = train(args.out, model_name=args.model, images=args.images, epochs=args.epochs, seed=args.seed,
+                 batch=args.batch, threads=args.threads, workers=args.workers, neg_fraction=args.neg_fraction,
+                 val_negatives=args.val_negatives, threshold=args.threshold,
+                 bf16={"auto": None, "on": True, "off": False}[args.bf16])
+    print(json.dumps(card["validation"], indent=2))
+    print(f"wrote {args.out} ({card['wall_s']:.0f} s)")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    import os
+    import sys
+
+    from controller.tracker.evaluate import evaluate
+    from controller.tracker.infer import DEFAULT_WEIGHTS
+
+    card_path = os.path.splitext(args.weights or DEFAULT_WEIGHTS)[0] + ".json"
+    if os.path.exists(card_path):
+        with open(card_path) as f:
+            train_seed = json.load(f).get("seed")
+        if train_seed == args.seed:
+            print(f"warning: --seed {args.seed} is the training data seed; these frames are not held out",
+                  file=sys.stderr)
+
+    res, extra = evaluate(frames=args.frames, seed=args.seed, weights=args.weights, negatives=args.negatives,
+                          threads=args.threads, bf16={"auto": None, "on": True, "off": False}[args.bf16])
+    print(json.dumps({**res, **extra}, indent=2))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=2)
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    p = subparsers.add_parser("tracker", help="synthetic camera + U-Net drill-tip tracker")
+    sub = p.add_subparsers(dest="tracker_command", metavar="ACTION")
+    t = sub.add_parser("train", help="render synthetic data and train a tip-heatmap U-Net")
+    t.add_argument("--out", default="controller/tracker/weights/lite.pt", help="weights file (.pt); card .json beside")
+    t.add_argument("--model", choices=["lite", "resnet18"], default="lite")
+    t.add_argument("--images", type=int, default=4000, help="full-res frames to render (9:1 train/val)")
+    t.add_argument("--epochs", type=int, default=55)
+    t.add_argument("--neg-fraction", type=float, default=0.35, help="tip-absent share (mostly hard negatives)")
+    t.add_argument("--val-negatives", type=int, default=400, help="extra tip-absent validation frames")
+    t.add_argument("--threshold", type=float, default=None,
+                   help="confidence threshold (default: calibrated, <= 0.5%% false detections on validation)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--batch", type=int, default=16)
+    t.add_argument("--threads", type=int, default=2, help="torch threads")
+    t.add_argument("--workers", type=int, default=2, help="rendering processes")
+    t.add_argument("--bf16", choices=["auto", "on", "off"], default="auto", help="bf16 autocast (auto: AMX only)")
+    t.set_defaults(func=_train)
+    e = sub.add_parser("eval", help="full-resolution evaluation on held-out synthetic frames")
+    e.add_argument("--frames", type=int, default=500, help="frames with a visible tip")
+    e.add_argument("--negatives", type=int, default=200, help="extra frames without a visible tip")
+    e.add_argument("--seed", type=int, default=1000, help="data seed (must differ from the training seed)")
+    e.add_argument("--weights", default=None, help="weights .pt (default: shipped lite.pt)")
+    e.add_argument("--threads", type=int, default=1, help="torch threads for inference")
+    e.add_argument("--bf16", choices=["auto", "on", "off"], default="auto")
+    e.add_argument("--json", default=None, help="write the metrics JSON here")
+    e.set_defaults(func=_eval)
+    p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Stand-alone entry: ``python -m controller.cli.tracker train|eval ...`` (same as ``fovcam tracker``)."""
+    parser = argparse.ArgumentParser(prog="fovcam")
+    add_parser(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["tracker", *(argv if argv is not None else __import__("sys").argv[1:])])
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

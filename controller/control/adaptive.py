@@ -1,0 +1,267 @@
+r"""Camera-adaptive kinematic control (paper, "Adaptive controller" and "Proposed camera-adaptive
+methodology").
+
+On each new camera measurement (pixel (u, v) of the drill tip, 32 Hz):
+
+- measured line (eq. measured_line): ``y = l_oc(u, v)``, camera frame;
+- estimated line (eq. estimated_line): ``ŷ = Ad(r̂2*) l̂_2,1`` with ``l̂_2,1 = (t̂1 − t̂2)/‖t̂1 − t̂2‖``;
+- error ``ỹ = ŷ − y`` and ``J_ŷ,â = B1 + B2 + B3`` (eq. adaptation_jacobian), over all 88 parameters;
+- the adaptation QP (eq. adaption_law)::
+
+      min ‖J_ŷ,â ȧ + η_a ỹ‖² + ‖Λ_a ȧ‖²
+      s.t. a_min ≤ â + T ȧ ≤ a_max                      (W_a: bounds around nominal)
+           −J_h,a ȧ ≤ f η max(h, 0)                     (B_a: collision families in parameter space)
+           N_â ȧ = 0                                     (eq. complementary_jacobian)
+           x̃ᵀ J_x,â ȧ ≤ 0                               (Lyapunov: adaptation never increases the task error)
+
+  and ``â ← â + T ȧ`` with T the measurement period. B_a uses ``max(h, 0)``: adaptation must not
+  push an estimated constraint further into violation, but safety rows never drive the estimate
+  away from what the camera sees.
+
+Quaternion Jacobians here have 4 rows (vec4); translation Jacobians come from DQ Robotics'
+``translation_jacobian`` applied to the parameter pose Jacobian.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.kinematics import camera
+from controller.control.measurement_model import (
+    complementary_jacobian, estimated_line, lyapunov_row, measurement_jacobian,
+)
+from controller.control.constraints import default_constraints
+from controller.control.kinematic import KinematicController
+from controller.control.measurement import Measurement
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import MISMATCH_PROFILES, parameter_bounds, parameter_kinds
+from controller.control.qp import DenseQP
+
+__all__ = ["AdaptationGains", "AdaptiveController", "parameter_error_by_kind"]
+
+
+@dataclass(frozen=True)
+class AdaptationGains:
+    """η_a = 7 [1/s] (paper); Λ_a = λ_a / σ_k per parameter (σ_k = the profile's half-width, so
+    parameters expected to be wrong by more are cheaper to move); bounds = nominal ± scale·σ;
+    f = share of the VFI budget given to parameter motion; gating of measurements."""
+
+    eta_a: float = 7.0
+    damping: float = 1e-5
+    bounds_scale: float = 2.0
+    vfi_fraction: float = 0.1
+    max_error_rad: float = np.deg2rad(5.0)  # outlier gate on ‖ỹ‖
+    min_confidence: float = 0.5
+    max_age_s: float = 0.15  # stale measurements make no update
+    period_s: float = 1.0 / 32.0  # T: integration step of â
+    param_space_families: tuple = ("stage", "robots")
+
+    def __post_init__(self):
+        for name in ("eta_a", "damping", "bounds_scale", "max_error_rad", "max_age_s", "period_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not 0 <= self.vfi_fraction <= 1:
+            raise ValueError(f"vfi_fraction must be in [0, 1], got {self.vfi_fraction}")
+
+
+def parameter_error_by_kind(a_hat, a_true) -> dict[str, float]:
+    """Norm of â − a_true per kind (``platform.PARAMETER_KINDS``): camera extrinsics (R2 effector),
+    drill-tip offset (R1 effector), DH lengths, DH angles, base; lengths in mm, angles in degrees."""
+    e = np.asarray(a_hat) - np.asarray(a_true)
+    k = np.concatenate([parameter_kinds(), parameter_kinds()])
+    is_r2 = np.arange(88) >= 44
+    out = {}
+    for label, mask, unit in (
+        ("camera_translation_mm", is_r2 & (k == 4), 1e3),
+        ("camera_rotation_deg", is_r2 & (k == 5), np.rad2deg(1.0)),
+        ("drill_translation_mm", ~is_r2 & (k == 4), 1e3),
+        ("drill_rotation_deg", ~is_r2 & (k == 5), np.rad2deg(1.0)),
+        ("dh_length_mm", k == 2, 1e3),
+        ("dh_angle_deg", k == 3, np.rad2deg(1.0)),
+        ("base_translation_mm", k == 0, 1e3),
+        ("base_rotation_deg", k == 1, np.rad2deg(1.0)),
+    ):
+        out[label] = float(np.linalg.norm(e[mask]) * unit)
+    return out
+
+
+def _enforce_exactly(a_dot, N_a, lyap):
+    """Remove the solver's O(eps) residuals: N_a ȧ = 0 and x̃ᵀ J ȧ ≤ 0 then hold to round-off.
+
+    ȧ is projected onto null(N_a); if the Lyapunov row is still positive, its component along the
+    (null-space projected) row is removed, which keeps N_a ȧ = 0 and makes the row exactly 0.
+    """
+    # projection onto null(N_a): x − N_aᵀ (N_a N_aᵀ)⁻¹ N_a x (N_a has full row rank; pinv if not)
+    X = np.stack([a_dot, lyap], axis=1)
+    try:
+        Y = N_a.T @ np.linalg.solve(N_a @ N_a.T, N_a @ X)
+    except np.linalg.LinAlgError:
+        Y = np.linalg.pinv(N_a) @ (N_a @ X)
+    a_dot, v = a_dot - Y[:, 0], lyap - Y[:, 1]
+    s = float(lyap @ a_dot)
+    vv = float(v @ v)
+    if s > 0 and vv > 0:
+        a_dot = a_dot - (s / vv) * v
+    return a_dot
+
+
+@dataclass(frozen=True)
+class PreparedUpdate:
+    """An adaptation update between :meth:`AdaptiveController.prepare` and ``complete``: the frame's
+    joint positions ``q``, the â it was built on, ``N_a`` (4, 88), the QP's ``H`` (88, 88) and ``g``
+    (88,), the model at the frame, and the measurement error [rad]."""
+
+    q: np.ndarray
+    a_hat: np.ndarray
+    N_a: np.ndarray
+    H: np.ndarray
+    g: np.ndarray
+    model_f: object
+    error_rad: float
+
+
+class AdaptiveController(KinematicController):
+    """Task QP every tick on the current â; adaptation QP on each new, valid measurement."""
+
+    mode = "adaptive"
+
+    def __init__(self, platform, a_hat, scenario, constraints=None, gains: AdaptationGains = AdaptationGains(),
+                 intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS, profile: str = "typical"):
+        constraints = constraints or default_constraints(platform)
+        super().__init__(platform, a_hat, scenario, constraints)
+        self.gains = gains
+        self.K = intrinsics
+        self.a_nominal = platform.a_nominal.copy()
+        self.a_min, self.a_max = parameter_bounds(platform, gains.bounds_scale, profile)
+        sigma = np.concatenate([np.asarray(MISMATCH_PROFILES[profile][b.name])[parameter_kinds()]
+                                for b in platform.branches])
+        self.Lambda2 = (gains.damping / sigma) ** 2  # diagonal of Λ_aᵀΛ_a
+        self._H_damping = 2 * np.diag(self.Lambda2)
+        # B_a: families whose rows depend on â and must not jump into violation through adaptation.
+        # The FoV and focus rows are excluded on purpose: they are functions of exactly what the
+        # camera measures, and forbidding the estimate to move them would forbid it to learn that
+        # the real tip is off-centre (at h = 0 it would block the correction entirely).
+        self.param_constraints = [c for c in constraints if c.family in gains.param_space_families]
+        n_in = 1 + sum(c.n_rows for c in self.param_constraints)
+        self.qp = DenseQP(88, 4, n_in, eps_primal_inf=1e-9)  # ȧ = 0 is always feasible
+        self.updates = 0
+        self.rejected = {"stale": 0, "outlier": 0, "low_confidence": 0, "qp_failed": 0}
+        self.last_frame_t = -np.inf
+        self.last_error_rad: float | None = None
+        self.lyapunov_max = -np.inf  # max of x̃ᵀ J_x,a ȧ over updates (must stay ≤ 0)
+        self.equality_max = 0.0  # max |N_a ȧ|
+        self.series = {"adapt_t": [], "measurement_error_deg": [], "param_err": []}
+        self._a_true_for_series = None
+
+    def reset_estimate(self) -> None:
+        self.a_hat = self.a_nominal.copy()
+        self.qp.reset()
+
+    def step(self, t: float, q: np.ndarray, measurement: Measurement | None = None):
+        if measurement is not None:
+            self.offer(t, q, measurement)
+        return super().step(t, q)
+
+    def take_frame(self, frame_t: float) -> bool:
+        """True, and remembered, when ``frame_t`` [s] is newer than the last frame used (each frame adapts once)."""
+        if frame_t <= self.last_frame_t:
+            return False
+        self.last_frame_t = frame_t
+        return True
+
+    def offer(self, t: float, q: np.ndarray, m: Measurement) -> bool:
+        """Adapt on ``m`` if its frame is newer than the last one used; returns whether â changed."""
+        return self.take_frame(m.frame_t) and self.adapt(t, q, m)
+
+    def adapt(self, t: float, q: np.ndarray, m: Measurement, target=None) -> bool:
+        """One adaptation update from measurement ``m`` (``target`` as in :meth:`complete`); whether â changed."""
+        p = self.prepare(t, m)
+        return p is not None and self.complete(t, q, p, target)
+
+    def prepare(self, t: float, m: Measurement) -> "PreparedUpdate | None":
+        """First half of an update: gate ``m`` and build its measurement terms at the frame's q.
+
+        Returns None when ``m`` is rejected (counted). :meth:`complete` finishes it, in the same tick
+        (:meth:`adapt`) or in the next one: the real-time loop splits an update over two ticks so
+        that no tick carries the whole ~1 ms.
+        """
+        G = self.gains
+        if t - m.frame_t > G.max_age_s:
+            self.rejected["stale"] += 1
+            return None
+        if m.confidence < G.min_confidence:
+            self.rejected["low_confidence"] += 1
+            return None
+        model_f = evaluate_model(self.platform, m.q, self.a_hat, parameters=True)
+        y = camera.pixel_to_line(m.u, m.v, self.K)
+        y_hat, _ = estimated_line(model_f)
+        y_err = y_hat - y
+        err = float(np.linalg.norm(y_err))
+        self.last_error_rad = 2 * np.arcsin(min(err / 2, 1.0))
+        if err > G.max_error_rad:
+            self.rejected["outlier"] += 1
+            return None
+        J_y = measurement_jacobian(model_f)
+        H = 2 * (J_y.T @ J_y) + self._H_damping
+        g = 2 * G.eta_a * J_y.T @ y_err
+        return PreparedUpdate(m.q, self.a_hat, complementary_jacobian(model_f), H, g,
+                              model_f, self.last_error_rad)
+
+    def complete(self, t: float, q: np.ndarray, p: "PreparedUpdate", target=None) -> bool:
+        """Second half: the Lyapunov row and parameter-space VFIs at the current ``q``, the QP, â ← â + T ȧ.
+
+        ``target``: a function ``model -> TaskTarget`` giving the task's current targets (default:
+        the scenario's at time ``t``). A prepared update whose â has changed since (another update,
+        a reset) is dropped.
+        """
+        G = self.gains
+        if p.a_hat is not self.a_hat:
+            return False
+        model_now = p.model_f if np.array_equal(p.q, q) else evaluate_model(self.platform, q, self.a_hat, True)
+        task_target = self.scenario.target(t, model_now) if target is None else target(model_now)
+        lyap = lyapunov_row(model_now, task_target, self.task.gains)
+        rows = [c.rows(model_now, parameters=True) for c in self.param_constraints]
+        A_b = -np.vstack([r.J_a for r in rows])
+        b_b = G.vfi_fraction * np.concatenate([r.eta * np.maximum(r.h, 0.0) for r in rows])
+        C = np.vstack([lyap[None], A_b])
+        u = np.concatenate([[0.0], b_b])
+        N_a = p.N_a
+        T = G.period_s
+        lb = (self.a_min - self.a_hat) / T
+        ub = (self.a_max - self.a_hat) / T
+        res = self.qp.solve(p.H, p.g, A=N_a, b=np.zeros(4), C=C, u=u, lb=np.minimum(lb, 0), ub=np.maximum(ub, 0))
+        if res.status != "solved":
+            self.rejected["qp_failed"] += 1
+            return False
+        a_dot = _enforce_exactly(res.z, N_a, lyap)
+        self.lyapunov_max = max(self.lyapunov_max, float(lyap @ a_dot))
+        self.equality_max = max(self.equality_max, float(np.abs(N_a @ a_dot).max()))
+        self.a_hat = np.clip(self.a_hat + T * a_dot, self.a_min, self.a_max)
+        self.updates += 1
+        s = self.series
+        s["adapt_t"].append(t)
+        s["measurement_error_deg"].append(np.rad2deg(p.error_rad))
+        if self._a_true_for_series is not None:
+            s["param_err"].append(parameter_error_by_kind(self.a_hat, self._a_true_for_series))
+        return True
+
+    def report(self, a_true) -> dict:
+        errs = self.series["measurement_error_deg"]
+        n = max(1, len(errs) // 10)  # end: median over the last 10 % of updates
+        return {
+            "parameter_error": {
+                "start": parameter_error_by_kind(self.a_nominal, a_true),
+                "end": parameter_error_by_kind(self.a_hat, a_true),
+            },
+            "measurement_error_deg": {
+                "start": float(errs[0]) if errs else None,  # before the first update
+                "end": float(np.median(errs[-n:])) if errs else None,
+            },
+            "adaptation_updates": self.updates,
+            "rejected_measurements": dict(self.rejected),
+            "lyapunov_max": self.lyapunov_max if self.updates else None,
+            "equality_max": self.equality_max,
+            "a_hat_within_bounds": bool(np.all(self.a_hat >= self.a_min - 1e-12) and np.all(self.a_hat <= self.a_max + 1e-12)),
+        }

@@ -1,0 +1,34 @@
+"""The tip measurement: what a tracker reports and what the adaptation consumes.
+
+:class:`TipSample` is one tracker result as every source delivers it (sim oracle, U-Net thread,
+vision process); :class:`Measurement` is a sample bound to its frame time and the joint positions
+at capture, the input of the adaptation update.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+__all__ = ["Measurement", "TipSample"]
+
+
+class TipSample(NamedTuple):
+    """A tracker result as the loop's sources deliver it: pixel (u, v) [px], confidence, visible."""
+
+    u: float
+    v: float
+    confidence: float
+    visible: bool
+
+
+class Measurement(NamedTuple):
+    """Tracker output: centre-adjusted pixel (u, v) [px], confidence in [0, 1], capture time [s],
+    and the joint positions (16,) at capture time."""
+
+    u: float
+    v: float
+    confidence: float
+    frame_t: float
+    q: np.ndarray

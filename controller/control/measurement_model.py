@@ -1,0 +1,93 @@
+r"""The paper's measurement model and its Jacobians (Section "Proposed camera-adaptive methodology").
+
+All quaternion quantities are vec4 (scalar first); Jacobians have 88 columns ``[a1 (44); a2 (44)]``.
+The model must come from ``evaluate_model(..., parameters=True)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controller.kinematics import dq
+from controller.kinematics.geometry import translation_jacobian
+from controller.kinematics.model import ModelState
+
+__all__ = ["estimated_line", "measurement_jacobian", "complementary_jacobian", "lyapunov_row"]
+
+
+def _parts(model: ModelState):
+    """(r̂2, ĥ = t̂1 − t̂2, J_t1,a, J_t2,a, J_h, [0 J_r2,a]) of one model, computed once per model."""
+    cached = model.__dict__.get("_adaptation_parts")
+    if cached is not None:
+        return cached
+    x1, x2 = model.pose(0), model.pose(1)
+    J_a1, J_a2 = model.kin[0].J_a, model.kin[1].J_a
+    if J_a1 is None:
+        raise ValueError("the model needs parameter Jacobians: evaluate_model(..., parameters=True)")
+    J_t1 = translation_jacobian(J_a1, x1)  # (4, 44)
+    J_t2 = translation_jacobian(J_a2, x2)
+    J_r2 = np.zeros((4, 88))
+    J_r2[:, 44:] = J_a2[:4]  # [0, J_r2,a]
+    J_h = np.hstack([J_t1, -J_t2])  # vec4(ḣ) = [J_t1,a, −J_t2,a] ȧ
+    h = dq.translation(x1) - dq.translation(x2)
+    out = model.__dict__["_adaptation_parts"] = (x2[:4], h, J_t1, J_t2, J_h, J_r2)
+    return out
+
+
+def estimated_line(model: ModelState) -> tuple[np.ndarray, np.ndarray]:
+    """``ŷ = Ad(r̂2*) l̂_2,1`` (4,) in the camera frame, and ``l̂_2,1`` (4,) in the world (eq. estimated_line)."""
+    x1, x2 = model.pose(0), model.pose(1)
+    h = dq.translation(x1) - dq.translation(x2)
+    l21 = h / np.linalg.norm(h)
+    r2 = x2[:4]
+    return dq.qmul(dq.qmul(dq.qconj(r2), l21), r2), l21
+
+
+def measurement_jacobian(model: ModelState) -> np.ndarray:
+    """``J_ŷ,â = B1 + B2 + B3`` (4, 88) (eq. adaptation_jacobian), with ``vec4(ŷ̇) = J_ŷ,â ȧ``."""
+    r2, h, _, _, J_h, J_r2 = _parts(model)
+    nh = np.linalg.norm(h)
+    l21 = h / nh
+    A1 = 0.5 * nh**-3 * dq.hamiplus4(h) @ (dq.hamiplus4(h) + dq.haminus4(h))
+    J_l21 = (np.eye(4) / nh + A1) @ J_h  # A2 + A3 (eq. line_jacobian)
+    r2c = dq.qconj(r2)
+    B1 = dq.haminus4(dq.qmul(l21, r2)) @ dq.C4 @ J_r2
+    B2 = dq.haminus4(r2) @ dq.hamiplus4(r2c) @ J_l21
+    B3 = dq.hamiplus4(dq.qmul(r2c, l21)) @ J_r2
+    return B1 + B2 + B3
+
+
+def complementary_jacobian(model: ModelState) -> np.ndarray:
+    """``N_â = [N_a,1; N_a,2]`` (4, 88) (eq. complementary_jacobian).
+
+    N_a,1 = [J_t1,a 0] keeps the (unmeasured) estimated tip position (its 3 vector rows; the scalar
+    row of a pure quaternion is identically 0); N_a,2 = 2 vec4(l̂_2,1)ᵀ H⁻(r̂2*) [0 J_r2,a] forbids
+    rotation about the measured line, which the camera cannot see.
+    """
+    r2, h, J_t1, _, _, J_r2 = _parts(model)
+    l21 = h / np.linalg.norm(h)
+    N1 = np.zeros((3, 88))
+    N1[:, :44] = J_t1[1:]
+    N2 = 2.0 * l21 @ dq.haminus4(dq.qconj(r2)) @ J_r2
+    return np.vstack([N1, N2[None]])
+
+
+def lyapunov_row(model: ModelState, target, gains) -> np.ndarray:
+    """``x̃ᵀ J_x,â`` (88,): the adaptation must satisfy ``x̃ᵀ J_x,â ȧ ≤ 0`` (paper, weighted x̃).
+
+    x̃ = [√(βα) t̃1, √(β(1−α)) r̃1, √(1−β) t̃2]; J_x,â has the matching blocks, with the rotation
+    block the Jacobian of r̃1 = r̂1* r_1,d ∓ 1, ``H⁻(r_1,d) C4 J_r1,a`` (as in the task QP).
+    """
+    from controller.control.task import rotation_error
+
+    a, b = gains.alpha, gains.beta
+    x1, x2 = model.pose(0), model.pose(1)
+    _, _, J_t1, J_t2, _, _ = _parts(model)
+    N_r1 = dq.haminus4(target.r1) @ dq.C4 @ model.kin[0].J_a[:4]
+    t1_err = dq.translation(x1)[1:] - target.t1
+    t2_err = dq.translation(x2)[1:] - target.t2
+    r1_err = rotation_error(x1[:4], target.r1)
+    row = np.zeros(88)
+    row[:44] = b * a * t1_err @ J_t1[1:] + b * (1 - a) * r1_err @ N_r1
+    row[44:] = (1 - b) * t2_err @ J_t2[1:]
+    return row

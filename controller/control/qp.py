@@ -1,0 +1,138 @@
+r"""Fixed-size dense QP on proxsuite, warm started each call.
+
+Problem form (proxsuite): ``min ½ zᵀ H z + gᵀ z`` s.t. ``A z = b``, ``l ≤ C z ≤ u``,
+``l_box ≤ z ≤ u_box``. Dimensions are fixed at construction; every call re-sends the matrices
+and warm starts from the previous solution.
+
+Warm-start trap (``reference/perf.md`` §3): after many jumpy problems proxsuite's inner penalty
+``mu_in`` decays to 1e-6 and solves silently take ~20 iterations instead of 3. We watch the
+iteration count and restore the penalties (``mu_in``) when it climbs; after a failure we start fresh.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import proxsuite
+
+from controller.kinematics._task_kernels import all_finite
+
+__all__ = ["DenseQP", "QPResult", "NoSolution"]
+
+_INF = 1e20
+_SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+
+
+class NoSolution(RuntimeError):
+    """The QP was infeasible, hit its iteration limit, or produced non-finite numbers."""
+
+
+class QPResult(NamedTuple):
+    z: np.ndarray
+    status: str  # "solved" | "failed"
+    iterations: int
+
+
+class DenseQP:
+    """A dense QP of fixed dimensions.
+
+    Args:
+        n: variables; n_eq: equality rows; n_in: inequality rows (one-sided rows use l = −1e20).
+        eps_abs: absolute tolerance.
+        max_iter: iteration cap per solve.
+        reinit_iterations: restore the penalties when a warm solve needs more iterations.
+        eps_primal_inf: proxsuite's primal-infeasibility threshold (lower it for problems known
+            to be feasible, e.g. the adaptation QP where ȧ = 0 always is).
+    """
+
+    def __init__(self, n: int, n_eq: int, n_in: int, *, eps_abs: float = 1e-6, max_iter: int = 200,
+                 reinit_iterations: int = 15, eps_primal_inf: float = 1e-4):
+        self.n, self.n_eq, self.n_in = n, n_eq, n_in
+        self.eps_abs = eps_abs
+        self.max_iter = max_iter
+        self.reinit_iterations = reinit_iterations
+        self.eps_primal_inf = eps_primal_inf
+        self._qp, self._fresh = self._new(), True  # allocated here, not in the first (timed) solve
+        self._reset_mu = False
+        self._status = None
+        self._sent = (None, None, None)
+        self._empty_eq = (np.zeros((0, n)), np.zeros(0))
+        self._empty_in = (np.zeros((0, n)), np.zeros(0))
+        self._l_free = np.full(n_in, -_INF)
+        self._box_free = (np.full(n, -_INF), np.full(n, _INF))
+        self.solves = 0
+        self.reinits = 0
+
+    def _new(self):
+        qp = proxsuite.proxqp.dense.QP(self.n, self.n_eq, self.n_in, True)
+        qp.settings.eps_abs = self.eps_abs
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = self.max_iter
+        qp.settings.verbose = False
+        qp.settings.eps_primal_inf = self.eps_primal_inf
+        qp.settings.initial_guess = proxsuite.proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+        return qp
+
+    def reset(self) -> None:
+        """Drop the warm start (after a discontinuity): the next solve starts from a new solver."""
+        self._qp, self._fresh = self._new(), True
+
+    def solve(self, H, g, A=None, b=None, C=None, u=None, l=None, lb=None, ub=None) -> QPResult:
+        """Solve; on failure returns status "failed" and z = 0 (never NaN).
+
+        Arrays that are the same objects as in the previous call (constant bounds) are not re-sent.
+        """
+        n = self.n
+        if A is None:
+            A, b = self._empty_eq
+        if C is None:
+            C, u = self._empty_in
+        if l is None:
+            l = self._l_free
+        lb = self._box_free[0] if lb is None else lb
+        ub = self._box_free[1] if ub is None else ub
+        if A.shape != (self.n_eq, n) or C.shape != (self.n_in, n):
+            raise ValueError(f"QP expects A ({self.n_eq}, {n}) and C ({self.n_in}, {n}); got {A.shape}, {C.shape}")
+        # one finiteness check for the data that change every call (a NaN or inf anywhere makes its sum
+        # non-finite); bounds are checked by proxsuite's result check below
+        if not (all_finite(H, g, C, u) and all_finite(A, b, A, b)):
+            return QPResult(np.zeros(n), "failed", 0)
+        if self._fresh:
+            self._qp.init(H, g, A, b, C, l, u, lb, ub)
+            self._fresh = False
+        else:
+            same = self._sent
+            kw = {} if not self._reset_mu else {"mu_in": 1e-3, "mu_eq": 1e-5}
+            if self.n_eq:
+                kw.update(A=A, b=b)
+            if l is not same[0]:
+                kw["l"] = l
+            if lb is not same[1] or ub is not same[2]:
+                kw.update(l_box=lb, u_box=ub)
+            self._qp.update(H=H, g=g, C=C, u=u, **kw)
+        self._sent = (l, lb, ub)
+        self._qp.solve()
+        res = self._qp.results
+        it = int(res.info.iter)
+        status = res.info.status
+        x = res.x
+        ok = status == _SOLVED and np.isfinite(x.sum())
+        self.solves += 1
+        self._reset_mu = False
+        if ok:
+            self._status = _SOLVED
+            z = np.array(x)
+            if it > self.reinit_iterations:
+                self._reset_mu = True  # restore the ALM penalties on the next update (perf.md §3)
+                self.reinits += 1
+            return QPResult(z, "solved", it)
+        self._status = status
+        self.reset()  # a fresh solver after a failure
+        self.reinits += 1
+        return QPResult(np.zeros(n), "failed", it)
+
+    @property
+    def last_status(self) -> str:
+        """proxsuite's status of the last solve, e.g. "PROXQP_SOLVED" ("not run" before the first)."""
+        return "not run" if self._status is None else str(self._status).rsplit(".", 1)[-1]

@@ -1,0 +1,91 @@
+"""The paper's experiment set-up: start poses, trajectory, and the task targets along it.
+
+"At the start of the experiment, we manually adjusted the initial pose of R1 at the start of the
+trajectory and R2 camera to point at the drill with the tip in view and in focus" (paper). We do
+the same with IK on the *true* model (what the operator sees in the real image): R1's tip at the
+trajectory start with the drill tilted 30° from vertical toward the stage centre, and R2's optical
+centre 0.405 m from the true tip, looking down at 45° elevation, tip at the image centre.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.kinematics.camera import FOCUS_DISTANCE_M
+from controller.kinematics.ik import solve_position_axis
+from controller.kinematics.model import OPTICAL_AXIS, evaluate_model
+from controller.kinematics.platform import Platform
+from controller.control.task import TaskTarget
+from controller.control.trajectory import Trajectory
+
+__all__ = ["Scenario", "initial_configuration", "DRILL_AXIS", "VIEW_ELEVATION_DEG"]
+
+DRILL_AXIS = np.array([0.0, -0.5, -np.sqrt(3) / 2])  # R1 (on +y) tilts its bit toward the centre
+VIEW_ELEVATION_DEG = 45.0
+COBOTTA_HOME = np.deg2rad([0.0, 30.0, 100.0, 0.0, 50.0, 0.0])  # DENSO HOME_POSE
+
+
+def initial_configuration(platform: Platform, a_true, tip_start) -> np.ndarray:
+    """q (16,) with the true tip at ``tip_start`` and the true camera looking at it in focus."""
+    a_true = np.asarray(a_true, dtype=np.float64)
+    tip_start = np.asarray(tip_start, dtype=np.float64)
+    q_guess = np.concatenate([[0.0, 0.0], COBOTTA_HOME])
+    r1, r2 = platform.r1, platform.r2
+    q1 = solve_position_axis(r1.chain, a_true[:44], q_guess, tip_start, (0, 0, 1), DRILL_AXIS,
+                             r1.q_min, r1.q_max, iterations=3000, tol=1e-14)
+    el = np.deg2rad(VIEW_ELEVATION_DEG)
+    u = np.array([0.0, -np.cos(el), np.sin(el)])  # from the tip toward R2 (on −y)
+    t_true = evaluate_model(platform, np.concatenate([q1, q_guess]), a_true).translation(0)
+    q2 = solve_position_axis(r2.chain, a_true[44:], q_guess, t_true + FOCUS_DISTANCE_M * u, OPTICAL_AXIS, -u,
+                             r2.q_min, r2.q_max, iterations=3000, tol=1e-14)
+    return np.concatenate([q1, q2])
+
+
+NEUTRAL_VIEWS = ("centre", "fixed")
+
+
+@dataclass
+class Scenario:
+    """Trajectory plus the targets the task controller gets at each time.
+
+    ``r1_hold`` (R1's drill orientation) and ``t2_start`` (the optical centre) come from the
+    *estimated* model at the start: the controller's own view.
+
+    R2's weak neutral-view preference t_2,d (weight 1 − β):
+
+    - ``"fixed"``: the start position of the optical centre (the paper's set-up: R2 moves only when
+      the FoV and focus constraints drag it, so the tip rides the edge of the cone);
+    - ``"centre"`` (default): ``t̂1 − d_focus · l̂``, the point that puts the estimated tip on the
+      estimated optical axis at the focus distance, with the tip's velocity as feed-forward. R2
+      then keeps the tip centred and in focus, and the FoV and focus constraints act as guards.
+
+    Both controllers get the same preference, so comparisons stay fair.
+    """
+
+    trajectory: Trajectory
+    r1_hold: np.ndarray
+    t2_start: np.ndarray
+    neutral: str = "centre"
+    feed_forward: bool = True
+    focus_distance: float = FOCUS_DISTANCE_M
+
+    def __post_init__(self):
+        if self.neutral not in NEUTRAL_VIEWS:
+            raise ValueError(f"neutral must be one of {NEUTRAL_VIEWS}, got {self.neutral!r}")
+
+    def target(self, t: float, model=None) -> TaskTarget:
+        """Targets at time ``t`` [s]; ``model`` (the estimated ModelState) is needed for "centre"."""
+        p, v, r = self.trajectory.sample(t)
+        return self.task_target(model, p, v, r)
+
+    def task_target(self, model, p: np.ndarray, v: np.ndarray, r: np.ndarray | None = None) -> TaskTarget:
+        """Targets for the tip at ``p`` (3,) [m] moving at ``v`` (3,) [m/s] with drill rotation ``r``
+        (unit quaternion, None = hold the start rotation); ``model`` as in :meth:`target`."""
+        v = v if self.feed_forward else np.zeros(3)
+        r1 = self.r1_hold if r is None else r
+        if self.neutral == "centre" and model is not None:
+            t2 = model.translation(0) - self.focus_distance * model.optical_axis()
+            return TaskTarget(p, r1, v, t2, v)
+        return TaskTarget(p, r1, v, self.t2_start, np.zeros(3))

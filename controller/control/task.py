@@ -1,0 +1,109 @@
+r"""The task QP of the paper (eq. control_law) over both robots' joint velocities.
+
+.. math::
+   \min_{\dot q}\; β\big(α f_{t,1} + (1-α) f_{r,1} + ‖λ\dot q_1‖²\big) + (1-β)\big(f_{t,2} + ‖λ\dot q_2‖²\big)
+   \quad\text{s.t.}\quad -\dot q_{max} ≤ \dot q ≤ \dot q_{max},\; -J_h \dot q ≤ η h
+
+with ``f_t,i = ‖J_t,i q̇_i + η_q t̃_i − ṫ_i,d‖²`` (t̃ = t̂ − t_d [m]; ṫ_d is an optional feed-forward
+[m/s], zero in the paper) and ``f_r,1 = ‖N_r q̇_1 + η_q r̃_1‖²`` with the switching rotation error
+``r̃ = r̂* r_d ∓ 1``. The paper writes J_r for the Jacobian of r̃; the Jacobian of ``r̂* r_d`` is
+``N_r = H⁻(r_d) C4 J_r`` (as in Marinho & Adorno 2022's task error), which is what we use. R2 has a
+weak preference (weight 1 − β) for a neutral view position t_2,d.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from controller.kinematics import dq
+from controller.kinematics._task_kernels import task_objective
+from controller.control.constraints import JointVelocityLimits, stack_rows
+from controller.kinematics.model import ModelState
+from controller.kinematics.platform import Platform
+from controller.control.qp import DenseQP
+
+__all__ = ["TaskGains", "TaskTarget", "TaskController", "TaskResult", "rotation_error"]
+
+
+@dataclass(frozen=True)
+class TaskGains:
+    """Paper constants: η_q = 3 [1/s], α = 0.99, β = 0.999; damping λ [s·(unit of task)/rad]."""
+
+    eta_q: float = 3.0
+    alpha: float = 0.99
+    beta: float = 0.999
+    damping: float = 0.01
+
+    def __post_init__(self):
+        if not self.eta_q > 0:
+            raise ValueError(f"eta_q must be > 0 [1/s], got {self.eta_q}")
+        for name in ("alpha", "beta"):
+            if not 0 <= getattr(self, name) <= 1:
+                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)}")
+        if not self.damping > 0:
+            raise ValueError(f"damping must be > 0, got {self.damping}")
+
+
+class TaskTarget(NamedTuple):
+    """Desired R1 tip position t_1,d (3,) [m], rotation r_1,d (4,), feed-forward ṫ_1,d (3,) [m/s],
+    and R2's neutral optical-centre position t_2,d (3,) [m] with its feed-forward ṫ_2,d [m/s]."""
+
+    t1: np.ndarray
+    r1: np.ndarray
+    t1_dot: np.ndarray
+    t2: np.ndarray
+    t2_dot: np.ndarray
+
+
+class TaskResult(NamedTuple):
+    q_dot: np.ndarray  # (16,) joint velocity command, never NaN
+    status: str  # "solved" | "failed"
+    iterations: int
+
+
+def rotation_error(r_hat, r_d) -> np.ndarray:
+    """Switching rotation error ``r̂* r_d ∓ 1`` (4,), the sign with the smaller norm."""
+    e = dq.qmul(dq.qconj(r_hat), r_d)
+    # ‖e − 1‖ < ‖e + 1‖  ⇔  e_w > 0
+    e[0] += -1.0 if e[0] > 0 else 1.0
+    return e
+
+
+class TaskController:
+    """Builds and solves the task QP with a fixed number of rows (warm started)."""
+
+    def __init__(self, platform: Platform, constraints: list, gains: TaskGains = TaskGains(),
+                 velocity_scale: float = 1.0):
+        self.platform = platform
+        self.constraints = constraints
+        self.gains = gains
+        self.lb, self.ub = JointVelocityLimits(platform, velocity_scale).bounds()
+        self.n_in = sum(c.n_rows for c in constraints)
+        lam2 = gains.damping**2
+        self._w_t1, self._w_r1, self._w2 = gains.beta * gains.alpha, gains.beta * (1 - gains.alpha), 1 - gains.beta
+        self._lam2_1, self._lam2_2 = gains.beta * lam2, (1 - gains.beta) * lam2
+        self.qp = DenseQP(16, 0, self.n_in)
+        self.last_rows = None
+
+    def objective(self, model: ModelState, target: TaskTarget) -> tuple[np.ndarray, np.ndarray]:
+        """(H (16, 16), g (16,)) of the cost ½ zᵀHz + gᵀz (the paper's cost times ½·2)."""
+        G = self.gains
+        k1 = model.kin[0]
+        t1, J_t1, _ = model.effector_point(0)
+        t2, J_t2, _ = model.effector_point(1)
+        return task_objective(t1, J_t1[:, :8], k1.x[:4], k1.J_x[:4], t2, J_t2[:, 8:], target.t1, target.r1,
+                              target.t1_dot, target.t2, target.t2_dot, G.eta_q, self._w_t1, self._w_r1, self._w2,
+                              self._lam2_1, self._lam2_2)
+
+    def step(self, model: ModelState, target: TaskTarget) -> TaskResult:
+        """One tick: rows and cost at the current (q, â), solved; zero velocity on failure."""
+        H, g = self.objective(model, target)
+        rows = [c.rows(model) for c in self.constraints]
+        self.last_rows = rows
+        C, u = stack_rows(rows)
+        res = self.qp.solve(H, g, C=C, u=u, lb=self.lb, ub=self.ub)
+        q_dot = np.minimum(np.maximum(res.z, self.lb), self.ub) if res.status == "solved" else np.zeros(16)
+        return TaskResult(q_dot, res.status, res.iterations)

@@ -1,0 +1,148 @@
+"""Headless experiment: the paper's set-up in one process, faster than real time.
+
+The simulator moves the true robots; the controller core — the same
+:class:`~controller.runtime.core.ControllerCore` the live loop runs, with each adaptation update
+whole in the tick its measurement arrives — sees joint positions and camera measurements only. Results follow the metric definitions of ``controller/control/fov_metrics.py`` (Table II).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
+from controller.control.fov_metrics import RunMetrics
+from controller.control.measurement import TipSample
+from controller.control.scenario import initial_configuration
+from controller.control.trajectory import circle
+from controller.kinematics.platform import MISMATCH_PROFILES, make_platform, mismatch
+from controller.runtime.core import ControllerCore
+from controller.sim.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
+from controller.sim.platform import SimPlatform
+
+__all__ = ["ExperimentConfig", "run_experiment", "CONTROLLERS"]
+
+CONTROLLERS = ("kinematic", "adaptive")
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    controller: str = "kinematic"
+    duration: float = 60.0  # s
+    seed: int = 0
+    mismatch: str = "typical"
+    rate: float = 250.0  # Hz
+    pipeline: PipelineOptions = field(default_factory=PipelineOptions)
+    tracker: str = "oracle"
+    neutral: str = "centre"
+    keep_series: bool = True
+
+    def __post_init__(self):
+        if self.controller not in CONTROLLERS:
+            raise ValueError(f"controller must be one of {CONTROLLERS}, got {self.controller!r}")
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration must be > 0 s, got {self.duration}")
+        if not (np.isfinite(self.rate) and self.rate > 0):
+            raise ValueError(f"rate must be > 0 Hz, got {self.rate}")
+        if self.mismatch not in MISMATCH_PROFILES:
+            raise ValueError(f"mismatch must be one of {sorted(MISMATCH_PROFILES)}, got {self.mismatch!r}")
+        if self.tracker not in ("oracle", "unet"):
+            raise ValueError(f"tracker must be 'oracle' or 'unet', got {self.tracker!r}")
+
+
+def make_tracker(name: str, seed: int):
+    if name == "oracle":
+        return oracle_tracker
+    from controller.sim.unet_tracker import unet_tracker
+
+    return unet_tracker(seed)
+
+
+def _record_tick(rec, k, t, q, q_dot, status, true_model, est, meas, ctrl, metrics) -> None:
+    """Write one tick to an MCAP run (joint states and FoV metrics every tick, poses at 50 Hz)."""
+    from controller.runtime.recording import pose_in_frame
+
+    rec.write("/joint_states", t, {"t": t, "position": q.tolist(), "velocity": q_dot.tolist()})
+    rec.write("/fov_metrics", t, {
+        "t": t, "in_fov": bool(metrics.last_in_fov), "angle_to_axis_deg": metrics.last_est_angle_deg,
+        "angle_to_axis_true_deg": metrics.last_angle_deg, "collision": bool(metrics.last_collision),
+        "qp_failures": metrics.qp_failures, "qp_status": status})
+    if k % 5 == 0:
+        rec.write("/tip/pose_est", t, pose_in_frame(t, est.pose(0)))
+        rec.write("/tip/pose_true", t, pose_in_frame(t, true_model.pose(0)))
+        rec.write("/camera/pose", t, pose_in_frame(t, est.pose(1)))
+    if meas is not None:
+        rec.write("/tracker", t, {"t": t, "u": meas.u, "v": meas.v, "confidence": meas.confidence,
+                                   "frame_t": meas.frame_t})
+        if ctrl.mode == "adaptive":
+            rec.write("/params", t, {"t": t, "a_hat": ctrl.ctrl.a_hat.tolist()})
+
+
+def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
+    """Run one experiment; returns the JSON dict (and ``series`` when ``keep_series``).
+
+    ``recorder``: an optional :class:`controller.runtime.recording.Recorder`; the run is written to it and
+    finished with the same summary metrics this function returns (``fovcam runs show`` prints them).
+    """
+    platform = make_platform()
+    a_true = mismatch(cfg.seed, cfg.mismatch, platform)
+    traj = circle(duration=cfg.duration)
+    q0 = initial_configuration(platform, a_true, traj.position[0])
+    core = ControllerCore(platform, q0, a_true, mode=cfg.controller, split_update=False, neutral=cfg.neutral)
+    core.publish_metrics = False  # RunMetrics below measures what Table II needs
+    ctrl = core.ctrl
+    if cfg.keep_series and cfg.controller == "adaptive":
+        ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
+    sim = SimPlatform(platform, a_true, q0)
+    pipeline = MeasurementPipeline(cfg.pipeline, make_tracker(cfg.tracker, cfg.seed), seed=cfg.seed + 1000)
+    metrics = RunMetrics(keep_series=cfg.keep_series)
+    collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
+    dt = 1.0 / cfg.rate
+    n_ticks = int(round(cfg.duration * cfg.rate))
+    wall0 = time.perf_counter()
+    for k in range(n_ticks):
+        t = k * dt
+        q = sim.q.copy()
+        meas = pipeline.poll(t, q, sim.true_model)
+        p, v, _ = traj.sample(t)
+        tip = None if meas is None else TipSample(meas.u, meas.v, meas.confidence, True)
+        c0 = time.perf_counter()
+        out = core.step(t, q, p, v, tip, None if meas is None else meas.frame_t)
+        cycle = time.perf_counter() - c0
+        status = "solved" if out.status == "ok" else "failed"
+        true_model = sim.true_model()
+        metrics.add(t, true_model, core.last_model, status, ctrl.task.last_rows,
+                    true_model.collision_rows(collision_spec)[0], cycle)
+        if recorder is not None:
+            _record_tick(recorder, k, t, q, out.q_dot, status, true_model, core.last_model, meas, core, metrics)
+        sim.step(out.q_dot, dt)
+        if progress is not None and k % int(cfg.rate) == 0:
+            progress(t)
+    wall = time.perf_counter() - wall0
+    out = {
+        "controller": cfg.controller,
+        "seed": cfg.seed,
+        "mismatch": cfg.mismatch,
+        "tracker": cfg.tracker,
+        "neutral": cfg.neutral,
+        "duration_s": cfg.duration,
+        "rate_hz": cfg.rate,
+        **metrics.summary(),
+        "realtime_factor": cfg.duration / wall,
+        "wall_s": wall,
+        "pipeline": {**asdict(cfg.pipeline), "frames": pipeline.frames, "dropped": pipeline.dropped,
+                     "not_visible": pipeline.not_visible},
+    }
+    if cfg.controller == "adaptive":
+        out.update(ctrl.report(a_true))
+    if recorder is not None:
+        summary = {k: v for k, v in out.items() if k not in ("pipeline", "parameter_error")}
+        out["run_id"] = recorder.run_id
+        recorder.finish(summary)
+    if cfg.keep_series:
+        out["series"] = metrics.series
+        if cfg.controller == "adaptive":
+            out["series"].update(ctrl.series)
+    return out

@@ -1,0 +1,139 @@
+r"""Pinhole model of R2's microscope camera: pixel <-> line direction, projection, FoV test.
+
+Camera frame as in the paper: a centre-adjusted pixel (u, v) is the point ``u s_x i + v s_y j − f k``
+of the camera (R2 effector) frame, so the optical axis is −k. ``u`` grows with the image column,
+``v`` with the image row (both measured from the principal point), so an image pixel (col, row)
+has ``u = col − c_x``, ``v = row − c_y``.
+
+Default intrinsics: 1920×1080 image, principal point at the centre, square pixels and
+``f / s = 375 / tan(0.55°) ≈ 39 063 px``, so that the θ_safe = 0.55° cone touches the top and
+bottom edges of the centred 1150×750 "real FoV" rectangle (ARCHITECTURE.md). At the 0.405 m
+focus distance one pixel is 0.405 / 39 063 ≈ 10.4 µm, and the real FoV is ≈ 11.9 × 7.8 mm.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controller.kinematics import dq
+
+THETA_SAFE_RAD = np.deg2rad(0.55)
+FOCUS_DISTANCE_M = 0.405
+FOCUS_BAND_M = 0.005
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics.
+
+    Attributes:
+        width, height: image size [px].
+        fx, fy: focal length over pixel size, f/s_x and f/s_y [px].
+        cx, cy: principal point [px] (image column, row).
+        fov_width, fov_height: the centred "real FoV" rectangle [px].
+    """
+
+    width: int = 1920
+    height: int = 1080
+    fx: float = 375.0 / np.tan(THETA_SAFE_RAD)
+    fy: float = 375.0 / np.tan(THETA_SAFE_RAD)
+    cx: float = 960.0
+    cy: float = 540.0
+    fov_width: int = 1150
+    fov_height: int = 750
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height", "fx", "fy", "fov_width", "fov_height"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"Intrinsics.{name} must be > 0, got {getattr(self, name)}")
+
+
+DEFAULT_INTRINSICS = Intrinsics()
+
+
+def pixel_to_line(u: float, v: float, K: Intrinsics = DEFAULT_INTRINSICS) -> np.ndarray:
+    r"""Measured line direction ``y = l_oc(u, v)`` (paper eq. measured_line), camera frame.
+
+    Args:
+        u, v: centre-adjusted pixel [px].
+    Returns:
+        Unit pure quaternion, shape (4,): ``(u s_x i + v s_y j − f k) / ‖·‖``.
+    """
+    d = np.array([0.0, u / K.fx, v / K.fy, -1.0])
+    return d / np.linalg.norm(d)
+
+
+def project_camera(p_c, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, float] | None:
+    """Centre-adjusted pixel of a point given in the camera frame [m]; None if not in front (−k side)."""
+    p = np.asarray(p_c, dtype=np.float64)
+    if p.shape == (4,):
+        p = p[1:]
+    if p.shape != (3,):
+        raise ValueError(f"p_c must have shape (3,) or (4,), got {p.shape}")
+    x, y, z = p.tolist()
+    depth = -z
+    if depth <= 1e-9:
+        return None
+    return K.fx * x / depth, K.fy * y / depth
+
+
+def world_to_camera(x_cam, t_world) -> np.ndarray:
+    """Point ``t_world`` ((3,) or pure (4,), metres) expressed in the camera frame of pose ``x_cam``; (3,)."""
+    t = np.asarray(t_world, dtype=np.float64)
+    if t.shape == (3,):
+        t = np.concatenate([[0.0], t])
+    if t.shape != (4,):
+        raise ValueError(f"t_world must have shape (3,) or (4,), got {t.shape}")
+    x = dq.dq(x_cam)
+    return camera_point(dq.rotation_matrix(x[:4]), dq.translation(x)[1:], t[1:])
+
+
+def project(x_cam, t_world, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, float] | None:
+    """Centre-adjusted pixel of world point ``t_world`` seen by a camera at pose ``x_cam``."""
+    return project_camera(world_to_camera(x_cam, t_world), K)
+
+
+def to_image(u: float, v: float, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, float]:
+    """Centre-adjusted (u, v) -> image (column, row) [px]."""
+    return u + K.cx, v + K.cy
+
+
+def from_image(col: float, row: float, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, float]:
+    """Image (column, row) -> centre-adjusted (u, v) [px]."""
+    return col - K.cx, row - K.cy
+
+
+def in_real_fov(uv: tuple[float, float] | None, K: Intrinsics = DEFAULT_INTRINSICS) -> bool:
+    """True when the centre-adjusted pixel lies inside the centred real-FoV rectangle."""
+    if uv is None:
+        return False
+    u, v = uv
+    return abs(u) <= K.fov_width / 2 and abs(v) <= K.fov_height / 2
+
+
+def in_image(uv: tuple[float, float] | None, K: Intrinsics = DEFAULT_INTRINSICS) -> bool:
+    """True when the centre-adjusted pixel lies inside the full image."""
+    if uv is None:
+        return False
+    col, row = to_image(*uv, K)
+    return 0 <= col < K.width and 0 <= row < K.height
+
+
+def camera_point(R_cam, t_cam, p_world) -> np.ndarray:
+    """Point (3,) [m] in the camera frame from the camera's rotation matrix and translation."""
+    return np.asarray(R_cam).T @ (np.asarray(p_world, dtype=np.float64) - t_cam)
+
+
+def angle_of(p_c) -> float:
+    """Angle [rad] between the optical axis (−k) and the camera-frame point ``p_c`` (3,)."""
+    x, y, z = np.asarray(p_c, dtype=np.float64).tolist()
+    n = math.sqrt(x * x + y * y + z * z)
+    return math.pi if n == 0 else math.acos(min(1.0, max(-1.0, -z / n)))
+
+
+def angle_to_axis(x_cam, t_world) -> float:
+    """Angle [rad] between the optical axis (−k) of ``x_cam`` and the line from its centre to ``t_world``."""
+    return angle_of(world_to_camera(x_cam, t_world))

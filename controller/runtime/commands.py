@@ -1,0 +1,110 @@
+"""Operator commands: schemas, validation and the tip :class:`Trajectory`.
+
+A command travels as a query on ``fovcam/<system>/cmd/<name>`` whose payload is a JSON object with
+``schema = "fovcam.cmd.<name>"`` and ``version = 1``. :func:`parse_command` validates it completely
+(before anything is queued, let alone moved) and raises :class:`ValidationError` naming the field and
+the limit. Commands:
+
+=================== =====================================================================
+``load_trajectory`` ``t`` [s] (N,), ``position`` [m] (N, 3), optional ``orientation`` (N, 4)
+                    unit quaternions (qw, qx, qy, qz); or ``csv`` text ``t,x,y,z[,qw,qx,qy,qz]``
+``start``           start the loaded trajectory from its first point
+``pause/resume``    hold the tip / continue the trajectory clock
+``stop``            hold the tip, rewind the trajectory, close the run recording
+``teleop``          ``linear`` [m/s] (3,), optional ``angular`` [rad/s] (3,); magnitude capped
+``mode``            ``mode`` = ``kinematic`` | ``adaptive``
+``estop``           latch zero velocity; ``estop_reset`` releases it
+``reset_estimate``  reset the parameter estimate to the nominal model
+=================== =====================================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controller.bus.messages import MODES, ValidationError, number, parse_object, string, vector
+from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace, validate_trajectory
+
+MAX_COMMAND_BYTES = 16 * 1024 * 1024  # a command payload larger than this is rejected unparsed
+MAX_TELEOP_SPEED = 0.01  # m/s, teleop linear velocity is clamped to this magnitude
+MAX_TELEOP_ANGULAR = 0.2  # rad/s, teleop angular velocity clamp
+COMMAND_NAMES = ("load_trajectory", "start", "pause", "resume", "stop", "teleop", "mode", "estop",
+                 "estop_reset", "reset_estimate")
+
+
+# ------------------------------------------------------------------ command objects
+@dataclass(frozen=True)
+class Command:
+    """A validated command: ``name`` plus its parsed arguments."""
+
+    name: str
+    trajectory: Trajectory | None = None
+    linear: np.ndarray | None = None  # teleop tip velocity [m/s]
+    angular: np.ndarray | None = None  # teleop angular velocity [rad/s] (not used by the task QP yet)
+    mode: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+
+def _clamp(v: np.ndarray, cap: float) -> tuple[np.ndarray, bool]:
+    n = float(np.linalg.norm(v))
+    return (v * (cap / n), True) if n > cap else (v, False)
+
+
+def parse_command(name: str, payload: bytes | str | dict, workspace: Workspace = Workspace(),
+                  limits: TrajectoryLimits = TrajectoryLimits()) -> Command:
+    """Validate one command completely; raises :class:`ValidationError` (field, limit)."""
+    if name not in COMMAND_NAMES:
+        raise ValidationError("command", f"unknown command {name!r}; expected one of {list(COMMAND_NAMES)}")
+    if isinstance(payload, (bytes, bytearray, str)) and len(payload) > MAX_COMMAND_BYTES:
+        raise ValidationError("payload", f"{len(payload)} bytes exceed the limit of {MAX_COMMAND_BYTES} bytes")
+    d = parse_object(payload, f"fovcam.cmd.{name}")
+    if name == "load_trajectory":
+        if "csv" in d and d["csv"] is not None:
+            traj = Trajectory.from_csv(string(d, "csv", max_len=MAX_COMMAND_BYTES))
+        else:
+            t = vector(d, "t", None)
+            pos = d.get("position")
+            if not isinstance(pos, list) or len(pos) != len(t):
+                raise ValidationError("position", f"must be an array of {len(t)} [x, y, z] rows")
+            if len(t) > limits.max_points:
+                raise ValidationError("t", f"{len(t)} points exceed the limit of {limits.max_points}")
+            p = np.array([vector({"position": r}, "position", 3) if isinstance(r, list)
+                          else _bad_row("position", i) for i, r in enumerate(pos)])
+            ori = d.get("orientation")
+            o = None
+            if ori is not None:
+                if not isinstance(ori, list) or len(ori) != len(t):
+                    raise ValidationError("orientation", f"must be an array of {len(t)} [qw, qx, qy, qz] rows")
+                o = np.array([vector({"orientation": r}, "orientation", 4) if isinstance(r, list)
+                              else _bad_row("orientation", i) for i, r in enumerate(ori)])
+            traj = Trajectory(t, p, o)
+        return Command(name, trajectory=validate_trajectory(traj, workspace, limits))
+    if name == "teleop":
+        lin = np.array(vector(d, "linear", 3))
+        ang = vector(d, "angular", 3, optional=True)
+        ang = np.zeros(3) if ang is None else np.array(ang)
+        notes = []
+        lin, c1 = _clamp(lin, MAX_TELEOP_SPEED)
+        ang, c2 = _clamp(ang, MAX_TELEOP_ANGULAR)
+        if c1:
+            notes.append(f"linear clamped to {MAX_TELEOP_SPEED} m/s")
+        if c2:
+            notes.append(f"angular clamped to {MAX_TELEOP_ANGULAR} rad/s")
+        return Command(name, linear=lin, angular=ang, notes=notes)
+    if name == "mode":
+        return Command(name, mode=string(d, "mode", choices=MODES))
+    return Command(name)
+
+
+def _bad_row(name: str, i: int):
+    raise ValidationError(f"{name}[{i}]", "must be an array of numbers")
+
+
+def payload(name: str, **fields) -> dict:
+    """Build a command payload, e.g. ``payload("mode", mode="adaptive")``."""
+    return {"schema": f"fovcam.cmd.{name}", "version": 1, **fields}
+
+
+__all__ = ["COMMAND_NAMES", "Command", "number", "parse_command", "payload"]

@@ -1,0 +1,205 @@
+"""The controller core: one tick of the paper's method, used unchanged by the live loop and by
+``fovcam experiment``.
+
+:class:`ControllerCore` runs the task QP every tick and the adaptation update on each new gated
+measurement (mode ``"adaptive"``). Live, an update is split over two ticks (``split_update``);
+the headless experiment runs it whole. The loop relies only on
+:class:`~controller.runtime.core_protocol.ControlCore`.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+
+import numpy as np
+
+from controller.control.adaptive import AdaptiveController, parameter_error_by_kind
+from controller.control.approach import limit_tip_error
+from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
+from controller.control.measurement import Measurement, TipSample
+from controller.control.scenario import Scenario
+from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace
+from controller.kinematics import camera, dq
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import Platform
+from controller.runtime.core_protocol import CoreOutput
+
+
+FRAME_EVERY = 8  # publish frame poses every 8th tick (31 Hz at 250 Hz)
+
+
+def model_frames(*models) -> np.ndarray:
+    """(20 k, 8) poses for the console, 20 per model: per branch its base, frames 1..8 and effector
+    (vec8). All models in one batched conversion (this runs at ≤ 31 Hz inside a 250 Hz tick)."""
+    kins = [k for m in models for k in m.kin]
+    R = np.concatenate([np.concatenate([k.frames_R, k.R_x[None]]) for k in kins])
+    p = np.concatenate([np.concatenate([k.frames_p, k.t[None]]) for k in kins])
+    return dq.from_rt(dq.from_rotation_matrix(R), p)
+
+
+class ControllerCore:
+    """Task QP every tick, adaptation on each gated measurement (mode "adaptive").
+
+    An adaptation update is spread over two ticks (:meth:`AdaptiveController.prepare` in the tick
+    after the frame's result arrives, ``complete`` in the next), so that no 4 ms tick carries the
+    whole update; the headless experiment runs both halves in one tick.
+    """
+
+    n = 16
+
+    def __init__(self, platform: Platform, q0: np.ndarray, a_true: np.ndarray | None = None, mode: str = "adaptive",
+                 workspace: Workspace | None = None, limits: TrajectoryLimits | None = None,
+                 split_update: bool = True, a_hat0: np.ndarray | None = None, neutral: str = "centre"):
+        """``platform`` the nominal model, ``q0`` (16,) the joint positions at start, ``a_true`` (88,)
+        the true parameters (simulation only: true-model metrics; None on hardware), ``a_hat0`` the
+        initial estimate (default nominal), ``neutral`` R2's neutral view (see
+        :class:`~controller.control.scenario.Scenario`). ``split_update``: spread an adaptation
+        update over two ticks (live) or run it whole in the tick its measurement arrives (headless)."""
+        P = platform
+        self.platform, self.q0 = P, np.asarray(q0, dtype=np.float64)
+        self.a_true = None if a_true is None else np.asarray(a_true, dtype=np.float64)
+        self.workspace, self.max_tip_speed = workspace or Workspace(), (limits or TrajectoryLimits()).max_speed
+        self.split_update = split_update
+        self.q_dot_max, self.q_min, self.q_max = P.q_dot_max, P.q_min, P.q_max
+        a_hat0 = P.a_nominal if a_hat0 is None else np.asarray(a_hat0, dtype=np.float64)
+        est0 = evaluate_model(P, self.q0, a_hat0)
+        hold = Trajectory(np.array([0.0, 1.0]), np.stack([est0.translation(0)] * 2))
+        self.scenario = Scenario(hold, est0.pose(0)[:4].copy(), est0.translation(1).copy(), neutral)
+        self.ctrl = AdaptiveController(P, a_hat0, self.scenario)
+        self._queued: Measurement | None = None  # newest new measurement, not yet prepared
+        self._prepared = None  # a PreparedUpdate to complete in the next tick
+        self.mode = "kinematic"
+        self.set_mode(mode)
+        self.true_metrics = self.a_true is not None
+        self.publish_metrics = True  # the loop's per-tick metrics (the headless experiment keeps its own)
+        self.last_model = None  # the estimated model of the last step
+        self._collision_spec = merge_collision_specs([StageCollision(P), RobotCollision()])
+        self._q_hist: collections.deque = collections.deque(maxlen=256)
+        self._tick = 0
+        self._frames: dict[str, np.ndarray] = {}
+        self._hold: np.ndarray | None = None
+        self._last_t = None
+
+    def warm_up(self) -> None:
+        """Run every compute path once on a throwaway controller (numba kernels loaded, both QPs
+        built, telemetry conversions) so the loop's first timed ticks cost what later ones do.
+        Nothing of this core's state changes."""
+        P, q = self.platform, self.q0
+        ctrl = AdaptiveController(P, P.a_nominal, self.scenario)
+        model = evaluate_model(P, q, P.a_nominal)
+        ctrl.task.step(model, self.scenario.target(0.0, model))
+        uv = camera.project_camera(camera.camera_point(model.rotation_matrix(1), model.translation(1),
+                                                       model.translation(0)))
+        if uv is not None:
+            ctrl.adapt(0.0, q, Measurement(uv[0] + 1.0, uv[1], 1.0, 0.0, q))
+        if self.true_metrics:
+            tm = evaluate_model(P, q, self.a_true)
+            tm.collision_rows(self._collision_spec)
+            model_frames(model, tm)
+            parameter_error_by_kind(P.a_nominal, self.a_true)
+        else:
+            model_frames(model)
+
+    def set_mode(self, mode: str) -> None:
+        if mode not in ("kinematic", "adaptive"):
+            raise ValueError(f"mode must be kinematic|adaptive, got {mode!r}")
+        self.mode = mode
+        self._queued = self._prepared = None  # an update in flight belongs to the old mode
+
+    def reset_estimate(self) -> None:
+        self.ctrl.reset_estimate()
+        self.reanchor()
+
+    def reanchor(self) -> None:
+        """Hold the tip where the (current) estimated model puts it: nothing moves until a target does."""
+        self._hold = None
+
+    def _q_at(self, frame_t: float) -> np.ndarray:
+        best = min(self._q_hist, key=lambda tq: abs(tq[0] - frame_t))
+        return best[1]
+
+    def step(self, t, q, tip_target, tip_velocity, measurement, frame_t) -> CoreOutput:
+        q = np.asarray(q, dtype=np.float64)
+        self._q_hist.append((t, q.copy()))
+        dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
+        self._last_t = t
+        ctrl = self.ctrl
+        updated = False
+        if (self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible
+                and ctrl.take_frame(frame_t)):  # before the q lookup: only new frames need it
+            self._queued = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t,
+                                       self._q_at(frame_t))
+        # one half of an adaptation update per tick (~0.5 ms each, not ~1 ms in one tick): finish the
+        # prepared one, else prepare the newest queued measurement; the task QP below uses â as it is
+        v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
+        if tip_target is not None:  # tip_velocity is then the target's velocity (feed-forward)
+            self._hold = self.workspace.clamp(tip_target)
+        hold = self._hold
+
+        def current_target(m):  # the task's targets for the Lyapunov row of the adaptation
+            return self.scenario.task_target(m, m.translation(0) if hold is None else hold, v)
+
+        if not self.split_update and self._queued is not None:  # headless: the whole update now
+            updated = ctrl.adapt(t, q, self._queued, current_target)
+            self._queued = None
+        elif self._prepared is not None:
+            updated = ctrl.complete(t, q, self._prepared, current_target)
+            self._prepared = None
+        elif self._queued is not None:
+            self._prepared = ctrl.prepare(t, self._queued)
+            self._queued = None
+        model = evaluate_model(self.platform, q, ctrl.a_hat)
+        self.last_model = model
+        t_hat = model.translation(0)
+        eta, v_max = ctrl.task.gains.eta_q, self.max_tip_speed
+        if self._hold is None:
+            self._hold = t_hat.copy()
+        if tip_target is None:  # teleop integrates its velocity into the target, which never runs
+            # more than the cap's worth of error ahead of the tip, nor out of the workspace
+            ahead = self._hold + v * dt - t_hat
+            n = float(np.linalg.norm(ahead))
+            self._hold = self.workspace.clamp(t_hat + (ahead * (v_max / eta / n) if n > v_max / eta else ahead))
+        # the last guard: whatever moved the target or the model, the tip is never asked to go faster
+        t1, v, _ = limit_tip_error(t_hat, self._hold, v, eta, v_max)
+        res = ctrl.task.step(model, self.scenario.task_target(model, t1, v))
+        metrics = self._metrics(model, q, updated) if self.publish_metrics else {}
+        return CoreOutput(res.q_dot, "ok" if res.status == "solved" else "qp_failed", metrics)
+
+    def _metrics(self, est, q, updated) -> dict:
+        ctrl = self.ctrl
+        self._tick += 1
+        refresh = self._tick % FRAME_EVERY == 1  # the console's 3D view updates at ≤ 30 Hz
+        p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
+        if refresh and not self.true_metrics:
+            self._frames["frames_est"] = model_frames(est)
+        out = {
+            "tip_pixel_est": camera.project_camera(p_c),
+            "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
+            "focus_distance_m": math.sqrt(float(p_c @ p_c)),
+            "tip_position_est": est.translation(0).copy(),
+            "camera_pose": est.pose(1).copy(),
+            "a_hat": ctrl.a_hat.copy(),
+            "adaptation_updated": bool(updated),
+            "measurement_error_deg": None if ctrl.last_error_rad is None else math.degrees(ctrl.last_error_rad),
+        }
+        if self.true_metrics:
+            tm = evaluate_model(self.platform, q, self.a_true)
+            p_t = camera.camera_point(tm.rotation_matrix(1), tm.translation(1), tm.translation(0))
+            if refresh:
+                both = model_frames(est, tm)
+                self._frames["frames_est"], self._frames["frames_true"] = both[:20], both[20:]
+            out.update({
+                "frames_true": self._frames.get("frames_true"),
+                "camera_pose_true": tm.pose(1).copy(),
+                "tip_pixel_true": camera.project_camera(p_t),
+                "angle_to_axis_true_deg": math.degrees(camera.angle_of(p_t)),
+                "in_fov": camera.in_real_fov(camera.project_camera(p_t)),
+                "tip_position_true": tm.translation(0).copy(),
+                "param_error": parameter_error_by_kind(ctrl.a_hat, self.a_true) if updated else None,
+                "collision": bool(tm.collision_rows(self._collision_spec)[0].min() < 0),
+            })
+        out["frames_est"] = self._frames.get("frames_est")
+        return out
+
+

@@ -1,0 +1,73 @@
+"""What the loop needs from a control core: :class:`ControlCore`, its :class:`CoreOutput`, the metric keys.
+
+Importing this module imports neither proxsuite nor numba: the loop, the bus and their tests stay light.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from controller.control.measurement import TipSample
+
+__all__ = ["N_JOINTS", "N_PARAMS", "METRIC_KEYS", "CoreOutput", "ControlCore"]
+
+N_JOINTS = 16
+N_PARAMS = 88
+
+#: Keys the loop reads from ``CoreOutput.metrics`` (all optional; missing -> None on the bus).
+METRIC_KEYS = (
+    "angle_to_axis_deg",        # float, estimated-model angle optical axis <-> camera->tip line [deg]
+    "angle_to_axis_true_deg",   # float | None, same with the true model (sim only) [deg]
+    "focus_distance_m",         # float, camera -> tip distance along the axis [m]
+    "in_fov",                   # bool | None, true tip inside the true real-FoV rectangle (sim only)
+    "tip_position_est",         # (3,) [m], estimated-model tip position (world)
+    "tip_position_true",        # (3,) [m] | None (sim only)
+    "camera_pose",              # (8,) unit dual quaternion, vec8 order, estimated model
+    "a_hat",                    # (88,) current parameter estimate
+    "param_error",              # dict kind -> float | None (sim only)
+    "adaptation_updated",       # bool, the adaptation QP ran and changed a_hat this tick
+    "measurement_error_deg",    # float | None, angle between measured and predicted line [deg]
+    "collision",                # bool, a collision constraint was violated this tick (sim)
+)
+
+
+@dataclass
+class CoreOutput:
+    """One core step: joint velocities ``q_dot`` (16,) [rad/s or m/s], ``status``, ``metrics``."""
+
+    q_dot: np.ndarray
+    status: str = "ok"  # "ok" | "qp_failed"
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class ControlCore(Protocol):
+    n: int                      # 16: q = [q1 (8, R1 drill); q2 (8, R2 camera)]
+    q_dot_max: np.ndarray       # (16,) velocity limits [rad/s or m/s]
+
+    def set_mode(self, mode: str) -> None:
+        """``"kinematic"`` (nominal model, no adaptation) or ``"adaptive"``."""
+        ...
+
+    def reset_estimate(self) -> None:
+        """Reset ``a_hat`` to the nominal parameters (and hold the tip where the new model puts it)."""
+        ...
+
+    def reanchor(self) -> None:
+        """Hold the tip where it is now: the next ``step`` without a target holds the current tip."""
+        ...
+
+    def step(self, t: float, q: np.ndarray, tip_target: np.ndarray | None, tip_velocity: np.ndarray | None,
+             measurement: TipSample | None, frame_t: float | None) -> CoreOutput:
+        """One control tick at time ``t`` [s] with joint positions ``q`` (16,).
+
+        ``tip_target`` (3,) [m] desired tip position, None = hold the current one; ``tip_velocity``
+        (3,) [m/s] the target's velocity (feed-forward) with a target, the teleop velocity without
+        one, or None; ``measurement`` a new, gated tracker result (None
+        when there is none or the supervisor paused adaptation), ``frame_t`` its frame time [s].
+        May raise; the loop treats an exception like ``status="qp_failed"``.
+        """
+        ...

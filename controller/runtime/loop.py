@@ -1,0 +1,351 @@
+"""The fixed-rate control loop: read → gate measurement → core → supervisor → command → publish/record.
+
+:meth:`ControlLoop.step` is one tick and is what tests call; :meth:`ControlLoop.run` adds timing:
+a fixed period (default 250 Hz = 4 ms), waiting by ``sleep`` until ``spin_s`` before the deadline
+(0.2 ms when the loop thread got real-time priority) and then spinning. A tick that ends after the next deadline is an *overrun*: the missed deadlines
+are counted (``overruns``), published in ``state`` and skipped, never silently absorbed.
+
+Commands arrive on the ``cmd/**`` queryable (Zenoh callback thread): they are validated there
+completely (:func:`~controller.runtime.commands.parse_command` + :meth:`Motion.check`), answered, and only
+then queued; the loop applies the inbox at the top of the next tick. ``estop`` additionally latches
+the supervisor immediately in the callback thread (latching zero velocity is always safe).
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import queue
+import threading
+import time
+import traceback
+
+import numpy as np
+
+from controller.bus.keys import Keys
+from controller.bus.messages import Event, Reply, State, ValidationError
+from controller.runtime.commands import Command, parse_command
+from controller.control.trajectory import Workspace
+from controller.runtime.core_protocol import ControlCore, CoreOutput
+from controller.hardware.interface import DriverError, RobotDriver
+from controller.runtime.motion import Motion
+from controller.runtime.recording import Recorder
+from controller.runtime.safety import Supervisor, SupervisorEvent
+from controller.runtime.telemetry import publish_tick
+
+log = logging.getLogger(__name__)
+
+
+class ControlLoop:
+    """Args: ``core``, ``driver``; optional ``tracker``/``camera`` sources, ``rate_hz`` [Hz],
+    ``record``: None (no recording), ``"runs"`` (one MCAP per trajectory start→stop) or
+    ``"session"`` (one MCAP for the whole :meth:`run`); ``runs_dir`` overrides ``$FOVCAM_RUNS_DIR``.
+    """
+
+    def __init__(self, core: ControlCore, driver: RobotDriver, *, tracker=None, camera=None, rate_hz: float = 250.0,
+                 system: str = "sim", workspace: Workspace | None = None, supervisor: Supervisor | None = None,
+                 record: str | None = "runs", runs_dir=None, spin_s: float = 0.0005, pose_every: int = 5):
+        self.core, self.driver, self.tracker, self.camera = core, driver, tracker, camera
+        self.rate_hz, self.dt, self.spin_s, self.pose_every = rate_hz, 1.0 / rate_hz, spin_s, pose_every
+        self.keys, self.workspace = Keys(system), workspace or Workspace()
+        n = core.n
+        self.supervisor = supervisor or Supervisor(getattr(core, "q_min", np.full(n, -np.inf)),
+                                                   getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt)
+        self.motion, self.mode = Motion(self.workspace), getattr(core, "mode", "kinematic")
+        self.tip_est: np.ndarray | None = None  # the estimated tip [m] after the last tick
+        self.record, self.runs_dir, self.recorder = record, runs_dir, None
+        self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
+        self.tick = self.overruns = self.event_seq = self.commands_rejected = 0
+        self.period_s, self._last_start = 0.0, None
+        self.lateness: collections.deque[float] = collections.deque(maxlen=int(rate_hz))  # tick start − deadline [s]
+        self.durations: collections.deque[float] = collections.deque(maxlen=int(rate_hz))  # tick run time [s]
+        self.timing_log: list[tuple[float, float]] | None = None  # a benchmark's list: (lateness, run time) [s] of every tick
+        self.last_q_dot = np.zeros(n)
+        self.last_state: State | None = None
+        self._fov = [0, 0]  # ticks in FoV, ticks with a known in_fov
+        self._last_frame_seq, self._last_tip_t = None, None
+        self._pubs: dict = {}
+        self._session = self._queryable = self._token = None
+        self._cmd_lock = threading.Lock()
+        self._estop_view = False  # e-stop as seen by command validation (set/reset on acceptance)
+        self.events: collections.deque[Event] = collections.deque(maxlen=1000)
+
+    # ------------------------------------------------------------------ bus
+    def attach_bus(self, session) -> None:
+        """Declare publishers, the ``cmd/**`` queryable and the ``alive`` liveliness token."""
+        import zenoh
+
+        from controller.bus.session import JsonPublisher, declare_json_queryable
+
+        k = self.keys
+        self._session = session
+        self._pubs = {"state": JsonPublisher(session, k.state, priority=zenoh.Priority.REAL_TIME),
+                      "tip": JsonPublisher(session, k.tip), "params": JsonPublisher(session, k.params),
+                      # events carry sequence numbers: above the camera's priority, never blocking (DROP)
+                      "events": JsonPublisher(session, k.events, priority=zenoh.Priority.DATA_HIGH),
+                      "camera": JsonPublisher(session, k.camera_jpeg, encoding=zenoh.Encoding.IMAGE_JPEG,
+                                              express=False)}
+        self._queryable = declare_json_queryable(session, k.cmd_all, lambda key, p: self.handle_command(key, p))
+        self._token = session.liveliness().declare_token(k.alive)
+
+    def detach_bus(self) -> None:
+        for obj in [self._token, self._queryable, *self._pubs.values()]:
+            try:
+                if obj is not None:
+                    obj.undeclare()
+            except Exception:
+                log.exception("undeclare failed")
+        self._pubs, self._token, self._queryable = {}, None, None
+
+    def handle_command(self, key_or_name: str, payload: bytes | str | dict) -> Reply:
+        """Validate a command (any thread) and queue it; the reply says accepted / why not.
+
+        The motion state change is made here, under the lock, so that commands sent back to back
+        (``load_trajectory`` then ``start``) validate against each other; the loop sees it at the
+        top of its next tick, where the side effects (events, core, recording) are applied.
+        """
+        try:
+            try:
+                name = self.keys.command_name(key_or_name) if "/" in key_or_name else key_or_name
+            except ValueError as e:
+                raise ValidationError("command", str(e)) from None
+            cmd = parse_command(name, payload, self.workspace)
+            with self._cmd_lock:
+                self.motion.check(cmd, self._estop_view, self.tip_est)
+                data = self.motion.approach_estimate(self.tip_est) if cmd.name in ("start", "resume") else {}
+                if cmd.name == "estop":
+                    self.supervisor.estop = True  # latch now; the event is emitted at the next tick
+                    self._estop_view = True
+                elif cmd.name == "estop_reset":
+                    self._estop_view = False
+                self.inbox.put((cmd, self.motion.apply(cmd)))
+        except ValidationError as e:
+            self.commands_rejected += 1
+            return Reply.reject(e)
+        except Exception as e:  # noqa: BLE001 - a validator bug must not lose the count or the reply
+            self.commands_rejected += 1
+            # text, not exc_info: this runs inside a Zenoh query callback (see bus.session)
+            log.error("command %s: validation raised\n%s", key_or_name, traceback.format_exc())
+            return Reply(False, f"internal error: {type(e).__name__}: {e}")
+        if cmd.trajectory:
+            data = {"points": len(cmd.trajectory), "duration_s": cmd.trajectory.duration}
+        return Reply(True, "; ".join(cmd.notes), data)
+
+    def emit(self, level: str, kind: str, message: str, t: float | None = None) -> Event:
+        """Publish (and record) an event with the next sequence number."""
+        ev = Event(self.event_seq, float(t if t is not None else self.driver_t), level, kind, message)
+        self.event_seq += 1
+        self.events.append(ev)
+        (log.warning if level in ("warning", "error", "fault") else log.info)("event %s: %s", kind, message)
+        if "events" in self._pubs:
+            self._pubs["events"].put(ev)
+        if self.recorder is not None:
+            self.recorder.write("/events", ev.t, ev.to_dict())
+        return ev
+
+    def _sup_event(self, ev: SupervisorEvent | None) -> None:
+        if ev is not None:
+            self.emit(ev.level, ev.kind, ev.message)
+
+    # ------------------------------------------------------------------ commands
+    def _apply(self, cmd: Command, changed: str | None, now: float) -> None:
+        sup = self.supervisor
+        if cmd.name == "estop":
+            self._sup_event(sup.trigger_estop())
+        elif cmd.name == "estop_reset":
+            self._sup_event(sup.reset_estop())
+            self.core.reanchor()  # hold where the tip is now, not where it was asked to be
+        elif cmd.name == "teleop":
+            if not sup.estop:
+                sup.teleop(cmd.linear, now)
+        elif cmd.name == "mode":
+            self.core.set_mode(cmd.mode)
+            self.core.reanchor()
+            if cmd.mode != self.mode:
+                self.emit("info", "mode", f"mode {self.mode} -> {cmd.mode}")
+            self.mode = cmd.mode
+        elif cmd.name == "reset_estimate":
+            self.core.reset_estimate()
+            self.emit("info", "reset_estimate", "parameter estimate reset to nominal")
+        elif cmd.name == "load_trajectory":
+            self.emit("info", "trajectory_loaded", f"{len(cmd.trajectory)} points, {cmd.trajectory.duration:.3f} s")
+        if cmd.name in ("stop", "estop"):
+            sup.stop_teleop()
+        if changed:
+            self.emit("info", "motion", f"motion -> {changed}")
+            self._recording_transition(changed)
+
+    def _recording_transition(self, status: str) -> None:
+        if self.record != "runs":
+            return
+        if status == "running" and self.recorder is None:
+            self._open_recorder({"kind": "trajectory", "points": len(self.motion.trajectory)})
+        elif status in ("stopped", "done", "idle") and self.recorder is not None:
+            self.recorder.finish({"end": status})
+            self.recorder = None
+
+    def _open_recorder(self, meta: dict) -> None:
+        meta = {"system": self.keys.system, "rate_hz": self.rate_hz, "mode": self.mode, **meta}
+        self.recorder = Recorder(self.runs_dir, metadata=meta)
+        log.info("recording run %s to %s", self.recorder.run_id, self.recorder.path)
+
+    # ------------------------------------------------------------------ tick
+    driver_t = 0.0
+
+    def step(self) -> State:
+        """One control tick; returns the published :class:`State`."""
+        now = time.monotonic()
+        with self._cmd_lock:
+            while True:
+                try:
+                    self._apply(*self.inbox.get_nowait(), now)
+                except queue.Empty:
+                    break
+            goal = self.motion.target(self.dt, self.tip_est)
+            approach, self.motion.last_approach = self.motion.last_approach, None
+        if approach is not None:
+            self.emit("info", "approach", f"approach to the trajectory: {1e3 * approach.distance_m:.1f} mm in "
+                                          f"{approach.duration_s:.2f} s at up to {1e3 * approach.peak_speed_m_s:.1f} mm/s")
+        sup = self.supervisor
+        try:
+            js = self.driver.read()
+        except DriverError as e:
+            self.driver_t += self.dt
+            self._send(np.zeros(self.core.n))
+            self._sup_event(SupervisorEvent("fault", "driver", f"no joint state: {e}") if self.tick % 250 == 0 else None)
+            self.tick += 1
+            return self.last_state
+        self.driver_t = t = float(js.t)
+        target, progress = goal.position, goal.progress
+        if goal.finished:
+            self.emit("info", "motion", "motion -> done")
+            self._recording_transition("done")
+        tip_v, ev = sup.teleop_velocity(now)
+        self._sup_event(ev)
+        if target is not None:
+            tip_v = goal.velocity  # the target's own velocity is the feed-forward
+        result, frame_t = self.tracker.latest() if self.tracker is not None else (None, None)
+        meas = sup.gate_measurement(result, frame_t, t)
+        try:
+            out = self.core.step(t, js.q, target, tip_v, meas, frame_t if meas is not None else None)
+        except Exception as e:
+            log.debug("core.step raised", exc_info=True)
+            out = CoreOutput(np.full(self.core.n, np.nan), f"exception: {type(e).__name__}: {e}", {})
+        tip = out.metrics.get("tip_position_est")
+        self.tip_est = None if tip is None else np.asarray(tip, dtype=float)
+        q_dot, ev = sup.filter(js.q, out.q_dot, out.status)
+        self._sup_event(ev)
+        self._send(q_dot)
+        state = publish_tick(self, t, js, q_dot, target, progress, out.metrics, result, frame_t)
+        self.tick += 1
+        return state
+
+    def _send(self, q_dot: np.ndarray) -> None:
+        try:
+            self.driver.command(q_dot)
+            self.last_q_dot = q_dot
+        except Exception as e:  # noqa: BLE001
+            self._sup_event(SupervisorEvent("fault", "driver", f"command failed: {e}"))
+
+    # ------------------------------------------------------------------ timing
+    def _enter_realtime(self) -> None:
+        """Give the loop thread real-time priority and take start-up objects out of the GC's view.
+
+        ``gc.freeze()`` moves everything allocated at start-up (torch, numba, the model) to the
+        permanent generation, so a full collection cannot stall a tick for tens of ms.
+        """
+        import gc
+
+        gc.freeze()  # O(1): no collection first, which would delay the first tick by up to ~0.1 s
+        self.realtime = enter_realtime()
+
+    def _leave_realtime(self) -> None:
+        import gc
+
+        gc.unfreeze()
+        if getattr(self, "realtime", False):
+            leave_realtime()
+            self.realtime = False
+
+    def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:
+        """Run ticks at ``rate_hz`` until ``duration_s`` [s] of wall time or ``stop`` is set."""
+        stop = stop or threading.Event()
+        if self.record == "session" and self.recorder is None:
+            self._open_recorder({"kind": "session"})
+        if hasattr(self.core, "warm_up"):
+            self.core.warm_up()  # first calls (compiled kernels, QP set-up) before the clock starts
+        self._enter_realtime()
+        # a SCHED_FIFO thread wakes within tens of µs: a shorter spin leaves the core to the others
+        period, spin = self.dt, (min(self.spin_s, 0.0002) if self.realtime else self.spin_s)
+        t_start = next_t = time.perf_counter()
+        self.emit("info", "started", f"controller loop at {self.rate_hz:g} Hz")
+        try:
+            while not stop.is_set() and (duration_s is None or time.perf_counter() - t_start < duration_s):
+                delay = next_t - time.perf_counter()
+                if delay > spin:
+                    time.sleep(delay - spin)
+                while time.perf_counter() < next_t:
+                    time.sleep(0)  # spin, releasing the GIL for the Zenoh callback threads
+                begin = time.perf_counter()
+                late = begin - next_t
+                self.lateness.append(late)
+                if self._last_start is not None:
+                    self.period_s = begin - self._last_start
+                self._last_start = begin
+                self.step()
+                next_t += period
+                end = time.perf_counter()
+                self.durations.append(end - begin)
+                if self.timing_log is not None:
+                    self.timing_log.append((late, end - begin))
+                if end > next_t:
+                    missed = int((end - next_t) // period) + 1
+                    self.overruns += missed
+                    next_t += missed * period
+        finally:
+            self._leave_realtime()
+            self._send(np.zeros(self.core.n))
+            self.finish_recording({"end": "loop_exit"})
+        return {"ticks": self.tick, "overruns": self.overruns, "wall_s": time.perf_counter() - t_start}
+
+    def finish_recording(self, extra: dict | None = None) -> dict | None:
+        if self.recorder is None:
+            return None
+        rec, self.recorder = self.recorder, None
+        return rec.finish(extra)
+
+    def close(self) -> None:
+        self._send(np.zeros(self.core.n))
+        self.finish_recording({"end": "close"})
+        self.detach_bus()
+        self.driver.close()
+
+
+def enter_realtime() -> bool:
+    """SCHED_FIFO for the calling thread at ``$FOVCAM_RT_PRIORITY`` (default 50; 0 disables); True if granted.
+
+    Needs root or CAP_SYS_NICE / ``LimitRTPRIO`` (the systemd unit sets it); without it the thread
+    stays at normal priority and the log says so.
+    """
+    import os
+
+    prio = int(os.environ.get("FOVCAM_RT_PRIORITY", "50"))
+    if prio <= 0 or not hasattr(os, "sched_setscheduler"):
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))  # this thread only (Linux)
+    except (OSError, ValueError) as e:
+        log.info("loop thread at normal priority (SCHED_FIFO %d refused: %s)", prio, e)
+        return False
+    log.info("loop thread at SCHED_FIFO priority %d", prio)
+    return True
+
+
+def leave_realtime() -> None:
+    """Back to SCHED_OTHER for the calling thread."""
+    import os
+
+    try:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        pass

@@ -1,0 +1,85 @@
+"""Camera measurements in simulation: frames at 32 Hz of sim time, with noise, latency, dropouts.
+
+At each frame time the pipeline asks a tracker for the tip pixel of the *true* scene (the
+``oracle`` projects the true tip through the true camera; the U-Net tracker renders the frame and
+runs the network). The result is released ``latency`` seconds later, carrying the joint positions
+recorded at capture time, so the adaptation evaluates its model where the image was taken.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from controller.control.measurement import Measurement
+from controller.kinematics import camera
+
+__all__ = ["MeasurementPipeline", "PipelineOptions", "oracle_tracker"]
+
+
+@dataclass(frozen=True)
+class PipelineOptions:
+    rate_hz: float = 32.0
+    latency_s: float = 0.0
+    pixel_noise: float = 0.0  # σ [px], Gaussian on u and v
+    dropout: float = 0.0  # probability a frame yields no measurement
+
+    def __post_init__(self):
+        if not self.rate_hz > 0:
+            raise ValueError(f"rate_hz must be > 0, got {self.rate_hz}")
+        if not self.latency_s >= 0:
+            raise ValueError(f"latency must be ≥ 0 s, got {self.latency_s}")
+        if not self.pixel_noise >= 0:
+            raise ValueError(f"pixel noise must be ≥ 0 px, got {self.pixel_noise}")
+        if not 0 <= self.dropout < 1:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+
+
+def oracle_tracker(true_model, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
+    """Projection of the true tip through the true camera: (u, v, confidence 1) or None if not in the image."""
+    p_c = camera.camera_point(true_model.rotation_matrix(1), true_model.translation(1), true_model.translation(0))
+    uv = camera.project_camera(p_c, intrinsics)
+    if not camera.in_image(uv, intrinsics):
+        return None
+    return uv[0], uv[1], 1.0
+
+
+class MeasurementPipeline:
+    """Produces measurements at ``rate_hz`` of sim time through ``tracker(true_model)``."""
+
+    def __init__(self, options: PipelineOptions = PipelineOptions(), tracker: Callable = oracle_tracker,
+                 seed: int = 0):
+        self.options = options
+        self.tracker = tracker
+        self.rng = np.random.default_rng(seed)
+        self._next_frame = 0.0
+        self._queue: deque[Measurement] = deque()
+        self.frames = 0
+        self.dropped = 0
+        self.not_visible = 0
+
+    def poll(self, t: float, q: np.ndarray, true_model_fn: Callable) -> Measurement | None:
+        """Capture a frame if one is due at sim time ``t``; return the newest released measurement."""
+        o = self.options
+        if t + 1e-12 >= self._next_frame:
+            self._next_frame += 1.0 / o.rate_hz
+            self.frames += 1
+            if self.rng.random() < o.dropout:
+                self.dropped += 1
+            else:
+                res = self.tracker(true_model_fn())
+                if res is None:
+                    self.not_visible += 1
+                else:
+                    u, v, conf = res
+                    if o.pixel_noise > 0:
+                        u += self.rng.normal(0, o.pixel_noise)
+                        v += self.rng.normal(0, o.pixel_noise)
+                    self._queue.append(Measurement(float(u), float(v), float(conf), t, q.copy()))
+        out = None
+        while self._queue and self._queue[0].frame_t + o.latency_s <= t + 1e-12:
+            out = self._queue.popleft()  # latest released wins
+        return out

@@ -1,0 +1,244 @@
+"""Camera + U-Net tracker in a child process: the controller's vision, off the control loop's GIL.
+
+``fovcam controller --sim --camera render|unet`` (and ``fovcam up --camera ...``) and the loop
+benchmark run the camera and the tracker here. The child has its own interpreter, so rendering,
+JPEG encoding and inference never hold the control loop's GIL, and it runs at a lower CPU priority
+(``nice``: ``"idle"``, the default, is Linux ``SCHED_IDLE``: it runs only on CPU time nobody else
+wants; an integer is a niceness), so that the loop process's Zenoh and recorder threads, and
+subscribers on the same host, win the CPU the moment they wake. Two sources:
+
+- ``"render"``: at 32 Hz of sim time the parent sends the true camera and tip poses, the child
+  renders the view (:mod:`controller.tracker.render`, at ``scale`` of 1920×1080 with the same field of
+  view) and tracks it; frames are stamped with the sim time of their poses.
+- ``"replay"``: the child renders ``replay_frames`` full-resolution frames of a fixed scene once at
+  start and replays them at ``rate_hz`` of wall time, as a capture card would deliver them; frames
+  are stamped with ``time.perf_counter()`` (CLOCK_MONOTONIC, shared by the processes) at capture,
+  and the parent maps the stamp onto the driver's sim time.
+
+Each frame: tracker (U-Net, optional) → JPEG (``jpeg_width`` wide, for the console) → parent. Frames
+are dropped, never queued, when the child falls behind.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+
+import numpy as np
+
+from controller.hardware.interface import Frame
+from controller.control.measurement import TipSample
+
+__all__ = ["VisionProcess"]
+
+
+def _intrinsics(scale: float):
+    from controller.kinematics.camera import DEFAULT_INTRINSICS as K0, Intrinsics
+
+    return Intrinsics(width=int(K0.width * scale), height=int(K0.height * scale), fx=K0.fx * scale,
+                      fy=K0.fy * scale, cx=K0.cx * scale, cy=K0.cy * scale, fov_width=int(K0.fov_width * scale),
+                      fov_height=int(K0.fov_height * scale))
+
+
+def _lower_priority(nice) -> None:
+    """``"idle"``: SCHED_IDLE for this process's threads (falls back to niceness 19); int: niceness."""
+    if nice == "idle":
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # threads started later inherit it
+            return
+        except (OSError, AttributeError):
+            nice = 19
+    if int(nice):
+        os.nice(int(nice))
+
+
+def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
+    import cv2
+
+    from controller.tracker.render import Style, TextureBank, render_scene
+
+    _lower_priority(opts["nice"])
+    seed = opts["seed"]
+    bank, rng = TextureBank.get(seed + 7919, 4), np.random.default_rng(seed)
+    style = Style.random(rng, 4)
+    net = None
+    if opts["tracker"]:
+        from controller.tracker import load_tracker
+
+        net = load_tracker(threads=1)
+    replay, period = None, 1.0 / opts["rate_hz"]
+    if opts["source"] == "replay":
+        x_cam, x_tip = opts["poses"]
+        replay = [render_scene(x_cam, x_tip, style, bank, rng=rng)[0] for _ in range(opts["replay_frames"])]
+    else:
+        K = _intrinsics(opts["scale"])
+    if net is not None:
+        net.predict(replay[0] if replay else np.zeros((K.height, K.width, 3), np.uint8))  # first call allocates
+    res.put(("ready", os.getpid()))
+    seq, next_t = 0, time.perf_counter()
+    while True:
+        if replay is not None:  # capture card: the next frame at its time; a close request ends it
+            try:
+                if req.get(timeout=max(0.0, next_t - time.perf_counter())) is None:
+                    return
+            except queue.Empty:
+                pass
+            stamp = time.perf_counter()
+            next_t = max(next_t + period, stamp - period)  # drop, never queue
+            img, kind = replay[seq % len(replay)], "perf"
+        else:
+            item = req.get()
+            if item is None:
+                return
+            _, stamp, x_cam, x_tip = item
+            img, kind = render_scene(x_cam, x_tip, style, bank, K=K, rng=rng)[0], "sim"
+        tip = None
+        if net is not None:
+            r = net.predict(img)  # the network sees 576×576 either way; pixels come back at full res
+            tip = (float(r.u), float(r.v), float(r.confidence), bool(r.visible))
+        small = img if img.shape[1] <= opts["jpeg_width"] else cv2.resize(
+            img, (opts["jpeg_width"], img.shape[0] * opts["jpeg_width"] // img.shape[1]), interpolation=cv2.INTER_AREA)
+        ok, jpeg = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, 80])
+        try:
+            res.put_nowait((seq, kind, stamp, time.time(), small.shape[1], small.shape[0],
+                            jpeg.tobytes() if ok else b"", tip))
+        except queue.Full:
+            pass
+        seq += 1
+
+
+class VisionProcess:
+    """Camera source (``latest() -> Frame``) and tracker source (``tracker().latest() -> (tip, frame_t)``).
+
+    Args:
+        driver: the :class:`controller.sim.world.SimDriver` (true poses are read from its simulator;
+            replay stamps are mapped onto its sim time).
+        platform, a_true: the true model (to compute the true camera and tip poses).
+        rate_hz: frames per second (sim time for ``render``, wall time for ``replay``).
+        scale: render resolution relative to 1920×1080 (``render``).
+        tracker: run the U-Net on each frame (False: camera feed only).
+        source: ``"render"`` or ``"replay"`` (see the module doc); ``replay_frames``: frames rendered
+            at the driver's current pose for ``replay``.
+        nice: the child's CPU priority: ``"idle"`` (SCHED_IDLE) or a niceness (0: the parent's);
+        ``jpeg_width``: console JPEG width [px].
+    """
+
+    def __init__(self, driver, platform, a_true, rate_hz: float = 32.0, scale: float = 0.5, seed: int = 0,
+                 tracker: bool = True, source: str = "render", replay_frames: int = 32, nice: int | str = "idle",
+                 jpeg_width: int = 960):
+        if nice != "idle" and not isinstance(nice, int):
+            raise ValueError(f"nice must be 'idle' or an int, got {nice!r}")
+        if source not in ("render", "replay"):
+            raise ValueError(f"source must be 'render' or 'replay', got {source!r}")
+        self.driver, self.platform, self.a_true = driver, platform, np.asarray(a_true, float)
+        self.period = 1.0 / rate_hz
+        opts = {"rate_hz": rate_hz, "scale": scale, "seed": seed, "tracker": tracker, "source": source,
+                "replay_frames": replay_frames, "nice": nice, "jpeg_width": jpeg_width}
+        if source == "replay":
+            m = self._true_model()
+            opts["poses"] = (m.pose(1).copy(), m.pose(0).copy())
+        ctx = mp.get_context("spawn")
+        self._req, self._res = ctx.Queue(maxsize=1), ctx.Queue(maxsize=4)
+        self._proc = ctx.Process(target=_worker, args=(self._req, self._res, opts), daemon=True, name="fovcam-vision")
+        self._proc.start()
+        self._frame: Frame | None = None
+        self._tip = (None, None)
+        self.frames = 0  # frames received from the child
+        self._ready = threading.Event()
+        self._stop = threading.Event()
+        workers = [(self._receive, "vision-receive")] + ([(self._feed, "vision-feed")] if source == "render" else [])
+        self._threads = [threading.Thread(target=f, daemon=True, name=n) for f, n in workers]
+        for th in self._threads:
+            th.start()
+
+    def _true_model(self):
+        from controller.kinematics.model import evaluate_model
+
+        with self.driver._lock:
+            q = self.driver.sim.q.copy()
+        return evaluate_model(self.platform, q, self.a_true)
+
+    def wait_ready(self, timeout: float = 120.0) -> bool:
+        """Block until the child has loaded the network (and rendered the replay frames); False when
+        it did not within ``timeout`` [s] or died."""
+        deadline = time.monotonic() + timeout
+        while not self._ready.wait(0.25):
+            if not self._proc.is_alive() or time.monotonic() > deadline:
+                return False
+        return True
+
+    def _feed(self) -> None:
+        from controller.kinematics.model import evaluate_model
+
+        seq, next_t = 0, 0.0
+        while not self._stop.is_set():
+            sim = self.driver.sim
+            with self.driver._lock:
+                t, q = sim.t, sim.q.copy()
+            if t >= next_t:
+                next_t = t + self.period
+                m = evaluate_model(self.platform, q, self.a_true)
+                try:
+                    self._req.put_nowait((seq, t, m.pose(1), m.pose(0)))
+                    seq += 1
+                except queue.Full:
+                    pass  # the renderer is busy: drop this frame
+            # sim time runs at wall rate: sleep most of the way to the next frame, then poll
+            time.sleep(min(max(0.002, 0.8 * (next_t - t)), self.period))
+
+    def _sim_time(self, kind: str, stamp: float) -> float:
+        if kind == "sim":
+            return stamp
+        d = self.driver  # replay: CLOCK_MONOTONIC stamp -> sim time, by the driver's last read
+        with d._lock:
+            return float(d.sim.t + (stamp - d._t_wall))
+
+    def _receive(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self._res.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            except (EOFError, OSError):
+                return
+            if msg[0] == "ready":
+                self._ready.set()
+                continue
+            seq, kind, stamp, t_wall, w, h, jpeg, tip = msg
+            t = self._sim_time(kind, stamp)
+            self._frame = Frame(seq, t, t_wall, w, h, jpeg)
+            self.frames += 1
+            if tip is not None:
+                self._tip = (TipSample(*tip), t)
+
+    # camera source
+    def latest(self) -> Frame | None:
+        return self._frame
+
+    def tracker(self):
+        """A tracker source object for the loop: ``latest() -> (tip | None, frame_t | None)``."""
+        outer = self
+
+        class _Source:
+            def latest(self):
+                return outer._tip
+
+            @property
+            def frames(self):
+                return outer.frames
+
+        return _Source()
+
+    def close(self) -> None:
+        self._stop.set()
+        try:
+            self._req.put(None, timeout=0.5)
+        except queue.Full:
+            pass
+        self._proc.join(timeout=2)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=2)
