@@ -7,11 +7,11 @@ at capture, the input of the adaptation update.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
-__all__ = ["Measurement", "TipSample"]
+__all__ = ["Measurement", "TipSample", "TrackerSource"]
 
 
 class TipSample(NamedTuple):
@@ -32,3 +32,11 @@ class Measurement(NamedTuple):
     confidence: float
     frame_t: float
     q: np.ndarray
+
+
+class TrackerSource(Protocol):
+    """What the loop polls every tick (it never waits): the sim oracle, the U-Net thread, the vision process."""
+
+    def latest(self) -> tuple[TipSample | None, float | None]:
+        """Newest tip sample and the time [s] of the camera frame it came from (``(None, None)`` before the first)."""
+        ...

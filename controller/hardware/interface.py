@@ -1,4 +1,4 @@
-"""Driver-side protocols: robot joints, and the tracker / camera sources the loop polls.
+"""Driver-side protocols: the robot (:class:`RobotDriver`) and the console feed (:class:`FeedSource`).
 
 Units: joint positions [rad] (revolute) or [m] (prismatic), velocities per second, times [s].
 """
@@ -41,24 +41,10 @@ class RobotDriver(Protocol):
         ...
 
 
-class TipResultLike(Protocol):
-    """Duck type of the tracker's result: centre-adjusted pixel [px], confidence in [0, 1]."""
-
-    u: float | None
-    v: float | None
-    confidence: float
-    visible: bool
-
-
-class TrackerSource(Protocol):
-    def latest(self) -> tuple[TipResultLike | None, float | None]:
-        """Newest tip measurement and the time [s] of the camera frame it came from."""
-        ...
-
-
 @dataclass
-class Frame:
-    """One JPEG camera frame; ``t_sim`` [s] on the controller clock, ``t_wall`` Unix time [s]."""
+class JpegFrame:
+    """One JPEG-encoded frame of the console feed; ``t_sim`` [s] on the controller clock, ``t_wall``
+    Unix time [s]. (A raw camera image for the tracker is :class:`controller.hardware.camera.Frame`.)"""
 
     seq: int
     t_sim: float
@@ -68,7 +54,9 @@ class Frame:
     jpeg: bytes
 
 
-class CameraSource(Protocol):
-    def latest(self) -> Frame | None:
+class FeedSource(Protocol):
+    """The console's camera feed: what the loop publishes on ``camera/jpeg``."""
+
+    def latest(self) -> JpegFrame | None:
         """The newest frame (the loop publishes it when ``seq`` changes)."""
         ...

@@ -17,7 +17,7 @@ import numpy as np
 from controller.control.adaptive import AdaptiveController, parameter_error_by_kind
 from controller.control.approach import limit_tip_error
 from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
-from controller.control.measurement import Measurement, TipSample
+from controller.control.measurement import Measurement
 from controller.control.scenario import Scenario
 from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace
 from controller.kinematics import camera, dq

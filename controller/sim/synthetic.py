@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from controller.hardware.interface import Frame
+from controller.hardware.interface import JpegFrame
 
 log = logging.getLogger(__name__)
 
@@ -38,7 +38,7 @@ class SyntheticCamera:
     def __init__(self, rate_hz: float = 32.0, width: int = 640, height: int = 360, quality: int = 80):
         self.period = 1.0 / rate_hz
         self.width, self.height, self.quality = width, height, quality
-        self._frame: Frame | None = None
+        self._frame: JpegFrame | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="synthetic-camera", daemon=True)
         self._t0 = time.perf_counter()
@@ -65,7 +65,7 @@ class SyntheticCamera:
             try:
                 jpeg = self._render(seq)
                 now = time.perf_counter()
-                self._frame = Frame(seq, now - self._t0, time.time(), self.width, self.height, jpeg)
+                self._frame = JpegFrame(seq, now - self._t0, time.time(), self.width, self.height, jpeg)
                 seq += 1
             except Exception:
                 log.exception("synthetic camera frame failed")
@@ -75,7 +75,7 @@ class SyntheticCamera:
                 next_t = time.perf_counter()
             self._stop.wait(max(0.0, delay))
 
-    def latest(self) -> Frame | None:
+    def latest(self) -> JpegFrame | None:
         return self._frame
 
     def close(self) -> None:

@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from controller.hardware.interface import Frame
+from controller.hardware.interface import JpegFrame
 from controller.control.measurement import TipSample
 
 __all__ = ["VisionProcess"]
@@ -111,7 +111,7 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
 
 
 class VisionProcess:
-    """Camera source (``latest() -> Frame``) and tracker source (``tracker().latest() -> (tip, frame_t)``).
+    """Camera source (``latest() -> JpegFrame``) and tracker source (``tracker().latest() -> (tip, frame_t)``).
 
     Args:
         driver: the :class:`controller.sim.world.SimDriver` (true poses are read from its simulator;
@@ -144,7 +144,7 @@ class VisionProcess:
         self._req, self._res = ctx.Queue(maxsize=1), ctx.Queue(maxsize=4)
         self._proc = ctx.Process(target=_worker, args=(self._req, self._res, opts), daemon=True, name="fovcam-vision")
         self._proc.start()
-        self._frame: Frame | None = None
+        self._frame: JpegFrame | None = None
         self._tip = (None, None)
         self.frames = 0  # frames received from the child
         self._ready = threading.Event()
@@ -209,13 +209,13 @@ class VisionProcess:
                 continue
             seq, kind, stamp, t_wall, w, h, jpeg, tip = msg
             t = self._sim_time(kind, stamp)
-            self._frame = Frame(seq, t, t_wall, w, h, jpeg)
+            self._frame = JpegFrame(seq, t, t_wall, w, h, jpeg)
             self.frames += 1
             if tip is not None:
                 self._tip = (TipSample(*tip), t)
 
     # camera source
-    def latest(self) -> Frame | None:
+    def latest(self) -> JpegFrame | None:
         return self._frame
 
     def tracker(self):

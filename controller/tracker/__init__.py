@@ -12,7 +12,7 @@ Integration API:
   the image. ``surface_z``: specimen plane height [m], default 15 mm below the tip. ``rng`` drives
   the per-frame appearance (default: a fresh random one); ``style`` fixes it (see ``render.Style``).
 * ``load_tracker(weights=None, threads=1, bf16=None) -> TipTracker`` with
-  ``TipTracker.predict(frame_bgr) -> TipResult(u, v, confidence, visible)``: (u, v) centre-adjusted
+  ``TipTracker.predict(frame_bgr) -> TipSample(u, v, confidence, visible)``: (u, v) centre-adjusted
   full-resolution pixels [px], confidence in [0, 1], visible = confidence ≥ threshold.
 * ``TrackerThread`` (``controller.tracker.thread``) and ``SimCamera`` / ``OpenCVCamera``
   (``controller.hardware.camera``) for a non-blocking 32 Hz pipeline.

@@ -14,13 +14,13 @@ from __future__ import annotations
 
 import os
 import warnings
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 import torch
 from torch import nn
 
+from controller.control.measurement import TipSample
 from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 from controller.tracker import heatmaps, models
 
@@ -34,16 +34,6 @@ def has_amx() -> bool:
             return "amx_bf16" in f.read()
     except OSError:
         return False
-
-
-@dataclass(frozen=True)
-class TipResult:
-    """Tracker output: centre-adjusted full-res pixel (u, v) [px], confidence [0, 1], visibility."""
-
-    u: float
-    v: float
-    confidence: float
-    visible: bool
 
 
 def _fuse_pairs(seq: nn.Sequential) -> nn.Sequential:
@@ -131,15 +121,15 @@ class TipTracker:
         with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16):
             return net(x).float().numpy()[:, 0]
 
-    def decode(self, logits: np.ndarray) -> TipResult:
+    def decode(self, logits: np.ndarray) -> TipSample:
         """Heatmap logits -> full-resolution centre-adjusted result."""
         gx, gy, conf = heatmaps.decode(logits)
         x = heatmaps.grid_to_input(gx, self.stride)
         y = heatmaps.grid_to_input(gy, self.stride)
         col = (x + 0.5) * self.K.width / self.size - 0.5
         row = (y + 0.5) * self.K.height / self.size - 0.5
-        return TipResult(col - self.K.cx, row - self.K.cy, float(conf), bool(conf >= self.threshold))
+        return TipSample(float(col - self.K.cx), float(row - self.K.cy), float(conf), bool(conf >= self.threshold))
 
-    def predict(self, frame_bgr: np.ndarray) -> TipResult:
-        """One full-resolution BGR frame (K.height × K.width × 3 uint8) -> :class:`TipResult`."""
+    def predict(self, frame_bgr: np.ndarray) -> TipSample:
+        """One full-resolution BGR frame (K.height × K.width × 3 uint8) -> :class:`~controller.control.measurement.TipSample`."""
         return self.decode(self.heatmap(self.preprocess(frame_bgr))[0])

@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import threading
 
-from controller.control.measurement import TipSample
 
 __all__ = ["ThreadedTracker", "start_tracker"]
 
@@ -59,8 +58,7 @@ class ThreadedTracker:
         tip = self.thread.latest()
         if tip is None:
             return None, None
-        r = tip.result
-        return TipSample(float(r.u), float(r.v), float(r.confidence), bool(r.visible)), tip.timestamp
+        return tip.result, tip.timestamp
 
     @property
     def frames(self) -> int:

@@ -20,7 +20,7 @@ from controller.hardware.camera import CameraSource
 class TrackedTip:
     """A tracker result tied to its frame: ``timestamp`` [s] of the frame, ``latency`` [s] wall time."""
 
-    result: object  # TipResult
+    result: object  # TipSample
     timestamp: float
     index: int
     latency: float
@@ -32,7 +32,7 @@ class TrackerThread:
 
     Args:
         source: any :class:`CameraSource`.
-        predict: ``image -> TipResult`` (e.g. ``TipTracker.predict``).
+        predict: ``image -> TipSample`` (e.g. ``TipTracker.predict``).
         on_result: optional callback called from the worker thread with each :class:`TrackedTip`.
     """
 

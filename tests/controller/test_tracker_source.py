@@ -9,7 +9,6 @@ import pytest
 
 from controller.hardware.camera import ReplayCamera
 from controller.control.measurement import TipSample
-from controller.tracker.infer import TipResult
 from controller.tracker.source import start_tracker
 
 
@@ -48,7 +47,7 @@ def test_threaded_tracker_gives_latest_tip_with_its_frame_time_at_lower_priority
 
     def predict(img):
         niceness.append(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()))
-        return TipResult(float(img[0, 0, 0]), -2.0, 0.9, True)
+        return TipSample(float(img[0, 0, 0]), -2.0, 0.9, True)
 
     clock = {"t": 0.0}
     tr = start_tracker(ReplayCamera(_images(2), rate_hz=100.0, clock=lambda: clock["t"]), predict, nice=7)
