@@ -6,6 +6,7 @@ Two pieces, both pure functions with the caps passed in:
   speed profile (accelerate at ``max_accel``, cruise at ``speed``, brake to rest), sampled as a
   :class:`~controller.runtime.commands.Trajectory`. Start and resume run one before the trajectory itself,
   so the tip never jumps to the first point.
+- :func:`limit_rotation_error`: the same for the drill's rotation, against the angular speed cap.
 - :func:`limit_tip_error`: the last guard in the core, every tick: the task QP's tip velocity
   demand ``η_q (t_d − t̂) + ṫ_d`` is kept inside ``max_speed`` by pulling the target toward the
   current tip and scaling the feed-forward. Whatever moves the target or the model (a mode
@@ -19,9 +20,10 @@ import math
 
 import numpy as np
 
-from controller.control.trajectory import Trajectory
+from controller.control.trajectory import Trajectory, slerp
 
-__all__ = ["APPROACH_SPEED_FRACTION", "MIN_APPROACH_M", "approach_profile", "plan_approach", "limit_tip_error"]
+__all__ = ["APPROACH_SPEED_FRACTION", "MIN_APPROACH_M", "approach_profile", "plan_approach", "limit_tip_error",
+           "limit_rotation_error", "rotation_angle"]
 
 #: the approach cruises at this fraction of the tip speed cap: the cap holds for the *real* tip
 #: too, whose velocity differs from the model's by the Jacobian error (a few per cent in sim)
@@ -85,3 +87,20 @@ def limit_tip_error(t_hat: np.ndarray, t_d: np.ndarray, t_d_dot: np.ndarray, eta
     if err > allowed:
         t_d, limited = t_hat + e * (allowed / err), True
     return t_d, t_d_dot, limited
+
+
+def rotation_angle(r_a: np.ndarray, r_b: np.ndarray) -> float:
+    """Angle [rad] of the rotation between unit quaternions ``r_a`` and ``r_b`` (qw, qx, qy, qz)."""
+    return 2.0 * math.acos(min(1.0, abs(float(np.dot(r_a, r_b)))))
+
+
+def limit_rotation_error(r_hat: np.ndarray, r_d: np.ndarray, eta: float, max_angular: float) -> np.ndarray:
+    """The rotation target, pulled toward ``r_hat`` along the shortest arc so that ``η · angle ≤ max_angular``.
+
+    ``r_hat`` the estimated drill rotation, ``r_d`` the target (unit quaternions), ``eta`` η_q [1/s],
+    ``max_angular`` [rad/s]: the task then never asks the drill to turn faster than the cap.
+    """
+    angle, allowed = rotation_angle(r_hat, r_d), max_angular / eta
+    if angle <= allowed:
+        return r_d
+    return slerp(r_hat, r_d, allowed / angle)

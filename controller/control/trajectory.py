@@ -19,6 +19,7 @@ from controller.bus.messages import ValidationError
 MAX_POINTS = 100_000
 MAX_TIP_SPEED = 0.02  # m/s, finite-difference check on the trajectory
 MAX_TIP_ACCEL = 0.05  # m/s², finite-difference check on the trajectory
+MAX_TIP_ANGULAR_SPEED = 0.2  # rad/s, the drill's rotation between samples (and every rotation the task makes)
 QUAT_TOL = 1e-4  # |‖q‖ − 1| allowed for orientations (normalised after the check)
 
 
@@ -63,11 +64,13 @@ class Workspace:
 
 @dataclass(frozen=True)
 class TrajectoryLimits:
-    """Caps checked on every loaded trajectory: points, tip speed [m/s], tip acceleration [m/s²]."""
+    """Caps checked on every loaded trajectory: points, tip speed [m/s], tip acceleration [m/s²], drill
+    angular speed [rad/s]."""
 
     max_points: int = MAX_POINTS
     max_speed: float = MAX_TIP_SPEED
     max_accel: float = MAX_TIP_ACCEL
+    max_angular_speed: float = MAX_TIP_ANGULAR_SPEED
 
 
 class Trajectory:
@@ -255,8 +258,15 @@ def validate_trajectory(traj: Trajectory, workspace: Workspace = Workspace(),
             raise ValidationError(f"orientation[{i}]", f"quaternion norm {norms[i]:.6f} is not 1 "
                                                        f"(tolerance {QUAT_TOL})")
         traj.orientation = traj.orientation / norms[:, None]
+        if n >= 2:
+            dots = np.abs(np.sum(traj.orientation[1:] * traj.orientation[:-1], axis=1))
+            w = 2 * np.arccos(np.clip(dots, -1.0, 1.0)) / dt
+            if np.any(w > limits.max_angular_speed * (1 + 1e-9)):
+                i = int(np.argmax(w > limits.max_angular_speed * (1 + 1e-9)))
+                raise ValidationError(f"orientation[{i + 1}]", f"drill angular speed {w[i]:.4f} rad/s exceeds "
+                                                               f"{limits.max_angular_speed} rad/s")
     return traj
 
 
-__all__ = ["MAX_POINTS", "MAX_TIP_ACCEL", "MAX_TIP_SPEED", "QUAT_TOL", "Trajectory", "TrajectoryLimits",
+__all__ = ["MAX_POINTS", "MAX_TIP_ACCEL", "MAX_TIP_ANGULAR_SPEED", "MAX_TIP_SPEED", "QUAT_TOL", "Trajectory", "TrajectoryLimits",
            "Workspace", "circle", "slerp", "validate_trajectory"]

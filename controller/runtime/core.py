@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from controller.control.adaptive import AdaptiveController, parameter_error_by_kind
-from controller.control.approach import limit_tip_error
+from controller.control.approach import limit_rotation_error, limit_tip_error
 from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
 from controller.control.measurement import Measurement
 from controller.control.scenario import Scenario
@@ -59,7 +59,9 @@ class ControllerCore:
         P = platform
         self.platform, self.q0 = P, np.asarray(q0, dtype=np.float64)
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=np.float64)
-        self.workspace, self.max_tip_speed = workspace or Workspace(), (limits or TrajectoryLimits()).max_speed
+        limits = limits or TrajectoryLimits()
+        self.workspace, self.max_tip_speed, self.max_angular_speed = workspace or Workspace(), limits.max_speed, \
+            limits.max_angular_speed
         self.split_update = split_update
         self.q_dot_max, self.q_min, self.q_max = P.q_dot_max, P.q_min, P.q_max
         a_hat0 = P.a_nominal if a_hat0 is None else np.asarray(a_hat0, dtype=np.float64)
@@ -79,6 +81,7 @@ class ControllerCore:
         self._tick = 0
         self._frames: dict[str, np.ndarray] = {}
         self._hold: np.ndarray | None = None
+        self._hold_r: np.ndarray | None = None  # the drill rotation to hold (None: the start rotation)
         self._last_t = None
 
     def warm_up(self) -> None:
@@ -119,7 +122,7 @@ class ControllerCore:
         best = min(self._q_hist, key=lambda tq: abs(tq[0] - frame_t))
         return best[1]
 
-    def step(self, t, q, tip_target, tip_velocity, measurement, frame_t) -> CoreOutput:
+    def step(self, t, q, tip_target, tip_velocity, measurement, frame_t, tip_rotation=None) -> CoreOutput:
         q = np.asarray(q, dtype=np.float64)
         self._q_hist.append((t, q.copy()))
         dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
@@ -135,10 +138,12 @@ class ControllerCore:
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
         if tip_target is not None:  # tip_velocity is then the target's velocity (feed-forward)
             self._hold = self.workspace.clamp(tip_target)
-        hold = self._hold
+        if tip_rotation is not None:
+            self._hold_r = np.asarray(tip_rotation, dtype=np.float64)
+        hold, hold_r = self._hold, self._hold_r
 
         def current_target(m):  # the task's targets for the Lyapunov row of the adaptation
-            return self.scenario.task_target(m, m.translation(0) if hold is None else hold, v)
+            return self.scenario.task_target(m, m.translation(0) if hold is None else hold, v, hold_r)
 
         if not self.split_update and self._queued is not None:  # headless: the whole update now
             updated = ctrl.adapt(t, q, self._queued, current_target)
@@ -162,7 +167,8 @@ class ControllerCore:
             self._hold = self.workspace.clamp(t_hat + (ahead * (v_max / eta / n) if n > v_max / eta else ahead))
         # the last guard: whatever moved the target or the model, the tip is never asked to go faster
         t1, v, _ = limit_tip_error(t_hat, self._hold, v, eta, v_max)
-        res = ctrl.task.step(model, self.scenario.task_target(model, t1, v))
+        r1 = None if hold_r is None else limit_rotation_error(model.pose(0)[:4], hold_r, eta, self.max_angular_speed)
+        res = ctrl.task.step(model, self.scenario.task_target(model, t1, v, r1))
         metrics = self._metrics(model, q, updated) if self.publish_metrics else {}
         return CoreOutput(res.q_dot, "ok" if res.status == "solved" else "qp_failed", metrics)
 

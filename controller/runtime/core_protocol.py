@@ -61,13 +61,16 @@ class ControlCore(Protocol):
         ...
 
     def step(self, t: float, q: np.ndarray, tip_target: np.ndarray | None, tip_velocity: np.ndarray | None,
-             measurement: TipSample | None, frame_t: float | None) -> CoreOutput:
+             measurement: TipSample | None, frame_t: float | None,
+             tip_rotation: np.ndarray | None = None) -> CoreOutput:
         """One control tick at time ``t`` [s] with joint positions ``q`` (16,).
 
         ``tip_target`` (3,) [m] desired tip position, None = hold the current one; ``tip_velocity``
         (3,) [m/s] the target's velocity (feed-forward) with a target, the teleop velocity without
         one, or None; ``measurement`` a new, gated tracker result (None
-        when there is none or the supervisor paused adaptation), ``frame_t`` its frame time [s].
+        when there is none or the supervisor paused adaptation), ``frame_t`` its frame time [s];
+        ``tip_rotation`` the drill's rotation target (unit quaternion, world frame), None = hold the
+        last one.
         May raise; the loop treats an exception like ``status="qp_failed"``.
         """
         ...

@@ -227,7 +227,8 @@ class ControlLoop:
         result, frame_t = self.tracker.latest() if self.tracker is not None else (None, None)
         meas = sup.gate_measurement(result, frame_t, t)
         try:
-            out = self.core.step(t, js.q, target, tip_v, meas, frame_t if meas is not None else None)
+            out = self.core.step(t, js.q, target, tip_v, meas, frame_t if meas is not None else None,
+                                 tip_rotation=goal.rotation if target is not None else None)
         except Exception as e:
             log.debug("core.step raised", exc_info=True)
             out = CoreOutput(np.full(self.core.n, np.nan), f"exception: {type(e).__name__}: {e}", {})

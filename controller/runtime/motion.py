@@ -38,12 +38,14 @@ class Approach:
 
 class Target(NamedTuple):
     """One tick's tip target: ``position`` (3,) [m] and its ``velocity`` (3,) [m/s] (None = hold the
-    tip), trajectory ``progress`` in [0, 1], ``finished`` (True on the tick the trajectory ends)."""
+    tip), trajectory ``progress`` in [0, 1], ``finished`` (True on the tick the trajectory ends), and
+    the drill ``rotation`` (unit quaternion, world frame) when the trajectory has orientations."""
 
     position: np.ndarray | None
     velocity: np.ndarray | None
     progress: float
     finished: bool
+    rotation: np.ndarray | None = None
 
 
 class Motion:
@@ -147,14 +149,15 @@ class Motion:
             if self.approach_clock >= self.approach.duration:
                 self.approach = None  # reached: the trajectory clock starts with the next tick
             self.approach_clock += dt
-            return Target(p, v, progress, False)
+            # the drill turns toward the trajectory's rotation meanwhile (the core caps its rate)
+            return Target(p, v, progress, False, traj.orientation_at(traj.t0 + self.clock))
         if self.status == "running":
-            p, v, _ = traj.sample(traj.t0 + self.clock)
+            p, v, r = traj.sample(traj.t0 + self.clock)
             finished = self.clock >= traj.duration
             if finished:
                 self.status = "done"
             self.clock += dt
-            return Target(p, v, (min(1.0, self.clock / traj.duration) if traj.duration > 0 else 1.0), finished)
+            return Target(p, v, (min(1.0, self.clock / traj.duration) if traj.duration > 0 else 1.0), finished, r)
         if self.status == "done":
-            return Target(traj.position[-1].copy(), np.zeros(3), 1.0, False)
+            return Target(traj.position[-1].copy(), np.zeros(3), 1.0, False, traj.orientation_at(traj.t[-1]))
         return Target(None, None, progress, False)

@@ -159,3 +159,56 @@ def test_start_refused_while_the_tip_is_outside_the_workspace(world, tmp_path):
     with pytest.raises(ValidationError):
         Workspace().check(loop.tip_est[None], "tip")
     loop.close()
+
+
+def _tilted(r0: np.ndarray, deg: float, axis=(1.0, 0.0, 0.0)) -> np.ndarray:
+    """``r0`` turned by ``deg`` about the world ``axis`` (unit quaternions, qw first)."""
+    from controller.kinematics import dq
+
+    h = np.deg2rad(deg) / 2
+    return dq.qmul(np.concatenate([[np.cos(h)], np.sin(h) * np.asarray(axis)]), r0)
+
+
+def test_a_ten_degree_drill_tilt_is_tracked_within_one_degree(world, tmp_path):
+    """Orientation columns are honoured: the drill turns 10° (ramped at 0.1 rad/s), the tip holds still."""
+    from controller.control.approach import rotation_angle
+    from controller.kinematics.model import evaluate_model
+
+    loop = make_loop(world, tmp_path)
+    tips: list = []
+    run(loop, 10, tips)
+    core = loop.core
+    est = core.last_model
+    tip0, r0 = est.translation(0).copy(), est.pose(0)[:4].copy()
+    t = np.arange(0.0, 6.0 + 1e-9, 0.02)
+    ramp = np.clip(t / 1.75, 0.0, 1.0) * 10.0  # 10° in 1.75 s: 0.1 rad/s, under the 0.2 rad/s cap
+    ori = np.array([_tilted(r0, a) for a in ramp])
+    cmd(loop, "load_trajectory", t=t.tolist(), position=[tip0.tolist()] * len(t), orientation=ori.tolist())
+    cmd(loop, "start")
+    rot = []
+    for _ in range(int(6.5 * 250)):
+        s = loop.step()
+        tips.append((s.t, np.array(s.tip_position_true)))
+        rot.append((s.t, core.last_model.pose(0)[:4].copy()))
+    assert loop.motion.status == "done"
+    est_err = np.rad2deg(rotation_angle(core.last_model.pose(0)[:4], ori[-1]))
+    true_r = evaluate_model(world.platform, loop.driver.sim.q, world.a_true).pose(0)[:4]
+    true_tilt = np.rad2deg(rotation_angle(true_r, r0))
+    assert est_err < 1.0, f"estimated drill rotation {est_err:.2f}° from the target"
+    assert abs(true_tilt - 10.0) < 1.0, f"the true drill turned {true_tilt:.2f}°"
+    w = [rotation_angle(a[1], b[1]) / (b[0] - a[0]) for a, b in zip(rot[:-5:5], rot[5::5])]
+    assert max(w) <= 0.2 * 1.05, f"drill angular speed {max(w):.3f} rad/s over the cap"
+    assert max_window_speed(tips) <= MAX_TIP_SPEED
+    loop.close()
+
+
+def test_orientation_too_fast_is_refused_with_the_cap(world, tmp_path):
+    loop = make_loop(world, tmp_path)
+    loop.step()
+    r0 = loop.core.last_model.pose(0)[:4]
+    tip0 = loop.core.last_model.translation(0)
+    ori = [r0.tolist(), _tilted(r0, 10.0).tolist()]  # 10° in 0.2 s: 0.87 rad/s
+    r = loop.handle_command("load_trajectory", payload("load_trajectory", t=[0.0, 0.2], position=[tip0.tolist()] * 2,
+                                                       orientation=ori))
+    assert not r.accepted and "orientation[1]" in r.reason and "0.2 rad/s" in r.reason
+    loop.close()
