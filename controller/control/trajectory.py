@@ -171,6 +171,7 @@ class Trajectory:
             rows = [r for r in csv.reader(io.StringIO(text, newline="")) if r and any(c.strip() for c in r)]
         except csv.Error as e:  # e.g. a NUL byte or an unbalanced quote
             raise ValidationError("csv", f"not parseable as CSV ({e})") from None
+        rows = [r for r in rows if not r[0].lstrip().startswith("#")]  # comment lines (e.g. "# frame: tip")
         if rows and rows[0][0].strip().lower() == "t":
             rows = rows[1:]
         if not rows:

@@ -52,9 +52,30 @@ def _clamp(v: np.ndarray, cap: float) -> tuple[np.ndarray, bool]:
     return (v * (cap / n), True) if n > cap else (v, False)
 
 
+FRAMES = ("world", "tip")
+
+
+def _frame(d: dict) -> str:
+    """The trajectory's frame: the payload's ``frame`` field, or a CSV line ``# frame: tip``."""
+    frame = d.get("frame")
+    if frame is None and isinstance(d.get("csv"), str):
+        for line in d["csv"].splitlines()[:5]:
+            key, _, value = line.lstrip("# ").partition(":")
+            if line.lstrip().startswith("#") and key.strip().lower() == "frame":
+                frame = value.strip().lower()
+    frame = "world" if frame is None else frame
+    if frame not in FRAMES:
+        raise ValidationError("frame", f"must be one of {list(FRAMES)}, got {frame!r}")
+    return frame
+
+
 def parse_command(name: str, payload: bytes | str | dict, workspace: Workspace = Workspace(),
-                  limits: TrajectoryLimits = TrajectoryLimits()) -> Command:
-    """Validate one command completely; raises :class:`ValidationError` (field, limit)."""
+                  limits: TrajectoryLimits = TrajectoryLimits(), tip: np.ndarray | None = None) -> Command:
+    """Validate one command completely; raises :class:`ValidationError` (field, limit).
+
+    ``tip`` (3,) [m] the current estimated tip (world frame): a trajectory in ``frame = "tip"`` has
+    its positions relative to it and is moved into the world frame before every check.
+    """
     if name not in COMMAND_NAMES:
         raise ValidationError("command", f"unknown command {name!r}; expected one of {list(COMMAND_NAMES)}")
     if isinstance(payload, (bytes, bytearray, str)) and len(payload) > MAX_COMMAND_BYTES:
@@ -80,6 +101,15 @@ def parse_command(name: str, payload: bytes | str | dict, workspace: Workspace =
                 o = np.array([vector({"orientation": r}, "orientation", 4) if isinstance(r, list)
                               else _bad_row("orientation", i) for i, r in enumerate(ori)])
             traj = Trajectory(t, p, o)
+        if _frame(d) == "tip":
+            if tip is None:
+                raise ValidationError("frame", "tip-relative trajectory refused: the tip position is not known yet")
+            traj.position = traj.position + np.asarray(tip, dtype=float)
+            try:
+                validate_trajectory(traj, workspace, limits)
+            except ValidationError as e:
+                raise ValidationError(e.field, f"{e.reason} (tip-relative: the tip is at "
+                                               f"{np.round(np.asarray(tip), 4).tolist()} m)") from None
         return Command(name, trajectory=validate_trajectory(traj, workspace, limits))
     if name == "teleop":
         lin = np.array(vector(d, "linear", 3))
@@ -107,4 +137,4 @@ def payload(name: str, **fields) -> dict:
     return {"schema": f"fovcam.cmd.{name}", "version": 1, **fields}
 
 
-__all__ = ["COMMAND_NAMES", "Command", "number", "parse_command", "payload"]
+__all__ = ["COMMAND_NAMES", "FRAMES", "Command", "number", "parse_command", "payload"]

@@ -109,7 +109,7 @@ class ControlLoop:
                 name = self.keys.command_name(key_or_name) if "/" in key_or_name else key_or_name
             except ValueError as e:
                 raise ValidationError("command", str(e)) from None
-            cmd = parse_command(name, payload, self.workspace)
+            cmd = parse_command(name, payload, self.workspace, tip=self.tip_est)
             with self._cmd_lock:
                 self.motion.check(cmd, self._estop_view, self.tip_est)
                 data = self.motion.approach_estimate(self.tip_est) if cmd.name in ("start", "resume") else {}

@@ -19,9 +19,12 @@ def test_circle_is_valid_and_interpolates():
 def test_slerp_and_csv_orientation():
     q0, q1 = np.array([1.0, 0, 0, 0]), np.array([np.cos(0.5), 0, 0, np.sin(0.5)])
     assert np.allclose(slerp(q0, q1, 0.5), [np.cos(0.25), 0, 0, np.sin(0.25)])
-    text = "t,x,y,z,qw,qx,qy,qz\n0,0,0,0.15,1,0,0,0\n1,0.001,0,0.15,%f,0,0,%f\n" % (np.cos(0.5), np.sin(0.5))
-    tr = validate_trajectory(Trajectory.from_csv(text))
-    assert np.allclose(tr.orientation_at(0.5), [np.cos(0.25), 0, 0, np.sin(0.25)])
+    text = "t,x,y,z,qw,qx,qy,qz\n0,0,0,0.15,1,0,0,0\n10,0.001,0,0.15,%f,0,0,%f\n" % (np.cos(0.5), np.sin(0.5))
+    tr = validate_trajectory(Trajectory.from_csv(text))  # 1 rad in 10 s: under the 0.2 rad/s cap
+    assert np.allclose(tr.orientation_at(5.0), [np.cos(0.25), 0, 0, np.sin(0.25)])
+    fast = text.replace("\n10,", "\n1,")
+    with pytest.raises(ValidationError, match=r"orientation\[1\].*1.0000 rad/s exceeds 0.2 rad/s"):
+        validate_trajectory(Trajectory.from_csv(fast))
 
 
 def _traj_payload(t, p, **kw):
@@ -86,3 +89,30 @@ def test_sample_matches_position_velocity_and_orientation_at():
                 assert ori is None
             else:
                 assert np.allclose(ori, tr.orientation_at(s))
+
+
+def test_tip_relative_trajectories_move_to_the_tip_and_are_checked_there():
+    import numpy as np
+
+    from controller.bus.messages import ValidationError
+    from controller.control.trajectory import circle
+    from controller.runtime.commands import parse_command, payload
+
+    tip = np.array([0.01, -0.02, 0.15])
+    rel = circle(center=(-0.01, 0.0, 0.0), radius=0.01)  # starts at the tip (0, 0, 0)
+    body = payload("load_trajectory", t=rel.t.tolist(), position=rel.position.tolist(), frame="tip")
+    traj = parse_command("load_trajectory", body, tip=tip).trajectory
+    assert np.allclose(traj.position[0], tip) and np.allclose(traj.position - tip, rel.position)
+    csv = "# frame: tip\n" + rel.to_csv()
+    traj = parse_command("load_trajectory", payload("load_trajectory", csv=csv), tip=tip).trajectory
+    assert np.allclose(traj.position[0], tip)
+    with pytest.raises(ValidationError, match="frame.*not known"):
+        parse_command("load_trajectory", body, tip=None)
+    with pytest.raises(ValidationError, match=r"outside workspace \[0.1, 0.2\] m \(tip-relative"):
+        parse_command("load_trajectory", body, tip=np.array([0.0, 0.0, 0.199]) + [0, 0, 0.005])
+    with pytest.raises(ValidationError, match="frame"):
+        parse_command("load_trajectory", {**body, "frame": "camera"}, tip=tip)
+    # a world-frame circle at z = 0 is refused with the workspace's z range
+    low = circle(center=(0.0, 0.0, 0.0))
+    with pytest.raises(ValidationError, match=r"z = 0.0000 m outside workspace \[0.1, 0.2\] m"):
+        parse_command("load_trajectory", payload("load_trajectory", t=low.t.tolist(), position=low.position.tolist()))
