@@ -1,4 +1,4 @@
-"""Key expressions of the wire contract, all under ``fovcam/<system>/`` (ARCHITECTURE.md).
+"""Key expressions of the wire contract, all under ``fovcam/<system>/`` (docs/wire.md).
 
 ============== ======================================================= =================
 key            payload                                                  rate

@@ -294,7 +294,7 @@ class Tip(_Message):
 
 @dataclass
 class Params(_Message):
-    """Estimated parameter vector ``a_hat`` (88 = 2 × 44, ARCHITECTURE.md layout) at time ``t`` [s].
+    """Estimated parameter vector ``a_hat`` (88 = 2 × 44, layout in docs/architecture.md) at time ``t`` [s].
 
     ``error`` (sim only) maps a parameter kind (e.g. ``"translation_m"``, ``"angle_rad"``) to the
     norm of the estimation error of that kind.

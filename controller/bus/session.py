@@ -1,6 +1,6 @@
 """Open Zenoh sessions and publish/serve JSON on them.
 
-Defaults (ARCHITECTURE.md "Wire contract"): the controller is a Zenoh *peer* listening on
+Defaults (docs/architecture.md "Processes"): the controller is a Zenoh *peer* listening on
 ``tcp/127.0.0.1:7447`` with multicast and gossip scouting off, so nothing leaves loopback unless
 configured. ``FOVCAM_ZENOH_ENDPOINT`` overrides the endpoint; ``--zenoh-config FILE`` loads a
 Zenoh JSON5 config and, unless that file sets ``mode`` itself, runs as a *client* of a router.

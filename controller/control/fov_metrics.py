@@ -1,4 +1,4 @@
-"""Run metrics (ARCHITECTURE.md, one definition used everywhere).
+"""Run metrics of the paper's Table II: one definition, used everywhere.
 
 - duration ratio: fraction of ticks at which the true tip projects inside the real FoV rectangle
   of the true camera;

@@ -4,7 +4,7 @@ Problem form (proxsuite): ``min ½ zᵀ H z + gᵀ z`` s.t. ``A z = b``, ``l ≤
 ``l_box ≤ z ≤ u_box``. Dimensions are fixed at construction; every call re-sends the matrices
 and warm starts from the previous solution.
 
-Warm-start trap (``reference/perf.md`` §3): after many jumpy problems proxsuite's inner penalty
+Warm-start trap (measured on proxsuite's dense solver): after many jumpy problems its inner penalty
 ``mu_in`` decays to 1e-6 and solves silently take ~20 iterations instead of 3. We watch the
 iteration count and restore the penalties (``mu_in``) when it climbs; after a failure we start fresh.
 """
@@ -124,7 +124,7 @@ class DenseQP:
             self._status = _SOLVED
             z = np.array(x)
             if it > self.reinit_iterations:
-                self._reset_mu = True  # restore the ALM penalties on the next update (perf.md §3)
+                self._reset_mu = True  # restore the ALM penalties on the next update (warm-start trap)
                 self.reinits += 1
             return QPResult(z, "solved", it)
         self._status = status

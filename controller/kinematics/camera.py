@@ -7,7 +7,7 @@ has ``u = col − c_x``, ``v = row − c_y``.
 
 Default intrinsics: 1920×1080 image, principal point at the centre, square pixels and
 ``f / s = 375 / tan(0.55°) ≈ 39 063 px``, so that the θ_safe = 0.55° cone touches the top and
-bottom edges of the centred 1150×750 "real FoV" rectangle (ARCHITECTURE.md). At the 0.405 m
+bottom edges of the centred 1150×750 "real FoV" rectangle (the paper's). At the 0.405 m
 focus distance one pixel is 0.405 / 39 063 ≈ 10.4 µm, and the real FoV is ≈ 11.9 × 7.8 mm.
 """
 

@@ -1,6 +1,6 @@
 r"""Serial DH chains with the 6 + 4n + 6 parameter vector: fkm, pose and parameter Jacobians.
 
-Parameter vector ``a`` (ARCHITECTURE.md, the layout of Marinho & Adorno 2022):
+Parameter vector ``a`` (docs/architecture.md, the layout of Marinho & Adorno 2022):
 ``[x_b, y_b, z_b, α_b, β_b, γ_b,  (θ_i, d_i, a_i, α_i) for i = 1..n,  x_e, y_e, z_e, α_e, β_e, γ_e]``
 (metres and radians). Base and effector poses are ``t · r_x(α) r_y(β) r_z(γ)``; link i is the standard
 DH transform ``Rz(θ̄_i) Tz(d̄_i) Tx(a_i) Rx(α_i)`` with ``θ̄ = θ + q`` (revolute) or ``d̄ = d + q``

@@ -9,8 +9,8 @@ World frame: origin on the table at the work-stage axis, z up. Numbers and where
 =============================  =============  ======================================================
 quantity                       value          source / reason
 =============================  =============  ======================================================
-COBOTTA DH (6 joints)          see COBOTTA_*  ``reference/control.md`` §4: standard DH derived from
-                                              DENSO's URDF, matches URDF FK to 1.8e-15; q_DH = q_URDF
+COBOTTA DH (6 joints)          see COBOTTA_*  standard DH derived from DENSO's URDF (denso_cobotta_ros),
+                                              matches URDF FK to 1.8e-15; q_DH = q_URDF
 COBOTTA limits                 see below      ``denso_cobotta_ros`` joint_limits.yaml (collab speeds)
 stage cylinder radius          0.05 m         a 10 cm mouse / egg holder; must stay clear of the
                                               4 cm drill circle's tool shafts
@@ -47,7 +47,7 @@ __all__ = [
     "parameter_kinds", "parameter_bounds",
 ]
 
-# COBOTTA (CVR038) standard DH, reference/control.md §4
+# COBOTTA (CVR038) standard DH, derived from DENSO's URDF (denso_cobotta_ros); q_DH = q_URDF
 COBOTTA_THETA = [0.0, -np.pi / 2, -np.pi / 2, 0.0, np.pi, 0.0]
 COBOTTA_D = [0.18, 0.0, 0.02, 0.1775, -0.0645, 0.042]
 COBOTTA_A = [0.0, 0.165, 0.012, 0.0, 0.0, 0.0]

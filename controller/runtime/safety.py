@@ -1,4 +1,4 @@
-"""Safety supervisor: everything between the core's q̇ and the driver (ARCHITECTURE.md "Safety rules").
+"""Safety supervisor: everything between the core's q̇ and the driver (docs/architecture.md, "One tick").
 
 Applied every tick, in this order, by :meth:`Supervisor.filter`:
 

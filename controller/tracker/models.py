@@ -3,7 +3,7 @@ r"""Plain-torch U-Nets for tip heatmaps (no torchvision / smp).
 * :class:`LiteUNet` (default, "lite"): a stride-4 stem (two 3×3 stride-2 convs) followed by a
   4-level U-Net with channels 16-32-64-128, two conv-BN-ReLU per level, max-pool down, nearest
   up, concatenated skips; 1×1 head. The heatmap is at ¼ of the input (144×144 for a 576² input).
-  ≈ 0.49 M parameters, ≈ 0.9 GMAC at 576² (perf.md row "lite plain, stride-4 stem").
+  ≈ 0.49 M parameters, ≈ 0.9 GMAC at 576².
 * :class:`ResNet18UNet` ("resnet18"): the paper's network, architecturally identical to
   ``smp.Unet('resnet18', classes=1)`` (torchvision ResNet-18 encoder, decoder channels
   256-128-64-32-16, full-resolution 3×3 head); 14 328 209 parameters. No ImageNet weights are

@@ -56,7 +56,7 @@ def test_compose_services_commands_ports(compose, subcommands):
 
 
 def test_compose_commands_exist_and_files_are_in_deploy(compose, subcommands):
-    """Every fovcam sub-command compose runs exists (server: once merged); every mounted file is in deploy/."""
+    """Every fovcam sub-command compose runs exists; every mounted file is in deploy/."""
     for name, svc in compose["services"].items():
         cmd = svc.get("command", [])
         if name != "zenohd" and cmd[0] != "server":

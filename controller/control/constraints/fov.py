@@ -3,9 +3,9 @@ to R1's tip stays below θ_safe.
 
 With ``v = t1 − t2`` (tip minus optical centre) and ``l`` the optical axis (−k of R2's effector),
 ``c = <v, l> / ‖v‖ = cos∠(v, l)`` and the row keeps ``h = c − cos θ_safe ≥ 0`` (dimensionless).
-This is the normalised cone form of ``reference/control.md`` §2(b): exact for the cone, the
-half-cone in front of the camera is selected by the focus band, and η has the units of a rate on
-cos(angle). Jacobian: ``J_c = (lᵀ J_v + vᵀ J_l)/‖v‖ − <v,l> vᵀ J_v / ‖v‖³``.
+This is the cone's normalised form (not the polynomial ``<v,l>² − cos²θ ‖v‖² ≥ 0``): exact for
+the cone, the half-cone in front of the camera is selected by the focus band, and η has the units
+of a rate on cos(angle). Jacobian: ``J_c = (lᵀ J_v + vᵀ J_l)/‖v‖ − <v,l> vᵀ J_v / ‖v‖³``.
 """
 
 from __future__ import annotations
