@@ -114,6 +114,7 @@ class StubCore:
         angle = math.degrees(math.atan2(float(np.linalg.norm(tip - aim)), 0.405))
         metrics = {"angle_to_axis_deg": angle, "angle_to_axis_true_deg": angle, "focus_distance_m": 0.405,
                    "in_fov": angle <= THETA_SAFE_DEG, "tip_position_est": tip, "tip_position_true": tip,
+                   "tip_pose_est": np.array([1.0, 0, 0, 0, 0, *(0.5 * tip)]),
                    "camera_pose": np.array([1.0, 0, 0, 0, 0, *(0.5 * aim)]), "a_hat": self.a_hat.copy(),
                    "param_error": None, "adaptation_updated": adapted, "measurement_error_deg": None,
                    "collision": False}

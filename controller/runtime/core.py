@@ -178,6 +178,7 @@ class ControllerCore:
             "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
             "focus_distance_m": math.sqrt(float(p_c @ p_c)),
             "tip_position_est": est.translation(0).copy(),
+            "tip_pose_est": est.pose(0).copy(),
             "camera_pose": est.pose(1).copy(),
             "a_hat": ctrl.a_hat.copy(),
             "adaptation_updated": bool(updated),
@@ -196,6 +197,7 @@ class ControllerCore:
                 "angle_to_axis_true_deg": math.degrees(camera.angle_of(p_t)),
                 "in_fov": camera.in_real_fov(camera.project_camera(p_t)),
                 "tip_position_true": tm.translation(0).copy(),
+                "tip_pose_true": tm.pose(0).copy(),
                 "param_error": parameter_error_by_kind(ctrl.a_hat, self.a_true) if updated else None,
                 "collision": bool(tm.collision_rows(self._collision_spec)[0].min() < 0),
             })

@@ -25,6 +25,8 @@ METRIC_KEYS = (
     "in_fov",                   # bool | None, true tip inside the true real-FoV rectangle (sim only)
     "tip_position_est",         # (3,) [m], estimated-model tip position (world)
     "tip_position_true",        # (3,) [m] | None (sim only)
+    "tip_pose_est",             # (8,) unit dual quaternion, vec8 order, estimated-model tip pose (world)
+    "tip_pose_true",            # (8,) | None, same with the true model (sim only)
     "camera_pose",              # (8,) unit dual quaternion, vec8 order, estimated model
     "a_hat",                    # (88,) current parameter estimate
     "param_error",              # dict kind -> float | None (sim only)
