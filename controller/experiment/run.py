@@ -7,18 +7,22 @@ whole in the tick its measurement arrives — sees joint positions and camera me
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from controller.control.adaptive import parameter_error_by_kind
 from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
 from controller.control.fov_metrics import RunMetrics
 from controller.control.measurement import TipSample
 from controller.control.scenario import initial_configuration
 from controller.control.trajectory import circle
+from controller.kinematics import camera
 from controller.kinematics.platform import MISMATCH_PROFILES, make_platform, mismatch
 from controller.runtime.core import ControllerCore
+from controller.runtime.run_writer import write_tick
 from controller.sim.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
 from controller.sim.platform import SimPlatform
 
@@ -60,24 +64,17 @@ def make_tracker(name: str, seed: int):
     return unet_tracker(seed)
 
 
-def _record_tick(rec, k, t, q, q_dot, status, true_model, est, meas, ctrl, metrics) -> None:
-    """Write one tick to an MCAP run (joint states and FoV metrics every tick, poses at 50 Hz)."""
-    from controller.runtime.recording import pose_in_frame
-
-    rec.write("/joint_states", t, {"t": t, "position": q.tolist(), "velocity": q_dot.tolist()})
-    rec.write("/fov_metrics", t, {
-        "t": t, "in_fov": bool(metrics.last_in_fov), "angle_to_axis_deg": metrics.last_est_angle_deg,
-        "angle_to_axis_true_deg": metrics.last_angle_deg, "collision": bool(metrics.last_collision),
-        "qp_failures": metrics.qp_failures, "qp_status": status})
-    if k % 5 == 0:
-        rec.write("/tip/pose_est", t, pose_in_frame(t, est.pose(0)))
-        rec.write("/tip/pose_true", t, pose_in_frame(t, true_model.pose(0)))
-        rec.write("/camera/pose", t, pose_in_frame(t, est.pose(1)))
-    if meas is not None:
-        rec.write("/tracker", t, {"t": t, "u": meas.u, "v": meas.v, "confidence": meas.confidence,
-                                   "frame_t": meas.frame_t})
-        if ctrl.mode == "adaptive":
-            rec.write("/params", t, {"t": t, "a_hat": ctrl.ctrl.a_hat.tolist()})
+def _record_tick(rec, k, t, q, q_dot, progress, true_model, est, tip, frame_t, ctrl, a_true, updated, metrics) -> None:
+    """Write one tick to an MCAP run through the live loop's writer (same channels and payloads)."""
+    p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
+    write_tick(rec, k, t, q, q_dot, {
+        "angle_to_axis_deg": metrics.last_est_angle_deg, "angle_to_axis_true_deg": metrics.last_angle_deg,
+        "in_fov": metrics.last_in_fov, "focus_distance_m": math.sqrt(float(p_c @ p_c)),
+        "collision": metrics.last_collision, "qp_failures": metrics.qp_failures, "progress": progress,
+        "measurement_error_deg": None if ctrl.last_error_rad is None else math.degrees(ctrl.last_error_rad),
+        "motion": "running"}, tip_pose_est=est.pose(0), tip_pose_true=true_model.pose(0), camera_pose=est.pose(1),
+        tip=tip, frame_t=frame_t, a_hat=ctrl.a_hat if updated else None,
+        error=parameter_error_by_kind(ctrl.a_hat, a_true) if updated else None)
 
 
 def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
@@ -108,6 +105,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         meas = pipeline.poll(t, q, sim.true_model)
         p, v, _ = traj.sample(t)
         tip = None if meas is None else TipSample(meas.u, meas.v, meas.confidence, True)
+        updates = ctrl.updates
         c0 = time.perf_counter()
         out = core.step(t, q, p, v, tip, None if meas is None else meas.frame_t)
         cycle = time.perf_counter() - c0
@@ -116,7 +114,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         metrics.add(t, true_model, core.last_model, status, ctrl.task.last_rows,
                     true_model.collision_rows(collision_spec)[0], cycle)
         if recorder is not None:
-            _record_tick(recorder, k, t, q, out.q_dot, status, true_model, core.last_model, meas, core, metrics)
+            _record_tick(recorder, k, t, q, out.q_dot, k / n_ticks, true_model, core.last_model, tip,
+                         None if meas is None else meas.frame_t, ctrl, a_true, ctrl.updates != updates, metrics)
         sim.step(out.q_dot, dt)
         if progress is not None and k % int(cfg.rate) == 0:
             progress(t)

@@ -6,16 +6,19 @@ Channels (JSON message encoding, ``jsonschema`` schemas; Foxglove well-known nam
 topic                 schema                    rate
 ===================== ========================= ==========================================
 /joint_states         fovcam.JointState         every tick (t [s], position, velocity)
-/fov_metrics          fovcam.FovMetrics         every tick (angles [deg], in_fov, ...)
-/tip/pose_est         foxglove.PoseInFrame      every ``pose_every`` ticks
-/tip/pose_true        foxglove.PoseInFrame      every ``pose_every`` ticks (sim)
-/camera/pose          foxglove.PoseInFrame      every ``pose_every`` ticks
-/camera/compressed    foxglove.CompressedImage  each new frame (base64 JPEG)
-/tracker              fovcam.Tip                each new tracker result
-/params               fovcam.Params             10 Hz
-/loop                 fovcam.LoopStats          10 Hz (period, overruns, qp_failures)
-/events               fovcam.Event              on occurrence
+/fov_metrics          fovcam.FovMetrics         every tick (:data:`FOV_FIELDS`; unknown: null)
+/tip/pose_est         foxglove.PoseInFrame      every ``POSE_EVERY`` ticks (full pose)
+/tip/pose_true        foxglove.PoseInFrame      every ``POSE_EVERY`` ticks (sim)
+/camera/pose          foxglove.PoseInFrame      every ``POSE_EVERY`` ticks (estimated model)
+/camera/compressed    foxglove.CompressedImage  each new frame (base64 JPEG; live, with a camera)
+/tracker              fovcam.Tip                each new tracker result (:data:`TIP_FIELDS`)
+/params               fovcam.Params             each change of a_hat (:data:`PARAMS_FIELDS`)
+/loop                 fovcam.LoopStats          10 Hz (:data:`LOOP_FIELDS`; live only)
+/events               fovcam.Event              on occurrence (live only)
 ===================== ========================= ==========================================
+
+The per-tick channels have one writer, :func:`controller.runtime.run_writer.write_tick`, used by
+the live loop and by ``fovcam experiment``: a run from either path has the same channels and payloads.
 
 Metadata ``run`` (written first) and ``metrics`` (written by :meth:`Recorder.finish`). Messages are
 serialised and written on a background thread; chunks are flushed to the OS every
@@ -48,6 +51,20 @@ _TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"
 _V3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
 _Q = {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}
 _NUMS = {"type": "array", "items": {"type": "number"}}
+POSE_EVERY = 5  # ticks per pose message (50 Hz at 250 Hz)
+#: The fields of each per-tick payload, in order; every message carries all of them (null if unknown).
+FOV_FIELDS = ("t", "angle_to_axis_deg", "angle_to_axis_true_deg", "in_fov", "focus_distance_m", "collision",
+              "measurement_error_deg", "qp_failures", "overruns", "progress", "motion")
+TIP_FIELDS = ("t", "u", "v", "confidence", "visible", "frame_t")
+PARAMS_FIELDS = ("t", "a_hat", "error")
+LOOP_FIELDS = ("t", "period_s", "lateness_p99_s", "overruns", "qp_failures", "adaptation_paused")
+
+
+def _fields(names, **types) -> dict:
+    return {"type": "object", "required": list(names),
+            "properties": {k: types.get(k, {}) for k in names}}
+
+
 SCHEMAS: dict[str, dict] = {
     "foxglove.PoseInFrame": {"type": "object", "properties": {
         "timestamp": _TIME, "frame_id": {"type": "string"},
@@ -55,12 +72,12 @@ SCHEMAS: dict[str, dict] = {
     "foxglove.CompressedImage": {"type": "object", "properties": {
         "timestamp": _TIME, "frame_id": {"type": "string"},
         "data": {"type": "string", "contentEncoding": "base64"}, "format": {"type": "string"}}},
-    "fovcam.JointState": {"type": "object", "properties": {"t": {"type": "number"}, "position": _NUMS,
-                                                           "velocity": _NUMS}},
-    "fovcam.FovMetrics": {"type": "object"},
-    "fovcam.Tip": {"type": "object"},
-    "fovcam.Params": {"type": "object", "properties": {"t": {"type": "number"}, "a_hat": _NUMS}},
-    "fovcam.LoopStats": {"type": "object"},
+    "fovcam.JointState": _fields(("t", "position", "velocity"), t={"type": "number"}, position=_NUMS,
+                                 velocity=_NUMS),
+    "fovcam.FovMetrics": _fields(FOV_FIELDS, t={"type": "number"}),
+    "fovcam.Tip": _fields(TIP_FIELDS, t={"type": "number"}),
+    "fovcam.Params": _fields(PARAMS_FIELDS, t={"type": "number"}, a_hat=_NUMS),
+    "fovcam.LoopStats": _fields(LOOP_FIELDS, t={"type": "number"}),
     "fovcam.Event": {"type": "object"},
 }
 TOPICS: dict[str, str] = {
@@ -85,14 +102,11 @@ def stamp(t: float) -> dict:
 
 
 def pose_in_frame(t: float, x: np.ndarray, frame_id: str = "world") -> dict:
-    """foxglove.PoseInFrame from a unit dual quaternion (vec8) or a position (3,) [m]."""
-    x = np.asarray(x, float)
-    if x.shape == (3,):
-        p, r = x, np.array([1.0, 0, 0, 0])
-    else:
-        from controller.kinematics import dq
+    """foxglove.PoseInFrame from a unit dual quaternion (8,), vec8 order."""
+    from controller.kinematics import dq
 
-        r, p = dq.rotation(x), dq.vec3(dq.translation(x))
+    x = np.asarray(x, float)
+    r, p = dq.rotation(x), dq.vec3(dq.translation(x))
     return {"timestamp": stamp(t), "frame_id": frame_id, "pose": {
         "position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
         "orientation": {"x": float(r[1]), "y": float(r[2]), "z": float(r[3]), "w": float(r[0])}}}
@@ -210,10 +224,12 @@ def _json_default(x):
 
 @dataclass
 class RunFile:
-    """A run read back: ``metadata`` (name -> dict), ``counts`` per topic, ``complete`` (has footer)."""
+    """A run read back: ``metadata`` (name -> dict), ``channels`` registered, ``counts`` per topic,
+    ``complete`` (has footer)."""
 
     path: Path
     metadata: dict[str, dict] = field(default_factory=dict)
+    channels: dict[str, dict] = field(default_factory=dict)  # topic -> message_encoding, schema, schema_encoding
     counts: dict[str, int] = field(default_factory=dict)
     complete: bool = False
     error: str | None = None
@@ -238,16 +254,23 @@ def read_run(path: str | Path, topics: set[str] | None = None, keep: bool = True
 
     ``topics`` restricts which decoded messages are kept (counts cover all); ``keep=False`` keeps none.
     """
-    from mcap.records import Channel, Footer, Message, Metadata
+    from mcap.records import Channel, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     run = RunFile(Path(path))
     channels: dict[int, str] = {}
+    schemas: dict[int, Schema] = {}
     with open(path, "rb") as f:
         try:
             for rec in StreamReader(f, skip_magic=False).records:
-                if isinstance(rec, Channel):
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
                     channels[rec.id] = rec.topic
+                    s = schemas.get(rec.schema_id)
+                    run.channels[rec.topic] = {"message_encoding": rec.message_encoding,
+                                               "schema": None if s is None else s.name,
+                                               "schema_encoding": None if s is None else s.encoding}
                 elif isinstance(rec, Message):
                     topic = channels.get(rec.channel_id, f"#{rec.channel_id}")
                     run.counts[topic] = run.counts.get(topic, 0) + 1

@@ -13,7 +13,7 @@ import time
 import numpy as np
 
 from controller.bus.messages import Params, State, Tip, camera_attachment
-from controller.runtime.recording import pose_in_frame
+from controller.runtime.run_writer import write_tick
 
 
 def _vec(x, n):
@@ -97,24 +97,13 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
         if rec is not None:
             rec.image(t, frame.jpeg)
     if rec is not None:
-        rec.write("/joint_states", t, {"t": t, "position": state.q, "velocity": state.q_dot})
-        rec.write("/fov_metrics", t, {
-            "t": t, "angle_to_axis_deg": state.angle_to_axis_deg,
-            "angle_to_axis_true_deg": _num(m.get("angle_to_axis_true_deg")), "in_fov": state.in_fov,
-            "focus_distance_m": state.focus_distance_m, "collision": bool(m.get("collision", False)),
-            "measurement_error_deg": _num(m.get("measurement_error_deg")), "qp_failures": sup.qp_failures,
-            "overruns": loop.overruns, "progress": state.progress, "motion": state.motion})
-        if loop.tick % loop.pose_every == 0:
-            for topic, key in (("/tip/pose_est", "tip_position_est"), ("/tip/pose_true", "tip_position_true"),
-                               ("/camera/pose", "camera_pose")):
-                if getattr(state, key) is not None:
-                    rec.write(topic, t, pose_in_frame(t, np.asarray(getattr(state, key))))
-        if params is not None:
-            rec.write("/params", t, params.to_dict())
-        if every_10hz:
-            rec.write("/loop", t, {"t": t, "period_s": loop.period_s, "lateness_p99_s": state.lateness_p99_s,
-                                   "overruns": loop.overruns, "qp_failures": sup.qp_failures,
-                                   "adaptation_paused": sup.adaptation_paused})
-        if tip is not None:
-            rec.write("/tracker", t, tip.to_dict())
+        write_tick(rec, loop.tick, t, js.q, q_dot, {
+            **{k: m.get(k) for k in ("angle_to_axis_deg", "angle_to_axis_true_deg", "in_fov", "focus_distance_m",
+                                     "collision", "measurement_error_deg")},
+            "qp_failures": sup.qp_failures, "overruns": loop.overruns, "progress": float(progress),
+            "motion": state.motion}, tip_pose_est=m.get("tip_pose_est"), tip_pose_true=m.get("tip_pose_true"),
+            camera_pose=m.get("camera_pose"), tip=tip, frame_t=frame_t,
+            a_hat=a_hat if m.get("adaptation_updated") else None, error=m.get("param_error"),
+            loop={"period_s": loop.period_s, "lateness_p99_s": state.lateness_p99_s, "overruns": loop.overruns,
+                  "qp_failures": sup.qp_failures, "adaptation_paused": sup.adaptation_paused} if every_10hz else None)
     return state
