@@ -11,7 +11,14 @@ import math
 
 import numpy as np
 
-from controller.runtime.recording import FOV_FIELDS, LOOP_FIELDS, PARAMS_FIELDS, POSE_EVERY, TIP_FIELDS, pose_in_frame
+from controller.runtime.recording import (
+    FOV_FIELDS,
+    LOOP_FIELDS,
+    PARAMS_FIELDS,
+    POSE_EVERY,
+    TIP_FIELDS,
+    pose_in_frame,
+)
 
 __all__ = ["write_tick"]
 
