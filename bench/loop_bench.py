@@ -144,8 +144,9 @@ def null_loop(seconds: float, rate_hz: float, work_s: float, publish=None) -> di
         return late, dur, overruns, stalls
 
     from controller.runtime.loop import enter_realtime, leave_realtime
+    from controller.settings import from_env
 
-    rt = enter_realtime()
+    rt = enter_realtime(from_env(os.environ).rt_priority)
     enabled = gc.isenabled()
     gc.disable()
     period, spin = 1.0 / rate_hz, 0.0002 if rt else 0.0005
@@ -252,6 +253,7 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
     from controller.runtime.loop import ControlLoop
     from controller.sim.synthetic import NullTracker, SyntheticCamera
     from controller.cli.stack import sim_core
+    from controller.settings import from_env
     from controller.sim.world import SimDriver, SimWorld
 
     sys.setswitchinterval(float(os.environ.get("SWI", "0.0005")))  # as in `fovcam controller`
@@ -266,7 +268,8 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
         camera = SyntheticCamera()
     runs = tempfile.TemporaryDirectory(prefix="fovcam-bench-")
     loop = ControlLoop(core, driver, tracker=tip_source, camera=camera, rate_hz=rate_hz, system="bench",
-                       record="session" if record else None, runs_dir=runs.name)
+                       record="session" if record else None, runs_dir=runs.name,
+                       rt_priority=from_env(os.environ).rt_priority)
     loop.attach_bus(session)
     sub, ref = None, None
     try:

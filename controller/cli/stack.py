@@ -1,6 +1,6 @@
 """Wiring: the core, driver and sources that ``fovcam controller`` runs, built from explicit choices.
 
-The simulated stack: the process's :class:`~controller.sim.world.SimWorld` drives a
+The simulated stack: a :class:`~controller.sim.world.SimWorld` (seed and mismatch from the settings) drives a
 :class:`~controller.runtime.core.ControllerCore` (true parameters for sim-only metrics), a
 :class:`~controller.sim.world.SimDriver`, and by ``camera``:
 
@@ -25,22 +25,23 @@ def sim_core(w: SimWorld, mode: str = "adaptive") -> ControllerCore:
     return ControllerCore(w.platform, w.q0, w.a_true, mode=mode)
 
 
-def sim_sources(w: SimWorld, driver: SimDriver, camera: str = "synthetic"):
-    """``(tracker, camera source)`` for ``camera`` (one of :data:`CAMERAS`)."""
+def sim_sources(w: SimWorld, driver: SimDriver, camera: str = "synthetic", fault_file=None):
+    """``(tracker, camera source)`` for ``camera`` (one of :data:`CAMERAS`); ``fault_file``: the oracle
+    tracker's fault injection (:class:`~controller.sim.world.OracleTrackerSource`)."""
     if camera not in CAMERAS:
         raise ValueError(f"camera must be one of {CAMERAS}, got {camera!r}")
     if camera == "synthetic":
         from controller.sim.synthetic import SyntheticCamera
 
-        return OracleTrackerSource(driver), SyntheticCamera()
+        return OracleTrackerSource(driver, fault_file=fault_file), SyntheticCamera()
     from controller.sim.vision import VisionProcess
 
     vision = VisionProcess(driver, w.platform, w.a_true, tracker=camera == "unet")
-    return (vision.tracker() if camera == "unet" else OracleTrackerSource(driver)), vision
+    return (vision.tracker() if camera == "unet" else OracleTrackerSource(driver, fault_file=fault_file)), vision
 
 
-def sim_stack(w: SimWorld, dt: float, camera: str = "synthetic"):
+def sim_stack(w: SimWorld, dt: float, camera: str = "synthetic", fault_file=None):
     """``(core, driver, tracker, camera source)`` of the simulated rig, loop period ``dt`` [s]."""
     core, driver = sim_core(w), SimDriver(w, dt)
-    tracker, source = sim_sources(w, driver, camera)
+    tracker, source = sim_sources(w, driver, camera, fault_file)
     return core, driver, tracker, source

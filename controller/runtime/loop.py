@@ -39,12 +39,14 @@ log = logging.getLogger(__name__)
 class ControlLoop:
     """Args: ``core``, ``driver``; optional ``tracker``/``camera`` sources, ``rate_hz`` [Hz],
     ``record``: None (no recording), ``"runs"`` (one MCAP per trajectory start→stop) or
-    ``"session"`` (one MCAP for the whole :meth:`run`); ``runs_dir`` overrides ``$FOVCAM_RUNS_DIR``.
+    ``"session"`` (one MCAP for the whole :meth:`run`); ``runs_dir`` overrides ``$FOVCAM_RUNS_DIR``;
+    ``rt_priority``: SCHED_FIFO priority of the loop thread during :meth:`run` (0: normal priority).
     """
 
     def __init__(self, core: ControlCore, driver: RobotDriver, *, tracker=None, camera=None, rate_hz: float = 250.0,
                  system: str = "sim", workspace: Workspace | None = None, supervisor: Supervisor | None = None,
-                 record: str | None = "runs", runs_dir=None, spin_s: float = 0.0005, pose_every: int = 5):
+                 record: str | None = "runs", runs_dir=None, spin_s: float = 0.0005, pose_every: int = 5,
+                 rt_priority: int = 50):
         self.core, self.driver, self.tracker, self.camera = core, driver, tracker, camera
         self.rate_hz, self.dt, self.spin_s, self.pose_every = rate_hz, 1.0 / rate_hz, spin_s, pose_every
         self.keys, self.workspace = Keys(system), workspace or Workspace()
@@ -54,6 +56,7 @@ class ControlLoop:
         self.motion, self.mode = Motion(self.workspace), getattr(core, "mode", "kinematic")
         self.tip_est: np.ndarray | None = None  # the estimated tip [m] after the last tick
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
+        self.rt_priority = rt_priority
         self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
         self.tick = self.overruns = self.event_seq = self.commands_rejected = 0
         self.period_s, self._last_start = 0.0, None
@@ -257,7 +260,7 @@ class ControlLoop:
         import gc
 
         gc.freeze()  # O(1): no collection first, which would delay the first tick by up to ~0.1 s
-        self.realtime = enter_realtime()
+        self.realtime = enter_realtime(self.rt_priority)
 
     def _leave_realtime(self) -> None:
         import gc
@@ -321,15 +324,14 @@ class ControlLoop:
         self.driver.close()
 
 
-def enter_realtime() -> bool:
-    """SCHED_FIFO for the calling thread at ``$FOVCAM_RT_PRIORITY`` (default 50; 0 disables); True if granted.
+def enter_realtime(prio: int = 50) -> bool:
+    """SCHED_FIFO for the calling thread at ``prio`` (1 to 99; 0 disables); True if granted.
 
     Needs root or CAP_SYS_NICE / ``LimitRTPRIO`` (the systemd unit sets it); without it the thread
     stays at normal priority and the log says so.
     """
     import os
 
-    prio = int(os.environ.get("FOVCAM_RT_PRIORITY", "50"))
     if prio <= 0 or not hasattr(os, "sched_setscheduler"):
         return False
     try:

@@ -1,14 +1,13 @@
 """The simulated world of ``fovcam controller --sim`` (and ``fovcam up``): true robots, oracle tracker.
 
 :class:`SimWorld` holds the platform, the true parameters (``platform.mismatch``) and the start
-configuration; :class:`SimDriver` integrates the commanded q̇ on the true robots; and
+configuration (the controller builds one from its settings' seed and mismatch profile); :class:`SimDriver` integrates the commanded q̇ on the true robots; and
 :class:`OracleTrackerSource` projects the true tip through the true camera at 32 Hz of sim time.
 The control core (:class:`controller.runtime.core.ControllerCore`) only sees what a real one would.
 """
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 
@@ -21,7 +20,7 @@ from controller.kinematics.platform import TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z, make
 from controller.sim.measurement import oracle_tracker
 from controller.sim.platform import SimPlatform
 
-__all__ = ["SimWorld", "SimDriver", "OracleTrackerSource", "world", "TRACKER_FAULT_ENV"]
+__all__ = ["SimWorld", "SimDriver", "OracleTrackerSource"]
 
 
 class SimWorld:
@@ -32,19 +31,6 @@ class SimWorld:
         self.a_true = mismatch(seed, profile, self.platform)
         self.start_tip = np.array([TIP_CIRCLE_RADIUS, 0.0, TIP_CIRCLE_Z])
         self.q0 = initial_configuration(self.platform, self.a_true, self.start_tip)
-
-
-_WORLD: SimWorld | None = None
-_WORLD_LOCK = threading.Lock()
-
-
-def world() -> SimWorld:
-    """The process's simulated world (created on first use from the environment)."""
-    global _WORLD
-    with _WORLD_LOCK:
-        if _WORLD is None:
-            _WORLD = SimWorld(int(os.environ.get("FOVCAM_SIM_SEED", "0")), os.environ.get("FOVCAM_SIM_MISMATCH", "typical"))
-        return _WORLD
 
 
 class SimDriver:
@@ -76,22 +62,21 @@ class SimDriver:
         self.q_dot = np.zeros(16)
 
 
-TRACKER_FAULT_ENV = "FOVCAM_SIM_TRACKER_FAULT_FILE"
 _GARBAGE = ((float("nan"), 0.0), (1e9, -1e9), (float("inf"), 3.0), (5000.0, 0.0))
 
 
 class OracleTrackerSource:
     """Tracker stand-in: the true tip projected through the true camera at ``rate_hz`` of sim time.
 
-    Fault injection (tests only): if ``$FOVCAM_SIM_TRACKER_FAULT_FILE`` names a file, its content is
-    re-read every 20 ms: ``stall`` delivers no new frame, ``garbage`` delivers frames whose pixel is
+    Fault injection (tests only): if ``fault_file`` is given (the controller's settings take it from
+    ``$FOVCAM_SIM_TRACKER_FAULT_FILE``), its content is re-read every 20 ms: ``stall`` delivers no new frame, ``garbage`` delivers frames whose pixel is
     non-finite or off the image (visible, confidence 1); anything else (or no file) is normal.
     """
 
-    def __init__(self, driver: SimDriver, rate_hz: float = 32.0):
+    def __init__(self, driver: SimDriver, rate_hz: float = 32.0, fault_file=None):
         self.driver, self.period = driver, 1.0 / rate_hz
         self._next, self._latest = 0.0, (None, None)
-        self._fault_file = os.environ.get(TRACKER_FAULT_ENV) or None
+        self._fault_file = fault_file or None
         self._fault, self._fault_check, self._garbage_i = "", 0.0, 0
 
     def _fault_mode(self) -> str:
