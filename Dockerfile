@@ -18,7 +18,7 @@ RUN apt-get update \
 RUN pip install --index-url https://download.pytorch.org/whl/cpu torch==2.13.0
 
 WORKDIR /opt/fovcam
-# the whole source tree minus .dockerignore (controller/, server/, static/ once merged, pyproject.toml)
+# the whole source tree minus .dockerignore (controller/, server/ with the page in server/static/, pyproject.toml)
 COPY . ./
 RUN pip install . && python -c "import controller.cli, zenoh, torch; print(torch.__version__)"
 
