@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DEVSTAMP := $(VENV)/.installed-dev
 
-.PHONY: run test test-fast bench clean
+.PHONY: run test test-fast lint bench clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -22,7 +22,17 @@ $(DEVSTAMP): $(STAMP)
 run: $(STAMP)
 	$(BIN)/fovcam up
 
-test: $(DEVSTAMP)
+# ruff over the Python, then a syntax check of the page's own ES modules (vendor/ excluded) where node
+# exists; from stdin as a module, since node 20's `node --check f.js` passes a broken ES module
+lint: $(DEVSTAMP)
+	$(BIN)/ruff check controller server tests bench
+	@if command -v node >/dev/null; then \
+		for f in $$(find server/static -name '*.js' -not -path '*/vendor/*' | sort); do \
+			node --input-type=module --check < $$f || { echo "node --check: $$f"; exit 1; }; \
+		done; \
+	else echo "node not found: skipping the syntax check of server/static/*.js"; fi
+
+test: lint
 	$(BIN)/python -m pytest -q
 
 test-fast: $(DEVSTAMP)
