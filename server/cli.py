@@ -30,6 +30,7 @@ def main(args) -> int:
     )
     import uvicorn
 
+    from server import serve
     from server.main import create_app
     from server.settings import Settings
 
@@ -47,12 +48,5 @@ def main(args) -> int:
             "no tokens configured (FOVCAM_OPERATOR_TOKEN / FOVCAM_VIEWER_TOKEN / "
             "FOVCAM_TOKENS_FILE): every request will be refused"
         )
-    uvicorn.run(
-        create_app(settings),
-        host=settings.host,
-        port=settings.port,
-        workers=1,
-        log_level="warning",
-        ws="websockets-sansio",
-    )
+    uvicorn.Server(serve.config(create_app(settings), settings)).run()
     return 0

@@ -15,6 +15,7 @@ from fastapi.staticfiles import StaticFiles
 from server import telemetry
 from server.auth import COOKIE, Lease, TokenAuth, load_tokens
 from server.bridge import Bridge
+from server.guard import Guard
 from server.metrics import RequestMetrics, RouteTemplates, ServerMetrics
 from server.routes import api_router
 from server.routes.metrics import router as metrics_router
@@ -76,6 +77,7 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
     st.hub, st.run_ratio = telemetry.TelemetryHub(), telemetry.RunRatio()
     st.trajectories = TrajectoryStore()
     st.metrics = ServerMetrics(app)
+    app.add_middleware(Guard, settings=settings, cookie_name=COOKIE)  # inside metrics: refusals counted
     app.add_middleware(RequestMetrics, metrics=st.metrics, templates=RouteTemplates(app))
     app.include_router(api_router)
     app.include_router(metrics_router)

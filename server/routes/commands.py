@@ -110,9 +110,7 @@ UPLOAD_DOC = {
     summary="Upload and validate a tip trajectory (JSON, CSV body or CSV file upload)",
 )
 async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
-    limit = request.app.state.settings.max_body_bytes
-    if int(request.headers.get("content-length") or 0) > limit:
-        raise HTTPException(413, f"body: larger than the limit of {limit} bytes")
+    limit = request.app.state.settings.max_body_bytes  # the whole body: server.guard.Guard
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     name = "upload"
     try:

@@ -56,20 +56,18 @@ def stop_process(p: subprocess.Popen, timeout_s: float = 10.0) -> None:
 
 
 class ConsoleServer:
-    """uvicorn serving ``create_app(settings)`` on a background thread."""
+    """uvicorn serving ``create_app(settings, bridge=bridge)`` on a background thread, configured as
+    ``fovcam server`` runs it (:func:`server.serve.config`)."""
 
-    def __init__(self, settings):
+    def __init__(self, settings, bridge=None):
         import uvicorn
 
+        from server import serve
         from server.main import create_app
 
-        self.app = create_app(settings)
+        self.app = create_app(settings, bridge=bridge)
         self.url = f"http://127.0.0.1:{settings.port}"
-        self.server = uvicorn.Server(
-            uvicorn.Config(
-                self.app, host="127.0.0.1", port=settings.port, log_level="warning", ws="websockets-sansio"
-            )
-        )
+        self.server = uvicorn.Server(serve.config(self.app, settings, host="127.0.0.1"))
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 
     def __enter__(self):
@@ -97,3 +95,30 @@ def wait_for(pred, timeout_s: float = 10.0, every_s: float = 0.05):
             return v
         time.sleep(every_s)
     raise AssertionError(f"condition not met within {timeout_s} s")
+
+
+class FakeBridge:
+    """A bus stand-in for light console tests: every command is accepted and recorded in ``sent``."""
+
+    def __init__(self):
+        self.sent: list[tuple[str, dict]] = []
+
+    def open(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def command(self, name: str, payload: dict):
+        from controller.bus.messages import Reply
+
+        self.sent.append((name, payload))
+        return Reply(True, "")
+
+
+def light_console(**kw) -> ConsoleServer:
+    """A console on a free port with no controller and no 3D view (``kw`` → Settings)."""
+    from server.settings import Settings
+
+    s = Settings(**{"port": free_port(), "tokens": TOKENS, "enable_viser": False, **kw})
+    return ConsoleServer(s, bridge=FakeBridge())

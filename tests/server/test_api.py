@@ -357,6 +357,7 @@ def test_viser_proxied_same_origin_with_cookie_auth(live):
     url = console.url.replace("http", "ws") + "/viser"
     with wsc.connect(
         url,
+        origin=console.url,  # a cookie-authenticated WebSocket must come from the console's origin
         additional_headers={"Cookie": cookie},
         subprotocols=[f"viser-v{viser.__version__}"],
         open_timeout=5,
