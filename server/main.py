@@ -12,7 +12,7 @@ from fastapi import FastAPI, Request
 from fastapi.responses import FileResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
-from server import telemetry
+from server import errors, telemetry
 from server.auth import COOKIE, Lease, TokenAuth, load_tokens
 from server.bridge import Bridge
 from server.guard import Guard
@@ -68,6 +68,7 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
         openapi_url="/api/v1/openapi.json",
         redoc_url=None,
     )
+    errors.install(app)
     st = app.state
     st.settings = settings
     st.auth = TokenAuth(settings.tokens if settings.tokens is not None else load_tokens())

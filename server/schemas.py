@@ -4,9 +4,28 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, BeforeValidator, Field
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
+MAX_TELEOP_LINEAR = 1.0  # m/s per component accepted (the controller then caps the magnitude at 0.01)
+MAX_TELEOP_ANGULAR = 10.0  # rad/s per component accepted (the controller caps at 0.2)
+
+
+def _number(x):
+    """JSON integers beyond float range (a 400-digit number) and booleans are refused by name."""
+    if isinstance(x, bool):
+        raise ValueError("must be a number, not a boolean")
+    if isinstance(x, int):
+        try:
+            return float(x)
+        except OverflowError:
+            digits = len(str(abs(x)))
+            raise ValueError(f"must be a finite number; an integer of {digits} digits is too large") from None
+    return x
+
+
+Finite = Annotated[float, BeforeValidator(_number), Field(allow_inf_nan=False)]
+Linear = Annotated[Finite, Field(ge=-MAX_TELEOP_LINEAR, le=MAX_TELEOP_LINEAR)]
+Angular = Annotated[Finite, Field(ge=-MAX_TELEOP_ANGULAR, le=MAX_TELEOP_ANGULAR)]
 
 
 class CommandResult(BaseModel):
@@ -23,10 +42,12 @@ class ModeBody(BaseModel):
 
 
 class TeleopBody(BaseModel):
-    """Tip velocity [m/s] (3,) and optional angular velocity [rad/s] (3,); the controller caps both."""
+    """Tip velocity [m/s] (3,), each component in [-1, 1], and optional angular velocity [rad/s] (3,),
+    each in [-10, 10]; finite numbers only. The controller caps both magnitudes (0.01 m/s, 0.2 rad/s).
+    """
 
-    linear: list[Finite] = Field(min_length=3, max_length=3)
-    angular: list[Finite] | None = Field(default=None, min_length=3, max_length=3)
+    linear: list[Linear] = Field(min_length=3, max_length=3)
+    angular: list[Angular] | None = Field(default=None, min_length=3, max_length=3)
 
 
 class LeaseInfo(BaseModel):

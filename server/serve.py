@@ -2,12 +2,12 @@
 
 - ``settings.header_timeout_s`` [s]: each request's headers must be complete within this time of
   the connection opening (or, on a kept-alive connection, of the request's first byte); else the
-  server answers 408 and closes. uvicorn alone has no such deadline: a client dripping one header byte a second would
-  hold its connection forever (slowloris).
+  server answers 408 and closes. uvicorn alone has no such deadline: a client dripping one header
+  byte a second would hold its connection forever (slowloris).
 - ``settings.keep_alive_s`` [s]: an idle keep-alive connection is closed (uvicorn
   ``timeout_keep_alive``).
-- ``settings.max_header_bytes`` [bytes]: request line + headers larger than this are refused with
-  400 (h11 ``max_incomplete_event_size``).
+- ``settings.max_header_bytes`` [bytes]: a header block still incomplete beyond this size is refused
+  with 400 (h11 ``max_incomplete_event_size``); a complete one, with 431 by the guard.
 Body size and body time are limited per request by :class:`server.guard.Guard`.
 """
 

@@ -16,11 +16,13 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response, StreamingResponse
+from pydantic import ValidationError as ModelError
 
 from controller.commands import payload
 from server.auth import Principal, principal
+from server.errors import clean
 from server.routes.commands import command_outcome
-from server.schemas import body_200, errors
+from server.schemas import TeleopBody, body_200, errors
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["streams"])
@@ -144,7 +146,13 @@ async def telemetry_ws(ws: WebSocket):
                     )
                     continue
                 lease.renew(who)
-                lin, ang = msg.get("linear"), msg.get("angular") or [0.0, 0.0, 0.0]
+                try:  # the same limits as POST /teleop, the field named
+                    tb = TeleopBody.model_validate({k: msg.get(k) for k in ("linear", "angular")})
+                except ModelError as e:
+                    reason = "; ".join(x["msg"] for x in clean(e.errors()))
+                    await ws.send_text(json.dumps({"type": "error", "command": "teleop", "reason": reason}))
+                    continue
+                lin, ang = tb.linear, tb.angular or [0.0, 0.0, 0.0]
                 if len(pending) < 4:  # never queue stale teleop: drop when the controller lags
                     t = asyncio.create_task(command("teleop", linear=lin, angular=ang))
                     pending.add(t)

@@ -47,7 +47,8 @@ def test_origin_rules_are_pure_and_name_the_origin():
     with pytest.raises(ValueError, match="FOVCAM_ALLOWED_ORIGINS: 'ftp://x'"):
         parse_allowed("https://ok, ftp://x")
     h = {"host": "127.0.0.1:8000", "cookie": "fovcam_session=abc"}
-    assert refusal("http", "POST", {**h, "origin": "http://127.0.0.1:8000"}, "http", (), "fovcam_session") is None
+    own = {**h, "origin": "http://127.0.0.1:8000"}
+    assert refusal("http", "POST", own, "http", (), "fovcam_session") is None
     why = refusal("http", "POST", {**h, "origin": "http://127.0.0.1:9999"}, "http", (), "fovcam_session")
     assert "'http://127.0.0.1:9999'" in why and "http://127.0.0.1:8000" in why
     assert "missing" in refusal("http", "DELETE", h, "http", (), "fovcam_session")
@@ -191,7 +192,10 @@ def test_slow_headers_get_408_and_the_connection_closes(console):
 
 
 def test_slow_body_gets_408(console):
-    head = b"POST /api/v1/login HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 100\r\n\r\n"
+    head = (
+        b"POST /api/v1/login HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+        b"Content-Length: 100\r\n\r\n"
+    )
     t0 = time.monotonic()
     with _raw(console, head + b'{"token": ') as s:
         resp = _read_all(s)
