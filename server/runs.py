@@ -1,38 +1,54 @@
 """Recorded runs (MCAP files the controller writes into ``$FOVCAM_RUNS_DIR``): list, metadata and
-metrics. Reads the file format directly with ``mcap`` (no import of controller.recording)."""
+metrics. Reads the file format directly with ``mcap`` (no import of controller.recording).
+
+Only regular files directly inside the runs folder are served: the id is a plain name (no path
+separators, no leading dot), the file is opened with ``O_NOFOLLOW`` (a symlink, even one pointing
+inside the folder, is refused by the kernel, so no check-then-open race) and ``O_NONBLOCK`` (a FIFO
+cannot hang the open), and what was opened must be a regular file (``fstat``). Anything else is
+"not found". Listing applies the same rule with ``lstat``.
+"""
 
 from __future__ import annotations
 
 import json
+import os
 import re
+import stat
 from pathlib import Path
+from typing import BinaryIO
 
 RUN_ID = re.compile(r"^[A-Za-z0-9_.\-]{1,128}$")
 
 
-def run_path(runs_dir: Path, run_id: str) -> Path | None:
-    """The file of ``run_id`` or None (ids are plain names: no path separators)."""
+def open_run(runs_dir: Path, run_id: str) -> BinaryIO | None:
+    """The open MCAP file of ``run_id`` (binary, caller closes) or None (see the module's rule)."""
     if not RUN_ID.match(run_id) or run_id.startswith("."):
         return None
-    p = Path(runs_dir) / f"{run_id}.mcap"
-    return p if p.is_file() else None
+    try:
+        fd = os.open(Path(runs_dir) / f"{run_id}.mcap", os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError:
+        return None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        return None
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "rb")
 
 
-def read_metadata(path: Path) -> dict:
-    """``{"run": {...}, "metrics": {...}, "complete": bool}`` from an MCAP file, read leniently."""
+def read_metadata(f: BinaryIO) -> dict:
+    """``{"run": {...}, "metrics": {...}, "complete": bool}`` from an open MCAP file, read leniently."""
     from mcap.records import Footer, Metadata
     from mcap.stream_reader import StreamReader
 
     meta, complete, error = {}, False, None
-    with open(path, "rb") as f:
-        try:
-            for rec in StreamReader(f, skip_magic=False).records:
-                if isinstance(rec, Metadata):
-                    meta[rec.name] = dict(rec.metadata)
-                elif isinstance(rec, Footer):
-                    complete = True
-        except Exception as e:  # noqa: BLE001 - truncated (still being written, or killed)
-            error = f"{type(e).__name__}: {e}"
+    try:
+        for rec in StreamReader(f, skip_magic=False).records:
+            if isinstance(rec, Metadata):
+                meta[rec.name] = dict(rec.metadata)
+            elif isinstance(rec, Footer):
+                complete = True
+    except Exception as e:  # noqa: BLE001 - truncated (still being written, or killed)
+        error = f"{type(e).__name__}: {e}"
     metrics = {}
     for k, v in meta.get("metrics", {}).items():
         try:
@@ -43,11 +59,13 @@ def read_metadata(path: Path) -> dict:
 
 
 def list_runs(runs_dir: Path) -> list[dict]:
+    """Regular ``<id>.mcap`` files in the folder (no symlinks), newest first: id, size [bytes], mtime [s]."""
     d = Path(runs_dir)
     if not d.is_dir():
         return []
     out = []
-    for p in sorted(d.glob("*.mcap"), key=lambda p: p.stat().st_mtime, reverse=True):
-        st = p.stat()
-        out.append({"id": p.stem, "size_bytes": st.st_size, "modified_unix_s": st.st_mtime})
-    return out
+    for p in d.glob("*.mcap"):
+        st = p.lstat()
+        if stat.S_ISREG(st.st_mode) and RUN_ID.match(p.stem) and not p.stem.startswith("."):
+            out.append({"id": p.stem, "size_bytes": st.st_size, "modified_unix_s": st.st_mtime})
+    return sorted(out, key=lambda r: r["modified_unix_s"], reverse=True)

@@ -1,11 +1,13 @@
-"""Recorded runs (MCAP files of the controller): list, metrics, download."""
+"""Recorded runs (MCAP files of the controller): list, metrics, download (regular files inside the
+runs folder only, see :mod:`server.runs`; anything else is 404)."""
 
 from __future__ import annotations
 
+import os
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, HTTPException, Request
-from fastapi.responses import FileResponse
+from fastapi.responses import StreamingResponse
 
 from server import runs as runs_mod
 from server.auth import Principal, principal
@@ -25,11 +27,19 @@ def list_runs(request: Request, _: Viewer) -> list[dict]:
     return runs_mod.list_runs(request.app.state.settings.runs_dir)
 
 
-def _path(request: Request, run_id: str):
-    p = runs_mod.run_path(request.app.state.settings.runs_dir, run_id)
-    if p is None:
-        raise HTTPException(404, f"run {run_id!r} not found")
-    return p
+def _open(request: Request, run_id: str):
+    f = runs_mod.open_run(request.app.state.settings.runs_dir, run_id)
+    if f is None:
+        raise HTTPException(404, f"run {run_id[:128]!r} not found")
+    return f
+
+
+def _chunks(f, total: int, size: int = 1 << 16):
+    """``total`` bytes of ``f`` (its size when opened: a run still being written grows) in chunks."""
+    with f:
+        while total > 0 and (chunk := f.read(min(size, total))):
+            total -= len(chunk)
+            yield chunk
 
 
 @router.get(
@@ -39,17 +49,18 @@ def _path(request: Request, run_id: str):
     summary="A run's metadata and metrics (duration ratio, max deviation [deg], ...)",
 )
 def get_run(run_id: str, request: Request, _: Viewer) -> dict:
-    p = _path(request, run_id)
-    return {"id": run_id, "size_bytes": p.stat().st_size, **runs_mod.read_metadata(p)}
+    with _open(request, run_id) as f:
+        return {"id": run_id, "size_bytes": os.fstat(f.fileno()).st_size, **runs_mod.read_metadata(f)}
 
 
 @router.get(
     "/runs/{run_id}/mcap",
     summary="Download the run's MCAP file",
-    response_class=FileResponse,
+    response_class=StreamingResponse,
     responses={**body_200("application/octet-stream"), **errors(401, 404)},
 )
-def download_run(run_id: str, request: Request, _: Viewer) -> FileResponse:
-    return FileResponse(
-        _path(request, run_id), media_type="application/octet-stream", filename=f"{run_id}.mcap"
-    )
+def download_run(run_id: str, request: Request, _: Viewer) -> StreamingResponse:
+    f = _open(request, run_id)  # the file opened now is the one sent (no re-open by path)
+    size = os.fstat(f.fileno()).st_size
+    headers = {"Content-Length": str(size), "Content-Disposition": f'attachment; filename="{run_id}.mcap"'}
+    return StreamingResponse(_chunks(f, size), media_type="application/octet-stream", headers=headers)
