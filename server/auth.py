@@ -4,8 +4,11 @@ Roles, weakest first: ``viewer`` (read-only), ``operator`` (commands; motion com
 lease), ``admin`` (operator + may break someone else's lease). Tokens come from
 ``FOVCAM_TOKENS_FILE`` (JSON ``[{"token": "...", "role": "viewer", "name": "alice"}, ...]``) and/or
 ``FOVCAM_OPERATOR_TOKEN`` / ``FOVCAM_VIEWER_TOKEN`` / ``FOVCAM_ADMIN_TOKEN``. A request presents
-``Authorization: Bearer <token>`` or the HttpOnly cookie :data:`COOKIE` (set by ``GET /?token=``
-or ``POST /api/v1/login``); the cookie is what ``<img>`` MJPEG, WebSockets and ``/viser/`` use.
+``Authorization: Bearer <token>`` or the HttpOnly session cookie :data:`COOKIE`, which holds a
+random server-side session id (:mod:`server.sessions`), never the token: ``GET /?token=`` or
+``POST /api/v1/login`` exchange a token for a session, ``POST /api/v1/logout`` revokes it. The
+cookie is what ``<img>`` MJPEG, WebSockets and ``/viser/`` use; requests it authenticates must
+also pass the origin check (:mod:`server.origin`).
 """
 
 from __future__ import annotations
@@ -21,8 +24,9 @@ from typing import Annotated
 from fastapi import Depends, HTTPException, Request, WebSocket
 from fastapi.security import APIKeyCookie, HTTPBearer
 
+from server.sessions import COOKIE, Sessions, cookie_kwargs
+
 ROLES = ("viewer", "operator", "admin")
-COOKIE = "fovcam_token"
 
 
 @dataclass(frozen=True)
@@ -55,10 +59,11 @@ def load_tokens(env: dict | None = None) -> dict[str, tuple[str, str]]:
 
 
 class TokenAuth:
-    """Constant-time lookup of presented tokens."""
+    """Constant-time lookup of presented tokens; cookie sessions in ``sessions``."""
 
-    def __init__(self, tokens: dict[str, tuple[str, str]]):
+    def __init__(self, tokens: dict[str, tuple[str, str]], sessions: Sessions | None = None):
         self.tokens = dict(tokens)
+        self.sessions = sessions or Sessions(ttl_s=12 * 3600.0, max_sessions=256)
 
     def check(self, token: str | None) -> Principal | None:
         if not token:
@@ -70,8 +75,19 @@ class TokenAuth:
 
     def from_conn(self, conn: Request | WebSocket) -> Principal | None:
         h = conn.headers.get("authorization", "")
-        token = h[7:].strip() if h.lower().startswith("bearer ") else conn.cookies.get(COOKIE)
-        return self.check(token)
+        if h.lower().startswith("bearer "):
+            return self.check(h[7:].strip())
+        return self.sessions.get(conn.cookies.get(COOKIE))
+
+    def open_session(self, request: Request, response, who: Principal) -> None:
+        """Set the session cookie of a new session for ``who`` (whose token was just checked)."""
+        sid = self.sessions.create(who)
+        response.set_cookie(COOKIE, sid, **cookie_kwargs(request, self.sessions.ttl_s))
+
+    def close_session(self, request: Request, response) -> bool:
+        """Revoke the request's session server-side and clear the cookie; True if one was live."""
+        response.delete_cookie(COOKIE, path="/")
+        return self.sessions.revoke(request.cookies.get(COOKIE))
 
 
 class Lease:
@@ -123,7 +139,7 @@ class Lease:
 # The two schemes only document the API (OpenAPI "security"); TokenAuth.from_conn does the check.
 BEARER = HTTPBearer(auto_error=False, description="a token of role viewer, operator or admin")
 COOKIE_AUTH = APIKeyCookie(
-    name=COOKIE, auto_error=False, description="set by GET /?token= or POST /api/v1/login"
+    name=COOKIE, auto_error=False, description="session id set by GET /?token= or POST /api/v1/login"
 )
 
 

@@ -14,6 +14,7 @@ from fastapi.staticfiles import StaticFiles
 
 from server import errors, telemetry
 from server.auth import COOKIE, Lease, TokenAuth, load_tokens
+from server.sessions import Sessions
 from server.bridge import Bridge
 from server.guard import Guard
 from server.metrics import RequestMetrics, RouteTemplates, ServerMetrics
@@ -71,7 +72,10 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
     errors.install(app)
     st = app.state
     st.settings = settings
-    st.auth = TokenAuth(settings.tokens if settings.tokens is not None else load_tokens())
+    st.auth = TokenAuth(
+        settings.tokens if settings.tokens is not None else load_tokens(),
+        Sessions(settings.session_ttl_s, settings.max_sessions),
+    )
     st.lease = Lease(settings.lease_ttl_s)
     st.store, st.frames = StateStore(), FrameHub()
     st.bridge, st.scene = bridge, None
@@ -87,10 +91,12 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
 
     @app.get("/", include_in_schema=False)
     def index(request: Request, token: str | None = None):
-        if token is not None:  # one-time login link: set the cookie, drop the token from the URL
+        if token is not None:  # login link: token -> session cookie, then the clean URL
             r = RedirectResponse("/", status_code=303)
-            if st.auth.check(token) is not None:
-                r.set_cookie(COOKIE, token, httponly=True, samesite="strict", path="/")
+            r.headers.update({"Cache-Control": "no-store", "Referrer-Policy": "no-referrer"})
+            who = st.auth.check(token)
+            if who is not None:
+                st.auth.open_session(request, r, who)
             return r
         return FileResponse(static / "index.html", headers={"Cache-Control": "no-store"})
 

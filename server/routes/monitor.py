@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse
 
-from server.auth import COOKIE, Principal, principal
+from server.auth import Principal, principal
 from server.schemas import EventOut, LogoutOut, Health, LeaseInfo, LoginBody, Me, ParamsOut, Telemetry, errors
 from server.telemetry import health as health_dict
 from server.telemetry import snapshot
@@ -68,20 +68,25 @@ def me(request: Request, who: Viewer) -> Me:
     "/login",
     response_model=Me,
     responses=errors(400, 401),
-    summary="Exchange a token for the HttpOnly session cookie (browser)",
+    summary="Exchange a token for a server-side session (HttpOnly cookie with the session id)",
 )
 def login(body: LoginBody, request: Request) -> JSONResponse:
-    who = request.app.state.auth.check(body.token)
+    auth = request.app.state.auth
+    who = auth.check(body.token)
     if who is None:
         raise HTTPException(401, "token: not valid")
     me = Me(name=who.name, role=who.role, lease=LeaseInfo(**request.app.state.lease.info(), you=who.name))
     r = JSONResponse(me.model_dump())
-    r.set_cookie(COOKIE, body.token, httponly=True, samesite="strict", path="/")
+    auth.open_session(request, r, who)
     return r
 
 
-@router.post("/logout", response_model=LogoutOut, summary="Clear the session cookie")
-def logout() -> JSONResponse:
+@router.post(
+    "/logout",
+    response_model=LogoutOut,
+    summary="Revoke this browser's session server-side and clear its cookie",
+)
+def logout(request: Request) -> JSONResponse:
     r = JSONResponse({"ok": True})
-    r.delete_cookie(COOKIE, path="/")
+    request.app.state.auth.close_session(request, r)
     return r

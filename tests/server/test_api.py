@@ -353,7 +353,7 @@ def test_viser_proxied_same_origin_with_cookie_auth(live):
         assert r.status_code == 200 and "httponly" in r.headers["set-cookie"].lower()
         page = c.get("/viser/")  # cookie from the login
         assert page.status_code == 200 and b"<html" in page.content[:2000].lower()
-        cookie = f"fovcam_token={VIEWER}"
+        cookie = f"fovcam_session={c.cookies['fovcam_session']}"  # the session id, not the token
     url = console.url.replace("http", "ws") + "/viser"
     with wsc.connect(
         url,

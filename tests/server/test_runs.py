@@ -23,7 +23,7 @@ def test_runs_only_regular_files_inside_the_folder(tmp_path):
     os.mkfifo(runs / "fifo.mcap")
     (runs / "folder.mcap").mkdir()
     (runs / ".hidden.mcap").write_bytes(MCAP)
-    with light_console(runs_dir=runs) as c, httpx.Client(base_url=c.url, headers=auth(VIEWER), timeout=5) as h:
+    with light_console(runs_dir=runs) as c, httpx.Client(base_url=c.url, headers=auth(VIEWER)) as h:
         assert [r["id"] for r in h.get("/api/v1/runs").json()] == ["real"]
         r = h.get("/api/v1/runs/real/mcap")
         assert r.status_code == 200 and r.content == MCAP and r.headers["content-length"] == str(len(MCAP))
