@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import sys
 
 
@@ -48,5 +49,14 @@ def main(args) -> int:
             "no tokens configured (FOVCAM_OPERATOR_TOKEN / FOVCAM_VIEWER_TOKEN / "
             "FOVCAM_TOKENS_FILE): every request will be refused"
         )
-    uvicorn.Server(serve.config(create_app(settings), settings)).run()
-    return 0
+    server = uvicorn.Server(serve.config(create_app(settings), settings))
+    try:
+        server.run()
+    except KeyboardInterrupt:  # uvicorn re-raises the Ctrl-C / SIGINT it shut down on
+        pass
+    # The lifespan has closed the bus session, the 3D view and every socket: skip the interpreter's
+    # teardown (~0.5 s of module finalisation), so a stop signal ends the console in ~0.3 s.
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0 if server.started else 3)

@@ -4,11 +4,18 @@ Starts ``fovcam controller --sim`` (Zenoh peer listening on ``tcp/127.0.0.1:7447
 ``$FOVCAM_ZENOH_ENDPOINT``) and ``fovcam server`` (peer connecting to it) as two child processes,
 so the 250 Hz loop never shares a GIL with the web server. Prints
 ``Console: http://127.0.0.1:<port>/?token=<TOKEN>`` with a one-time operator token (or
-``$FOVCAM_OPERATOR_TOKEN``) once the console answers, and stops both on Ctrl-C / SIGTERM.
+``$FOVCAM_OPERATOR_TOKEN``) once the console answers.
+
+Stops both children on any exit: Ctrl-C, SIGTERM and SIGHUP (the terminal closed) stop each
+child's whole process group (SIGINT, then SIGKILL after :data:`STOP_TIMEOUT_S`), and each child is
+started with ``prctl(PR_SET_PDEATHSIG, SIGTERM)`` (Linux) so the kernel stops it when ``fovcam up``
+itself dies, even by SIGKILL (the child's own SIGTERM handler then stops the robot and its
+children).
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import secrets
 import signal
@@ -17,6 +24,14 @@ import sys
 import threading
 import time
 import urllib.request
+
+STOP_TIMEOUT_S = 5.0  # graceful stop of a child's process group before SIGKILL
+PR_SET_PDEATHSIG = 1
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+try:  # loaded here, not in the forked child
+    _LIBC = ctypes.CDLL(None, use_errno=True) if sys.platform.startswith("linux") else None
+except OSError:
+    _LIBC = None
 
 
 def add_parser(subparsers) -> None:
@@ -42,9 +57,9 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=main)
 
 
-def _wait_http(url: str, proc: subprocess.Popen, timeout_s: float) -> bool:
+def _wait_http(url: str, proc: subprocess.Popen, timeout_s: float, stop: threading.Event) -> bool:
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and proc.poll() is None:
+    while time.monotonic() < deadline and proc.poll() is None and not stop.is_set():
         try:
             with urllib.request.urlopen(url, timeout=1.0) as r:
                 if r.status == 200:
@@ -54,15 +69,36 @@ def _wait_http(url: str, proc: subprocess.Popen, timeout_s: float) -> bool:
     return False
 
 
-def _stop(proc: subprocess.Popen, name: str, timeout_s: float = 10.0) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
+def _killpg(pgid: int, sig: int) -> None:
+    try:
+        os.killpg(pgid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def _stop(procs: dict[str, subprocess.Popen], timeout_s: float = STOP_TIMEOUT_S) -> None:
+    """SIGINT to every child at once (each stops what it started), wait up to ``timeout_s`` [s] in
+    all, then SIGKILL what is left of each child's process group (the child or its stragglers)."""
+    for p in procs.values():
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + timeout_s
+    for name, p in procs.items():
         try:
-            proc.wait(timeout_s)
+            p.wait(max(0.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
             print(f"{name} did not stop in {timeout_s} s: killing", file=sys.stderr)
-            proc.kill()
-            proc.wait()
+        _killpg(p.pid, signal.SIGKILL)  # start_new_session: the group id is the child's pid
+        p.wait()
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Pre-exec of every child: SIGTERM when ``fovcam up``'s thread that started it exits
+    (``prctl(PR_SET_PDEATHSIG)``, kept across exec); exit at once if the parent is already gone."""
+    if _LIBC is not None:
+        _LIBC.prctl(PR_SET_PDEATHSIG, signal.SIGTERM, 0, 0, 0)
+    if os.getppid() != parent_pid:
+        os._exit(1)
 
 
 def controller_priority(kind: str = "rt") -> None:
@@ -89,9 +125,15 @@ def main(args) -> int:
     env = dict(os.environ, FOVCAM_ZENOH_ENDPOINT=endpoint, FOVCAM_OPERATOR_TOKEN=token)
     py = [sys.executable, "-m", "controller.cli"]
     stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
+    for sig in STOP_SIGNALS:
         signal.signal(sig, lambda *_: stop.set())
-    # own process groups: a terminal Ctrl-C reaches us once, and we stop the children in order
+    me = os.getpid()
+
+    def ctrl_setup() -> None:
+        die_with_parent(me)
+        controller_priority(args.priority)
+
+    # own process groups: a terminal Ctrl-C reaches us once, and we stop each child's whole group
     ctrl = subprocess.Popen(
         [
             *py,
@@ -108,11 +150,12 @@ def main(args) -> int:
         ],
         env=env,
         start_new_session=True,
-        preexec_fn=lambda: controller_priority(args.priority),
+        preexec_fn=ctrl_setup,
     )
-    srv = None
+    procs = {"server": None, "controller": ctrl}
     try:
-        time.sleep(0.5)
+        if stop.wait(0.5):
+            return 0
         srv = subprocess.Popen(
             [
                 *py,
@@ -128,8 +171,12 @@ def main(args) -> int:
             ],
             env=env,
             start_new_session=True,
+            preexec_fn=lambda: die_with_parent(me),
         )
-        if not _wait_http(f"http://127.0.0.1:{args.port}/api/v1/health", srv, 60.0):
+        procs["server"] = srv
+        if not _wait_http(f"http://127.0.0.1:{args.port}/api/v1/health", srv, 60.0, stop):
+            if stop.is_set():
+                return 0
             print("console did not come up (see its log above)", file=sys.stderr)
             return 1
         print(f"Console: http://127.0.0.1:{args.port}/?token={token}", flush=True)
@@ -143,7 +190,5 @@ def main(args) -> int:
             stop.wait(0.5)
         return 0
     finally:
-        if srv is not None:
-            _stop(srv, "server")
-        _stop(ctrl, "controller")
+        _stop({k: p for k, p in procs.items() if p is not None})
         print("fovcam up: stopped", file=sys.stderr, flush=True)

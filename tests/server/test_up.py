@@ -1,4 +1,5 @@
-"""``fovcam up``: prints the token URL, the link logs the browser in, SIGTERM stops both children."""
+"""``fovcam up``: prints the token URL, the link logs the browser in, SIGTERM / SIGHUP stop both
+children and their children; if ``fovcam up`` is SIGKILLed the kernel stops them (PDEATHSIG)."""
 
 from __future__ import annotations
 
@@ -9,8 +10,109 @@ import sys
 import time
 
 import httpx
+import pytest
 
 from tests.server.harness import REPO, free_port
+
+
+def _start_up(tmp_path) -> tuple[subprocess.Popen, int]:
+    """``fovcam up`` on free ports; returns once it printed the console URL."""
+    port = free_port()
+    env = dict(
+        os.environ,
+        FOVCAM_ZENOH_ENDPOINT=f"tcp/127.0.0.1:{free_port()}",
+        FOVCAM_RUNS_DIR=str(tmp_path),
+        FOVCAM_OPERATOR_TOKEN="fixed-operator-token-123456",
+        PYTHONUNBUFFERED="1",
+    )
+    p = subprocess.Popen(
+        [sys.executable, "-m", "controller.cli", "up", "--port", str(port), "--priority", "none"]
+        + ["--record", "off"],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    line, deadline = "", time.monotonic() + 90
+    while time.monotonic() < deadline and p.poll() is None and not line.startswith("Console: "):
+        line = p.stdout.readline()
+    assert line.startswith("Console: "), line
+    return p, port
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+def _group_members(pgids: set[int]) -> set[int]:
+    """Live pids whose process group is one of ``pgids`` (children and grandchildren of ``fovcam up``)."""
+    out = set()
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                fields = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            except (FileNotFoundError, ProcessLookupError):
+                continue
+            if int(fields[2]) in pgids and fields[0] != "Z":
+                out.add(int(d))
+    return out
+
+
+def _stop_all(p: subprocess.Popen, pids: set[int]) -> None:
+    for pid in [p.pid, *pids]:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    p.wait(10)
+
+
+def _exit_times(pids: dict[int, str], timeout_s: float) -> dict[str, float]:
+    """Seconds until each of ``pids`` (pid -> name) is gone; AssertionError after ``timeout_s``."""
+    t0, left, out = time.monotonic(), dict(pids), {}
+    while left:
+        assert time.monotonic() - t0 < timeout_s, f"still running after {timeout_s} s: {left}"
+        for pid in [pid for pid in left if not _alive(pid)]:
+            out[left.pop(pid)] = time.monotonic() - t0
+        time.sleep(0.005)
+    return out
+
+
+def _name(pid: int) -> str:
+    argv = open(f"/proc/{pid}/cmdline").read().split("\0")
+    return argv[3] if len(argv) > 3 and argv[3] in ("controller", "server") else f"pid {pid}"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGKILL])
+def test_fovcam_up_children_stop_on_hangup_and_on_its_death(tmp_path, sig):
+    """SIGHUP (terminal closed): ``fovcam up`` stops both children's groups; SIGKILL: the kernel's
+    PDEATHSIG stops them. Limits [s]: the console 1.0 (the issue's figure), the controller 2.0 (it
+    stops its loop on the signal, but its own exit, session close and interpreter teardown, takes
+    0.5-1.1 s and is the controller's, not ``fovcam up``'s); both stretched by the machine's
+    oversubscription (1-minute load / cores, at most 3x: other jobs share these cores)."""
+    p, _ = _start_up(tmp_path)
+    out = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout
+    children = {int(x) for x in out.split()}
+    members = _group_members(children)  # own sessions: group id = child pid
+    try:
+        assert len(children) == 2 and children <= members
+        names = {pid: _name(pid) for pid in members}
+        assert sorted(names[c] for c in children) == ["controller", "server"]
+        load = min(3.0, max(1.0, os.getloadavg()[0] / os.cpu_count()))
+        p.send_signal(sig)
+        dt = _exit_times(names, 10.0)
+        shown = {k: round(v, 2) for k, v in dt.items()}
+        print(f"{signal.Signals(sig).name}: gone after {shown} s (load x{load:.1f})")
+        assert dt["server"] < 1.0 * load and max(dt.values()) < 2.0 * load, (dt, load)
+        if sig == signal.SIGHUP:
+            assert p.wait(5) == 0
+    finally:
+        _stop_all(p, _group_members(children))
 
 
 def test_fovcam_up_prints_url_and_shuts_down_cleanly(tmp_path):
