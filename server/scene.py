@@ -1,4 +1,11 @@
-"""The 3D view (viser, its own thread, 127.0.0.1 only, share-URL request disabled).
+"""The 3D view (viser, its own thread, share-URL request disabled, no TCP port by default).
+
+viser serves its client and WebSocket on a Unix socket in a fresh 0700 directory (only this user
+can connect; no web page can reach it, as a page can only open TCP connections), which the
+authenticated same-origin proxy (:mod:`server.viser_proxy`) is the only way to. viser 1.1 binds
+with ``websockets.asyncio.server.serve(handler, host, port)``; :func:`viser_on_unix_socket` routes
+that one call to a Unix socket while the server starts. ``port > 0`` binds TCP 127.0.0.1:port
+instead (debugging only: any local process or web page can then reach viser without auth).
 
 The only place that converts bus poses (vec8 unit dual quaternions) to viser's ``wxyz`` /
 ``position`` [m]. Scene: work stage (cylinder r = 0.05 m, top z = 0.10 m), per branch a radial rail
@@ -19,6 +26,9 @@ import contextlib
 import io
 import logging
 import math
+import os
+import shutil
+import tempfile
 import threading
 import time
 
@@ -36,6 +46,28 @@ from server.scene_parts import (
 )
 
 log = logging.getLogger(__name__)
+
+
+_SERVE_LOCK = threading.Lock()
+
+
+@contextlib.contextmanager
+def viser_on_unix_socket(path: str):
+    """While active, websockets' asyncio ``serve(handler, host, port, **kw)`` listens on the Unix
+    socket ``path`` instead (host and port ignored). One at a time (a lock)."""
+    import websockets.asyncio.server as wss
+
+    orig = wss.serve
+
+    def serve(handler, host=None, port=None, **kw):
+        return orig(handler, unix=True, path=path, **kw)
+
+    with _SERVE_LOCK:
+        wss.serve = serve
+        try:
+            yield
+        finally:
+            wss.serve = orig
 
 
 def pose_to_viser(x) -> tuple[np.ndarray, np.ndarray]:
@@ -60,7 +92,10 @@ class Scene:
 
         self.only_when_watched = only_when_watched
         self.store, self.frames, self.rate_hz, self.image_hz = store, frames, rate_hz, image_hz
-        with contextlib.redirect_stdout(io.StringIO()):  # its banner names the internal, unauthenticated port
+        self.socket_dir = None if port else tempfile.mkdtemp(prefix="fovcam-viser-")  # mode 0700
+        self.socket_path = os.path.join(self.socket_dir, "viser.sock") if self.socket_dir else None
+        bind = viser_on_unix_socket(self.socket_path) if self.socket_path else contextlib.nullcontext()
+        with bind, contextlib.redirect_stdout(io.StringIO()):  # its banner names the internal address
             self.server = viser.ViserServer(host="127.0.0.1", port=port, label="fovcam", verbose=False)
         self.server.request_share_url = lambda *a, **k: None  # close the public share-tunnel hole
         self.server.gui.configure_theme(show_share_button=False, dark_mode=True)
@@ -98,8 +133,9 @@ class Scene:
         self._thread = threading.Thread(target=self._run, name="scene", daemon=True)
         self._thread.start()
 
-    def get_port(self) -> int:
-        return self.server.get_port()
+    def get_port(self) -> int | None:
+        """viser's TCP port, or None when it listens on :attr:`socket_path` (the default)."""
+        return None if self.socket_path else self.server.get_port()
 
     def _set_ghost(self, on: bool) -> None:
         m = self.ghost
@@ -203,3 +239,5 @@ class Scene:
         self._thread.join(timeout=2.0)
         with contextlib.redirect_stdout(io.StringIO()):
             self.server.stop()
+        if self.socket_dir:
+            shutil.rmtree(self.socket_dir, ignore_errors=True)

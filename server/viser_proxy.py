@@ -1,9 +1,11 @@
 """viser served same-origin under ``/viser/`` with the console's auth.
 
 ``GET /viser/`` returns the packaged client (``viser/client/build/index.html``, gzip when accepted);
-other ``GET /viser/<path>`` are forwarded to viser's own HTTP server on 127.0.0.1. ``WS /viser``
-(the URL the client derives from ``/viser/``, query string dropped, hence cookie auth) is pumped
-byte-for-byte to ``ws://127.0.0.1:<viser port>`` with the client's ``viser-v<version>`` subprotocol.
+other ``GET /viser/<path>`` are forwarded to viser's own HTTP server on its Unix socket
+(:mod:`server.scene`; TCP 127.0.0.1 only when a port is configured). ``WS /viser`` (the URL the
+client derives from ``/viser/``, query string dropped, hence cookie auth, origin-checked by
+:mod:`server.guard`) is pumped byte-for-byte to viser with the client's ``viser-v<version>``
+subprotocol. Every route here needs a valid token or session (viewer and up).
 """
 
 from __future__ import annotations
@@ -54,28 +56,29 @@ async def viser_http(path: str, request: Request, _: Annotated[Principal, Depend
         raise HTTPException(400, "path: '..' segments are not allowed")
     import httpx
 
-    async with httpx.AsyncClient(timeout=5.0) as c:
-        r = await c.get(f"http://127.0.0.1:{scene.get_port()}/{path}")
+    transport = httpx.AsyncHTTPTransport(uds=scene.socket_path) if scene.socket_path else None
+    base = "http://viser" if scene.socket_path else f"http://127.0.0.1:{scene.get_port()}"
+    async with httpx.AsyncClient(timeout=5.0, transport=transport) as c:
+        r = await c.get(f"{base}/{path}")
     return Response(r.content, status_code=r.status_code, media_type=r.headers.get("content-type"))
 
 
 @router.websocket("/viser")
 async def viser_ws(ws: WebSocket):
-    import websockets
+    from websockets.asyncio.client import connect, unix_connect
 
     app = ws.app
     if app.state.auth.from_conn(ws) is None or app.state.scene is None:
         await ws.close(code=1008)  # the client sees HTTP 403
         return
     offered = [p.strip() for p in ws.headers.get("sec-websocket-protocol", "").split(",") if p.strip()]
+    scene = app.state.scene
+    opts = dict(subprotocols=offered or None, max_size=None, compression=None, open_timeout=5)
     try:
-        up = await websockets.connect(
-            f"ws://127.0.0.1:{app.state.scene.get_port()}",
-            subprotocols=offered or None,
-            max_size=None,
-            compression=None,
-            open_timeout=5,
-        )
+        if scene.socket_path:
+            up = await unix_connect(scene.socket_path, uri="ws://viser/", **opts)
+        else:
+            up = await connect(f"ws://127.0.0.1:{scene.get_port()}", **opts)
     except Exception as e:  # noqa: BLE001
         log.warning("viser upstream connect failed: %s", e)
         await ws.close(code=1011)

@@ -365,4 +365,8 @@ def test_viser_proxied_same_origin_with_cookie_auth(live):
     ) as ws:
         assert ws.subprotocol == f"viser-v{viser.__version__}"
         assert len(ws.recv(timeout=5)) > 0  # the scene replay arrives through the proxy
-    assert console.app.state.scene.get_port() != int(console.url.rsplit(":", 1)[1])
+    # viser has no TCP port: the console's is the only one this process listens on for it
+    from tests.server.test_units import listening_tcp_ports
+
+    assert console.app.state.scene.get_port() is None
+    assert int(console.url.rsplit(":", 1)[1]) in listening_tcp_ports()

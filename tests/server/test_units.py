@@ -117,14 +117,39 @@ def test_state_optional_console_fields_validate():
         State.from_json(dict(d))
 
 
-def test_scene_start_stop_frees_port():
-    import socket
+def listening_tcp_ports() -> set[int]:
+    """TCP ports this process listens on (its socket fds matched against /proc/net/tcp{,6})."""
+    import os
+
+    inodes = set()
+    for fd in os.listdir("/proc/self/fd"):
+        try:
+            target = os.readlink(f"/proc/self/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    ports = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in open(table).read().splitlines()[1:]:
+            f = line.split()
+            if f[3] == "0A" and f[9] in inodes:  # LISTEN
+                ports.add(int(f[1].rsplit(":", 1)[1], 16))
+    return ports
+
+
+def test_scene_start_stop_no_tcp_port_and_socket_removed(capfd):
+    import os
+    import stat
 
     from server.scene import Scene
     from server.store import FrameHub
 
+    before = listening_tcp_ports()
     sc = Scene(StateStore(), FrameHub(), rate_hz=10, only_when_watched=False)
-    port = sc.get_port()
+    assert listening_tcp_ports() == before and sc.get_port() is None  # viser opened no TCP port
+    assert stat.S_ISSOCK(os.stat(sc.socket_path).st_mode)
+    assert stat.S_IMODE(os.stat(sc.socket_dir).st_mode) == 0o700
     st = StateStore()
     sc.store = st
     st.put(
@@ -146,8 +171,9 @@ def test_scene_start_stop_frees_port():
     assert sc.updates > 0
     assert sc.server.request_share_url() is None  # share tunnel disabled
     sc.stop()
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", port))
+    assert not os.path.exists(sc.socket_dir)
+    out, err = capfd.readouterr()
+    assert err == "" and "viser.sock" not in out, (out, err)  # nothing printed about viser's address
 
 
 def test_scene_uses_frames_and_shows_the_ghost():
