@@ -15,8 +15,8 @@ import pytest
 from tests.server.harness import REPO, free_port
 
 
-def _start_up(tmp_path) -> tuple[subprocess.Popen, int]:
-    """``fovcam up`` on free ports; returns once it printed the console URL."""
+def _start_up(tmp_path, record: bool = False) -> tuple[subprocess.Popen, int, str]:
+    """``fovcam up`` on free ports; (process, console port, its Console line) once it printed it."""
     port = free_port()
     env = dict(
         os.environ,
@@ -26,8 +26,8 @@ def _start_up(tmp_path) -> tuple[subprocess.Popen, int]:
         PYTHONUNBUFFERED="1",
     )
     p = subprocess.Popen(
-        [sys.executable, "-m", "controller.cli", "up", "--port", str(port), "--priority", "none"]
-        + ["--record", "off"],
+        [sys.executable, "-m", "controller.cli", "up", "--port", str(port)]
+        + ([] if record else ["--priority", "none", "--record", "off"]),
         cwd=REPO,
         env=env,
         stdout=subprocess.PIPE,
@@ -37,8 +37,11 @@ def _start_up(tmp_path) -> tuple[subprocess.Popen, int]:
     line, deadline = "", time.monotonic() + 90
     while time.monotonic() < deadline and p.poll() is None and not line.startswith("Console: "):
         line = p.stdout.readline()
-    assert line.startswith("Console: "), line
-    return p, port
+    if not line.startswith("Console: "):
+        p.kill()  # its children follow (PR_SET_PDEATHSIG)
+        p.wait()
+        raise AssertionError(f"fovcam up printed no console URL: {line!r}")
+    return p, port, line
 
 
 def _alive(pid: int) -> bool:
@@ -95,7 +98,7 @@ def test_fovcam_up_children_stop_on_hangup_and_on_its_death(tmp_path, sig):
     stops its loop on the signal, but its own exit, session close and interpreter teardown, takes
     0.5-1.1 s and is the controller's, not ``fovcam up``'s); both stretched by the machine's
     oversubscription (1-minute load / cores, at most 3x: other jobs share these cores)."""
-    p, _ = _start_up(tmp_path)
+    p, _, _ = _start_up(tmp_path)
     out = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout
     children = {int(x) for x in out.split()}
     members = _group_members(children)  # own sessions: group id = child pid
@@ -116,26 +119,8 @@ def test_fovcam_up_children_stop_on_hangup_and_on_its_death(tmp_path, sig):
 
 
 def test_fovcam_up_prints_url_and_shuts_down_cleanly(tmp_path):
-    port = free_port()
-    env = dict(
-        os.environ,
-        FOVCAM_ZENOH_ENDPOINT=f"tcp/127.0.0.1:{free_port()}",
-        FOVCAM_RUNS_DIR=str(tmp_path),
-        FOVCAM_OPERATOR_TOKEN="fixed-operator-token-123456",
-        PYTHONUNBUFFERED="1",
-    )
-    p = subprocess.Popen(
-        [sys.executable, "-m", "controller.cli", "up", "--port", str(port)],
-        cwd=REPO,
-        env=env,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
+    p, port, line = _start_up(tmp_path, record=True)
     try:
-        line, deadline = "", time.monotonic() + 90
-        while time.monotonic() < deadline and not line.startswith("Console: "):
-            line = p.stdout.readline()
         assert line.strip() == f"Console: http://127.0.0.1:{port}/?token=fixed-operator-token-123456"
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=10) as c:
             r = c.get("/?token=fixed-operator-token-123456", follow_redirects=True)
