@@ -353,10 +353,11 @@ def test_viser_proxied_same_origin_with_cookie_auth(live):
         assert r.status_code == 200 and "httponly" in r.headers["set-cookie"].lower()
         page = c.get("/viser/")  # cookie from the login
         assert page.status_code == 200 and b"<html" in page.content[:2000].lower()
-        cookie = f"fovcam_token={VIEWER}"
+        cookie = f"fovcam_session={c.cookies['fovcam_session']}"  # the session id, not the token
     url = console.url.replace("http", "ws") + "/viser"
     with wsc.connect(
         url,
+        origin=console.url,  # a cookie-authenticated WebSocket must come from the console's origin
         additional_headers={"Cookie": cookie},
         subprotocols=[f"viser-v{viser.__version__}"],
         open_timeout=5,
@@ -364,4 +365,8 @@ def test_viser_proxied_same_origin_with_cookie_auth(live):
     ) as ws:
         assert ws.subprotocol == f"viser-v{viser.__version__}"
         assert len(ws.recv(timeout=5)) > 0  # the scene replay arrives through the proxy
-    assert console.app.state.scene.get_port() != int(console.url.rsplit(":", 1)[1])
+    # viser has no TCP port: the console's is the only one this process listens on for it
+    from tests.server.test_units import listening_tcp_ports
+
+    assert console.app.state.scene.get_port() is None
+    assert int(console.url.rsplit(":", 1)[1]) in listening_tcp_ports()
