@@ -3,7 +3,7 @@
 The only place that converts bus poses (vec8 unit dual quaternions) to viser's ``wxyz`` /
 ``position`` [m]. Scene: work stage (cylinder r = 0.05 m, top z = 0.10 m), per branch a radial rail
 and carriage, the COBOTTA as capsule-like cylinders between frame origins with joint spheres, the
-drill (R1) and the camera body, frustum with the live image and the θ_safe = 0.55° FoV cone (R2);
+drill (R1) and the camera body, frustum with the live image and the θ_safe FoV cone (R2);
 the planned and executed tip paths; in sim a translucent ghost of the estimated model.
 
 Frame origins come from ``State.frames_true`` / ``frames_est`` (20 × vec8, see
@@ -25,11 +25,10 @@ import time
 import numpy as np
 
 from controller.kinematics import dq
+from controller.kinematics.camera import FOCUS_DISTANCE_M, THETA_SAFE_RAD
 from server.scene_parts import (
     COLORS,
-    FOCUS_M,
     ROT_X_PI,
-    THETA_SAFE,
     Model,
     cone_mesh,
     schematic_frames,
@@ -79,7 +78,7 @@ class Scene:
             scale=0.04,  # (true FoV ≈ 1.6°: the red cone) color=(20, 20, 20), wxyz=ROT_X_PI,
             variant="wireframe",
         )
-        v, f = cone_mesh(THETA_SAFE, FOCUS_M)
+        v, f = cone_mesh(THETA_SAFE_RAD, FOCUS_DISTANCE_M)
         self.cone = sc.add_mesh_simple(
             "/true/camera/fov_cone", v, f, color=COLORS["cone"], opacity=0.45, wxyz=ROT_X_PI, side="double"
         )

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 
-THETA_SAFE = math.radians(0.55)
-FOCUS_M = 0.405
+from controller.kinematics.camera import FOCUS_DISTANCE_M
+
 COLORS = {
     "r1": (70, 130, 200),
     "r2": (200, 120, 60),
@@ -42,7 +42,7 @@ def schematic_frames(tip: np.ndarray, aim: np.ndarray) -> tuple[np.ndarray, list
     u = np.array([math.cos(math.radians(40)), 0.0, math.sin(math.radians(40))])
     for sign, eff, up in ((-1.0, tip, 0.09), (1.0, None, 0.0)):
         if eff is None:  # camera 0.405 m from the aim point, looking down ≈ 40° from the R2 side
-            eff = aim + FOCUS_M * u
+            eff = aim + FOCUS_DISTANCE_M * u
         c = np.array([sign * (0.30 if sign < 0 else 0.60), 0.0, 0.0])
         sh = c + [0, 0, 0.18 + (0.24 if sign > 0 else 0.0)]
         flange = eff + ([0, 0, up] if sign < 0 else 0.075 * u)

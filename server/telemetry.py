@@ -7,10 +7,6 @@ import asyncio
 import json
 import time
 
-THETA_SAFE_DEG = 0.55
-FOCUS_M, FOCUS_BAND_M = 0.405, 0.005
-IMAGE_W, IMAGE_H, FOV_W, FOV_H = 1920, 1080, 1150, 750
-
 STATE_FIELDS = (
     "t",
     "mode",

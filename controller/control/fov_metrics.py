@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.kinematics import camera
+from controller.kinematics.camera import THETA_SAFE_DEG
 
 __all__ = ["ANGLE_TOL_RAD", "DIST_TOL_M", "THETA_SAFE_DEG", "RowMetrics", "RunMetrics"]
 
@@ -22,7 +23,6 @@ __all__ = ["ANGLE_TOL_RAD", "DIST_TOL_M", "THETA_SAFE_DEG", "RowMetrics", "RunMe
 # the tip); "kept" allows that numerical slack: 1e-6 rad (0.00006°) and 1 µm.
 ANGLE_TOL_RAD = 1e-6
 DIST_TOL_M = 1e-6
-THETA_SAFE_DEG = 0.55  # the paper's θ_safe [deg] (camera.THETA_SAFE_RAD in rad)
 
 
 class RunMetrics:

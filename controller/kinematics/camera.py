@@ -20,9 +20,10 @@ import numpy as np
 
 from controller.kinematics import dq
 
-THETA_SAFE_RAD = np.deg2rad(0.55)
-FOCUS_DISTANCE_M = 0.405
-FOCUS_BAND_M = 0.005
+THETA_SAFE_DEG = 0.55  # the paper's θ_safe: half-angle of the FoV cone [deg]
+THETA_SAFE_RAD = np.deg2rad(THETA_SAFE_DEG)
+FOCUS_DISTANCE_M = 0.405  # camera -> tip distance in focus [m]
+FOCUS_BAND_M = 0.005  # allowed |distance − FOCUS_DISTANCE_M| [m]
 
 
 @dataclass(frozen=True)

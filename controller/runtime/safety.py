@@ -19,10 +19,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controller.kinematics.camera import DEFAULT_INTRINSICS
+
 DEADMAN_S = 0.100  # no teleop message for this long -> zero teleop velocity
 STALE_MEASUREMENT_S = 0.25  # a tracker result older than this is not used for adaptation
 MIN_CONFIDENCE = 0.5  # tracker confidence below this pauses adaptation
-PIXEL_LIMIT = (960.0, 540.0)  # |u|, |v| of a centre-adjusted pixel inside the 1920x1080 image [px]
+PIXEL_LIMIT = (DEFAULT_INTRINSICS.width / 2, DEFAULT_INTRINSICS.height / 2)  # |u|, |v| inside the image [px]
 
 
 @dataclass
