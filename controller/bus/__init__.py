@@ -9,6 +9,7 @@ from controller.bus.keys import Keys
 from controller.bus.messages import (
     SCHEMA_VERSION,
     Event,
+    Frames,
     Params,
     Reply,
     State,
@@ -16,4 +17,4 @@ from controller.bus.messages import (
     ValidationError,
 )
 
-__all__ = ["SCHEMA_VERSION", "Event", "Keys", "Params", "Reply", "State", "Tip", "ValidationError"]
+__all__ = ["SCHEMA_VERSION", "Event", "Frames", "Keys", "Params", "Reply", "State", "Tip", "ValidationError"]

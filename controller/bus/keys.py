@@ -1,10 +1,11 @@
-"""Key expressions of the wire contract, all under ``fovcam/<system>/`` (ARCHITECTURE.md).
+"""Key expressions of the wire contract, all under ``fovcam/<system>/`` (docs/wire.md).
 
 ============== ======================================================= =================
 key            payload                                                  rate
 ============== ======================================================= =================
 state          JSON :class:`~controller.bus.messages.State`; attachment tick rate (≥100 Hz)
                = publish time, 8-byte little-endian int64 Unix ns
+frames         JSON :class:`~controller.bus.messages.Frames` (3D view)  when new (≤ 30 Hz)
 camera/jpeg    JPEG bytes; JSON attachment (seq, t_sim, t_wall, w, h)   when new (≈32 Hz)
 tip            JSON :class:`~controller.bus.messages.Tip`               when new
 params         JSON :class:`~controller.bus.messages.Params`            10 Hz
@@ -47,6 +48,10 @@ class Keys:
     @property
     def state(self) -> str:
         return f"{self.base}/state"
+
+    @property
+    def frames(self) -> str:
+        return f"{self.base}/frames"
 
     @property
     def camera_jpeg(self) -> str:

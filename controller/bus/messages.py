@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import json
 import math
-
-import orjson
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields
+from functools import partial
 from typing import Any, ClassVar
+
+import numpy as np
+import orjson
 
 SCHEMA_VERSION = 1
 N_JOINTS = 16
@@ -144,6 +146,71 @@ def matrix(d: dict, name: str, rows: int, cols: int, *, optional: bool = False) 
 
 
 N_FRAMES = 20  # per model: R1 base, R1 frames after joints 1..8, R1 effector (drill tip), same for R2
+FRAMES_HZ = 30.0  # most frame-pose messages per second of controller time (the 3D view refreshes at 30 Hz)
+
+
+def number_map(d: dict, name: str, *, optional: bool = False) -> dict[str, float] | None:
+    """An object of name -> finite number."""
+    if name not in d or d[name] is None:
+        if optional:
+            return None
+        raise ValidationError(name, "required object is missing")
+    m = d[name]
+    if not isinstance(m, dict):
+        raise ValidationError(name, "must be an object of kind -> number")
+    return {str(k): number(m, k) for k in m}
+
+
+def json_object(d: dict, name: str) -> dict:
+    """Any JSON object; missing or null is ``{}``."""
+    m = d.get(name) or {}
+    if not isinstance(m, dict):
+        raise ValidationError(name, "must be an object")
+    return m
+
+
+# ---------------------------------------------------------------- field specs
+def wire(check, *, default: Any = MISSING, unit: str = "", metric: bool = False, **limits):
+    """A message field declared once: ``check(d, name, **limits)`` validates it when decoding (one of
+    the validators above), ``unit`` documents it (docs, the server's OpenAPI), ``metric`` marks a
+    :class:`State` field the loop copies from the core's metric of the same name (see
+    :meth:`State.from_metrics`)."""
+    return field(default=default, metadata={"check": partial(check, **limits), "unit": unit, "metric": metric})
+
+
+def finite_number(x) -> float | None:
+    """``x`` as a float, or None when absent or not finite."""
+    return float(x) if x is not None and math.isfinite(x) else None
+
+
+def finite_vector(x, n: int) -> list[float] | None:
+    """(n,) vector as a list of floats, or None when absent, of another size, or not finite."""
+    if x is None:
+        return None
+    v = x.tolist() if isinstance(x, np.ndarray) and x.ndim == 1 else np.asarray(x, float).reshape(-1).tolist()
+    return v if len(v) == n and math.isfinite(sum(v)) else None
+
+
+def finite_matrix(a, rows: int, cols: int) -> list[list[float]] | None:
+    """(rows, cols) array as nested lists, or None when absent, of another shape, or not finite."""
+    if a is None:
+        return None
+    a = np.asarray(a, dtype=float)
+    return a.tolist() if a.shape == (rows, cols) and math.isfinite(a.sum()) else None
+
+
+def _coercer(f):
+    """The metric -> wire conversion of one field, from its validator: non-finite values become None."""
+    check, kw = f.metadata["check"].func, f.metadata["check"].keywords
+    if check is vector:
+        return partial(finite_vector, n=kw["n"])
+    if check is matrix:
+        return partial(finite_matrix, rows=kw["rows"], cols=kw["cols"])
+    if check is number:
+        return finite_number
+    if check is boolean:
+        return lambda x: None if x is None else bool(x)
+    raise TypeError(f"{f.name}: no metric conversion for {check.__name__}")
 
 
 def _all_finite(x: Any) -> bool:
@@ -169,6 +236,9 @@ def _listify(x: Any) -> Any:
 
 
 class _Message:
+    """Base of the bus messages: dataclasses whose fields are declared with :func:`wire`; encoding,
+    decoding and validation all follow from those declarations."""
+
     SCHEMA: ClassVar[str]
 
     def to_dict(self) -> dict:
@@ -192,8 +262,23 @@ class _Message:
         return cls._from(parse_object(payload, cls.SCHEMA))
 
     @classmethod
-    def _from(cls, d: dict):  # pragma: no cover - overridden
-        raise NotImplementedError
+    def _from(cls, d: dict):
+        """Every field through its validator; a missing optional field takes its default when that is not None."""
+        checks = cls.__dict__.get("_checks")
+        if checks is None:
+            checks = [(f.name, f.metadata["check"], None if f.default is MISSING else f.default)
+                      for f in fields(cls)]  # type: ignore[arg-type]
+            cls._checks = checks
+        out = {}
+        for name, check, default in checks:
+            v = check(d, name)
+            out[name] = default if v is None and default is not None else v
+        return cls(**out)
+
+    @classmethod
+    def units(cls) -> dict[str, str]:
+        """Field name -> unit (``""`` when unitless)."""
+        return {f.name: f.metadata["unit"] for f in fields(cls)}  # type: ignore[arg-type]
 
 
 @dataclass
@@ -206,72 +291,74 @@ class State(_Message):
     (``commands_rejected``: ``cmd/**`` queries answered ``accepted: false``, malformed ones included).
 
     Optional console fields (additive, all None when the core does not provide them):
-    ``frames_true`` / ``frames_est`` (20, 8): unit dual quaternions (vec8) in the world frame of
-    R1's base, R1's frames after joints 1..8, R1's effector (drill tip), then the same 10 for R2
-    (effector = camera frame, optical axis −k), for the true (sim only) and estimated models;
     ``camera_pose_true`` (8,) sim only; ``angle_to_axis_true_deg`` sim only;
     ``measurement_error_deg`` angle between measured and predicted camera→tip lines;
     ``tip_pixel_est`` / ``tip_pixel_true`` (2,) centre-adjusted pixel (u, v) [px] of the tip
-    projected with the estimated / true (sim only) model, full-resolution (1920×1080) pixels.
+    projected with the estimated / true (sim only) model, full-resolution image pixels. The frame
+    poses of the 3D view travel apart, in :class:`Frames`.
+
+    Fields marked ``metric`` are the core's metrics of the same name (:meth:`from_metrics`).
     """
 
     SCHEMA: ClassVar[str] = "fovcam.state"
-    t: float
-    q: list[float]
-    q_dot: list[float]
-    mode: str = "kinematic"
-    motion: str = "idle"
-    estop: bool = False
-    progress: float = 0.0
-    tip_position_est: list[float] | None = None
-    tip_position_true: list[float] | None = None
-    tip_target: list[float] | None = None
-    camera_pose: list[float] | None = None
-    angle_to_axis_deg: float | None = None
-    focus_distance_m: float | None = None
-    in_fov: bool | None = None
-    fov_ratio_so_far: float | None = None
-    period_s: float = 0.0
-    lateness_p99_s: float = 0.0
-    overruns: int = 0
-    qp_failures: int = 0
-    adaptation_paused: int = 0
-    tick: int = 0
-    commands_rejected: int = 0
-    frames_true: list[list[float]] | None = None
-    frames_est: list[list[float]] | None = None
-    camera_pose_true: list[float] | None = None
-    angle_to_axis_true_deg: float | None = None
-    measurement_error_deg: float | None = None
-    tip_pixel_est: list[float] | None = None
-    tip_pixel_true: list[float] | None = None
+    t: float = wire(number, unit="s")
+    q: list[float] = wire(vector, n=N_JOINTS, unit="rad | m (prismatic)")
+    q_dot: list[float] = wire(vector, n=N_JOINTS, unit="rad/s | m/s")
+    mode: str = wire(string, default="kinematic", choices=MODES)
+    motion: str = wire(string, default="idle", choices=MOTION_STATES)
+    estop: bool = wire(boolean, default=False)
+    progress: float = wire(number, default=0.0, lo=0.0, hi=1.0, unit="fraction of the trajectory")
+    tip_position_est: list[float] | None = wire(vector, default=None, n=3, optional=True, unit="m", metric=True)
+    tip_position_true: list[float] | None = wire(vector, default=None, n=3, optional=True, unit="m", metric=True)
+    tip_target: list[float] | None = wire(vector, default=None, n=3, optional=True, unit="m")
+    camera_pose: list[float] | None = wire(vector, default=None, n=8, optional=True, unit="vec8", metric=True)
+    angle_to_axis_deg: float | None = wire(number, default=None, optional=True, unit="deg", metric=True)
+    focus_distance_m: float | None = wire(number, default=None, optional=True, unit="m", metric=True)
+    in_fov: bool | None = wire(boolean, default=None, optional=True, metric=True)
+    fov_ratio_so_far: float | None = wire(number, default=None, optional=True, lo=0.0, hi=1.0, unit="fraction")
+    period_s: float = wire(number, default=0.0, lo=0.0, unit="s")
+    lateness_p99_s: float = wire(number, default=0.0, unit="s")
+    overruns: int = wire(integer, default=0, lo=0, unit="count")
+    qp_failures: int = wire(integer, default=0, lo=0, unit="count")
+    adaptation_paused: int = wire(integer, default=0, lo=0, unit="count")
+    tick: int = wire(integer, default=0, lo=0, unit="count")
+    commands_rejected: int = wire(integer, default=0, lo=0, optional=True, unit="count")
+    camera_pose_true: list[float] | None = wire(vector, default=None, n=8, optional=True, unit="vec8", metric=True)
+    angle_to_axis_true_deg: float | None = wire(number, default=None, optional=True, unit="deg", metric=True)
+    measurement_error_deg: float | None = wire(number, default=None, optional=True, unit="deg", metric=True)
+    tip_pixel_est: list[float] | None = wire(vector, default=None, n=2, optional=True, unit="px", metric=True)
+    tip_pixel_true: list[float] | None = wire(vector, default=None, n=2, optional=True, unit="px", metric=True)
 
     @classmethod
-    def _from(cls, d: dict) -> State:
-        return cls(
-            t=number(d, "t"), q=vector(d, "q", N_JOINTS), q_dot=vector(d, "q_dot", N_JOINTS),
-            mode=string(d, "mode", choices=MODES), motion=string(d, "motion", choices=MOTION_STATES),
-            estop=boolean(d, "estop"), progress=number(d, "progress", lo=0.0, hi=1.0),
-            tip_position_est=vector(d, "tip_position_est", 3, optional=True),
-            tip_position_true=vector(d, "tip_position_true", 3, optional=True),
-            tip_target=vector(d, "tip_target", 3, optional=True),
-            camera_pose=vector(d, "camera_pose", 8, optional=True),
-            angle_to_axis_deg=number(d, "angle_to_axis_deg", optional=True),
-            focus_distance_m=number(d, "focus_distance_m", optional=True),
-            in_fov=boolean(d, "in_fov", optional=True),
-            fov_ratio_so_far=number(d, "fov_ratio_so_far", optional=True, lo=0.0, hi=1.0),
-            period_s=number(d, "period_s", lo=0.0), lateness_p99_s=number(d, "lateness_p99_s"),
-            overruns=integer(d, "overruns", lo=0), qp_failures=integer(d, "qp_failures", lo=0),
-            adaptation_paused=integer(d, "adaptation_paused", lo=0), tick=integer(d, "tick", lo=0),
-            commands_rejected=integer(d, "commands_rejected", lo=0, optional=True) or 0,
-            frames_true=matrix(d, "frames_true", N_FRAMES, 8, optional=True),
-            frames_est=matrix(d, "frames_est", N_FRAMES, 8, optional=True),
-            camera_pose_true=vector(d, "camera_pose_true", 8, optional=True),
-            angle_to_axis_true_deg=number(d, "angle_to_axis_true_deg", optional=True),
-            measurement_error_deg=number(d, "measurement_error_deg", optional=True),
-            tip_pixel_est=vector(d, "tip_pixel_est", 2, optional=True),
-            tip_pixel_true=vector(d, "tip_pixel_true", 2, optional=True),
-        )
+    def metric_fields(cls) -> dict:
+        """Name -> conversion to a wire value (None when absent or not finite) of the ``metric`` fields."""
+        conv = cls.__dict__.get("_metric_conv")
+        if conv is None:
+            conv = {f.name: _coercer(f) for f in fields(cls) if f.metadata["metric"]}
+            cls._metric_conv = conv
+        return conv
+
+    @classmethod
+    def from_metrics(cls, metrics: dict) -> dict:
+        """The ``metric`` fields' values from a core's metrics dict, finite or None."""
+        return {name: conv(metrics.get(name)) for name, conv in cls.metric_fields().items()}
+
+
+@dataclass
+class Frames(_Message):
+    """Frame poses for the 3D view, on their own key at ≤ :data:`FRAMES_HZ` (when the core refreshed them).
+
+    ``frames_est`` / ``frames_true`` (20, 8): unit dual quaternions (vec8) in the world frame of R1's
+    base, R1's frames after joints 1..8, R1's effector (drill tip), then the same 10 for R2
+    (effector = camera frame, optical axis −k), for the estimated and the true (sim only) model;
+    ``t`` [s] the controller time of the tick they were computed in.
+    """
+
+    SCHEMA: ClassVar[str] = "fovcam.frames"
+    t: float = wire(number, unit="s")
+    frames_est: list[list[float]] = wire(matrix, rows=N_FRAMES, cols=8, unit="vec8")
+    frames_true: list[list[float]] | None = wire(matrix, default=None, rows=N_FRAMES, cols=8, optional=True,
+                                                 unit="vec8")
 
 
 @dataclass
@@ -279,40 +366,25 @@ class Tip(_Message):
     """Tracker output: centre-adjusted tip pixel (u, v) [px], confidence in [0, 1], frame time [s]."""
 
     SCHEMA: ClassVar[str] = "fovcam.tip"
-    u: float | None
-    v: float | None
-    confidence: float
-    visible: bool
-    frame_t: float
-
-    @classmethod
-    def _from(cls, d: dict) -> Tip:
-        return cls(u=number(d, "u", optional=True), v=number(d, "v", optional=True),
-                   confidence=number(d, "confidence", lo=0.0, hi=1.0), visible=boolean(d, "visible"),
-                   frame_t=number(d, "frame_t"))
+    u: float | None = wire(number, optional=True, unit="px")
+    v: float | None = wire(number, optional=True, unit="px")
+    confidence: float = wire(number, lo=0.0, hi=1.0)
+    visible: bool = wire(boolean)
+    frame_t: float = wire(number, unit="s")
 
 
 @dataclass
 class Params(_Message):
-    """Estimated parameter vector ``a_hat`` (88 = 2 × 44, ARCHITECTURE.md layout) at time ``t`` [s].
+    """Estimated parameter vector ``a_hat`` (88 = 2 × 44, docs/wire.md layout) at time ``t`` [s].
 
-    ``error`` (sim only) maps a parameter kind (e.g. ``"translation_m"``, ``"angle_rad"``) to the
-    norm of the estimation error of that kind.
+    ``error`` (sim only) maps a parameter kind to the norm of its estimation error, in the unit its
+    name ends with (``camera_translation_mm``, ``camera_rotation_deg``, ...).
     """
 
     SCHEMA: ClassVar[str] = "fovcam.params"
-    t: float
-    a_hat: list[float]
-    error: dict[str, float] | None = None
-
-    @classmethod
-    def _from(cls, d: dict) -> Params:
-        err = d.get("error")
-        if err is not None:
-            if not isinstance(err, dict):
-                raise ValidationError("error", "must be an object of kind -> number")
-            err = {str(k): number(err, k) for k in err}
-        return cls(t=number(d, "t"), a_hat=vector(d, "a_hat", N_PARAMS), error=err)
+    t: float = wire(number, unit="s")
+    a_hat: list[float] = wire(vector, n=N_PARAMS, unit="m | rad per parameter")
+    error: dict[str, float] | None = wire(number_map, default=None, optional=True, unit="mm | deg (by name)")
 
 
 @dataclass
@@ -320,17 +392,11 @@ class Event(_Message):
     """A fault or mode change. ``seq`` increases by one per event, so a gap means a lost event."""
 
     SCHEMA: ClassVar[str] = "fovcam.event"
-    seq: int
-    t: float
-    level: str
-    kind: str
-    message: str = ""
-
-    @classmethod
-    def _from(cls, d: dict) -> Event:
-        return cls(seq=integer(d, "seq", lo=0), t=number(d, "t"),
-                   level=string(d, "level", choices=EVENT_LEVELS), kind=string(d, "kind", max_len=64),
-                   message=string(d, "message"))
+    seq: int = wire(integer, lo=0)
+    t: float = wire(number, unit="s")
+    level: str = wire(string, choices=EVENT_LEVELS)
+    kind: str = wire(string, max_len=64)
+    message: str = wire(string, default="")
 
 
 @dataclass
@@ -338,16 +404,9 @@ class Reply(_Message):
     """Reply to a ``cmd/<name>`` query: ``accepted`` and a ``reason`` naming field and limit."""
 
     SCHEMA: ClassVar[str] = "fovcam.reply"
-    accepted: bool
-    reason: str = ""
-    data: dict = field(default_factory=dict)
-
-    @classmethod
-    def _from(cls, d: dict) -> Reply:
-        data = d.get("data") or {}
-        if not isinstance(data, dict):
-            raise ValidationError("data", "must be an object")
-        return cls(accepted=boolean(d, "accepted"), reason=string(d, "reason"), data=data)
+    accepted: bool = wire(boolean)
+    reason: str = wire(string, default="")
+    data: dict = field(default_factory=dict, metadata={"check": json_object, "unit": "", "metric": False})
 
     @classmethod
     def reject(cls, err: Exception) -> Reply:
@@ -369,8 +428,11 @@ def parse_camera_attachment(data: bytes | str) -> dict:
 
 
 __all__ = [
+    "FRAMES_HZ",
+    "N_FRAMES",
     "SCHEMA_VERSION",
     "Event",
+    "Frames",
     "Params",
     "Reply",
     "State",
@@ -378,7 +440,11 @@ __all__ = [
     "ValidationError",
     "asdict",
     "camera_attachment",
+    "finite_matrix",
+    "finite_number",
+    "finite_vector",
     "matrix",
     "parse_camera_attachment",
     "parse_object",
+    "wire",
 ]

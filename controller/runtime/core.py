@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from controller.bus.messages import FRAMES_HZ
 from controller.control.adaptive import AdaptiveController, parameter_error_by_kind
 from controller.control.approach import limit_tip_error
 from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
@@ -26,12 +27,9 @@ from controller.kinematics.platform import Platform
 from controller.runtime.core_protocol import CoreOutput
 
 
-FRAME_EVERY = 8  # publish frame poses every 8th tick (31 Hz at 250 Hz)
-
-
 def model_frames(*models) -> np.ndarray:
     """(20 k, 8) poses for the console, 20 per model: per branch its base, frames 1..8 and effector
-    (vec8). All models in one batched conversion (this runs at ≤ 31 Hz inside a 250 Hz tick)."""
+    (vec8). All models in one batched conversion (this runs at ≤ 30 Hz inside a 250 Hz tick)."""
     kins = [k for m in models for k in m.kin]
     R = np.concatenate([np.concatenate([k.frames_R, k.R_x[None]]) for k in kins])
     p = np.concatenate([np.concatenate([k.frames_p, k.t[None]]) for k in kins])
@@ -76,8 +74,7 @@ class ControllerCore:
         self.last_model = None  # the estimated model of the last step
         self._collision_spec = merge_collision_specs([StageCollision(P), RobotCollision()])
         self._q_hist: collections.deque = collections.deque(maxlen=256)
-        self._tick = 0
-        self._frames: dict[str, np.ndarray] = {}
+        self._next_frames_t = -math.inf  # controller time [s] at which the frame poses are due again
         self._hold: np.ndarray | None = None
         self._last_t = None
 
@@ -163,16 +160,19 @@ class ControllerCore:
         # the last guard: whatever moved the target or the model, the tip is never asked to go faster
         t1, v, _ = limit_tip_error(t_hat, self._hold, v, eta, v_max)
         res = ctrl.task.step(model, self.scenario.task_target(model, t1, v))
-        metrics = self._metrics(model, q, updated) if self.publish_metrics else {}
+        metrics = self._metrics(t, model, q, updated) if self.publish_metrics else {}
         return CoreOutput(res.q_dot, "ok" if res.status == "solved" else "qp_failed", metrics)
 
-    def _metrics(self, est, q, updated) -> dict:
+    def _metrics(self, t, est, q, updated) -> dict:
+        """This tick's metrics; the frame poses (``frames_est``, ``frames_true``) only in the ticks that
+        refresh them, at most ``FRAMES_HZ`` times per second of controller time."""
         ctrl = self.ctrl
-        self._tick += 1
-        refresh = self._tick % FRAME_EVERY == 1  # the console's 3D view updates at ≤ 30 Hz
+        period = 1.0 / FRAMES_HZ
+        refresh = t >= self._next_frames_t or t < self._next_frames_t - period  # due, or the clock went back
+        if refresh:  # the next one a period later (30 Hz on average), or a period from now when off the grid
+            nxt = self._next_frames_t + period
+            self._next_frames_t = nxt if t < nxt <= t + period else t + period
         p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
-        if refresh and not self.true_metrics:
-            self._frames["frames_est"] = model_frames(est)
         out = {
             "tip_pixel_est": camera.project_camera(p_c),
             "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
@@ -188,9 +188,8 @@ class ControllerCore:
             p_t = camera.camera_point(tm.rotation_matrix(1), tm.translation(1), tm.translation(0))
             if refresh:
                 both = model_frames(est, tm)
-                self._frames["frames_est"], self._frames["frames_true"] = both[:20], both[20:]
+                out["frames_est"], out["frames_true"] = both[:20], both[20:]
             out.update({
-                "frames_true": self._frames.get("frames_true"),
                 "camera_pose_true": tm.pose(1).copy(),
                 "tip_pixel_true": camera.project_camera(p_t),
                 "angle_to_axis_true_deg": math.degrees(camera.angle_of(p_t)),
@@ -199,7 +198,8 @@ class ControllerCore:
                 "param_error": parameter_error_by_kind(ctrl.a_hat, self.a_true) if updated else None,
                 "collision": bool(tm.collision_rows(self._collision_spec)[0].min() < 0),
             })
-        out["frames_est"] = self._frames.get("frames_est")
+        elif refresh:
+            out["frames_est"] = model_frames(est)
         return out
 
 

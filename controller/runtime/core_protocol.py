@@ -10,28 +10,23 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from controller.bus.messages import N_JOINTS, N_PARAMS, State
 from controller.control.measurement import TipSample
 
 __all__ = ["N_JOINTS", "N_PARAMS", "METRIC_KEYS", "CoreOutput", "ControlCore"]
 
-N_JOINTS = 16
-N_PARAMS = 88
-
-#: Keys the loop reads from ``CoreOutput.metrics`` (all optional; missing -> None on the bus).
-METRIC_KEYS = (
-    "angle_to_axis_deg",        # float, estimated-model angle optical axis <-> camera->tip line [deg]
-    "angle_to_axis_true_deg",   # float | None, same with the true model (sim only) [deg]
-    "focus_distance_m",         # float, camera -> tip distance along the axis [m]
-    "in_fov",                   # bool | None, true tip inside the true real-FoV rectangle (sim only)
-    "tip_position_est",         # (3,) [m], estimated-model tip position (world)
-    "tip_position_true",        # (3,) [m] | None (sim only)
-    "camera_pose",              # (8,) unit dual quaternion, vec8 order, estimated model
-    "a_hat",                    # (88,) current parameter estimate
-    "param_error",              # dict kind -> float | None (sim only)
+#: Keys the loop reads from ``CoreOutput.metrics`` (all optional; missing -> None on the bus): the
+#: :class:`~controller.bus.messages.State` fields marked ``metric`` (same name, same unit:
+#: ``State.metric_fields()``) and these.
+EXTRA_METRIC_KEYS = (
+    "a_hat",                    # (88,) current parameter estimate -> ``params``
+    "param_error",              # dict kind -> float | None (sim only) -> ``params``
     "adaptation_updated",       # bool, the adaptation QP ran and changed a_hat this tick
-    "measurement_error_deg",    # float | None, angle between measured and predicted line [deg]
     "collision",                # bool, a collision constraint was violated this tick (sim)
+    "frames_est",               # (20, 8) vec8, only in ticks that refresh them -> ``frames``
+    "frames_true",              # (20, 8) vec8 | None (sim only), same ticks -> ``frames``
 )
+METRIC_KEYS = (*State.metric_fields(), *EXTRA_METRIC_KEYS)
 
 
 @dataclass

@@ -23,7 +23,7 @@ import traceback
 import numpy as np
 
 from controller.bus.keys import Keys
-from controller.bus.messages import Event, Reply, State, ValidationError
+from controller.bus.messages import Event, Frames, Reply, State, ValidationError
 from controller.runtime.commands import Command, parse_command
 from controller.control.trajectory import Workspace
 from controller.runtime.core_protocol import ControlCore, CoreOutput
@@ -31,7 +31,7 @@ from controller.hardware.interface import DriverError, RobotDriver
 from controller.runtime.motion import Motion
 from controller.runtime.recording import Recorder
 from controller.runtime.safety import Supervisor, SupervisorEvent
-from controller.runtime.telemetry import publish_tick
+from controller.runtime.telemetry import TelemetryBook, publish_tick
 
 log = logging.getLogger(__name__)
 
@@ -62,9 +62,9 @@ class ControlLoop:
         self.timing_log: list[tuple[float, float]] | None = None  # a benchmark's list: (lateness, run time) [s] of every tick
         self.last_q_dot = np.zeros(n)
         self.last_state: State | None = None
-        self._fov = [0, 0]  # ticks in FoV, ticks with a known in_fov
-        self._last_frame_seq, self._last_tip_t = None, None
-        self._pubs: dict = {}
+        self.last_frames: Frames | None = None
+        self.telemetry = TelemetryBook()  # what telemetry carries between ticks (FoV counts, last published)
+        self.publishers: dict = {}  # key name -> JsonPublisher, while on the bus (attach_bus)
         self._session = self._queryable = self._token = None
         self._cmd_lock = threading.Lock()
         self._estop_view = False  # e-stop as seen by command validation (set/reset on acceptance)
@@ -79,23 +79,24 @@ class ControlLoop:
 
         k = self.keys
         self._session = session
-        self._pubs = {"state": JsonPublisher(session, k.state, priority=zenoh.Priority.REAL_TIME),
-                      "tip": JsonPublisher(session, k.tip), "params": JsonPublisher(session, k.params),
-                      # events carry sequence numbers: above the camera's priority, never blocking (DROP)
-                      "events": JsonPublisher(session, k.events, priority=zenoh.Priority.DATA_HIGH),
-                      "camera": JsonPublisher(session, k.camera_jpeg, encoding=zenoh.Encoding.IMAGE_JPEG,
-                                              express=False)}
+        self.publishers = {"state": JsonPublisher(session, k.state, priority=zenoh.Priority.REAL_TIME),
+                           "frames": JsonPublisher(session, k.frames),
+                           "tip": JsonPublisher(session, k.tip), "params": JsonPublisher(session, k.params),
+                           # events carry sequence numbers: above the camera's priority, never blocking (DROP)
+                           "events": JsonPublisher(session, k.events, priority=zenoh.Priority.DATA_HIGH),
+                           "camera": JsonPublisher(session, k.camera_jpeg, encoding=zenoh.Encoding.IMAGE_JPEG,
+                                                   express=False)}
         self._queryable = declare_json_queryable(session, k.cmd_all, lambda key, p: self.handle_command(key, p))
         self._token = session.liveliness().declare_token(k.alive)
 
     def detach_bus(self) -> None:
-        for obj in [self._token, self._queryable, *self._pubs.values()]:
+        for obj in [self._token, self._queryable, *self.publishers.values()]:
             try:
                 if obj is not None:
                     obj.undeclare()
             except Exception:
                 log.exception("undeclare failed")
-        self._pubs, self._token, self._queryable = {}, None, None
+        self.publishers, self._token, self._queryable = {}, None, None
 
     def handle_command(self, key_or_name: str, payload: bytes | str | dict) -> Reply:
         """Validate a command (any thread) and queue it; the reply says accepted / why not.
@@ -137,8 +138,8 @@ class ControlLoop:
         self.event_seq += 1
         self.events.append(ev)
         (log.warning if level in ("warning", "error", "fault") else log.info)("event %s: %s", kind, message)
-        if "events" in self._pubs:
-            self._pubs["events"].put(ev)
+        if "events" in self.publishers:
+            self.publishers["events"].put(ev)
         if self.recorder is not None:
             self.recorder.write("/events", ev.t, ev.to_dict())
         return ev

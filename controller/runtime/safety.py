@@ -88,6 +88,11 @@ class Supervisor:
     def stop_teleop(self) -> None:
         self._teleop_v, self._deadman_fired = None, True
 
+    @property
+    def teleop_active(self) -> bool:
+        """A teleop velocity is held (its deadman has not fired yet)."""
+        return self._teleop_v is not None
+
     def teleop_velocity(self, now: float) -> tuple[np.ndarray | None, SupervisorEvent | None]:
         """The live teleop velocity, or None; an event the first tick the deadman fires."""
         if self._teleop_v is None:

@@ -1,7 +1,7 @@
 """Per-tick telemetry of the loop: the ``state`` message, bus publishing and the run recording.
 
-Rates at the default 250 Hz: ``state`` every tick, ``params`` and ``/loop`` at 10 Hz, poses every
-``pose_every`` ticks, ``tip`` and ``camera/jpeg`` when new. Non-finite numbers from the core
+Rates at the default 250 Hz: ``state`` every tick, ``frames`` when the core refreshed them (≤ 30 Hz),
+``params`` and ``/loop`` at 10 Hz, poses every ``pose_every`` ticks, ``tip`` and ``camera/jpeg`` when new. Non-finite numbers from the core
 never reach the wire: they become None (``null``).
 """
 
@@ -9,88 +9,93 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from controller.bus.messages import Params, State, Tip, camera_attachment
+from controller.bus.messages import (
+    N_FRAMES,
+    Frames,
+    Params,
+    State,
+    Tip,
+    camera_attachment,
+    finite_matrix,
+    finite_number,
+    finite_vector,
+)
 from controller.runtime.recording import pose_in_frame
 
-
-def _vec(x, n):
-    """(n,) vector as a list of floats, or None when absent, of another size, or not finite."""
-    if x is None:
-        return None
-    v = x.tolist() if isinstance(x, np.ndarray) and x.ndim == 1 else np.asarray(x, float).reshape(-1).tolist()
-    return v if len(v) == n and math.isfinite(sum(v)) else None
+_vec, _num = finite_vector, finite_number
 
 
-def _num(x):
-    return float(x) if x is not None and math.isfinite(x) else None
+@dataclass
+class TelemetryBook:
+    """What telemetry carries from one tick to the next (``ControlLoop.telemetry``)."""
 
+    fov_in: int = 0  # ticks with the tip in the FoV
+    fov_known: int = 0  # ticks with a known in_fov
+    slot_10hz: int | None = None  # int(t * 10) of the last 10 Hz publication
+    lateness_p99_s: float = 0.0  # p99 tick lateness of the last second, refreshed at 10 Hz [s]
+    last_tip_t: float | None = None  # frame time of the last published tip [s]
+    last_frame_seq: int | None = None  # seq of the last published camera frame
 
-def _mat(a) -> list | None:
-    """(20, 8) frame poses as nested lists, or None when absent or not finite."""
-    if a is None:
-        return None
-    a = np.asarray(a, dtype=float)
-    return a.tolist() if a.shape == (20, 8) and math.isfinite(a.sum()) else None
+    def fov_ratio(self) -> float | None:
+        return self.fov_in / self.fov_known if self.fov_known else None
 
 
 def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t) -> State:
-    """Build this tick's :class:`State`; publish state/params/tip/camera and record the run channels.
+    """Build this tick's :class:`State`; publish state/frames/params/tip/camera and record the run channels.
 
-    ``loop`` is the :class:`~controller.runtime.loop.ControlLoop` (its bus publishers, recorder, counters).
+    ``loop`` is the :class:`~controller.runtime.loop.ControlLoop`: its ``publishers``, ``recorder``,
+    counters and ``telemetry`` book.
     """
-    sup, rec, pubs = loop.supervisor, loop.recorder, loop._pubs
-    in_fov = m.get("in_fov")
+    sup, rec, pubs, book = loop.supervisor, loop.recorder, loop.publishers, loop.telemetry
+    metrics = State.from_metrics(m)
+    in_fov = metrics["in_fov"]
     if in_fov is not None:
-        loop._fov[0] += bool(in_fov)
-        loop._fov[1] += 1
-    teleop_live = sup._teleop_v is not None
-    every_10hz = int(t * 10.0) != getattr(loop, "_last_10hz_slot", None)
-    if every_10hz or not hasattr(loop, "_lateness_p99"):  # the p99 of the last second, refreshed at 10 Hz
+        book.fov_in += in_fov
+        book.fov_known += 1
+    every_10hz = int(t * 10.0) != book.slot_10hz
+    if every_10hz:  # the p99 of the last second, refreshed at 10 Hz
         lat = sorted(loop.lateness)
-        loop._lateness_p99 = lat[int(0.99 * (len(lat) - 1))] if lat else 0.0
+        book.lateness_p99_s = lat[int(0.99 * (len(lat) - 1))] if lat else 0.0
     state = State(
         t=t, q=js.q.tolist(), q_dot=q_dot.tolist(), mode=loop.mode,
-        motion="teleop" if teleop_live and loop.motion.status != "running" else loop.motion.status,
-        estop=sup.estop, progress=float(progress), tip_position_est=_vec(m.get("tip_position_est"), 3),
-        tip_position_true=_vec(m.get("tip_position_true"), 3), tip_target=_vec(target, 3),
-        camera_pose=_vec(m.get("camera_pose"), 8), angle_to_axis_deg=_num(m.get("angle_to_axis_deg")),
-        focus_distance_m=_num(m.get("focus_distance_m")), in_fov=None if in_fov is None else bool(in_fov),
-        fov_ratio_so_far=loop._fov[0] / loop._fov[1] if loop._fov[1] else None, period_s=loop.period_s,
-        lateness_p99_s=loop._lateness_p99, overruns=loop.overruns,
-        qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total, tick=loop.tick,
-        commands_rejected=loop.commands_rejected,
-        frames_true=_mat(m.get("frames_true")), frames_est=_mat(m.get("frames_est")),
-        camera_pose_true=_vec(m.get("camera_pose_true"), 8),
-        angle_to_axis_true_deg=_num(m.get("angle_to_axis_true_deg")),
-        measurement_error_deg=_num(m.get("measurement_error_deg")),
-        tip_pixel_est=_vec(m.get("tip_pixel_est"), 2), tip_pixel_true=_vec(m.get("tip_pixel_true"), 2))
+        motion="teleop" if sup.teleop_active and loop.motion.status != "running" else loop.motion.status,
+        estop=sup.estop, progress=float(progress), tip_target=_vec(target, 3),
+        fov_ratio_so_far=book.fov_ratio(), period_s=loop.period_s, lateness_p99_s=book.lateness_p99_s,
+        overruns=loop.overruns, qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total,
+        tick=loop.tick, commands_rejected=loop.commands_rejected, **metrics)
     loop.last_state = state
     if pubs:  # attachment: publish time, int64 little-endian Unix ns (latency monitoring)
-        # every optional field went through _vec/_num/_mat and q_dot through the supervisor; only q
+        # every optional field went through finite_* and q_dot through the supervisor; only q
         # (the driver's) is checked here, and a non-finite one takes the full check (which refuses it)
         finite_q = math.isfinite(sum(state.q))
         pubs["state"].put(state.to_json(check=False) if finite_q else state,
                           attachment=time.time_ns().to_bytes(8, "little", signed=True))
+    est = finite_matrix(m.get("frames_est"), N_FRAMES, 8)  # the core hands frames only when it refreshed them
+    if est is not None:
+        loop.last_frames = Frames(t, est, finite_matrix(m.get("frames_true"), N_FRAMES, 8))
+        if pubs:
+            pubs["frames"].put(loop.last_frames.to_json(check=False))
     # 10 Hz by the clock (not by tick count), so the rate holds when ticks overrun
-    loop._last_10hz_slot = int(t * 10.0)
+    book.slot_10hz = int(t * 10.0)
     a_hat = _vec(m.get("a_hat"), 88)
     params = Params(t, a_hat, m.get("param_error")) if a_hat is not None and every_10hz else None
     if params is not None and pubs:
         pubs["params"].put(params)
     tip = None
-    if result is not None and frame_t is not None and frame_t != loop._last_tip_t:
-        loop._last_tip_t = frame_t
+    if result is not None and frame_t is not None and frame_t != book.last_tip_t:
+        book.last_tip_t = frame_t
         tip = Tip(_num(getattr(result, "u", None)), _num(getattr(result, "v", None)),
                   float(np.clip(getattr(result, "confidence", 0.0), 0, 1)), bool(getattr(result, "visible", False)),
                   float(frame_t))
         if pubs:
             pubs["tip"].put(tip)
     frame = loop.camera.latest() if loop.camera is not None else None
-    if frame is not None and frame.seq != loop._last_frame_seq:
-        loop._last_frame_seq = frame.seq
+    if frame is not None and frame.seq != book.last_frame_seq:
+        book.last_frame_seq = frame.seq
         if pubs:
             pubs["camera"].put(frame.jpeg, attachment=camera_attachment(frame.seq, frame.t_sim, frame.t_wall,
                                                                         frame.width, frame.height))

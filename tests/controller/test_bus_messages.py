@@ -7,7 +7,9 @@ import pytest
 
 from controller.bus.keys import Keys
 from controller.bus.messages import (
+    N_FRAMES,
     Event,
+    Frames,
     Params,
     Reply,
     State,
@@ -29,6 +31,7 @@ def test_bus_imports_without_torch_or_proxsuite():
 def test_keys():
     k = Keys("rig1")
     assert k.state == "fovcam/rig1/state" and k.camera_jpeg == "fovcam/rig1/camera/jpeg"
+    assert k.frames == "fovcam/rig1/frames"
     assert k.cmd_all == "fovcam/rig1/cmd/**" and k.command_name(k.cmd("estop")) == "estop"
     for bad in ("a/b", "*", "", "x$"):
         with pytest.raises(ValueError):
@@ -47,6 +50,7 @@ def test_roundtrips():
     s = _state(tip_position_est=[0, 0, 0.15], in_fov=True, camera_pose=[1, 0, 0, 0, 0, 0, 0, 0])
     assert State.from_json(s.to_json()) == s
     for m in (Tip(1.0, -2.0, 0.9, True, 3.0), Params(0.5, [0.0] * 88, {"angle_rad": 0.1}),
+              Frames(0.5, [[1.0, 0, 0, 0, 0, 0, 0, 0]] * N_FRAMES),
               Event(3, 1.0, "fault", "qp_failed", "x"), Reply(True, "")):
         assert type(m).from_json(m.to_json()) == m
     att = parse_camera_attachment(camera_attachment(4, 1.0, 2.0, 640, 360))
@@ -83,3 +87,36 @@ def test_nan_never_on_the_wire_and_rejected():
     with pytest.raises(ValidationError) as e:
         State.from_json(b"{not json")
     assert e.value.field == "payload"
+
+
+def test_state_wire_format_is_the_dataclass_field_order_without_frames():
+    """The JSON keys are the envelope then the dataclass fields, in order; frame poses are not in it."""
+    from dataclasses import fields
+
+    d = json.loads(_state().to_json())
+    assert list(d) == ["schema", "version", *(f.name for f in fields(State))]
+    assert not any(k.startswith("frames") for k in d)
+    assert State.units()["angle_to_axis_deg"] == "deg" and State.units()["tip_position_est"] == "m"
+
+
+def test_from_metrics_makes_core_metrics_wire_safe():
+    import numpy as np
+
+    from controller.runtime.core_protocol import METRIC_KEYS
+
+    m = {"tip_position_est": np.array([0.0, 0.0, 0.15]), "angle_to_axis_deg": math.nan, "in_fov": np.bool_(True),
+         "tip_pixel_est": (1.0, 2.0), "camera_pose": [1.0, 0.0], "a_hat": np.zeros(88)}
+    got = State.from_metrics(m)
+    assert set(got) == set(State.metric_fields()) and set(got) <= set(METRIC_KEYS)
+    assert got["tip_position_est"] == [0.0, 0.0, 0.15] and got["angle_to_axis_deg"] is None
+    assert got["in_fov"] is True and got["tip_pixel_est"] == [1.0, 2.0]
+    assert got["camera_pose"] is None  # wrong size -> None, never a malformed message
+    assert State.from_json(_state(**got).to_json()).tip_position_est == [0.0, 0.0, 0.15]
+
+
+def test_frames_validate_shape():
+    d = Frames(0.0, [[1.0, 0, 0, 0, 0, 0, 0, 0]] * N_FRAMES).to_dict()
+    d["frames_est"] = d["frames_est"][:19]
+    with pytest.raises(ValidationError) as e:
+        Frames.from_json(d)
+    assert e.value.field == "frames_est"

@@ -13,7 +13,7 @@ import pytest
 import zenoh
 
 from controller.bus.keys import Keys
-from controller.bus.messages import State, parse_camera_attachment
+from controller.bus.messages import FRAMES_HZ, Frames, State, parse_camera_attachment
 from controller.bus.session import open_session, request
 from controller.control.trajectory import circle
 from controller.runtime.commands import payload
@@ -58,7 +58,9 @@ def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
 
     params: list[float] = []
     events: list[dict] = []
+    poses: list[tuple[float, bytes]] = []  # the frames key (3D view poses)
     subs = [s.declare_subscriber(keys.state, on_state), s.declare_subscriber(keys.camera_jpeg, on_jpeg),
+            s.declare_subscriber(keys.frames, lambda x: poses.append((time.monotonic(), x.payload.to_bytes()))),
             s.declare_subscriber(keys.params, lambda x: params.append(time.monotonic())),
             s.declare_subscriber(keys.events, lambda x: events.append(json.loads(x.payload.to_bytes())))]
     try:
@@ -78,6 +80,13 @@ def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
         assert 8 <= params_hz <= 12, params_hz
         st = State.from_json(states[-1][1])
         assert len(st.q) == 16 and st.motion == "idle"
+        # frame poses on their own key at ≤ 30 Hz, not in state (which stays small: was 8.5 kB with them)
+        frames_hz = sum(t0 <= t <= t0 + dt for t, _ in poses) / dt
+        assert 15 <= frames_hz <= FRAMES_HZ + 1, frames_hz
+        fr = Frames.from_json(poses[-1][1])
+        assert len(fr.frames_est) == 20 and fr.frames_true is not None
+        assert not any(k.startswith("frames") for k in json.loads(states[-1][1]))
+        assert len(states[-1][1]) < 2500, len(states[-1][1])
         _, jpeg, att = frames[-1]
         meta = parse_camera_attachment(att)
         assert jpeg[:2] == b"\xff\xd8" and {"seq", "t_sim", "t_wall", "width", "height"} <= set(meta)
