@@ -46,6 +46,7 @@ class Bridge:
         k, st = self.keys, self.store
         subs = [
             (k.state, lambda smp: st.put("state", smp.payload.to_bytes())),
+            (k.frames, lambda smp: st.put("frames", smp.payload.to_bytes())),
             (k.tip, lambda smp: st.put("tip", smp.payload.to_bytes())),
             (k.params, lambda smp: st.put("params", smp.payload.to_bytes())),
             (k.events, lambda smp: st.put_event(smp.payload.to_bytes())),

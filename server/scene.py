@@ -6,8 +6,8 @@ and carriage, the COBOTTA as capsule-like cylinders between frame origins with j
 drill (R1) and the camera body, frustum with the live image and the θ_safe FoV cone (R2);
 the planned and executed tip paths; in sim a translucent ghost of the estimated model.
 
-Frame origins come from ``State.frames_true`` / ``frames_est`` (20 × vec8, see
-:class:`controller.bus.messages.State`). When the core does not send them (the stub core), a
+Frame origins come from the ``frames`` key (``Frames.frames_true`` / ``frames_est``, 20 × vec8, see
+:class:`controller.bus.messages.Frames`). When the core does not send them (the stub core), a
 schematic pose is synthesised from the tip and camera aim point so the view still moves; the GUI
 says so ("schematic").
 """
@@ -127,23 +127,16 @@ class Scene:
                     self._stop.wait(period)  # then live updates within one period)
                     next_t = time.monotonic()
                     continue
-                s = self.store.get("state")
+                s, f = self.store.get("state"), self.store.get("frames")
                 key = (
                     None
                     if s is None
-                    else (
-                        s.tip_position_true,
-                        s.tip_position_est,
-                        s.camera_pose,
-                        s.frames_true,
-                        s.frames_est,
-                        s.motion,
-                    )
+                    else (s.tip_position_true, s.tip_position_est, s.camera_pose, s.motion, f and f.t)
                 )
                 if s is not None and key != last_key:  # nothing moved: no messages
                     last_key = key
                     with self.server.atomic():
-                        self._update(s)
+                        self._update(s, f)
                         if now - last_path > 0.2 and len(self.path) >= 2:
                             p = np.asarray(self.path)
                             self.executed.points = np.stack([p[:-1], p[1:]], 1)
@@ -159,10 +152,11 @@ class Scene:
             if next_t < time.monotonic() - period:
                 next_t = time.monotonic()
 
-    def _update(self, s) -> None:
+    def _update(self, s, f) -> None:
+        """Move the scene to state ``s`` and frame poses ``f`` (a :class:`Frames` or None)."""
         tip = s.tip_position_true or s.tip_position_est
-        if s.frames_true is not None:
-            wxyz, P = pose_to_viser(s.frames_true)
+        if f is not None and f.frames_true is not None:
+            wxyz, P = pose_to_viser(f.frames_true)
             cam_wxyz, schematic = wxyz[19], False
         elif tip is not None and s.camera_pose is not None:
             P, rots = schematic_frames(np.asarray(tip), pose_to_viser(s.camera_pose)[1])
@@ -170,8 +164,8 @@ class Scene:
         else:
             return
         self.true.update(P, cam_wxyz)
-        if s.frames_est is not None:
-            we, Pe = pose_to_viser(s.frames_est)
+        if f is not None:
+            we, Pe = pose_to_viser(f.frames_est)
             self.ghost.update(Pe, we[19])
             if not self.ghost_visible:
                 self._set_ghost(True)

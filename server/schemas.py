@@ -1,10 +1,14 @@
-"""Pydantic models of the HTTP API (server <-> browser), kept apart from the bus messages."""
+"""Pydantic models of the HTTP API (server <-> browser). The ones that mirror a bus message
+(state, tip, params, event) are generated from its definition in :mod:`controller.bus.messages`."""
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from dataclasses import fields
+from typing import Annotated, Any, Literal, get_type_hints
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, create_model
+
+from controller.bus.messages import Event, Params, State, Tip
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
 
@@ -123,23 +127,21 @@ class Health(BaseModel):
     decode_errors: int
 
 
-class ParamsOut(BaseModel):
-    """Estimated parameters a_hat (88,) at controller time ``t`` [s]; ``error`` norms (sim only)."""
+def from_message(name: str, message: type, doc: str, omit: tuple[str, ...] = (), **extra: Any) -> type[BaseModel]:
+    """A response model with the fields of the bus ``message`` (types from the dataclass, units as
+    descriptions), less ``omit``, plus ``extra`` (name=(type, Field))."""
+    hints = get_type_hints(message)
+    own = {f.name: (hints[f.name], Field(description=f"[{f.metadata['unit']}]" if f.metadata["unit"] else None))
+           for f in fields(message) if f.name not in omit}
+    return create_model(name, __doc__=doc, **own, **extra)
 
-    t: float
-    a_hat: list[float]
-    error: dict[str, float] | None = None
-    age_s: float | None
 
-
-class EventOut(BaseModel):
-    """One controller event; ``seq`` increases by one per event (a gap is a lost event)."""
-
-    seq: int
-    t: float
-    level: str
-    kind: str
-    message: str = ""
+AGE = (float | None, Field(description="s since the server received it"))
+ParamsOut = from_message("ParamsOut", Params, "Estimated parameters a_hat (88,) at controller time ``t`` [s]; "
+                                              "``error`` norms (sim only), unit by name (``_mm``, ``_deg``).",
+                         age_s=AGE)
+EventOut = from_message("EventOut", Event, "One controller event; ``seq`` increases by one per event "
+                                           "(a gap is a lost event).")
 
 
 class RunSummary(BaseModel):
@@ -160,31 +162,51 @@ class RunDetail(BaseModel):
     read_error: str | None = None
 
 
-class StateOut(BaseModel):
-    """The controller state fields the console shows (SI units; ``_deg`` degrees; pixels [px])."""
+#: State fields the page does not get: the joint vectors and the camera poses (the 3D view has them)
+STATE_OMITTED = ("q", "q_dot", "camera_pose", "camera_pose_true")
+StateOut = from_message("StateOut", State, "The controller state fields the console shows (SI units; ``_deg`` "
+                                           "degrees; pixels [px]): the bus ``State`` less the joint vectors and "
+                                           "camera poses.", omit=STATE_OMITTED)
 
-    t: float
-    mode: str
-    motion: str
-    estop: bool
-    progress: float
-    angle_to_axis_deg: float | None
-    angle_to_axis_true_deg: float | None
-    focus_distance_m: float | None
-    in_fov: bool | None
-    fov_ratio_so_far: float | None
-    period_s: float
-    lateness_p99_s: float
-    overruns: int
-    qp_failures: int
-    adaptation_paused: int
-    tick: int
-    tip_position_est: list[float] | None
-    tip_position_true: list[float] | None
-    tip_target: list[float] | None
-    measurement_error_deg: float | None
-    tip_pixel_est: list[float] | None
-    tip_pixel_true: list[float] | None
+
+class Size(BaseModel):
+    width: int
+    height: int
+
+
+class Focal(BaseModel):
+    fx: float = Field(description="focal length over pixel width [px]")
+    fy: float = Field(description="focal length over pixel height [px]")
+
+
+class WorkspaceOut(BaseModel):
+    """The reachable tip workspace: a vertical cylinder, world frame [m]."""
+
+    center_xy: tuple[float, float]
+    radius_m: float
+    z_min_m: float
+    z_max_m: float
+    frame: Literal["world"]
+
+
+class ConfigOut(BaseModel):
+    """The controller's wire facts the page uses (built from the Python constants, never copied).
+
+    Pixels are full-resolution image pixels; the real-FoV rectangle and the θ_safe cone are centred
+    on the principal point (the image centre)."""
+
+    theta_safe_deg: float = Field(description="half-angle of the FoV cone [deg]")
+    image: Size = Field(description="image size [px]")
+    focal_length_px: Focal
+    real_fov: Size = Field(description="the centred real-FoV rectangle [px]")
+    focus_distance_m: float = Field(description="camera -> tip distance in focus [m]")
+    focus_band_m: float = Field(description="allowed |distance − focus_distance_m| [m]")
+    max_speed_m_s: float = Field(description="tip speed cap of trajectories and the task [m/s]")
+    max_accel_m_s2: float = Field(description="tip acceleration cap of trajectories [m/s²]")
+    max_teleop_speed_m_s: float = Field(description="teleop tip speed cap [m/s]")
+    workspace: WorkspaceOut
+    frames_hz: float = Field(description="most frame-pose messages per second (3D view)")
+    rate_hz: float | None = Field(description="controller loop rate [Hz] measured from its state, null if unseen")
 
 
 class RunRatioOut(BaseModel):
@@ -193,15 +215,8 @@ class RunRatioOut(BaseModel):
     running: bool
 
 
-class TipOut(BaseModel):
-    """Latest tracker output: centre-adjusted pixel (u, v) [px], confidence [0, 1], ages [s]."""
-
-    u: float | None
-    v: float | None
-    confidence: float
-    visible: bool
-    frame_t: float
-    age_s: float | None
+TipOut = from_message("TipOut", Tip, "Latest tracker output: centre-adjusted pixel (u, v) [px], confidence "
+                                     "[0, 1], ages [s].", age_s=AGE)
 
 
 class CameraOut(BaseModel):

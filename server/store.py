@@ -14,7 +14,7 @@ import logging
 import threading
 import time
 
-from controller.bus.messages import Event, Params, State, Tip, ValidationError, parse_camera_attachment
+from controller.bus.messages import Event, Frames, Params, State, Tip, ValidationError, parse_camera_attachment
 
 log = logging.getLogger(__name__)
 
@@ -43,9 +43,9 @@ class RateMeter:
 
 
 class StateStore:
-    """Latest ``state``/``tip``/``params`` per key, the event log, liveliness and rates."""
+    """Latest ``state``/``frames``/``tip``/``params`` per key, the event log, liveliness and rates."""
 
-    DECODERS = {"state": State, "tip": Tip, "params": Params}
+    DECODERS = {"state": State, "frames": Frames, "tip": Tip, "params": Params}
 
     def __init__(self, max_events: int = 500):
         self._lock = threading.Lock()

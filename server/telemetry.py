@@ -7,30 +7,10 @@ import asyncio
 import json
 import time
 
-STATE_FIELDS = (
-    "t",
-    "mode",
-    "motion",
-    "estop",
-    "progress",
-    "angle_to_axis_deg",
-    "angle_to_axis_true_deg",
-    "focus_distance_m",
-    "in_fov",
-    "fov_ratio_so_far",
-    "period_s",
-    "lateness_p99_s",
-    "overruns",
-    "qp_failures",
-    "adaptation_paused",
-    "tick",
-    "tip_position_est",
-    "tip_position_true",
-    "tip_target",
-    "measurement_error_deg",
-    "tip_pixel_est",
-    "tip_pixel_true",
-)
+from server.schemas import StateOut, TipOut
+
+STATE_FIELDS = tuple(StateOut.model_fields)  # the bus State's fields the page gets
+TIP_FIELDS = tuple(k for k in TipOut.model_fields if k != "age_s")
 
 
 class RunRatio:
@@ -79,16 +59,7 @@ def snapshot(app) -> dict:
         "state_age_s": age,
         "state": None if s is None else {k: getattr(s, k) for k in STATE_FIELDS},
         "run": app.state.run_ratio.as_dict(),
-        "tip": None
-        if tip is None
-        else {
-            "u": tip.u,
-            "v": tip.v,
-            "confidence": tip.confidence,
-            "visible": tip.visible,
-            "frame_t": tip.frame_t,
-            "age_s": st.age("tip", now),
-        },
+        "tip": None if tip is None else {**{k: getattr(tip, k) for k in TIP_FIELDS}, "age_s": st.age("tip", now)},
         "tip_path": list(st.tip_path),
         "param_error": None if params is None else params.error,
         "rates": {k: round(m.rate(now), 1) for k, m in st.rates.items()},

@@ -1,4 +1,4 @@
-"""Read-only routes (any role): state, params, events, health, who am I; login/logout (cookie)."""
+"""Read-only routes (any role): state, params, events, config, health, who am I; login/logout (cookie)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,19 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse
 
 from server.auth import COOKIE, Principal, principal
-from server.schemas import EventOut, LogoutOut, Health, LeaseInfo, LoginBody, Me, ParamsOut, Telemetry, errors
+from server.config import wire_config
+from server.schemas import (
+    ConfigOut,
+    EventOut,
+    Health,
+    LeaseInfo,
+    LoginBody,
+    LogoutOut,
+    Me,
+    ParamsOut,
+    Telemetry,
+    errors,
+)
 from server.telemetry import health as health_dict
 from server.telemetry import snapshot
 
@@ -48,6 +60,18 @@ def get_params(request: Request, _: Viewer) -> dict:
 )
 def get_events(request: Request, _: Viewer, n: int = 100) -> list[dict]:
     return request.app.state.store.recent_events(max(1, min(n, 500)))
+
+
+@router.get(
+    "/config",
+    response_model=ConfigOut,
+    responses=errors(401),
+    summary="The page's constants: θ_safe, image and real-FoV size [px], focus, speed caps, workspace",
+)
+def get_config(request: Request, _: Viewer) -> dict:
+    s = request.app.state.store.get("state")
+    rate = round(1.0 / s.period_s, 1) if s is not None and s.period_s > 0 else None
+    return wire_config(rate)
 
 
 @router.get(

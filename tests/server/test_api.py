@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 
 import httpx
@@ -86,6 +87,48 @@ def test_health_reports_controller(live):
     )  # rates over a 2 s window: wait for it to fill
     assert h["controller_online"] is True and h["last_state_age_s"] < 1.0
     assert isinstance(h["loop_overruns"], int)
+
+
+def test_config_is_the_python_constants(live):
+    """GET /api/v1/config: any token; every value is the controller's own constant (one home each)."""
+    from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_SPEED, Workspace
+    from controller.kinematics import camera
+    from controller.runtime.commands import MAX_TELEOP_SPEED
+
+    console, _ = live
+    with httpx.Client(base_url=console.url, timeout=10) as c:
+        assert c.get("/api/v1/config").status_code == 401
+        r = c.get("/api/v1/config", headers=auth(VIEWER))
+    assert r.status_code == 200, r.text
+    cfg, K, ws = r.json(), camera.DEFAULT_INTRINSICS, Workspace()
+    assert cfg["theta_safe_deg"] == camera.THETA_SAFE_DEG and math.radians(cfg["theta_safe_deg"]) == pytest.approx(
+        camera.THETA_SAFE_RAD)
+    assert cfg["image"] == {"width": K.width, "height": K.height}
+    assert cfg["real_fov"] == {"width": K.fov_width, "height": K.fov_height}
+    assert cfg["focal_length_px"] == {"fx": K.fx, "fy": K.fy}
+    assert (cfg["focus_distance_m"], cfg["focus_band_m"]) == (camera.FOCUS_DISTANCE_M, camera.FOCUS_BAND_M)
+    assert (cfg["max_speed_m_s"], cfg["max_accel_m_s2"]) == (MAX_TIP_SPEED, MAX_TIP_ACCEL)
+    assert cfg["max_teleop_speed_m_s"] == MAX_TELEOP_SPEED
+    assert cfg["workspace"] == {"center_xy": list(ws.center_xy), "radius_m": ws.radius_m, "z_min_m": ws.z_min_m,
+                                "z_max_m": ws.z_max_m, "frame": "world"}
+    assert cfg["rate_hz"] is None or 50 <= cfg["rate_hz"] <= 1000  # measured from the state period
+    schema = console.app.openapi()["components"]["schemas"]["ConfigOut"]
+    assert set(schema["required"]) >= {"theta_safe_deg", "image", "real_fov", "workspace", "max_teleop_speed_m_s"}
+
+
+def test_telemetry_state_fields_are_the_bus_state(live):
+    """The page's state is the bus State (less joint vectors and camera poses): no hand-kept field list."""
+    from dataclasses import fields
+
+    from controller.bus.messages import State
+    from server.schemas import STATE_OMITTED
+
+    console, _ = live
+    with httpx.Client(base_url=console.url, timeout=10) as c:
+        st = c.get("/api/v1/state", headers=auth(VIEWER)).json()["state"]
+    assert list(st) == [f.name for f in fields(State) if f.name not in STATE_OMITTED]
+    props = console.app.openapi()["components"]["schemas"]["StateOut"]["properties"]
+    assert set(props) == set(st) and props["angle_to_axis_deg"]["description"] == "[deg]"
 
 
 def test_lease_is_exclusive(live):

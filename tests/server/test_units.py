@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from controller.kinematics import dq
-from controller.bus.messages import State, ValidationError
+from controller.bus.messages import Frames, State, ValidationError
 from server.auth import Lease, Principal, TokenAuth, load_tokens
 from server.scene import pose_to_viser
 from server.scene_parts import quat_from_z, schematic_frames
@@ -97,10 +97,12 @@ def test_schematic_frames_put_the_drill_on_the_tip():
 
 def test_store_decodes_lazily_and_counts_bad_samples():
     st = StateStore()
-    s = State(t=1.0, q=[0.0] * 16, q_dot=[0.0] * 16, frames_true=[[1, 0, 0, 0, 0, 0, 0, 0]] * 20)
+    s = State(t=1.0, q=[0.0] * 16, q_dot=[0.0] * 16, tip_pixel_est=[3.0, 4.0])
     st.put("state", s.to_json().encode())
     got = st.get("state")
-    assert got.t == 1.0 and got.frames_true[0][0] == 1.0 and st.get("state") is got
+    assert got.t == 1.0 and got.tip_pixel_est == [3.0, 4.0] and st.get("state") is got
+    st.put("frames", Frames(1.0, [[1, 0, 0, 0, 0, 0, 0, 0]] * 20).to_json().encode())
+    assert st.get("frames").frames_est[0][0] == 1.0 and st.get("frames").frames_true is None
     st.put("state", b'{"schema":"fovcam.state","version":1}')
     assert st.get("state") is None and st.decode_errors == 1
     assert st.age("state") < 1.0 and st.age("tip") is None
@@ -108,11 +110,12 @@ def test_store_decodes_lazily_and_counts_bad_samples():
 
 def test_state_optional_console_fields_validate():
     d = State(t=0.0, q=[0.0] * 16, q_dot=[0.0] * 16).to_dict()
-    assert State.from_json(dict(d)).frames_true is None
-    d["frames_est"] = [[1, 0, 0, 0, 0, 0, 0, 0]] * 19
+    assert State.from_json(dict(d)).tip_pixel_true is None
+    f = Frames(0.0, [[1, 0, 0, 0, 0, 0, 0, 0]] * 20).to_dict()
+    f["frames_true"] = [[1, 0, 0, 0, 0, 0, 0, 0]] * 19
     with pytest.raises(ValidationError, match="20 rows"):
-        State.from_json(dict(d))
-    d["frames_est"], d["tip_pixel_est"] = None, [1.0, float("nan")]
+        Frames.from_json(dict(f))
+    d["tip_pixel_est"] = [1.0, float("nan")]
     with pytest.raises(ValidationError, match=r"tip_pixel_est\[1\]"):
         State.from_json(dict(d))
 
@@ -162,18 +165,11 @@ def test_scene_uses_frames_and_shows_the_ghost():
         est = [dq.from_rt([1.0, 0, 0, 0], p + [0.002, 0, 0]).tolist() for p in P]
         st.put(
             "state",
-            State(
-                t=1.0,
-                q=[0.0] * 16,
-                q_dot=[0.0] * 16,
-                frames_true=frames,
-                frames_est=est,
-                motion="running",
-                tip_position_true=P[9].tolist(),
-            )
+            State(t=1.0, q=[0.0] * 16, q_dot=[0.0] * 16, motion="running", tip_position_true=P[9].tolist())
             .to_json()
             .encode(),
         )
+        st.put("frames", Frames(1.0, frames_est=est, frames_true=frames).to_json().encode())
         deadline = time.monotonic() + 5
         while not sc.ghost_visible and time.monotonic() < deadline:
             time.sleep(0.05)

@@ -1,0 +1,32 @@
+"""``GET /api/v1/config``: the wire facts the page draws and limits with, from their one home in the
+controller packages (camera facts in :mod:`controller.kinematics.camera`, caps and workspace in
+:mod:`controller.control.trajectory`, the teleop cap in :mod:`controller.runtime.commands`)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+
+from controller.bus.messages import FRAMES_HZ
+from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_SPEED, Workspace
+from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_BAND_M, FOCUS_DISTANCE_M, THETA_SAFE_DEG
+from controller.runtime.commands import MAX_TELEOP_SPEED
+
+
+def wire_config(rate_hz: float | None = None) -> dict:
+    """The page's constants (see :class:`server.schemas.ConfigOut`); ``rate_hz`` the controller's loop
+    rate when known (measured from its ``state`` period), else None."""
+    K = DEFAULT_INTRINSICS
+    return {
+        "theta_safe_deg": THETA_SAFE_DEG,
+        "image": {"width": K.width, "height": K.height},
+        "focal_length_px": {"fx": float(K.fx), "fy": float(K.fy)},
+        "real_fov": {"width": K.fov_width, "height": K.fov_height},
+        "focus_distance_m": FOCUS_DISTANCE_M,
+        "focus_band_m": FOCUS_BAND_M,
+        "max_speed_m_s": MAX_TIP_SPEED,
+        "max_accel_m_s2": MAX_TIP_ACCEL,
+        "max_teleop_speed_m_s": MAX_TELEOP_SPEED,
+        "workspace": {**asdict(Workspace()), "frame": "world"},
+        "frames_hz": FRAMES_HZ,
+        "rate_hz": rate_hz,
+    }
