@@ -5,7 +5,7 @@ import { makePlots } from "/static/js/plots.js";
 import { startTeleop } from "/static/js/teleop.js";
 
 const $ = (id) => document.getElementById(id);
-let me = null, tel = null, ws = null, trajId = null, lastEventsKey = "";
+let me = null, cfg = null, tel = null, ws = null, trajId = null, lastEventsKey = "";
 const fmt = (x, d = 3) => (x === null || x === undefined ? "–" : Number(x).toFixed(d));
 
 function msg(text, err = false) { const m = $("cmd-msg"); m.textContent = text; m.classList.toggle("err", err); }
@@ -125,13 +125,15 @@ async function boot() {
     };
     return;
   }
+  cfg = await api("GET", "/config");  // the controller's constants (θ_safe, FoV, image, caps): never copied here
   $("app").hidden = false;
   $("v-me").textContent = `${me.name} (${me.role})`;
   document.body.classList.toggle("viewer", me.role === "viewer");
   wire();
-  pushPlot = makePlots($("plot-grid"));
-  startCamera($("camera"), $("overlay"), () => tel);
+  pushPlot = makePlots($("plot-grid"), cfg);
+  startCamera($("camera"), $("overlay"), () => tel, cfg);
   startTeleop({ send: wsSend, estop, slider: $("speed"), speedLabel: $("v-speed"), deadmanEl: $("deadman"),
+    capMmS: 1000 * cfg.max_teleop_speed_m_s,
     enabled: () => me.role !== "viewer" && tel && tel.lease.holder === me.name });
   connect();
   if (me.role !== "viewer" && !me.lease.holder) {

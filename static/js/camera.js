@@ -1,10 +1,11 @@
 // Camera overlays drawn in the browser over the MJPEG <img>, in full-resolution pixel units
-// (1920×1080): real FoV rectangle (centred 1150×750), θ_safe = 0.55° cone image (circle, r = 375 px),
-// tracked tip (+ confidence), tip predicted by the estimated model, recent tip path.
-// Tip pixels arrive centre-adjusted (u right, v down from the image centre).
-const W = 1920, H = 1080, FOV_W = 1150, FOV_H = 750, CONE_R = 375;
-
-export function startCamera(img, canvas, getTelemetry) {
+// (cfg.image, from GET /api/v1/config): the centred real FoV rectangle (cfg.real_fov), the θ_safe
+// cone's image (an ellipse of radii f·tan θ_safe), tracked tip (+ confidence), tip predicted by the
+// estimated model, recent tip path. Tip pixels arrive centre-adjusted (u right, v down from the centre).
+export function startCamera(img, canvas, getTelemetry, cfg) {
+  const W = cfg.image.width, H = cfg.image.height, FOV_W = cfg.real_fov.width, FOV_H = cfg.real_fov.height;
+  const tanSafe = Math.tan((cfg.theta_safe_deg * Math.PI) / 180);
+  const CONE_RX = cfg.focal_length_px.fx * tanSafe, CONE_RY = cfg.focal_length_px.fy * tanSafe;
   img.src = "/api/v1/camera.mjpeg";
   img.onerror = () => setTimeout(() => { img.src = "/api/v1/camera.mjpeg?r=" + Date.now(); }, 1000);
   const ctx = canvas.getContext("2d");
@@ -17,7 +18,7 @@ export function startCamera(img, canvas, getTelemetry) {
     ctx.strokeStyle = "#3fb950";
     ctx.strokeRect(px(-FOV_W / 2), py(-FOV_H / 2), FOV_W * sx, FOV_H * sy);
     ctx.strokeStyle = "#d29922";
-    ctx.beginPath(); ctx.ellipse(px(0), py(0), CONE_R * sx, CONE_R * sy, 0, 0, 2 * Math.PI); ctx.stroke();
+    ctx.beginPath(); ctx.ellipse(px(0), py(0), CONE_RX * sx, CONE_RY * sy, 0, 0, 2 * Math.PI); ctx.stroke();
     ctx.strokeStyle = "rgba(255,255,255,.3)"; ctx.lineWidth = 1;
     ctx.beginPath(); ctx.moveTo(px(-20), py(0)); ctx.lineTo(px(20), py(0));
     ctx.moveTo(px(0), py(-20)); ctx.lineTo(px(0), py(20)); ctx.stroke();

@@ -2,31 +2,33 @@
 import uPlot from "/static/vendor/uplot/uPlot.esm.js";
 
 const WINDOW_S = 30, MAX_PTS = 30 * 30;
-const SPECS = [
+// cfg: GET /api/v1/config (θ_safe, focus distance and band)
+const specs = (cfg) => [
   { title: "angle to optical axis [deg]", series: [["angle", "#58a6ff"], ["θ_safe", "#f85149"]],
-    get: (s) => [s.angle_to_axis_deg, 0.55] },
+    get: (s) => [s.angle_to_axis_deg, cfg.theta_safe_deg] },
   { title: "focus distance [m]", series: [["focus", "#58a6ff"], ["band −", "#d29922"], ["band +", "#d29922"]],
-    get: (s) => [s.focus_distance_m, 0.400, 0.410] },
+    get: (s) => [s.focus_distance_m, cfg.focus_distance_m - cfg.focus_band_m, cfg.focus_distance_m + cfg.focus_band_m] },
   { title: "in-FoV ratio", series: [["this run", "#3fb950"], ["since start", "#8a8f98"]],
     get: (s, tel) => [tel.run.in_fov_ratio, s.fov_ratio_so_far], range: [0, 1.05] },
   { title: "measurement error [deg]", series: [["meas", "#f778ba"]], get: (s) => [s.measurement_error_deg] },
-  { title: "parameter error (sim)", series: [["translation [m]", "#d29922"], ["angle [rad]", "#79c0ff"]],
+  { title: "parameter error (sim)", series: [["lengths [mm]", "#d29922"], ["angles [deg]", "#79c0ff"]],
     get: (s, tel) => paramErr(tel.param_error) },
   { title: "loop timing [ms]", series: [["period", "#58a6ff"], ["p99 late", "#f85149"]],
     get: (s) => [1000 * s.period_s, 1000 * s.lateness_p99_s] },
 ];
 
-function paramErr(e) {
+// Params.error: kind -> norm of the estimation error, the unit in the name (…_mm, …_deg)
+export function paramErr(e) {
   if (!e) return [null, null];
   let tr = 0, an = 0, nt = 0, na = 0;
   for (const [k, v] of Object.entries(e)) {
-    if (/_m$|translation|length/.test(k)) { tr += v * v; nt++; } else { an += v * v; na++; }
+    if (k.endsWith("_mm")) { tr += v * v; nt++; } else if (k.endsWith("_deg")) { an += v * v; na++; }
   }
   return [nt ? Math.sqrt(tr) : null, na ? Math.sqrt(an) : null];
 }
 
-export function makePlots(root) {
-  const plots = SPECS.map((spec) => {
+export function makePlots(root, cfg) {
+  const plots = specs(cfg).map((spec) => {
     const div = document.createElement("div"); root.appendChild(div);
     const data = [[], ...spec.series.map(() => [])];
     const u = new uPlot({

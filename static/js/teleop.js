@@ -1,13 +1,15 @@
 // Teleoperation: hold-to-move keys and the Gamepad API (RB = deadman). While input is held, send
 // {type: "teleop", linear [m/s]} over the telemetry WebSocket at 20 Hz; on release nothing is sent
-// and the controller's 100 ms deadman stops motion. Speed slider in mm/s, hard cap 10 mm/s
-// (= controller.runtime.commands.MAX_TELEOP_SPEED; the controller clamps again).
-const CAP_MM_S = 10, RATE_HZ = 20;
+// and the controller's 100 ms deadman stops motion. Speed slider in mm/s, hard cap capMmS
+// (GET /api/v1/config max_teleop_speed_m_s; the controller clamps again).
+const RATE_HZ = 20;
 const KEYS = { KeyW: [0, 1, 0], ArrowUp: [0, 1, 0], KeyS: [0, -1, 0], ArrowDown: [0, -1, 0],
   KeyA: [-1, 0, 0], ArrowLeft: [-1, 0, 0], KeyD: [1, 0, 0], ArrowRight: [1, 0, 0], KeyR: [0, 0, 1], KeyF: [0, 0, -1] };
 
-export function startTeleop({ send, estop, slider, speedLabel, deadmanEl, enabled }) {
+export function startTeleop({ send, estop, slider, speedLabel, deadmanEl, capMmS, enabled }) {
   const held = new Set();
+  slider.max = String(capMmS);
+  if (Number(slider.value) > capMmS) { slider.value = String(capMmS); speedLabel.textContent = slider.value; }
   const typing = (e) => /INPUT|SELECT|TEXTAREA/.test(e.target.tagName) && e.target.type !== "range";
   window.addEventListener("keydown", (e) => {
     if (e.code === "Space" && !typing(e)) { e.preventDefault(); estop(); return; }
@@ -30,7 +32,7 @@ export function startTeleop({ send, estop, slider, speedLabel, deadmanEl, enable
       const dz = (x) => (Math.abs(x) < 0.12 ? 0 : x);
       v[0] += dz(gp.axes[0]); v[1] += -dz(gp.axes[1]); v[2] += -dz(gp.axes[3] ?? 0); live = true;
     }
-    const n = Math.hypot(...v), speed = Math.min(CAP_MM_S, Number(slider.value)) / 1000;
+    const n = Math.hypot(...v), speed = Math.min(capMmS, Number(slider.value)) / 1000;
     return { live, lin: n > 0 ? v.map((x) => (x / Math.max(1, n)) * speed) : [0, 0, 0] };
   }
   setInterval(() => {

@@ -122,6 +122,10 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             time.sleep(2.0)
             assert _image_std(page.locator("#viser").screenshot()) > 5.0
 
+            # the page took its constants from GET /api/v1/config (teleop cap) and labels units right
+            assert page.locator("#speed").get_attribute("max") == "10"
+            expect(page.locator("#plot-grid")).to_contain_text("lengths [mm]")
+
             # telemetry numbers change
             t1 = float(page.get_by_test_id("t").inner_text())
             time.sleep(0.6)
