@@ -120,3 +120,17 @@ def test_frames_validate_shape():
     with pytest.raises(ValidationError) as e:
         Frames.from_json(d)
     assert e.value.field == "frames_est"
+
+
+def test_docs_wire_names_every_field_with_its_unit():
+    """docs/wire.md is the readable copy of the message definitions: a row per field, with its unit."""
+    from dataclasses import fields
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[2] / "docs" / "wire.md").read_text()
+    for cls in (State, Frames, Tip, Params, Event, Reply):
+        section = text.split(f"#### `{cls.SCHEMA}`", 1)[1].split("####", 1)[0]
+        for f in fields(cls):
+            row = next((ln for ln in section.splitlines() if ln.startswith(f"| `{f.name}` |")), None)
+            assert row is not None, (cls.SCHEMA, f.name)
+            assert f.metadata["unit"].replace("|", "\\|") in row, (cls.SCHEMA, f.name, row)
