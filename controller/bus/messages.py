@@ -57,13 +57,20 @@ def parse_object(payload: bytes | str | dict, schema: str, version: int = SCHEMA
     return d
 
 
+def _given(d: dict, name: str, optional: bool, what: str) -> bool:
+    """True when ``d[name]`` is set; False when it is absent or null and ``optional``; else the error."""
+    if name in d and d[name] is not None:
+        return True
+    if optional:
+        return False
+    raise ValidationError(name, f"required {what} is missing")
+
+
 def number(d: dict, name: str, *, optional: bool = False, lo: float | None = None,
            hi: float | None = None) -> float | None:
     """A finite JSON number (bools rejected), optionally within ``[lo, hi]``."""
-    if name not in d or d[name] is None:
-        if optional:
-            return None
-        raise ValidationError(name, "required number is missing")
+    if not _given(d, name, optional, "number"):
+        return None
     x = d[name]
     if isinstance(x, bool) or not isinstance(x, (int, float)):
         raise ValidationError(name, f"must be a number, got {type(x).__name__}")
@@ -77,10 +84,8 @@ def number(d: dict, name: str, *, optional: bool = False, lo: float | None = Non
 
 
 def integer(d: dict, name: str, *, lo: int | None = None, optional: bool = False) -> int | None:
-    if name not in d or d[name] is None:
-        if optional:
-            return None
-        raise ValidationError(name, "required integer is missing")
+    if not _given(d, name, optional, "integer"):
+        return None
     x = d[name]
     if type(x) is not int:
         raise ValidationError(name, f"must be an integer, got {type(x).__name__}")
@@ -90,10 +95,8 @@ def integer(d: dict, name: str, *, lo: int | None = None, optional: bool = False
 
 
 def boolean(d: dict, name: str, *, optional: bool = False) -> bool | None:
-    if name not in d or d[name] is None:
-        if optional:
-            return None
-        raise ValidationError(name, "required boolean is missing")
+    if not _given(d, name, optional, "boolean"):
+        return None
     if not isinstance(d[name], bool):
         raise ValidationError(name, f"must be true/false, got {type(d[name]).__name__}")
     return d[name]
@@ -101,10 +104,8 @@ def boolean(d: dict, name: str, *, optional: bool = False) -> bool | None:
 
 def string(d: dict, name: str, *, choices: tuple[str, ...] | None = None, optional: bool = False,
            max_len: int = 4096) -> str | None:
-    if name not in d or d[name] is None:
-        if optional:
-            return None
-        raise ValidationError(name, "required string is missing")
+    if not _given(d, name, optional, "string"):
+        return None
     s = d[name]
     if not isinstance(s, str):
         raise ValidationError(name, f"must be a string, got {type(s).__name__}")
@@ -117,10 +118,8 @@ def string(d: dict, name: str, *, choices: tuple[str, ...] | None = None, option
 
 def vector(d: dict, name: str, n: int | None, *, optional: bool = False) -> list[float] | None:
     """A list of ``n`` finite numbers (any length when ``n`` is None)."""
-    if name not in d or d[name] is None:
-        if optional:
-            return None
-        raise ValidationError(name, "required array is missing")
+    if not _given(d, name, optional, "array"):
+        return None
     xs = d[name]
     if not isinstance(xs, list):
         raise ValidationError(name, f"must be an array, got {type(xs).__name__}")
@@ -134,10 +133,8 @@ def vector(d: dict, name: str, n: int | None, *, optional: bool = False) -> list
 
 def matrix(d: dict, name: str, rows: int, cols: int, *, optional: bool = False) -> list[list[float]] | None:
     """A ``rows`` × ``cols`` array of finite numbers (list of lists)."""
-    if name not in d or d[name] is None:
-        if optional:
-            return None
-        raise ValidationError(name, "required array is missing")
+    if not _given(d, name, optional, "array"):
+        return None
     xs = d[name]
     if not isinstance(xs, list) or len(xs) != rows:
         raise ValidationError(name, f"must be an array of {rows} rows, got "
@@ -151,10 +148,8 @@ FRAMES_HZ = 30.0  # most frame-pose messages per second of controller time (the 
 
 def number_map(d: dict, name: str, *, optional: bool = False) -> dict[str, float] | None:
     """An object of name -> finite number."""
-    if name not in d or d[name] is None:
-        if optional:
-            return None
-        raise ValidationError(name, "required object is missing")
+    if not _given(d, name, optional, "object"):
+        return None
     m = d[name]
     if not isinstance(m, dict):
         raise ValidationError(name, "must be an object of kind -> number")
