@@ -1,6 +1,7 @@
 """Uploaded trajectories: parse (JSON or CSV ``t,x,y,z[,qw,qx,qy,qz]``), validate with the
 controller's own rules (:func:`controller.runtime.commands.validate_trajectory`: finite, ≤ 100 000 points,
-strictly increasing ``t``, workspace cylinder, tip speed ≤ 0.02 m/s, acceleration ≤ 0.05 m/s²),
+strictly increasing ``t``, workspace cylinder, tip speed and acceleration caps of
+:mod:`controller.control.trajectory`),
 keep them under an id, and build a preview. Nothing here talks to the controller.
 """
 

@@ -126,6 +126,10 @@ async function boot() {
     return;
   }
   cfg = await api("GET", "/config");  // the controller's constants (θ_safe, FoV, image, caps): never copied here
+  const fill = (cls, text) => document.querySelectorAll("." + cls).forEach((e) => { e.textContent = text; });
+  fill("c-theta", cfg.theta_safe_deg);
+  fill("c-fov", `${cfg.real_fov.width}×${cfg.real_fov.height}`);
+  fill("c-focus", `${cfg.focus_distance_m} ± ${cfg.focus_band_m}`);
   $("app").hidden = false;
   $("v-me").textContent = `${me.name} (${me.role})`;
   document.body.classList.toggle("viewer", me.role === "viewer");

@@ -125,6 +125,7 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             # the page took its constants from GET /api/v1/config (teleop cap) and labels units right
             assert page.locator("#speed").get_attribute("max") == "10"
             expect(page.locator("#plot-grid")).to_contain_text("lengths [mm]")
+            expect(page.locator("#numbers")).to_contain_text("θ_safe 0.55°")
 
             # telemetry numbers change
             t1 = float(page.get_by_test_id("t").inner_text())
