@@ -1,8 +1,8 @@
 """Per-tick telemetry of the loop: the ``state`` message, bus publishing and the run recording.
 
 Rates at the default 250 Hz: ``state`` every tick, ``frames`` when the core refreshed them (≤ 30 Hz),
-``params`` and ``/loop`` at 10 Hz, poses every ``pose_every`` ticks, ``tip`` and ``camera/jpeg`` when new. Non-finite numbers from the core
-never reach the wire: they become None (``null``).
+``params`` and ``/loop`` at 10 Hz, poses every ``pose_every`` ticks, ``tip`` and ``camera/jpeg`` when
+new. Non-finite numbers from the core never reach the wire: they become None (``null``).
 """
 
 from __future__ import annotations
