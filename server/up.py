@@ -1,7 +1,8 @@
 """``fovcam up``: simulator + controller + console on loopback, the main job.
 
-Starts ``fovcam controller --sim`` (Zenoh peer listening on ``tcp/127.0.0.1:7447``, or
-``$FOVCAM_ZENOH_ENDPOINT``) and ``fovcam server`` (peer connecting to it) as two child processes,
+Starts ``fovcam controller --sim`` (Zenoh peer listening on a Unix socket in a private runtime
+directory, or ``$FOVCAM_ZENOH_ENDPOINT``, with this session's bus passwords, see
+:mod:`controller.bus.auth`) and ``fovcam server`` (peer connecting to it) as two child processes,
 so the 250 Hz loop never shares a GIL with the web server. Prints
 ``Console: http://127.0.0.1:<port>/?token=<TOKEN>`` with a one-time operator token (or
 ``$FOVCAM_OPERATOR_TOKEN``) once the console answers, and stops both on Ctrl-C / SIGTERM.
@@ -84,9 +85,14 @@ def controller_priority(kind: str = "rt") -> None:
 
 
 def main(args) -> int:
-    endpoint = os.environ.get("FOVCAM_ZENOH_ENDPOINT") or "tcp/127.0.0.1:7447"
+    from controller.bus.auth import session_secrets
+
+    # fresh bus passwords per role (0600 file, 0700 dir, removed at exit); a Unix socket in that dir
+    # unless $FOVCAM_ZENOH_ENDPOINT asks for TCP (then authenticated all the same)
+    bus = session_secrets(args.system, os.environ.get("FOVCAM_ZENOH_ENDPOINT"))
+    endpoint = bus.endpoint
     token = os.environ.get("FOVCAM_OPERATOR_TOKEN") or secrets.token_urlsafe(24)
-    env = dict(os.environ, FOVCAM_ZENOH_ENDPOINT=endpoint, FOVCAM_OPERATOR_TOKEN=token)
+    env = dict(os.environ, **bus.env(), FOVCAM_ZENOH_ENDPOINT=endpoint, FOVCAM_OPERATOR_TOKEN=token)
     py = [sys.executable, "-m", "controller.cli"]
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):

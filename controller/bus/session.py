@@ -54,21 +54,65 @@ def config_from_file(path: str | Path) -> zenoh.Config:
 
 
 def open_session(*, listen: bool = True, endpoint: str | None = None, config_file: str | Path | None = None,
-                 mode: str = "peer") -> zenoh.Session:
+                 mode: str = "peer", role: str | None = None, system: str = "sim",
+                 secrets: str | Path | None = None) -> zenoh.Session:
     """Open a session.
 
     Args:
         listen: True (controller) listens on ``endpoint``; False (console, tests) connects to it.
-        endpoint: Zenoh locator, default :func:`default_endpoint`.
+        endpoint: Zenoh locator, default :func:`default_endpoint` (or the secrets' endpoint).
         config_file: a Zenoh config file; when given, ``listen``/``endpoint``/``mode`` are ignored.
         mode: ``peer`` (default) or ``client``.
+        role: ``controller``/``console``/``viewer``/``twin``: join the authenticated bus with this
+            role's credentials (:mod:`controller.bus.auth`); None: a plain session, no credentials.
+        system: picks the default secrets file of ``role``.
+        secrets: a secrets file (default ``$FOVCAM_BUS_SECRETS``, then the system's default file).
     """
+    if role is not None:
+        return zenoh.open(auth_config(role, system=system, listen=listen, endpoint=endpoint,
+                                      config_file=config_file, mode=mode, secrets=secrets))
     if config_file is not None:
         cfg = config_from_file(config_file)
     else:
         ep = endpoint or default_endpoint()
         cfg = make_config(mode, listen=[ep] if listen else [], connect=[] if listen else [ep])
     return zenoh.open(cfg)
+
+
+def auth_config(role: str, *, system: str = "sim", listen: bool | None = None, endpoint: str | None = None,
+                config_file: str | Path | None = None, mode: str = "peer",
+                secrets: str | Path | None = None) -> zenoh.Config:
+    """The Zenoh config of a process of ``role`` with its credentials applied.
+
+    With ``config_file``: that file, plus the credentials if a secrets file is named (``secrets`` or
+    ``$FOVCAM_BUS_SECRETS``); the router deployment's own mTLS/ACL otherwise. Without: the
+    controller listens (creating the system's default secrets if there are none) on ``endpoint``,
+    ``$FOVCAM_ZENOH_ENDPOINT`` or the secrets' endpoint (a Unix socket in their private directory);
+    other roles connect there. A client role without any secrets gets a plain session (which an
+    authenticated controller refuses) and a warning.
+    """
+    from controller.bus import auth
+
+    listen = role == "controller" if listen is None else listen
+    if config_file is not None:
+        cfg = config_from_file(config_file)
+        named = secrets or os.environ.get(auth.SECRETS_ENV)
+        if named:
+            text = Path(config_file).read_text()
+            auth.apply_credentials(cfg, auth.load_secrets(named), role, acl="access_control" not in text, system=system)
+        return cfg
+    sec = auth.find_secrets(role, system, secrets, create=listen)
+    ep = endpoint or os.environ.get(ENDPOINT_ENV) or (sec.endpoint if sec else DEFAULT_ENDPOINT)
+    if sec is None:
+        log.warning("no bus secrets (%s or %s): connecting to %s without credentials",
+                    auth.SECRETS_ENV, auth.default_secrets_path(system), ep)
+        return make_config(mode, listen=[ep] if listen else [], connect=[] if listen else [ep])
+    if listen:
+        auth.remove_stale_socket(ep)
+    d = auth.role_config(sec, role, ep, mode, system)
+    if listen != (role == "controller"):
+        d["listen"]["endpoints"], d["connect"]["endpoints"] = (([ep], []) if listen else ([], [ep]))
+    return zenoh.Config.from_json5(json.dumps(d))
 
 
 class JsonPublisher:

@@ -17,6 +17,7 @@ SUBCOMMANDS: list[str] = [
     "controller.cli.runs",
     "controller.cli.router",
     "controller.cli.health",
+    "controller.cli.bus",
     "server.cli",
     "server.up",
     "controller.cli.tracker",

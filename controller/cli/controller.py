@@ -54,7 +54,8 @@ def main(args) -> int:
     from controller.runtime.loop import ControlLoop
 
     core, driver, tracker, camera = build(args)
-    session = open_session(listen=True, endpoint=args.endpoint, config_file=args.zenoh_config)
+    session = open_session(listen=True, endpoint=args.endpoint, config_file=args.zenoh_config, role="controller",
+                           system=args.system)
     loop = ControlLoop(core, driver, tracker=tracker, camera=camera, rate_hz=args.rate, system=args.system,
                        record=None if args.record == "off" else args.record)
     stop = threading.Event()

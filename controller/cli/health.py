@@ -26,7 +26,8 @@ def main(args) -> int:
 
     key = Keys(args.system).alive
     try:
-        session = open_session(listen=False, endpoint=args.endpoint, config_file=args.zenoh_config, mode="client")
+        session = open_session(listen=False, endpoint=args.endpoint, config_file=args.zenoh_config, mode="client",
+                               role="viewer", system=args.system)
     except Exception as e:  # noqa: BLE001
         print(f"unhealthy: cannot open a Zenoh session: {e}", file=sys.stderr)
         return 2
