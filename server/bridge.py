@@ -9,10 +9,13 @@ Zenoh would print and swallow them). Commands are blocking Zenoh ``get``s: call
 from __future__ import annotations
 
 import logging
+import os
 
 from controller.bus.keys import Keys
 from controller.bus.messages import Reply
-from controller.bus.session import open_session, request
+from controller.bus.session import DEFAULT_ENDPOINT, ENDPOINT_ENV, open_session, request
+from controller.runtime.lease import lease_key
+from server.bus_lease import parse_lease
 
 log = logging.getLogger(__name__)
 
@@ -26,6 +29,8 @@ class Bridge:
         self.session = None
         self._decls: list = []
         self.callback_errors = 0
+        self.server_id = os.environ.get("FOVCAM_SERVER_ID") or "console"  # + the session id once open
+        self.lease_state: dict | None = None  # the controller's last ``lease`` publication
 
     def _guard(self, fn):
         def cb(sample):
@@ -42,7 +47,12 @@ class Bridge:
         import zenoh
 
         s = self.settings
-        self.session = open_session(listen=False, endpoint=s.zenoh_endpoint, config_file=s.zenoh_config)
+        # the settings' built-in default endpoint yields to the bus secrets' one (a Unix socket)
+        ep = None if s.zenoh_endpoint == DEFAULT_ENDPOINT and not os.environ.get(ENDPOINT_ENV) else s.zenoh_endpoint
+        self.session = open_session(listen=False, endpoint=ep, config_file=s.zenoh_config, role="console",
+                                    system=s.system)
+        if "FOVCAM_SERVER_ID" not in os.environ:
+            self.server_id = f"console-{str(self.session.info.zid())[:8]}"
         k, st = self.keys, self.store
         subs = [
             (k.state, lambda smp: st.put("state", smp.payload.to_bytes())),
@@ -50,12 +60,15 @@ class Bridge:
             (k.params, lambda smp: st.put("params", smp.payload.to_bytes())),
             (k.events, lambda smp: st.put_event(smp.payload.to_bytes())),
             (k.camera_jpeg, self._on_camera),
+            (lease_key(k.base), lambda smp: setattr(self, "lease_state", parse_lease(smp.payload.to_bytes()))),
         ]
         for key, fn in subs:
             self._decls.append(self.session.declare_subscriber(key, self._guard(fn)))
 
         def on_alive(smp):
             st.set_online(smp.kind == zenoh.SampleKind.PUT)
+            if smp.kind != zenoh.SampleKind.PUT:
+                self.lease_state = None  # a new controller starts with no lease
 
         self._decls.append(
             self.session.liveliness().declare_subscriber(k.alive, self._guard(on_alive), history=True)
@@ -66,10 +79,13 @@ class Bridge:
         self.store.rates["camera"].tick(__import__("time").monotonic())
         self.frames.publish(smp.payload.to_bytes(), att)
 
-    def command(self, name: str, payload: dict) -> Reply:
-        """Blocking query to ``cmd/<name>``; :class:`Reply` (``accepted: false`` on timeout)."""
+    def command(self, name: str, payload: dict, sender: dict | None = None) -> Reply:
+        """Blocking query to ``cmd/<name>``; :class:`Reply` (``accepted: false`` on timeout).
+        ``sender`` (who sends it, with the lease token) goes into the payload."""
         if self.session is None:
             return Reply(False, "console has no Zenoh session")
+        if sender is not None:
+            payload = {**payload, "sender": sender}
         return request(self.session, self.keys.cmd(name), payload, timeout_s=self.settings.command_timeout_s)
 
     def close(self) -> None:

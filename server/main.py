@@ -13,8 +13,9 @@ from fastapi.responses import FileResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
 from server import telemetry
-from server.auth import COOKIE, Lease, TokenAuth, load_tokens
+from server.auth import COOKIE, TokenAuth, load_tokens
 from server.bridge import Bridge
+from server.bus_lease import ControllerLeaseView
 from server.metrics import RequestMetrics, RouteTemplates, ServerMetrics
 from server.routes import api_router
 from server.routes.metrics import router as metrics_router
@@ -70,7 +71,7 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
     st = app.state
     st.settings = settings
     st.auth = TokenAuth(settings.tokens if settings.tokens is not None else load_tokens())
-    st.lease = Lease(settings.lease_ttl_s)
+    st.lease = ControllerLeaseView(lambda: st.bridge, settings.lease_ttl_s)  # the controller holds the lease
     st.store, st.frames = StateStore(), FrameHub()
     st.bridge, st.scene = bridge, None
     st.hub, st.run_ratio = telemetry.TelemetryHub(), telemetry.RunRatio()

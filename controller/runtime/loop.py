@@ -27,6 +27,7 @@ from controller.bus.messages import Event, Reply, State, ValidationError
 from controller.runtime.commands import Command, parse_command
 from controller.control.trajectory import Workspace
 from controller.runtime.core_protocol import ControlCore, CoreOutput
+from controller.runtime.lease import LeaseGate
 from controller.hardware.interface import DriverError, RobotDriver
 from controller.runtime.motion import Motion
 from controller.runtime.recording import Recorder
@@ -85,7 +86,9 @@ class ControlLoop:
                       "events": JsonPublisher(session, k.events, priority=zenoh.Priority.DATA_HIGH),
                       "camera": JsonPublisher(session, k.camera_jpeg, encoding=zenoh.Encoding.IMAGE_JPEG,
                                               express=False)}
-        self._queryable = declare_json_queryable(session, k.cmd_all, lambda key, p: self.handle_command(key, p))
+        self.lease_gate = LeaseGate(k, self.handle_command)  # cmd/lease; every command but estop needs the lease
+        self.lease_gate.start(session)
+        self._queryable = declare_json_queryable(session, k.cmd_all, self.lease_gate)
         self._token = session.liveliness().declare_token(k.alive)
 
     def detach_bus(self) -> None:
@@ -96,6 +99,8 @@ class ControlLoop:
             except Exception:
                 log.exception("undeclare failed")
         self._pubs, self._token, self._queryable = {}, None, None
+        if getattr(self, "lease_gate", None) is not None:
+            self.lease_gate.stop()
 
     def handle_command(self, key_or_name: str, payload: bytes | str | dict) -> Reply:
         """Validate a command (any thread) and queue it; the reply says accepted / why not.

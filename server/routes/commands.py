@@ -32,9 +32,11 @@ Holder = Annotated[Principal, Depends(lease_holder)]
 Viewer = Annotated[Principal, Depends(principal)]
 
 
-async def send(request: Request, name: str, **fields) -> CommandResult:
-    """Query the controller; raise 409/503 on rejection / no reply."""
-    reply = await asyncio.to_thread(request.app.state.bridge.command, name, payload(name, **fields))
+async def send(request: Request, name: str, who: Principal | None = None, **fields) -> CommandResult:
+    """Query the controller on behalf of ``who`` (the ``sender``, with this console's lease token);
+    raise 409/503 on rejection / no reply."""
+    sender = request.app.state.lease.sender(who) if hasattr(request.app.state.lease, "sender") else None
+    reply = await asyncio.to_thread(request.app.state.bridge.command, name, payload(name, **fields), sender)
     outcome = command_outcome(reply)
     request.app.state.metrics.command(name, outcome)
     if outcome != "accepted":
@@ -166,15 +168,15 @@ def get_trajectory(tid: str, request: Request, _: Viewer) -> TrajectoryOut:
     responses={**COMMAND_ERRORS, **errors(404)},
     summary="Load the trajectory into the controller and start it (needs the lease)",
 )
-async def start_trajectory(tid: str, request: Request, _: Holder) -> CommandResult:
+async def start_trajectory(tid: str, request: Request, who: Holder) -> CommandResult:
     e = request.app.state.trajectories.get(tid)
     if e is None:
         raise HTTPException(404, f"trajectory {tid!r} not found")
     traj = e["trajectory"]
     load = traj.to_payload()
     load.pop("schema"), load.pop("version")
-    loaded = await send(request, "load_trajectory", **load)
-    res = await send(request, "start")
+    loaded = await send(request, "load_trajectory", who, **load)
+    res = await send(request, "start", who)
     res.data = {**loaded.data, **res.data, "trajectory_id": tid}
     scene = request.app.state.scene
     if scene is not None:
@@ -188,8 +190,8 @@ async def start_trajectory(tid: str, request: Request, _: Holder) -> CommandResu
     responses=COMMAND_ERRORS,
     summary="Pause the running trajectory",
 )
-async def pause(request: Request, _: Holder) -> CommandResult:
-    return await send(request, "pause")
+async def pause(request: Request, who: Holder) -> CommandResult:
+    return await send(request, "pause", who)
 
 
 @router.post(
@@ -198,8 +200,8 @@ async def pause(request: Request, _: Holder) -> CommandResult:
     responses=COMMAND_ERRORS,
     summary="Resume a paused trajectory",
 )
-async def resume(request: Request, _: Holder) -> CommandResult:
-    return await send(request, "resume")
+async def resume(request: Request, who: Holder) -> CommandResult:
+    return await send(request, "resume", who)
 
 
 @router.post(
@@ -208,8 +210,8 @@ async def resume(request: Request, _: Holder) -> CommandResult:
     responses=COMMAND_ERRORS,
     summary="Stop: hold the tip, rewind, close the run",
 )
-async def stop(request: Request, _: Holder) -> CommandResult:
-    return await send(request, "stop")
+async def stop(request: Request, who: Holder) -> CommandResult:
+    return await send(request, "stop", who)
 
 
 @router.post(
@@ -218,8 +220,8 @@ async def stop(request: Request, _: Holder) -> CommandResult:
     responses=BODY_COMMAND_ERRORS,
     summary="Switch kinematic / adaptive control",
 )
-async def set_mode(body: ModeBody, request: Request, _: Holder) -> CommandResult:
-    return await send(request, "mode", mode=body.mode)
+async def set_mode(body: ModeBody, request: Request, who: Holder) -> CommandResult:
+    return await send(request, "mode", who, mode=body.mode)
 
 
 @router.post(
@@ -228,8 +230,8 @@ async def set_mode(body: ModeBody, request: Request, _: Holder) -> CommandResult
     responses=COMMAND_ERRORS,
     summary="Reset a_hat to the nominal model",
 )
-async def reset_estimate(request: Request, _: Holder) -> CommandResult:
-    return await send(request, "reset_estimate")
+async def reset_estimate(request: Request, who: Holder) -> CommandResult:
+    return await send(request, "reset_estimate", who)
 
 
 @router.post(
@@ -238,8 +240,8 @@ async def reset_estimate(request: Request, _: Holder) -> CommandResult:
     responses=BODY_COMMAND_ERRORS,
     summary="One teleop velocity sample (the controller stops after 100 ms without one)",
 )
-async def teleop(body: TeleopBody, request: Request, _: Holder) -> CommandResult:
-    return await send(request, "teleop", linear=body.linear, angular=body.angular or [0.0, 0.0, 0.0])
+async def teleop(body: TeleopBody, request: Request, who: Holder) -> CommandResult:
+    return await send(request, "teleop", who, linear=body.linear, angular=body.angular or [0.0, 0.0, 0.0])
 
 
 @router.post(
@@ -248,8 +250,8 @@ async def teleop(body: TeleopBody, request: Request, _: Holder) -> CommandResult
     responses=COMMAND_ERRORS,
     summary="Emergency stop (any operator, lease or not)",
 )
-async def estop(request: Request, _: Operator) -> CommandResult:
-    return await send(request, "estop")
+async def estop(request: Request, who: Operator) -> CommandResult:
+    return await send(request, "estop", who)
 
 
 @router.post(
@@ -258,8 +260,8 @@ async def estop(request: Request, _: Operator) -> CommandResult:
     responses=COMMAND_ERRORS,
     summary="Release the latched e-stop (needs the lease)",
 )
-async def estop_reset(request: Request, _: Holder) -> CommandResult:
-    return await send(request, "estop_reset")
+async def estop_reset(request: Request, who: Holder) -> CommandResult:
+    return await send(request, "estop_reset", who)
 
 
 @router.post(
@@ -270,6 +272,8 @@ async def estop_reset(request: Request, _: Holder) -> CommandResult:
 )
 def take_lease(request: Request, who: Operator, force: bool = False) -> LeaseInfo:
     ok, holder = request.app.state.lease.acquire(who, force=force)
+    if not ok and holder and (holder.startswith("no reply") or "no Zenoh session" in holder):
+        raise HTTPException(503, f"lease: the controller did not answer ({holder})")
     if not ok:
         raise HTTPException(
             409, f"lease: held by {holder!r}" + ("" if who.at_least("admin") else " (an admin may force it)")

@@ -109,7 +109,8 @@ async def telemetry_ws(ws: WebSocket):
             await ws.send_text(await q.get())
 
     async def command(name: str, **fields):
-        reply = await asyncio.to_thread(app.state.bridge.command, name, payload(name, **fields))
+        sender = app.state.lease.sender(who) if hasattr(app.state.lease, "sender") else None
+        reply = await asyncio.to_thread(app.state.bridge.command, name, payload(name, **fields), sender)
         app.state.metrics.command(name, command_outcome(reply))
         if not reply.accepted:
             await ws.send_text(json.dumps({"type": "error", "command": name, "reason": reply.reason}))
