@@ -18,11 +18,11 @@ from controller.bus.session import open_session, request
 from controller.control.trajectory import circle
 from controller.runtime.commands import payload
 from controller.runtime.recording import read_run
-from tests.controller.zenoh_util import endpoint  # noqa: F401 (fixture)
+from tests.controller.zenoh_util import bus, endpoint, take_lease  # noqa: F401 (fixtures)
 
 
 @pytest.fixture
-def controller_proc(endpoint, tmp_path):
+def controller_proc(endpoint, bus, tmp_path):
     env = dict(os.environ, FOVCAM_RUNS_DIR=str(tmp_path / "runs"))
     p = subprocess.Popen([sys.executable, "-m", "controller.cli", "controller", "--sim", "--duration", "40",
                           "--endpoint", endpoint], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -34,7 +34,7 @@ def controller_proc(endpoint, tmp_path):
 
 def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
     keys = Keys("sim")
-    s = open_session(listen=False, endpoint=endpoint)
+    s = open_session(listen=False, endpoint=endpoint, role="console")
     alive: list[tuple[float, str]] = []
     alive_put = threading.Event()
 
@@ -82,24 +82,27 @@ def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
         meta = parse_camera_attachment(att)
         assert jpeg[:2] == b"\xff\xd8" and {"seq", "t_sim", "t_wall", "width", "height"} <= set(meta)
 
-        # command round trips, good and bad
-        r = request(s, keys.cmd("load_trajectory"), circle().to_payload(), timeout_s=5)
+        # command round trips, good and bad, from the lease holder
+        me = take_lease(s)
+        r = request(s, keys.cmd("load_trajectory"), {**circle().to_payload(), "sender": me}, timeout_s=5)
         assert r.accepted and r.data["points"] == len(circle())
-        assert request(s, keys.cmd("start"), payload("start")).accepted
+        assert request(s, keys.cmd("start"), payload("start", sender=me)).accepted
         time.sleep(0.5)
         with lock:
             q_before = State.from_json(states[-1][1]).q
             mode_before = State.from_json(states[-1][1]).mode
         bad = {"start": (b"{oops", "payload"),
-               "mode": (json.dumps({"schema": "fovcam.cmd.mode", "version": 9, "mode": "adaptive"}), "version"),
-               "teleop": ('{"schema":"fovcam.cmd.teleop","version":1,"linear":[NaN,0,0]}', "linear[0]"),
-               "load_trajectory": (json.dumps(payload("load_trajectory", t=[0, 1],
+               "mode": (json.dumps({"schema": "fovcam.cmd.mode", "version": 9, "mode": "adaptive", "sender": me}),
+                        "version"),
+               "teleop": ('{"schema":"fovcam.cmd.teleop","version":1,"linear":[NaN,0,0],"sender":%s}'
+                          % json.dumps(me), "linear[0]"),
+               "load_trajectory": (json.dumps(payload("load_trajectory", t=[0, 1], sender=me,
                                                       position=[[0, 0, 0.15], [0, 0, 0.5]])), "position[1]"),
                "bogus": (json.dumps(payload("bogus")), "command")}
         for name, (pl, field) in bad.items():
             r = request(s, keys.cmd(name), pl, timeout_s=5)
             assert not r.accepted and r.reason.startswith(field), (name, r)
-        r = request(s, keys.cmd("mode"), payload("mode", mode="hyper"))
+        r = request(s, keys.cmd("mode"), payload("mode", mode="hyper", sender=me))
         assert not r.accepted and "mode" in r.reason
         with lock:
             st = State.from_json(states[-1][1])

@@ -3,7 +3,11 @@ with multicast and gossip scouting off."""
 
 from __future__ import annotations
 
+import contextlib
+import os
+import shutil
 import socket
+import tempfile
 
 import pytest
 
@@ -29,3 +33,46 @@ def zenoh_pair(endpoint):
     yield a, b
     b.close()
     a.close()
+
+
+@contextlib.contextmanager
+def authenticated_bus(system: str = "sim", endpoint: str | None = None):
+    """Fresh bus secrets (:mod:`controller.bus.auth`) in a private temporary directory, named by
+    ``$FOVCAM_BUS_SECRETS`` in this process (so child processes and the console's bridge use them)
+    until the block ends; yields the :class:`~controller.bus.auth.BusSecrets`."""
+    from controller.bus.auth import SECRETS_ENV, create_secrets
+
+    d = tempfile.mkdtemp(prefix="fovcam-bus-")
+    old = os.environ.get(SECRETS_ENV)
+    try:
+        sec = create_secrets(system, os.path.join(d, "bus"), endpoint)
+        os.environ[SECRETS_ENV] = str(sec.path)
+        yield sec
+    finally:
+        if old is None:
+            os.environ.pop(SECRETS_ENV, None)
+        else:
+            os.environ[SECRETS_ENV] = old
+        shutil.rmtree(d, ignore_errors=True)
+
+
+@pytest.fixture
+def bus(endpoint):
+    """An authenticated bus on ``endpoint`` (TCP, loopback): the secrets, in the environment."""
+    with authenticated_bus(endpoint=endpoint) as sec:
+        yield sec
+
+
+def take_lease(session, system: str = "sim", operator: str = "tests", timeout_s: float = 5.0) -> dict:
+    """Acquire the controller's lease over ``session``; returns the ``sender`` to put in commands."""
+    import secrets
+
+    from controller.bus.keys import Keys
+    from controller.bus.session import request
+    from controller.runtime.commands import payload
+
+    sender = {"server": "tests", "operator": operator, "lease": secrets.token_urlsafe(18)}
+    r = request(session, Keys(system).cmd("lease"), payload("lease", action="acquire", sender=sender),
+                timeout_s=timeout_s)
+    assert r.accepted, r
+    return sender

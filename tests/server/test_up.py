@@ -10,6 +10,7 @@ import time
 
 import httpx
 
+from tests.controller.zenoh_util import authenticated_bus
 from tests.server.harness import REPO, free_port
 
 
@@ -57,10 +58,15 @@ def test_fovcam_up_prints_url_and_shuts_down_cleanly(tmp_path):
 
 
 def test_controller_loss_shows_offline_and_commands_503(tmp_path):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    with authenticated_bus(endpoint=endpoint):
+        _controller_loss(endpoint, tmp_path)
+
+
+def _controller_loss(endpoint, tmp_path):
     from server.settings import Settings
     from tests.server.harness import OP1, TOKENS, ConsoleServer, auth, start_controller, wait_for
 
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
     ctrl = start_controller(endpoint, tmp_path)
     try:
         s = Settings(
@@ -79,8 +85,9 @@ def test_controller_loss_shows_offline_and_commands_503(tmp_path):
             assert h["last_state_age_s"] > 0.5
             state = httpx.get(console.url + "/api/v1/state", headers=auth(OP1)).json()
             assert state["online"] is False and state["stale"] is True
-            assert httpx.post(console.url + "/api/v1/lease", headers=auth(OP1)).status_code == 200
-            r = httpx.post(console.url + "/api/v1/motion/stop", headers=auth(OP1))
+            r = httpx.post(console.url + "/api/v1/lease", headers=auth(OP1))  # the controller holds leases
+            assert r.status_code == 503 and "no reply" in r.json()["detail"]
+            r = httpx.post(console.url + "/api/v1/estop", headers=auth(OP1))
             assert r.status_code == 503 and "no reply" in r.json()["detail"]
     finally:
         if ctrl.poll() is None:
