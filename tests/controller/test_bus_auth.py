@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import os
 import stat
-import threading
 import time
 
 import pytest
@@ -18,7 +17,7 @@ from controller.bus.messages import ValidationError
 from controller.bus.session import open_session, request
 from controller.runtime.commands import payload
 from controller.runtime.lease import ControllerLease
-from tests.controller.zenoh_util import bus, endpoint, take_lease  # noqa: F401 (fixtures)
+from tests.controller.zenoh_util import bus, endpoint, raw_session, stub_controller, take_lease  # noqa: F401 (fixtures)
 
 KEYS = Keys("sim")
 
@@ -119,45 +118,15 @@ def test_lease_rules():
 # ---------------------------------------------------------------- the loop on an authenticated bus
 @pytest.fixture
 def controller(bus, endpoint, tmp_path):
-    """An in-process ControlLoop (stub core) stepping at ~100 Hz on an authenticated session."""
-    from controller.runtime.loop import ControlLoop
-    from tests.doubles import IntegratorDriver, StubCore
-
-    session = open_session(listen=True, endpoint=endpoint, role="controller")
-    loop = ControlLoop(StubCore(), IntegratorDriver(16, dt=0.004), rate_hz=250, runs_dir=tmp_path, record=None)
-    loop.attach_bus(session)
-    stop = threading.Event()
-
-    def run():
-        while not stop.is_set():
-            loop.step()
-            time.sleep(0.01)
-
-    t = threading.Thread(target=run, daemon=True)
-    t.start()
-    yield loop
-    stop.set()
-    t.join(5)
-    loop.close()
-    session.close()
-
-
-def session_as(role, endpoint, password=None, secrets=None):
-    """A session connecting with ``role``'s credentials (or a wrong ``password``); None: no credentials."""
-    import zenoh
-
-    cfg = {"mode": "peer", "connect": {"endpoints": [endpoint]},
-           "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}}}
-    if role is not None:
-        cfg["transport"] = {"auth": {"usrpwd": {"user": role, "password": password or secrets.passwords[role]}}}
-    return zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
+    with stub_controller(endpoint, tmp_path) as loop:
+        yield loop
 
 
 @pytest.mark.parametrize("who", ["none", "wrong-password", "controller-name"])
 def test_no_credentials_no_bus(controller, bus, endpoint, who):
     role, pw = {"none": (None, None), "wrong-password": ("console", "x" * 32),
                 "controller-name": ("controller", bus.passwords["controller"])}[who]
-    s = session_as(role, endpoint, pw, bus)
+    s = raw_session(endpoint, role, pw)
     try:
         got = []
         s.declare_subscriber(KEYS.state, lambda smp: got.append(1))

@@ -76,3 +76,53 @@ def take_lease(session, system: str = "sim", operator: str = "tests", timeout_s:
                 timeout_s=timeout_s)
     assert r.accepted, r
     return sender
+
+
+@contextlib.contextmanager
+def stub_controller(endpoint: str, runs_dir, role: str | None = "controller", period_s: float = 0.01):
+    """An in-process ControlLoop (stub core, 16 joints) stepping every ``period_s`` on a session
+    listening on ``endpoint`` (authenticated with ``role``'s credentials; None: plain)."""
+    import threading
+    import time
+
+    from controller.bus.session import open_session
+    from controller.runtime.loop import ControlLoop
+    from tests.doubles import IntegratorDriver, StubCore
+
+    session = open_session(listen=True, endpoint=endpoint, role=role)
+    loop = ControlLoop(StubCore(), IntegratorDriver(16, dt=0.004), rate_hz=250, runs_dir=runs_dir, record=None)
+    loop.attach_bus(session)
+    stop = threading.Event()
+
+    def run():
+        while not stop.is_set():
+            loop.step()
+            time.sleep(period_s)
+
+    t = threading.Thread(target=run, name="stub-controller", daemon=True)
+    t.start()
+    try:
+        yield loop
+    finally:
+        stop.set()
+        t.join(5)
+        loop.close()
+        session.close()
+
+
+def raw_session(endpoint: str, user: str | None = None, password: str | None = None, *, listen: bool = False,
+                dictionary_file: str | None = None):
+    """A hostile or hand-made Zenoh peer: connects to (or ``listen``s on) ``endpoint`` with the given
+    user/password (None: no credentials) and optional dictionary; scouting off."""
+    import json
+
+    import zenoh
+
+    cfg = {"mode": "peer", ("listen" if listen else "connect"): {"endpoints": [endpoint]},
+           "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}}}
+    up = {"user": user, "password": password} if user is not None else {}
+    if dictionary_file:
+        up["dictionary_file"] = str(dictionary_file)
+    if up:
+        cfg["transport"] = {"auth": {"usrpwd": up}}
+    return zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
