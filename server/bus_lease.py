@@ -10,7 +10,6 @@ it. A holder on another console reads ``"<operator>@<server>"``, which never equ
 
 from __future__ import annotations
 
-import json
 import logging
 import secrets
 import threading
@@ -165,11 +164,3 @@ class ControllerLeaseView:
             except Exception:  # noqa: BLE001
                 log.debug("lease release at close failed", exc_info=True)
 
-
-def parse_lease(raw: bytes) -> dict | None:
-    """A ``fovcam/<system>/lease`` sample, or None if malformed."""
-    try:
-        d = json.loads(raw)
-    except ValueError:
-        return None
-    return d if isinstance(d, dict) and d.get("schema") == "fovcam.lease" else None

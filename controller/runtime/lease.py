@@ -1,19 +1,12 @@
 """The operator lease, held and arbitrated by the controller: one per robot, across all consoles.
 
-A console acquires it with a query on ``cmd/lease``::
-
-    {"schema": "fovcam.cmd.lease", "version": 1, "action": "acquire" | "renew" | "release",
-     "force": false, "sender": {"server": "...", "operator": "alice", "lease": "<token>"}}
-
-``sender.lease`` is a random token chosen by the acquiring console; the holder renews it (every
-``ttl_s`` / 3; it lapses ``ttl_s`` after the last renewal or accepted command) and puts it in the
-``sender`` of every command it sends. :class:`LeaseGate` wraps the controller's ``cmd/**`` handler:
-every command but ``estop`` needs the holder's token, otherwise it is refused naming the holder;
-``estop`` is always passed through (any authenticated console may stop the robot). The holder is
-published as JSON on ``fovcam/<system>/lease`` on every change and once a second::
-
-    {"schema": "fovcam.lease", "version": 1, "holder": {"server", "operator"} | null,
-     "expires_in_s": float | null, "ttl_s": float}
+Wire format: :mod:`controller.bus.lease`. A console acquires the lease on ``cmd/lease`` with a
+random token of its own in ``sender.lease``; the holder renews it (every ``ttl_s`` / 3; it lapses
+``ttl_s`` after the last renewal or accepted command) and puts the token in the ``sender`` of every
+command. :class:`LeaseGate` wraps the controller's ``cmd/**`` handler: every command but ``estop``
+needs the holder's token, otherwise it is refused naming the holder; ``estop`` is always passed
+through (any authenticated console may stop the robot). The holder is published on
+``fovcam/<system>/lease`` on every change and once a second.
 """
 
 from __future__ import annotations
@@ -25,6 +18,7 @@ import threading
 import time
 from collections.abc import Callable
 
+from controller.bus.lease import LEASE_SCHEMA, lease_key
 from controller.bus.messages import Reply, ValidationError, parse_object, string
 from controller.runtime.commands import COMMAND_NAMES, MAX_COMMAND_BYTES
 
@@ -35,11 +29,6 @@ FREE_COMMANDS = frozenset({"estop"})  # never refused for want of the lease
 ACTIONS = ("acquire", "renew", "release")
 DEFAULT_TTL_S = 10.0
 MAX_SENDER_CHARS = 200
-
-
-def lease_key(base: str) -> str:
-    """``fovcam/<system>/lease`` from the system's key base."""
-    return f"{base}/lease"
 
 
 def parse_sender(d: dict) -> dict | None:
@@ -129,7 +118,7 @@ class ControllerLease:
 
     def info(self) -> dict:
         h = self._current()
-        return {"schema": "fovcam.lease", "version": 1, "ttl_s": self.ttl_s,
+        return {"schema": LEASE_SCHEMA, "version": 1, "ttl_s": self.ttl_s,
                 "holder": None if h is None else {"server": h.get("server"), "operator": h.get("operator")},
                 "expires_in_s": None if h is None else max(0.0, self.expires - self.clock())}
 

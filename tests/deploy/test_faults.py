@@ -58,7 +58,13 @@ def topo(tmp_path_factory):
 
 
 def cmd(t, name, body=None, timeout=5.0) -> Reply:
-    return request(t["obs"].session, t["obs"].keys.cmd(name), body if body is not None else payload(name), timeout)
+    """A command from the observer, as the holder of the controller's lease (taken or renewed first)."""
+    s = t["obs"].session
+    t.setdefault("me", {"server": "tests", "operator": "faults", "lease": "faults-observer-lease-token"})
+    r = request(s, t["obs"].keys.cmd("lease"), payload("lease", action="acquire", force=True, sender=t["me"]), timeout)
+    assert r.accepted, r
+    return request(s, t["obs"].keys.cmd(name), {**(body if body is not None else payload(name)), "sender": t["me"]},
+                   timeout)
 
 
 def test_malformed_and_oversized_payloads_ignored(topo):
@@ -153,7 +159,10 @@ def test_command_fuzzing(topo):
 TELEOP_CLIENT = textwrap.dedent("""
     import json, sys, time, zenoh
     cfg = json.loads(sys.argv[1]); s = zenoh.open(zenoh.Config.from_json5(json.dumps(cfg)))
-    body = json.dumps({"schema": "fovcam.cmd.teleop", "version": 1, "linear": [0.002, 0.0, 0.0]})
+    me = {"server": "teleop-client", "operator": "faults", "lease": "teleop-client-lease-token"}
+    lease = json.dumps({"schema": "fovcam.cmd.lease", "version": 1, "action": "acquire", "force": True, "sender": me})
+    list(s.get("fovcam/sim/cmd/lease", payload=lease, timeout=5.0))
+    body = json.dumps({"schema": "fovcam.cmd.teleop", "version": 1, "linear": [0.002, 0.0, 0.0], "sender": me})
     print("ready", flush=True)
     while True:
         for r in s.get("fovcam/sim/cmd/teleop", payload=body, timeout=1.0):
@@ -210,8 +219,10 @@ SERVER_CLIENT = textwrap.dedent("""
     from controller.control.trajectory import circle
     from controller.runtime.commands import payload
     s = zenoh.open(zenoh.Config.from_json5(sys.argv[1]))
-    r1 = request(s, "fovcam/sim/cmd/load_trajectory", circle(duration=60.0).to_payload(), 10)
-    r2 = request(s, "fovcam/sim/cmd/start", payload("start"), 5)
+    me = {"server": "killed-server", "operator": "faults", "lease": "killed-server-lease-token"}
+    assert request(s, "fovcam/sim/cmd/lease", payload("lease", action="acquire", force=True, sender=me), 10).accepted
+    r1 = request(s, "fovcam/sim/cmd/load_trajectory", {**circle(duration=60.0).to_payload(), "sender": me}, 10)
+    r2 = request(s, "fovcam/sim/cmd/start", payload("start", sender=me), 5)
     print("started", r1.accepted, r2.accepted, flush=True)
     import time; time.sleep(600)
 """)
