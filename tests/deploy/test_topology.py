@@ -64,14 +64,19 @@ def test_trajectory_started_on_one_server_stopped_from_the_other(topo):
     status, up = topo.post(0, "/api/v1/trajectories", circle_csv(), content_type="text/csv")
     assert status == 201, up
     assert topo.post(0, "/api/v1/lease")[0] == 200
-    assert topo.post(1, "/api/v1/lease")[0] == 200  # each server has its own operator lease
+    status, res = topo.post(1, "/api/v1/lease")  # one lease per robot, held by the controller
+    assert status == 409 and "operator@console-" in res["detail"], res
     try:
         status, res = topo.post(0, f"/api/v1/trajectories/{up['id']}/start")
         assert status == 200 and res["data"]["points"] == 601, res
         wait(lambda: topo.state(1)["state"]["motion"] == "running")
         p0 = topo.state(1)["state"]["progress"]
         wait(lambda: topo.state(1)["state"]["progress"] > p0)  # server B sees the run advance
-        status, res = topo.post(1, "/api/v1/motion/stop")  # and B's command reaches the controller
+        status, res = topo.post(1, "/api/v1/motion/stop")  # B cannot stop A's run while A holds the lease
+        assert status == 409 and "operator@console-" in res["detail"], res
+        assert topo.request(0, "DELETE", "/api/v1/lease")[0] == 200
+        assert topo.post(1, "/api/v1/lease")[0] == 200
+        status, res = topo.post(1, "/api/v1/motion/stop")  # now B's command reaches the controller
         assert status == 200, res
         wait(lambda: topo.state(0)["state"]["motion"] in ("stopped", "idle"))
         runs = wait(lambda: topo.get(0, "/api/v1/runs"), 10.0)  # the controller recorded the run
