@@ -81,7 +81,7 @@ def test_malformed_and_oversized_payloads_ignored(topo):
         for j in junk:
             replies.append((name, request(s, obs.keys.cmd(name), j, timeout_s=10)))
     big = payload("load_trajectory", t=list(np.arange(200_001) * 0.01), position=[[0.04, 0.0, 0.15]] * 200_001)
-    replies.append(("load_trajectory", request(s, obs.keys.cmd("load_trajectory"), big, timeout_s=30)))
+    replies.append(("load_trajectory", cmd(topo, "load_trajectory", big, timeout=30)))  # from the lease holder
     replies.append(("x/y", request(s, f"{obs.keys.base}/cmd/start/extra", payload("start"), timeout_s=10)))
     time.sleep(0.2)
     accepted = [(n, r) for n, r in replies if r.accepted]
