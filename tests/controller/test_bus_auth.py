@@ -18,18 +18,9 @@ from controller.bus.session import open_session, request
 from controller.runtime.commands import payload
 from controller.runtime.lease import ControllerLease
 from tests.controller.zenoh_util import bus, endpoint, raw_session, stub_controller, take_lease  # noqa: F401 (fixtures)
+from tests.server.harness import wait_for
 
 KEYS = Keys("sim")
-
-
-def wait(pred, timeout: float = 5.0, poll: float = 0.02):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = pred()
-        if v:
-            return v
-        time.sleep(poll)
-    return pred()
 
 
 # ---------------------------------------------------------------- secrets files
@@ -146,7 +137,7 @@ def test_roles_on_the_controllers_acl(controller, bus, endpoint):
         seen = {"console": 0, "viewer": 0}
         console.declare_subscriber(KEYS.state, lambda smp: seen.__setitem__("console", seen["console"] + 1))
         viewer.declare_subscriber(KEYS.state, lambda smp: seen.__setitem__("viewer", seen["viewer"] + 1))
-        assert wait(lambda: seen["console"] > 5 and seen["viewer"] > 5)  # both read telemetry
+        wait_for(lambda: seen["console"] > 5 and seen["viewer"] > 5, 5)  # both read telemetry
         r = request(viewer, KEYS.cmd("estop"), payload("estop"), timeout_s=0.5)
         assert not r.accepted and r.reason.startswith("no reply")  # a viewer's query never arrives
         assert not controller.supervisor.estop
