@@ -7,7 +7,7 @@ from __future__ import annotations
 from dataclasses import asdict
 
 from controller.bus.messages import FRAMES_HZ
-from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_SPEED, Workspace
+from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_ANGULAR_SPEED, MAX_TIP_SPEED, Workspace
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_BAND_M, FOCUS_DISTANCE_M, THETA_SAFE_DEG
 from controller.runtime.commands import MAX_TELEOP_SPEED
 
@@ -30,3 +30,20 @@ def wire_config(rate_hz: float | None = None) -> dict:
         "frames_hz": FRAMES_HZ,
         "rate_hz": rate_hz,
     }
+
+
+def workspace_info(tip_position: list[float] | None) -> dict:
+    """``GET /api/v1/workspace``: where trajectories may go and how fast (see :class:`server.schemas.WorkspaceInfo`).
+
+    ``tip_position`` the current estimated tip [m] (world) from the latest state, None if unseen.
+    """
+    ws = Workspace()
+    inside = None
+    if tip_position is not None:
+        import numpy as np
+
+        inside = bool(np.allclose(ws.clamp(tip_position), tip_position))
+    return {**asdict(ws), "frame": "world", "frames": ["world", "tip"],
+            "max_speed_m_s": MAX_TIP_SPEED, "max_accel_m_s2": MAX_TIP_ACCEL,
+            "max_angular_speed_rad_s": MAX_TIP_ANGULAR_SPEED, "max_teleop_speed_m_s": MAX_TELEOP_SPEED,
+            "tip_position": tip_position, "tip_inside": inside}

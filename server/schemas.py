@@ -210,6 +210,20 @@ class WorkspaceOut(BaseModel):
     frame: Literal["world"]
 
 
+class WorkspaceInfo(WorkspaceOut):
+    """Where a trajectory may go and how fast: the cylinder above, the caps every upload and every
+    motion of the controller keep, and the current tip. ``frames``: the frames an upload may use
+    (``tip``: positions relative to the current tip)."""
+
+    frames: list[str]
+    max_speed_m_s: float = Field(description="tip speed cap [m/s]")
+    max_accel_m_s2: float = Field(description="tip acceleration cap [m/s²]")
+    max_angular_speed_rad_s: float = Field(description="drill angular speed cap [rad/s]")
+    max_teleop_speed_m_s: float = Field(description="teleop tip speed cap [m/s]")
+    tip_position: list[float] | None = Field(description="current estimated tip [m] (world), null if unseen")
+    tip_inside: bool | None = Field(description="whether the current tip is inside the workspace")
+
+
 class ConfigOut(BaseModel):
     """The controller's wire facts the page uses (built from the Python constants, never copied).
 

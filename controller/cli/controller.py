@@ -54,7 +54,8 @@ def main(args) -> int:
     from controller.runtime.loop import ControlLoop
 
     core, driver, tracker, camera = build(s)
-    session = open_session(listen=True, endpoint=s.endpoint, config_file=s.zenoh_config)
+    session = open_session(listen=True, endpoint=s.endpoint, config_file=s.zenoh_config, role="controller",
+                           system=s.system)
     loop = ControlLoop(core, driver, tracker=tracker, camera=camera, rate_hz=s.rate_hz, system=s.system,
                        record=None if s.record == "off" else s.record, runs_dir=s.runs_dir,
                        rt_priority=s.rt_priority)

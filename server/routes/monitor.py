@@ -8,9 +8,10 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse
 
 from server.auth import Principal, principal
-from server.config import wire_config
+from server.config import wire_config, workspace_info
 from server.schemas import (
     ConfigOut,
+    WorkspaceInfo,
     EventOut,
     Health,
     LeaseInfo,
@@ -72,6 +73,17 @@ def get_config(request: Request, _: Viewer) -> dict:
     s = request.app.state.store.get("state")
     rate = round(1.0 / s.period_s, 1) if s is not None and s.period_s > 0 else None
     return wire_config(rate)
+
+
+@router.get(
+    "/workspace",
+    response_model=WorkspaceInfo,
+    responses=errors(401),
+    summary="The tip workspace (world frame [m]), the speed and acceleration caps, and the current tip",
+)
+def get_workspace(request: Request, _: Viewer) -> dict:
+    s = request.app.state.store.get("state")
+    return workspace_info(None if s is None else s.tip_position_est)
 
 
 @router.get(

@@ -116,6 +116,21 @@ def test_config_is_the_python_constants(live):
     assert set(schema["required"]) >= {"theta_safe_deg", "image", "real_fov", "workspace", "max_teleop_speed_m_s"}
 
 
+def test_workspace_route_has_the_caps_and_the_current_tip(live):
+    """GET /api/v1/workspace: the cylinder, the caps (max_speed_m_s among them) and where the tip is now."""
+    from controller.control.trajectory import MAX_TIP_ANGULAR_SPEED, MAX_TIP_SPEED, Workspace
+
+    console, _ = live
+    with httpx.Client(base_url=console.url, timeout=10) as c:
+        assert c.get("/api/v1/workspace").status_code == 401
+        w = wait_for(lambda: (r := c.get("/api/v1/workspace", headers=auth(VIEWER)).json())["tip_position"] and r,
+                     timeout_s=20)
+    ws = Workspace()
+    assert (w["radius_m"], w["z_min_m"], w["z_max_m"], w["frame"]) == (ws.radius_m, ws.z_min_m, ws.z_max_m, "world")
+    assert w["max_speed_m_s"] == MAX_TIP_SPEED and w["max_angular_speed_rad_s"] == MAX_TIP_ANGULAR_SPEED
+    assert w["frames"] == ["world", "tip"] and len(w["tip_position"]) == 3 and w["tip_inside"] is True
+
+
 def test_telemetry_state_fields_are_the_bus_state(live):
     """The page's state is the bus State (less joint vectors and camera poses): no hand-kept field list."""
     from dataclasses import fields
