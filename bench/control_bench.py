@@ -9,15 +9,15 @@ import time
 
 import numpy as np
 
-from controller.kinematics.camera import project
-from controller.experiment.run import ExperimentConfig, run_experiment
 from controller.control.kinematic import KinematicController
-from controller.sim.platform import SimPlatform
 from controller.control.measurement import Measurement
-from controller.kinematics.model import evaluate_model
-from controller.kinematics.platform import make_platform, mismatch
 from controller.control.scenario import Scenario, initial_configuration
 from controller.control.trajectory import circle
+from controller.experiment.run import ExperimentConfig, run_experiment
+from controller.kinematics.camera import project
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import make_platform, mismatch
+from controller.sim.platform import SimPlatform
 
 TICK_TARGET_MS = 0.5
 ADAPT_TARGET_MS = 1.0

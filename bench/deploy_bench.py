@@ -15,7 +15,16 @@ import numpy as np
 
 from controller.bus.session import request
 from controller.runtime.commands import payload
-from tests.deploy.procs import Observer, client_config, fovcam, free_port, start_router, stop, tail, write_config
+from tests.deploy.procs import (
+    Observer,
+    client_config,
+    fovcam,
+    free_port,
+    start_router,
+    stop,
+    tail,
+    write_config,
+)
 
 
 def run(seconds: float = 60) -> dict:
@@ -49,7 +58,7 @@ def run(seconds: float = 60) -> dict:
         st1, wall = obs.last(), time.monotonic() - t0
         time.sleep(0.2)
         seqs = [e["seq"] for e in obs.events[ev0:]]
-        gaps = sum(b - a - 1 for a, b in zip(seqs, seqs[1:]) if b != a + 1)
+        gaps = sum(b - a - 1 for a, b in zip(seqs, seqs[1:], strict=False) if b != a + 1)
         a = np.array(lat)
         ticks = st1["tick"] - st0["tick"]
         return {"seconds": round(wall, 2), "state_msgs": int(a.size), "state_hz": round(a.size / wall, 1),

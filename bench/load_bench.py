@@ -89,7 +89,7 @@ def _toggle_modes(topo: Topology, stop: asyncio.Event) -> dict:
 def _event_check(events: list[dict], seq0: int, toggles: dict) -> dict:
     """Sequence gaps among the events after ``seq0`` and the mode events against accepted toggles."""
     seqs = sorted(e["seq"] for e in events if e["seq"] > seq0)
-    gaps = sum(b - a - 1 for a, b in zip(seqs, seqs[1:]))
+    gaps = sum(b - a - 1 for a, b in zip(seqs, seqs[1:], strict=False))
     modes = sum(1 for e in events if e["seq"] > seq0 and e["kind"] == "mode")
     return {"events": len(seqs), "event_seq_gaps": gaps, "mode_events": modes,
             "mode_toggles_sent": toggles["sent"], "mode_toggles_accepted": toggles["accepted"]}
@@ -132,8 +132,8 @@ async def _measure(topo: Topology, seconds: float, ws_viewers: int, mjpeg_viewer
     stop.set()
     errors = [r for r in await asyncio.gather(*tasks, return_exceptions=True) if isinstance(r, BaseException)]
     events = await asyncio.to_thread(topo.get, 0, "/api/v1/events?n=500")
-    mps = [(b - a) / dt for a, b in zip(m0, m1)]
-    fps = [(b - a) / dt for a, b in zip(f0, f1)]
+    mps = [(b - a) / dt for a, b in zip(m0, m1, strict=False)]
+    fps = [(b - a) / dt for a, b in zip(f0, f1, strict=False)]
     res.update(_event_check(events, seq0, toggles), **baseline)
     res.update({
         "ws_viewers_connected": viewers_up["telemetry_clients"],

@@ -172,8 +172,8 @@ def null_loop(seconds: float, rate_hz: float, work_s: float, publish=None) -> di
 def _tracker_thread(driver, w, n_frames: int = 32):
     """Tracker thread in this process on ``n_frames`` frames rendered at the true start pose, stamped with sim time."""
     from controller.hardware.camera import ReplayCamera
-    from controller.sim.camera import SimCamera
     from controller.kinematics.model import evaluate_model
+    from controller.sim.camera import SimCamera
     from controller.tracker import load_tracker
     from controller.tracker.source import start_tracker
 
@@ -250,10 +250,10 @@ def run(seconds: float = 60.0, rate_hz: float = 250.0, record: bool = True, trac
     if vision not in ("process", "thread"):
         raise ValueError(f"vision must be 'process' or 'thread', got {vision!r}")
     from controller.bus.session import open_session
-    from controller.runtime.loop import ControlLoop
-    from controller.sim.synthetic import NullTracker, SyntheticCamera
     from controller.cli.stack import sim_core
+    from controller.runtime.loop import ControlLoop
     from controller.settings import from_env
+    from controller.sim.synthetic import NullTracker, SyntheticCamera
     from controller.sim.world import SimDriver, SimWorld
 
     sys.setswitchinterval(float(os.environ.get("SWI", "0.0005")))  # as in `fovcam controller`

@@ -74,9 +74,9 @@ def _with_control_loop(trk, frame, seconds: float) -> dict:
     """``trk.predict(frame)`` back to back for ``seconds`` [s] while :class:`~controller.runtime.loop.ControlLoop`
     (real ControllerCore, adaptive, oracle measurements at 32 Hz, no bus, no recording) runs at 250 Hz in a
     thread of this process; frames/s of the tracker and the loop's ticks and overruns."""
+    from controller.cli.stack import sim_core
     from controller.runtime.loop import ControlLoop
     from controller.sim.world import OracleTrackerSource, SimDriver, SimWorld
-    from controller.cli.stack import sim_core
 
     w = SimWorld(0, "typical")
     core, driver = sim_core(w, "adaptive"), SimDriver(w, 1 / 250)
@@ -105,8 +105,7 @@ def run(quick: bool = False) -> dict:
     n_lite, n_r18 = (10, 2) if quick else (40, 5)
     out: dict = {"amx_bf16": has_amx(), "input": [576, 576], "batch": 1,
                  "settings": {"channels_last": True, "inference_mode": True, "bn_folded": True,
-                              "bf16_autocast": "rows *_bf16_* (AMX-BF16 present: %s); TipTracker default: %s"
-                                               % (has_amx(), "bf16" if has_amx() else "fp32"),
+                              "bf16_autocast": "rows *_bf16_* (AMX-BF16 present: {}); TipTracker default: {}".format(has_amx(), "bf16" if has_amx() else "fp32"),
                               "busy": "*_busy rows: a second Python thread runs numpy work (control-loop stand-in)"},
                  "nets": {}}
     for threads in (2, 1):

@@ -12,9 +12,9 @@ import logging
 import os
 
 from controller.bus.keys import Keys
+from controller.bus.lease import lease_key, parse_lease
 from controller.bus.messages import Reply
 from controller.bus.session import DEFAULT_ENDPOINT, ENDPOINT_ENV, open_session, request
-from controller.bus.lease import lease_key, parse_lease
 
 log = logging.getLogger(__name__)
 

@@ -17,10 +17,10 @@ from server.auth import COOKIE, TokenAuth, load_tokens
 from server.bridge import Bridge
 from server.bus_lease import ControllerLeaseView
 from server.guard import Guard
-from server.sessions import Sessions
 from server.metrics import RequestMetrics, RouteTemplates, ServerMetrics
 from server.routes import api_router
 from server.routes.metrics import router as metrics_router
+from server.sessions import Sessions
 from server.settings import Settings
 from server.store import FrameHub, StateStore
 from server.trajectories import TrajectoryStore

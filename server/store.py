@@ -14,7 +14,15 @@ import logging
 import threading
 import time
 
-from controller.bus.messages import Event, Frames, Params, State, Tip, ValidationError, parse_camera_attachment
+from controller.bus.messages import (
+    Event,
+    Frames,
+    Params,
+    State,
+    Tip,
+    ValidationError,
+    parse_camera_attachment,
+)
 
 log = logging.getLogger(__name__)
 

@@ -6,10 +6,9 @@ follows the wall clock when ``realtime=True``.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
-
-import math
 
 import numpy as np
 

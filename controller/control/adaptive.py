@@ -28,16 +28,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.kinematics import camera
-from controller.control.measurement_model import (
-    complementary_jacobian, estimated_line, lyapunov_row, measurement_jacobian,
-)
 from controller.control.constraints import default_constraints
 from controller.control.kinematic import KinematicController
 from controller.control.measurement import Measurement
+from controller.control.measurement_model import (
+    complementary_jacobian,
+    estimated_line,
+    lyapunov_row,
+    measurement_jacobian,
+)
+from controller.control.qp import DenseQP
+from controller.kinematics import camera
 from controller.kinematics.model import evaluate_model
 from controller.kinematics.platform import MISMATCH_PROFILES, parameter_bounds, parameter_kinds
-from controller.control.qp import DenseQP
 
 __all__ = ["AdaptationGains", "AdaptiveController", "parameter_error_by_kind"]
 
@@ -180,7 +183,7 @@ class AdaptiveController(KinematicController):
         p = self.prepare(t, m)
         return p is not None and self.complete(t, q, p, target)
 
-    def prepare(self, t: float, m: Measurement) -> "PreparedUpdate | None":
+    def prepare(self, t: float, m: Measurement) -> PreparedUpdate | None:
         """First half of an update: gate ``m`` and build its measurement terms at the frame's q.
 
         Returns None when ``m`` is rejected (counted). :meth:`complete` finishes it, in the same tick
@@ -209,7 +212,7 @@ class AdaptiveController(KinematicController):
         return PreparedUpdate(m.q, self.a_hat, complementary_jacobian(model_f), H, g,
                               model_f, self.last_error_rad)
 
-    def complete(self, t: float, q: np.ndarray, p: "PreparedUpdate", target=None) -> bool:
+    def complete(self, t: float, q: np.ndarray, p: PreparedUpdate, target=None) -> bool:
         """Second half: the Lyapunov row and parameter-space VFIs at the current ``q``, the QP, â ← â + T ȧ.
 
         ``target``: a function ``model -> TaskTarget`` giving the task's current targets (default:

@@ -130,7 +130,9 @@ class RowMetrics:
         self.overruns = max(self.overruns, int(row.get("overruns") or 0))
 
     def result(self) -> dict:
-        ratio = lambda a, b: (a / b) if b else None
+        def ratio(a, b):
+            return (a / b) if b else None
+
         return {"ticks": self.ticks,
                 "duration_s": (self.t_last - self.t_first) if self.ticks else 0.0,
                 "duration_ratio": ratio(self.in_fov, self.in_fov_known),

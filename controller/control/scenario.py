@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.control.task import TaskTarget
+from controller.control.trajectory import Trajectory
 from controller.kinematics.camera import FOCUS_DISTANCE_M
 from controller.kinematics.ik import solve_position_axis
 from controller.kinematics.model import OPTICAL_AXIS, evaluate_model
 from controller.kinematics.platform import Platform
-from controller.control.task import TaskTarget
-from controller.control.trajectory import Trajectory
 
 __all__ = ["Scenario", "initial_configuration", "DRILL_AXIS", "VIEW_ELEVATION_DEG"]
 

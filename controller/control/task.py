@@ -18,12 +18,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from controller.control.constraints import JointVelocityLimits, stack_rows
+from controller.control.qp import DenseQP
 from controller.kinematics import dq
 from controller.kinematics._task_kernels import task_objective
-from controller.control.constraints import JointVelocityLimits, stack_rows
 from controller.kinematics.model import ModelState
 from controller.kinematics.platform import Platform
-from controller.control.qp import DenseQP
 
 __all__ = ["TaskGains", "TaskTarget", "TaskController", "TaskResult", "rotation_error"]
 

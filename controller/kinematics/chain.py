@@ -85,7 +85,7 @@ class DHChain:
         cols = [np.asarray(v, dtype=np.float64).ravel() for v in (theta, d, a, alpha)]
         jt = np.asarray(joint_types).ravel()
         n = cols[0].size
-        for name, v in zip(("theta", "d", "a", "alpha", "joint_types"), (*cols, jt)):
+        for name, v in zip(("theta", "d", "a", "alpha", "joint_types"), (*cols, jt), strict=False):
             if v.size != n:
                 raise ValueError(f"{name} must have {n} entries (one per joint), got {v.size}")
         if n == 0:

@@ -24,11 +24,11 @@ import numpy as np
 
 from controller.bus.keys import Keys
 from controller.bus.messages import Event, Frames, Reply, State, ValidationError
-from controller.runtime.commands import Command, parse_command
 from controller.control.trajectory import Workspace
+from controller.hardware.interface import DriverError, RobotDriver
+from controller.runtime.commands import Command, parse_command
 from controller.runtime.core_protocol import ControlCore, CoreOutput
 from controller.runtime.lease import LeaseGate
-from controller.hardware.interface import DriverError, RobotDriver
 from controller.runtime.motion import Motion
 from controller.runtime.recording import Recorder
 from controller.runtime.safety import Supervisor, SupervisorEvent

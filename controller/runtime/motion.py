@@ -21,10 +21,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from controller.control.approach import APPROACH_SPEED_FRACTION, MIN_APPROACH_M, approach_profile, plan_approach
 from controller.bus.messages import ValidationError
-from controller.runtime.commands import Command
+from controller.control.approach import (
+    APPROACH_SPEED_FRACTION,
+    MIN_APPROACH_M,
+    approach_profile,
+    plan_approach,
+)
 from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace
+from controller.runtime.commands import Command
 
 
 @dataclass(frozen=True)

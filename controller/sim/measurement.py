@@ -9,8 +9,8 @@ recorded at capture time, so the adaptation evaluates its model where the image 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 

@@ -29,14 +29,15 @@ import time
 
 import numpy as np
 
-from controller.hardware.interface import JpegFrame
 from controller.control.measurement import TipSample
+from controller.hardware.interface import JpegFrame
 
 __all__ = ["VisionProcess"]
 
 
 def _intrinsics(scale: float):
-    from controller.kinematics.camera import DEFAULT_INTRINSICS as K0, Intrinsics
+    from controller.kinematics.camera import DEFAULT_INTRINSICS as K0
+    from controller.kinematics.camera import Intrinsics
 
     return Intrinsics(width=int(K0.width * scale), height=int(K0.height * scale), fx=K0.fx * scale,
                       fy=K0.fy * scale, cx=K0.cx * scale, cy=K0.cy * scale, fov_width=int(K0.fov_width * scale),

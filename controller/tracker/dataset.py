@@ -19,8 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.kinematics import camera
-from controller.kinematics import dq
+from controller.kinematics import camera, dq
 from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 from controller.tracker.render import ABSENT, PARTIAL, TIP_BACK_M, VISIBLE, Style, TextureBank, render_scene
 

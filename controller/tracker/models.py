@@ -36,8 +36,8 @@ class LiteUNet(nn.Module):
         c0 = channels[0]
         self.stem = nn.Sequential(*[conv_bn_relu(3 if i == 0 else c0, c0, 2) for i in range(stem_convs)])
         self.down = nn.ModuleList([double_conv(c0, c0)] +
-                                  [double_conv(a, b) for a, b in zip(channels[:-1], channels[1:])])
-        self.up = nn.ModuleList([double_conv(b + a, a) for a, b in zip(channels[:-1], channels[1:])][::-1])
+                                  [double_conv(a, b) for a, b in zip(channels[:-1], channels[1:], strict=False)])
+        self.up = nn.ModuleList([double_conv(b + a, a) for a, b in zip(channels[:-1], channels[1:], strict=False)][::-1])
         self.head = nn.Conv2d(c0, 1, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -86,7 +86,7 @@ class ResNet18UNet(nn.Module):
         self.layers = nn.ModuleList([nn.Sequential(BasicBlock(a, b, s), BasicBlock(b, b)) for a, b, s in widths])
         enc = [512, 256, 128, 64, 64, 0]  # deepest first; the last block has no skip
         ins = [enc[0]] + list(decoder[:-1])
-        self.blocks = nn.ModuleList([double_conv(i + s, o) for i, s, o in zip(ins, enc[1:], decoder)])
+        self.blocks = nn.ModuleList([double_conv(i + s, o) for i, s, o in zip(ins, enc[1:], decoder, strict=False)])
         self.head = nn.Conv2d(decoder[-1], 1, 3, 1, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -97,7 +97,7 @@ class ResNet18UNet(nn.Module):
             y = layer(y)
             feats.append(y)
         skips = feats[:-1][::-1] + [None]  # 256@16, 128@8, 64@4, 64@2, none@1
-        for block, s in zip(self.blocks, skips):
+        for block, s in zip(self.blocks, skips, strict=False):
             y = F.interpolate(y, scale_factor=2.0, mode="nearest")
             if s is not None:
                 y = torch.cat([y, s], 1)

@@ -30,8 +30,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from controller.kinematics import camera
-from controller.kinematics import dq
+from controller.kinematics import camera, dq
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
 from controller.tracker.textures import TEXEL_M, TEXTURE_KINDS, TextureBank, make_texture  # noqa: F401 (re-exported)
 
@@ -70,7 +69,7 @@ class Style:
     jpeg_quality: int | None = 85
 
     @classmethod
-    def random(cls, rng: np.random.Generator, n_textures: int) -> "Style":
+    def random(cls, rng: np.random.Generator, n_textures: int) -> Style:
         grey = rng.uniform(120, 215)
         return cls(
             texture=int(rng.integers(n_textures)), tex_scale=float(rng.uniform(0.6, 1.6)),

@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import threading
 
-
 __all__ = ["ThreadedTracker", "start_tracker"]
 
 
@@ -30,7 +29,7 @@ def _at_nice(predict, nice: int):
     return run
 
 
-def start_tracker(source, predict, nice: int = 0) -> "ThreadedTracker":
+def start_tracker(source, predict, nice: int = 0) -> ThreadedTracker:
     """Start a TrackerThread on ``source`` (a CameraSource) with ``predict`` (e.g. TipTracker.predict)
     and return the loop's view of it.
 

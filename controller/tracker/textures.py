@@ -84,7 +84,7 @@ def make_texture(rng: np.random.Generator, n: int = 1024, kind: str | None = Non
 class TextureBank:
     """Pre-generated periodic specimen textures and a sensor-noise bank (built once per seed)."""
 
-    _cache: dict[tuple[int, int, int], "TextureBank"] = {}
+    _cache: dict[tuple[int, int, int], TextureBank] = {}
 
     def __init__(self, seed: int, n_textures: int = 32, size: int = 1024,
                  K: Intrinsics = DEFAULT_INTRINSICS) -> None:
@@ -97,7 +97,7 @@ class TextureBank:
         self.noise = np.clip(noise, 0, 255).astype(np.uint8)
 
     @classmethod
-    def get(cls, seed: int, n_textures: int = 32, size: int = 1024) -> "TextureBank":
+    def get(cls, seed: int, n_textures: int = 32, size: int = 1024) -> TextureBank:
         key = (seed, n_textures, size)
         if key not in cls._cache:
             cls._cache[key] = cls(seed, n_textures, size)

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from controller.hardware.camera import CameraSource
 
@@ -45,7 +45,7 @@ class TrackerThread:
         self.frames = 0
         self.error: BaseException | None = None
 
-    def start(self) -> "TrackerThread":
+    def start(self) -> TrackerThread:
         self._thread.start()
         return self
 
@@ -76,7 +76,7 @@ class TrackerThread:
         self.source.close()
         self._thread.join(timeout)
 
-    def __enter__(self) -> "TrackerThread":
+    def __enter__(self) -> TrackerThread:
         return self.start()
 
     def __exit__(self, *exc) -> None:

@@ -31,8 +31,8 @@ import cv2
 import numpy as np
 
 from controller.tracker import heatmaps
-from controller.tracker.dataset import N_TEXTURES, NEG_MIX, NET_SIZE, build_set
 from controller.tracker.crops import CROP, augment_crop
+from controller.tracker.dataset import N_TEXTURES, NEG_MIX, NET_SIZE, build_set
 from controller.tracker.render import ABSENT_MARGIN_PX
 
 MEAN, STD = 127.5, 64.0  # input normalisation: (BGR − MEAN) / STD

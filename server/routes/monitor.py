@@ -11,7 +11,6 @@ from server.auth import Principal, principal
 from server.config import wire_config, workspace_info
 from server.schemas import (
     ConfigOut,
-    WorkspaceInfo,
     EventOut,
     Health,
     LeaseInfo,
@@ -20,6 +19,7 @@ from server.schemas import (
     Me,
     ParamsOut,
     Telemetry,
+    WorkspaceInfo,
     errors,
 )
 from server.telemetry import health as health_dict

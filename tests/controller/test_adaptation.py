@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from controller.kinematics import dq
 from controller.control.adaptive import AdaptationGains, AdaptiveController
-from controller.control.measurement_model import complementary_jacobian, estimated_line, measurement_jacobian
-from controller.kinematics.camera import project
-from controller.experiment.run import ExperimentConfig, run_experiment
 from controller.control.measurement import Measurement
-from controller.kinematics.model import evaluate_model
-from controller.kinematics.platform import make_platform, mismatch
+from controller.control.measurement_model import complementary_jacobian, estimated_line, measurement_jacobian
 from controller.control.scenario import Scenario, initial_configuration
 from controller.control.trajectory import circle
+from controller.experiment.run import ExperimentConfig, run_experiment
+from controller.kinematics import dq
+from controller.kinematics.camera import project
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import make_platform, mismatch
 from tests.conftest import central_difference
 
 P = make_platform()

@@ -2,8 +2,15 @@ import numpy as np
 import pytest
 
 from controller.bus.messages import ValidationError
+from controller.control.trajectory import (
+    Trajectory,
+    TrajectoryLimits,
+    Workspace,
+    circle,
+    slerp,
+    validate_trajectory,
+)
 from controller.runtime.commands import MAX_TELEOP_SPEED, parse_command, payload
-from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace, circle, slerp, validate_trajectory
 
 
 def test_circle_is_valid_and_interpolates():
@@ -19,7 +26,7 @@ def test_circle_is_valid_and_interpolates():
 def test_slerp_and_csv_orientation():
     q0, q1 = np.array([1.0, 0, 0, 0]), np.array([np.cos(0.5), 0, 0, np.sin(0.5)])
     assert np.allclose(slerp(q0, q1, 0.5), [np.cos(0.25), 0, 0, np.sin(0.25)])
-    text = "t,x,y,z,qw,qx,qy,qz\n0,0,0,0.15,1,0,0,0\n10,0.001,0,0.15,%f,0,0,%f\n" % (np.cos(0.5), np.sin(0.5))
+    text = f"t,x,y,z,qw,qx,qy,qz\n0,0,0,0.15,1,0,0,0\n10,0.001,0,0.15,{np.cos(0.5):f},0,0,{np.sin(0.5):f}\n"
     tr = validate_trajectory(Trajectory.from_csv(text))  # 1 rad in 10 s: under the 0.2 rad/s cap
     assert np.allclose(tr.orientation_at(5.0), [np.cos(0.25), 0, 0, np.sin(0.25)])
     fast = text.replace("\n10,", "\n1,")

@@ -4,11 +4,17 @@ import numpy as np
 import pytest
 
 from controller.control.constraints import (
-    FieldOfViewCone, FocusBand, JointPositionLimits, RobotCollision, StageCollision, default_constraints, stack_rows,
+    FieldOfViewCone,
+    FocusBand,
+    JointPositionLimits,
+    RobotCollision,
+    StageCollision,
+    default_constraints,
+    stack_rows,
 )
+from controller.control.scenario import initial_configuration
 from controller.kinematics.model import evaluate_model
 from controller.kinematics.platform import make_platform, mismatch
-from controller.control.scenario import initial_configuration
 from tests.conftest import central_difference
 
 P = make_platform()

@@ -103,8 +103,7 @@ def test_controller_process_end_to_end(controller_proc, endpoint, tmp_path):
         bad = {"start": (b"{oops", "payload"),
                "mode": (json.dumps({"schema": "fovcam.cmd.mode", "version": 9, "mode": "adaptive", "sender": me}),
                         "version"),
-               "teleop": ('{"schema":"fovcam.cmd.teleop","version":1,"linear":[NaN,0,0],"sender":%s}'
-                          % json.dumps(me), "linear[0]"),
+               "teleop": (f'{{"schema":"fovcam.cmd.teleop","version":1,"linear":[NaN,0,0],"sender":{json.dumps(me)}}}', "linear[0]"),
                "load_trajectory": (json.dumps(payload("load_trajectory", t=[0, 1], sender=me,
                                                       position=[[0, 0, 0.15], [0, 0, 0.5]])), "position[1]"),
                "bogus": (json.dumps(payload("bogus")), "command")}

@@ -6,12 +6,10 @@ import numpy as np
 import pytest
 
 from controller.control.trajectory import circle
-
 from controller.runtime.commands import payload
-from tests.doubles import StubCore
-from tests.doubles import IntegratorDriver
 from controller.runtime.loop import ControlLoop
 from controller.runtime.recording import read_run
+from tests.doubles import IntegratorDriver, StubCore
 
 
 def make(tmp_path, **kw):

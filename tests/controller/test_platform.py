@@ -5,7 +5,11 @@ import pytest
 
 from controller.kinematics import dq
 from controller.kinematics.platform import (
-    MISMATCH_PROFILES, make_platform, mismatch, parameter_bounds, parameter_kinds,
+    MISMATCH_PROFILES,
+    make_platform,
+    mismatch,
+    parameter_bounds,
+    parameter_kinds,
 )
 
 

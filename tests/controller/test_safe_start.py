@@ -7,14 +7,14 @@ true tip is read from each tick's published state; its speed is measured over 20
 import numpy as np
 import pytest
 
-from controller.control.approach import approach_profile, limit_tip_error, plan_approach
 from controller.bus.messages import ValidationError
+from controller.cli.stack import sim_core
+from controller.control.approach import approach_profile, limit_tip_error, plan_approach
 from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_SPEED, Workspace, circle, validate_trajectory
 from controller.runtime.commands import payload
 from controller.runtime.loop import ControlLoop
 from controller.runtime.recording import read_run
 from controller.sim.world import OracleTrackerSource, SimDriver, SimWorld
-from controller.cli.stack import sim_core
 
 WINDOW_TICKS = 5  # 20 ms at 250 Hz
 
@@ -196,7 +196,7 @@ def test_a_ten_degree_drill_tilt_is_tracked_within_one_degree(world, tmp_path):
     true_tilt = np.rad2deg(rotation_angle(true_r, r0))
     assert est_err < 1.0, f"estimated drill rotation {est_err:.2f}° from the target"
     assert abs(true_tilt - 10.0) < 1.0, f"the true drill turned {true_tilt:.2f}°"
-    w = [rotation_angle(a[1], b[1]) / (b[0] - a[0]) for a, b in zip(rot[:-5:5], rot[5::5])]
+    w = [rotation_angle(a[1], b[1]) / (b[0] - a[0]) for a, b in zip(rot[:-5:5], rot[5::5], strict=False)]
     assert max(w) <= 0.2 * 1.05, f"drill angular speed {max(w):.3f} rad/s over the cap"
     assert max_window_speed(tips) <= MAX_TIP_SPEED
     loop.close()

@@ -4,18 +4,19 @@ import numpy as np
 import pytest
 
 from controller.control.constraints import default_constraints
-from controller.sim.platform import SimPlatform
-from controller.kinematics.model import evaluate_model
-from controller.kinematics.platform import make_platform
 from controller.control.qp import DenseQP
 from controller.control.scenario import initial_configuration
 from controller.control.task import TaskController, TaskGains, TaskTarget, rotation_error
+from controller.kinematics.model import evaluate_model
+from controller.kinematics.platform import make_platform
+from controller.sim.platform import SimPlatform
 
 P = make_platform()
 Q0 = initial_configuration(P, P.a_nominal, [0.04, 0.0, 0.12])
 
 
-def _hold_target(m, dt1=np.zeros(3)):
+def _hold_target(m, dt1=None):
+    dt1 = np.zeros(3) if dt1 is None else dt1
     return TaskTarget(m.translation(0) + dt1, m.pose(0)[:4], np.zeros(3), m.translation(1), np.zeros(3))
 
 

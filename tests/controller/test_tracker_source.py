@@ -7,8 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from controller.hardware.camera import ReplayCamera
 from controller.control.measurement import TipSample
+from controller.hardware.camera import ReplayCamera
 from controller.tracker.source import start_tracker
 
 

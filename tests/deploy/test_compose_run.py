@@ -12,8 +12,17 @@ import yaml
 
 from controller.bus.session import request
 from controller.runtime.commands import payload
-from tests.deploy.procs import DEPLOY, Observer, client_config, fovcam, free_port, start_router, stop, tail, \
-    write_config
+from tests.deploy.procs import (
+    DEPLOY,
+    Observer,
+    client_config,
+    fovcam,
+    free_port,
+    start_router,
+    stop,
+    tail,
+    write_config,
+)
 
 
 @pytest.mark.slow

@@ -22,7 +22,16 @@ from hypothesis import strategies as st
 from controller.bus.messages import MODES, Reply
 from controller.bus.session import request
 from controller.runtime.commands import COMMAND_NAMES, payload
-from tests.deploy.procs import Observer, client_config, fovcam, free_port, start_router, stop, tail, write_config
+from tests.deploy.procs import (
+    Observer,
+    client_config,
+    fovcam,
+    free_port,
+    start_router,
+    stop,
+    tail,
+    write_config,
+)
 
 pytestmark = pytest.mark.slow
 

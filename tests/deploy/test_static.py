@@ -62,7 +62,7 @@ def test_compose_commands_exist_and_files_are_in_deploy(compose, subcommands):
         if name != "zenohd" and cmd[0] != "server":
             assert cmd[0] in subcommands, (name, cmd)
         mounts = {v.split(":")[1]: v.split(":")[0] for v in svc.get("volumes", []) if v.startswith("./")}
-        for inside, host in mounts.items():
+        for _inside, host in mounts.items():
             rel = host[2:]
             if rel.split("/")[0] in GENERATED:
                 continue

@@ -180,7 +180,7 @@ def test_slow_headers_get_408_and_the_connection_closes(console):
                 break
             try:
                 chunk = s.recv(65536)
-            except socket.timeout:
+            except TimeoutError:
                 continue
             resp += chunk
             if not chunk or b"\r\n\r\n" in resp:

@@ -9,8 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from controller.kinematics import dq
 from controller.bus.messages import Frames, State, ValidationError
+from controller.kinematics import dq
 from server.auth import Lease, Principal, TokenAuth, load_tokens
 from server.scene import pose_to_viser
 from server.scene_parts import quat_from_z, schematic_frames

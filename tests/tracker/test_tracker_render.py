@@ -6,8 +6,7 @@ import time
 import numpy as np
 import pytest
 
-from controller.kinematics import camera
-from controller.kinematics import dq
+from controller.kinematics import camera, dq
 from controller.tracker import render_frame
 from controller.tracker.dataset import sample_poses
 from controller.tracker.render import Style, TextureBank, render_scene

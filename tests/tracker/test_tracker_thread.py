@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from controller.hardware.camera import CameraSource, Frame, OpenCVCamera
-
 from controller.sim.camera import SimCamera
 from controller.tracker.dataset import sample_poses
 from controller.tracker.thread import TrackerThread
@@ -93,6 +92,6 @@ def test_opencv_camera_reads_a_video_file(tmp_path):
     assert [f.index for f in frames[:5]] == list(range(5))
     assert abs(float(frames[3].image.mean()) - 120) < 6
     ts = [f.timestamp for f in frames[:5]]
-    assert all(b > a for a, b in zip(ts, ts[1:]))
+    assert all(b > a for a, b in zip(ts, ts[1:], strict=False))
     with pytest.raises(RuntimeError):
         OpenCVCamera(str(tmp_path / "missing.avi"))

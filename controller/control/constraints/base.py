@@ -69,4 +69,4 @@ def stack_rows(rows: list[VFIRows], parameters: bool = False) -> tuple:
 def merge_collision_specs(families) -> tuple:
     """One collision-kernel spec for several families (StageCollision, RobotCollision), so that
     ``model.collision_rows(spec)`` evaluates all their rows in one compiled pass (rows in order)."""
-    return tuple(np.concatenate(parts) for parts in zip(*(f.spec for f in families)))
+    return tuple(np.concatenate(parts) for parts in zip(*(f.spec for f in families), strict=False))

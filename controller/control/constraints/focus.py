@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller.control.constraints.base import VFIRows, check_gain
 from controller.kinematics._task_kernels import focus_rows
 from controller.kinematics.camera import FOCUS_BAND_M, FOCUS_DISTANCE_M
-from controller.control.constraints.base import VFIRows, check_gain
 from controller.kinematics.model import ModelState
 
 __all__ = ["FocusBand"]

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller.control.constraints.base import VFIRows, check_gain
 from controller.kinematics._task_kernels import cone_cosine
 from controller.kinematics.camera import THETA_SAFE_RAD
-from controller.control.constraints.base import VFIRows, check_gain
 from controller.kinematics.model import ModelState
 
 __all__ = ["FieldOfViewCone", "cone_cosine"]
