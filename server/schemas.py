@@ -203,7 +203,7 @@ class Focal(BaseModel):
 class WorkspaceOut(BaseModel):
     """The reachable tip workspace: a vertical cylinder, world frame [m]."""
 
-    center_xy: tuple[float, float]
+    center_xy: list[float] = Field(min_length=2, max_length=2, description="cylinder axis (x, y) [m]")
     radius_m: float
     z_min_m: float
     z_max_m: float

@@ -127,15 +127,25 @@ class LeaseGate:
     """The ``cmd/**`` handler in front of ``handler(key_or_name, payload)``: serves ``cmd/lease``,
     checks the sender's lease, and publishes the holder (a 1 Hz thread, and on every change)."""
 
-    def __init__(self, keys, handler: Callable[[str, bytes | dict], Reply], lease: ControllerLease | None = None):
-
+    def __init__(self, keys, handler: Callable[[str, bytes | dict], Reply], lease: ControllerLease | None = None,
+                 on_reject: Callable[[], None] | None = None):
+        """``on_reject`` is called for each command this gate refuses itself (the handler counts its own)."""
         self.keys, self.handler, self.lease = keys, handler, lease or ControllerLease()
+        self.on_reject = on_reject
         self.max_bytes = MAX_COMMAND_BYTES
         self._pub = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
 
     def __call__(self, key: str, payload: bytes) -> Reply:
+        try:
+            return self._gate(key, payload)
+        except ValidationError:
+            if self.on_reject is not None:
+                self.on_reject()
+            raise
+
+    def _gate(self, key: str, payload: bytes) -> Reply:
         try:
             name = self.keys.command_name(key)
         except ValueError as e:

@@ -90,7 +90,8 @@ class ControlLoop:
                            "events": JsonPublisher(session, k.events, priority=zenoh.Priority.DATA_HIGH),
                            "camera": JsonPublisher(session, k.camera_jpeg, encoding=zenoh.Encoding.IMAGE_JPEG,
                                                    express=False)}
-        self.lease_gate = LeaseGate(k, self.handle_command)  # cmd/lease; every command but estop needs the lease
+        # cmd/lease; every command but estop needs the lease; its refusals count as rejected commands
+        self.lease_gate = LeaseGate(k, self.handle_command, on_reject=self._count_rejected)
         self.lease_gate.start(session)
         self._queryable = declare_json_queryable(session, k.cmd_all, self.lease_gate)
         self._token = session.liveliness().declare_token(k.alive)
@@ -105,6 +106,9 @@ class ControlLoop:
         self.publishers, self._token, self._queryable = {}, None, None
         if getattr(self, "lease_gate", None) is not None:
             self.lease_gate.stop()
+
+    def _count_rejected(self) -> None:
+        self.commands_rejected += 1
 
     def handle_command(self, key_or_name: str, payload: bytes | str | dict) -> Reply:
         """Validate a command (any thread) and queue it; the reply says accepted / why not.

@@ -130,8 +130,11 @@ _WRITES = re.compile(r"os\.environ\[[^\]]*\]\s*=[^=]|os\.environ\.(setdefault|up
                      r"\bputenv\(|del\s+os\.environ")
 _READS = re.compile(r"os\.environ|getenv\(")
 # the CLI reads the environment once (into the settings); the bus and recording helpers keep their
-# documented fallbacks for the other commands (fovcam health, fovcam runs, fovcam experiment --record)
-_READERS = {"controller/cli/controller.py", "controller/bus/session.py", "controller/runtime/recording.py"}
+# documented fallbacks for the other commands (fovcam health, fovcam runs, fovcam experiment --record);
+# the bus credentials come from the file `fovcam up` hands its children ($FOVCAM_BUS_SECRETS) in the
+# user's runtime directory ($XDG_RUNTIME_DIR), read where the session is opened
+_READERS = {"controller/cli/controller.py", "controller/bus/session.py", "controller/runtime/recording.py",
+            "controller/bus/auth.py"}
 
 
 def test_no_environment_writes_and_reads_only_at_the_edges():

@@ -52,7 +52,8 @@ def test_replay_source_stamps_frames_in_sim_time_and_runs_at_32_hz():
             tip, frame_t = src.latest()
             if frame_t is not None and (not stamps or frame_t != stamps[-1]):
                 stamps.append(frame_t)
-                assert abs(frame_t - drv.sim.t) < 0.1  # a recent frame, on the driver's clock
+                # a recent frame, on the driver's clock (the first may be one asked for before the loop)
+                assert len(stamps) == 1 or abs(frame_t - drv.sim.t) < 0.1, (len(stamps), frame_t, drv.sim.t)
             time.sleep(0.004)
         rate = (vision.frames - n0) / (time.monotonic() - t_start)
         assert 25.0 <= rate <= 34.0, rate

@@ -98,10 +98,14 @@ def wait_for(pred, timeout_s: float = 10.0, every_s: float = 0.05):
 
 
 class FakeBridge:
-    """A bus stand-in for light console tests: every command is accepted and recorded in ``sent``."""
+    """A bus stand-in for light console tests: every command is accepted and recorded in ``sent``;
+    ``cmd/lease`` is answered as the controller's lease would (one holder, no expiry)."""
+
+    server_id = "console-test"
 
     def __init__(self):
         self.sent: list[tuple[str, dict]] = []
+        self.lease_state: dict = {"holder": None}
 
     def open(self) -> None:
         pass
@@ -109,10 +113,16 @@ class FakeBridge:
     def close(self) -> None:
         pass
 
-    def command(self, name: str, payload: dict):
+    def command(self, name: str, payload: dict, sender: dict | None = None):
         from controller.bus.messages import Reply
 
+        payload = payload if sender is None else {**payload, "sender": sender}
         self.sent.append((name, payload))
+        if name == "lease":
+            sender = payload.get("sender") or {}
+            holder = {"server": sender.get("server"), "operator": sender.get("operator")}
+            self.lease_state = {"holder": holder if payload.get("action") in ("acquire", "renew") else None}
+            return Reply(True, "lease", dict(self.lease_state))
         return Reply(True, "")
 
 

@@ -72,7 +72,8 @@ def test_cookie_mutations_need_the_console_origin(console):
         assert r.status_code == 403 and "origin: missing" in r.json()["detail"]
         r = c.post("/api/v1/estop", headers={"Referer": "http://localhost.evil:80/page"})
         assert r.status_code == 403 and "localhost.evil" in r.json()["detail"]
-        assert console.app.state.lease.current() is None and console.app.state.bridge.sent == []
+        assert console.app.state.lease.current() is None
+        assert [n for n, _ in console.app.state.bridge.sent if n != "lease"] == []
         assert c.post("/api/v1/lease", headers={"Origin": own}).json()["holder"] == "alice"
         assert c.post("/api/v1/estop", headers={"Referer": own + "/"}).status_code == 200
         assert c.post("/api/v1/estop", headers={"Origin": ALLOWED}).status_code == 200  # the setting

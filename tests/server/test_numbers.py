@@ -43,7 +43,7 @@ def test_bad_teleop_numbers_are_4xx_naming_the_field(console, body, status, text
     r = httpx.post(console.url + "/api/v1/teleop", content=body, headers=JSON)
     assert r.status_code == status and text in r.text, r.text
     assert len(r.content) < 800 and BIG not in r.text  # one line, input not echoed
-    assert console.app.state.bridge.sent == []
+    assert [n for n, _ in console.app.state.bridge.sent if n != "lease"] == []
 
 
 def test_good_teleop_passes_and_other_number_fields_are_4xx():
@@ -51,7 +51,8 @@ def test_good_teleop_passes_and_other_number_fields_are_4xx():
         base = c.url + "/api/v1"
         assert httpx.post(base + "/lease", headers=auth(OP1)).status_code == 200
         r = httpx.post(base + "/teleop", json={"linear": [0.001, 0, 0]}, headers=auth(OP1))
-        assert r.status_code == 200 and c.app.state.bridge.sent[0][1]["linear"] == [0.001, 0.0, 0.0]
+        sent = [(n, b) for n, b in c.app.state.bridge.sent if n != "lease"]
+        assert r.status_code == 200 and sent[0][1]["linear"] == [0.001, 0.0, 0.0]
         r = httpx.get(base + "/events?n=-" + "9" * 5000, headers=auth(OP1))
         assert r.status_code == 422 and "query.n:" in r.text and len(r.content) < 800
         assert httpx.get(base + f"/events?n={BIG}", headers=auth(OP1)).status_code == 200  # clamped to 500
@@ -67,4 +68,4 @@ def test_good_teleop_passes_and_other_number_fields_are_4xx():
             err = next(m for m in (json.loads(ws.recv(timeout=2)) for _ in range(60)) if m["type"] == "error")
         assert err["command"] == "teleop"
         assert err["reason"].startswith("linear[0]: Value error, must be a finite"), err
-        assert [n for n, _ in c.app.state.bridge.sent] == ["teleop"]  # only the good one reached the bus
+        assert [n for n, _ in c.app.state.bridge.sent if n != "lease"] == ["teleop"]  # only the good one reached the bus
