@@ -114,29 +114,32 @@ class Motion:
             self.approach, self._approach_due = None, False
         return self.status if self.status != before else None
 
+    def _approach_to(self, tip: np.ndarray, clock: float) -> tuple[np.ndarray, Approach]:
+        """The goal (the trajectory's point at ``clock`` [s]) and the approach from ``tip`` to it."""
+        goal = self.trajectory.position_at(self.trajectory.t0 + clock)
+        dist = float(np.linalg.norm(goal - tip))
+        if dist < MIN_APPROACH_M:
+            return goal, Approach(dist, 0.0, 0.0)
+        L, f = self.limits, APPROACH_SPEED_FRACTION
+        return goal, Approach(dist, *approach_profile(dist, f * L.max_speed, f * L.max_accel))
+
     def approach_estimate(self, tip: np.ndarray | None) -> dict:
         """What an approach from ``tip`` (3,) [m] would be now: ``approach_m`` [m], ``approach_s`` [s]."""
         if tip is None or self.trajectory is None:
             return {}
-        goal = self.trajectory.position_at(self.trajectory.t0 + (self.clock if self.status == "paused" else 0.0))
-        dist = float(np.linalg.norm(goal - tip))
-        if dist < MIN_APPROACH_M:
-            return {"approach_m": dist, "approach_s": 0.0}
-        L, f = self.limits, APPROACH_SPEED_FRACTION
-        return {"approach_m": dist, "approach_s": approach_profile(dist, f * L.max_speed, f * L.max_accel)[0]}
+        _, a = self._approach_to(tip, self.clock if self.status == "paused" else 0.0)
+        return {"approach_m": a.distance_m, "approach_s": a.duration_s}
 
     def _plan(self, tip: np.ndarray | None) -> None:
         self._approach_due = False
-        goal = self.trajectory.position_at(self.trajectory.t0 + self.clock)
         if tip is None:  # no tip known yet (first tick): the core's error limit still caps the speed
             return
-        dist = float(np.linalg.norm(goal - tip))
-        if dist < MIN_APPROACH_M:
+        goal, a = self._approach_to(tip, self.clock)
+        if a.duration_s == 0.0:
             return
         L = self.limits
         self.approach, self.approach_clock = plan_approach(tip, goal, L.max_speed, L.max_accel), 0.0
-        v = np.linalg.norm(np.diff(self.approach.position, axis=0), axis=1) / np.diff(self.approach.t)
-        self.last_approach = Approach(dist, self.approach.duration, float(v.max()) if v.size else 0.0)
+        self.last_approach = a
 
     def target(self, dt: float, tip: np.ndarray | None = None) -> Target:
         """This tick's :class:`Target`; advances the clock by ``dt`` [s].
