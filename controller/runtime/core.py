@@ -130,8 +130,6 @@ class ControllerCore:
                 and ctrl.take_frame(frame_t)):  # before the q lookup: only new frames need it
             self._queued = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t,
                                        self._q_at(frame_t))
-        # one half of an adaptation update per tick (~0.5 ms each, not ~1 ms in one tick): finish the
-        # prepared one, else prepare the newest queued measurement; the task QP below uses â as it is
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
         if tip_target is not None:  # tip_velocity is then the target's velocity (feed-forward)
             self._hold = self.workspace.clamp(tip_target)
@@ -142,6 +140,8 @@ class ControllerCore:
         def current_target(m):  # the task's targets for the Lyapunov row of the adaptation
             return self.scenario.task_target(m, m.translation(0) if hold is None else hold, v, hold_r)
 
+        # live, one half of an adaptation update per tick (~0.5 ms each, not ~1 ms in one tick): finish the
+        # prepared one, else prepare the newest queued measurement; the task QP below uses â as it is
         if not self.split_update and self._queued is not None:  # headless: the whole update now
             updated = ctrl.adapt(t, q, self._queued, current_target)
             self._queued = None
