@@ -1,7 +1,8 @@
 # One-host deployment: zenohd + controller (simulator) + console server.
 #   cd deploy && ./make-certs.sh (see README.md "TLS certificates") && docker compose up -d
-# The controller shares zenohd's network namespace and reaches it over loopback (the
-# "controller" ACL subject); the server connects over mutual TLS like any remote console.
+# Every link is mutual TLS with one certificate per role; zenohd's ACL gives each its role's rights
+# by the certificate's common name (controller/bus/rights.py). The controller shares zenohd's
+# network namespace and connects over loopback TLS; the server connects like any remote console.
 name: fovcam
 
 services:
@@ -15,7 +16,7 @@ services:
       fovcam:
         aliases: [robot-pc]
     ports:
-      - "7448:7448"   # tls, for servers/viewers on other hosts
+      - "7448:7448"   # mutual TLS, the only listener: servers, viewers, twins on other hosts
     restart: unless-stopped
 
   controller:
@@ -30,6 +31,9 @@ services:
       FOVCAM_RUNS_DIR: /var/lib/fovcam/runs
     volumes:
       - ./zenoh/robot-pc.json5:/etc/fovcam/robot-pc.json5:ro
+      - ./certs/ca.pem:/etc/fovcam/certs/ca.pem:ro
+      - ./certs/controller.pem:/etc/fovcam/certs/controller.pem:ro
+      - ./certs/controller-key.pem:/etc/fovcam/certs/controller-key.pem:ro
       - runs:/var/lib/fovcam/runs
     healthcheck:
       test: ["CMD", "fovcam", "health", "--zenoh-config", "/etc/fovcam/robot-pc.json5", "--timeout", "3"]

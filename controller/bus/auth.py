@@ -2,16 +2,8 @@
 
 One *secrets file* (JSON, mode 0600, in a 0700 directory) holds a random password per role and
 the endpoint; beside it the controller's Zenoh ``dictionary_file`` (``user:password`` lines of
-the roles that may connect to it) and, by default, the Unix socket the controller listens on:
-
-=========== ===============================================================================
-role        rights on the controller's session (its Zenoh ACL, default deny, by username)
-=========== ===============================================================================
-controller  the listener: publishes ``fovcam/<system>/**``, holds ``alive``, serves ``cmd/**``
-console     subscribe + liveliness; query ``cmd/**`` (and see the ``cmd/**`` queryable)
-viewer      subscribe + liveliness only
-twin        a viewer that may also put ``fovcam/<system>/twin/**``
-=========== ===============================================================================
+the roles that may connect to it) and, by default, the Unix socket the controller listens on.
+What each role may say is :mod:`controller.bus.rights` (the controller's ACL, by username).
 
 A session without a listed user and the right password cannot connect at all (Zenoh closes
 the link during the handshake). A credentialed connector also refuses a listener that cannot
@@ -32,9 +24,10 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from controller.bus.rights import ROLES, peer_access_control
+
 log = logging.getLogger(__name__)
 
-ROLES = ("controller", "console", "viewer", "twin")
 CLIENT_ROLES = ROLES[1:]
 SECRETS_ENV = "FOVCAM_BUS_SECRETS"
 SECRETS_NAME, DICT_NAME, SOCKET_NAME = "bus.json", "bus.dict", "bus.sock"
@@ -181,38 +174,6 @@ def find_secrets(role: str, system: str, explicit: str | Path | None = None,
     return None
 
 
-def access_control(system: str) -> dict:
-    """The controller session's Zenoh ACL (default deny, subjects by authenticated username)."""
-    base = f"fovcam/{system}"
-    return {
-        "enabled": True,
-        "default_permission": "deny",
-        "rules": [
-            {"id": "telemetry-out", "permission": "allow", "flows": ["egress"],
-             "messages": ["put", "delete", "liveliness_token"], "key_exprs": [f"{base}/**"]},
-            {"id": "subscribe-in", "permission": "allow", "flows": ["ingress"],
-             "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
-             "key_exprs": ["fovcam/**"]},
-            {"id": "cmd-query-in", "permission": "allow", "flows": ["ingress"],
-             "messages": ["query"], "key_exprs": [f"{base}/cmd/**"]},
-            {"id": "cmd-serve-out", "permission": "allow", "flows": ["egress"],
-             "messages": ["declare_queryable", "reply"], "key_exprs": [f"{base}/cmd/**"]},
-            {"id": "twin-put-in", "permission": "allow", "flows": ["ingress"],
-             "messages": ["put", "delete"], "key_exprs": [f"{base}/twin/**"]},
-        ],
-        "subjects": [
-            {"id": "readers", "usernames": list(CLIENT_ROLES)},
-            {"id": "consoles", "usernames": ["console"]},
-            {"id": "twins", "usernames": ["twin"]},
-        ],
-        "policies": [
-            {"id": "read", "rules": ["telemetry-out", "subscribe-in"], "subjects": ["readers"]},
-            {"id": "command", "rules": ["cmd-query-in", "cmd-serve-out"], "subjects": ["consoles"]},
-            {"id": "twin", "rules": ["twin-put-in"], "subjects": ["twins"]},
-        ],
-    }
-
-
 def credentials(secrets: BusSecrets, role: str) -> dict:
     """``transport/auth/usrpwd`` for ``role`` (the controller's adds its dictionary file)."""
     up = {"user": role, "password": secrets.passwords[role]}
@@ -236,7 +197,7 @@ def role_config(secrets: BusSecrets, role: str, endpoint: str | None = None, mod
         "transport": {"auth": {"usrpwd": credentials(secrets, role)}},
     }
     if listen:
-        cfg["access_control"] = access_control(system or secrets.system)
+        cfg["access_control"] = peer_access_control(system or secrets.system)
     return cfg
 
 
@@ -245,7 +206,7 @@ def apply_credentials(cfg, secrets: BusSecrets, role: str, acl: bool = True, sys
     also gets the ACL when ``acl`` (i.e. the file sets no ``access_control`` of its own)."""
     cfg.insert_json5("transport/auth/usrpwd", json.dumps(credentials(secrets, role)))
     if role == "controller" and acl:
-        cfg.insert_json5("access_control", json.dumps(access_control(system or secrets.system)))
+        cfg.insert_json5("access_control", json.dumps(peer_access_control(system or secrets.system)))
 
 
 def remove_stale_socket(endpoint: str) -> None:
@@ -274,6 +235,6 @@ def remove_stale_socket(endpoint: str) -> None:
     p.unlink()
 
 
-__all__ = ["BusAuthError", "BusSecrets", "CLIENT_ROLES", "ROLES", "SECRETS_ENV", "access_control",
+__all__ = ["BusAuthError", "BusSecrets", "CLIENT_ROLES", "ROLES", "SECRETS_ENV",
            "apply_credentials", "create_secrets", "default_secrets_path", "find_secrets", "load_secrets",
            "role_config", "runtime_dir", "session_secrets"]

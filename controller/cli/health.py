@@ -2,7 +2,8 @@
 
 Used by the Docker HEALTHCHECK and by systemd/monitoring: opens a short-lived Zenoh *client*
 session (``--zenoh-config`` or ``--endpoint``), queries liveliness with a timeout, exits
-0 (alive), 1 (no token) or 2 (cannot open a session). Prints one line either way.
+0 (alive), 1 (no token) or 2 (cannot connect within the timeout: the config's own retry-forever
+``connect`` is bounded by ``--timeout`` here). Prints one line either way.
 """
 
 from __future__ import annotations
@@ -21,13 +22,18 @@ def add_parser(subparsers) -> None:
 
 
 def main(args) -> int:
+    import zenoh
+
     from controller.bus.keys import Keys
-    from controller.bus.session import open_session
+    from controller.bus.session import auth_config
 
     key = Keys(args.system).alive
     try:
-        session = open_session(listen=False, endpoint=args.endpoint, config_file=args.zenoh_config, mode="client",
-                               role="viewer", system=args.system)
+        cfg = auth_config("viewer", system=args.system, listen=False, endpoint=args.endpoint,
+                          config_file=args.zenoh_config, mode="client")
+        cfg.insert_json5("connect/timeout_ms", str(max(1, int(1000 * args.timeout))))
+        cfg.insert_json5("connect/exit_on_failure", "true")
+        session = zenoh.open(cfg)
     except Exception as e:  # noqa: BLE001
         print(f"unhealthy: cannot open a Zenoh session: {e}", file=sys.stderr)
         return 2

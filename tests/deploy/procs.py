@@ -70,11 +70,12 @@ def tail(log: Path, n: int = 3000) -> str:
 
 
 class Observer:
-    """A Zenoh client session recording ``state`` (receive time, publish time, dict), ``events`` and ``alive``."""
+    """A Zenoh client session (of ``endpoint``, or ``config``) recording ``state`` (receive time, publish time,
+    dict), ``events`` and ``alive``."""
 
-    def __init__(self, endpoint: str, system: str = "sim", keep: int = 20000):
+    def __init__(self, endpoint: str, system: str = "sim", keep: int = 20000, config: dict | None = None):
         self.keys = Keys(system)
-        self.session = zenoh.open(zenoh.Config.from_json5(json.dumps(client_config(endpoint, base=None))))
+        self.session = zenoh.open(zenoh.Config.from_json5(json.dumps(config or client_config(endpoint, base=None))))
         self.lock = threading.Lock()
         self.states: list[tuple[float, int, dict]] = []
         self.events: list[dict] = []

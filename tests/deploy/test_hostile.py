@@ -15,6 +15,7 @@ import time
 
 import httpx
 import pytest
+import zenoh
 
 from controller.bus.keys import Keys
 from controller.bus.messages import Reply
@@ -86,14 +87,17 @@ def rig(tmp_path):
 
 
 def attack(s, stop: threading.Event, jpeg: bytes = b"\xff\xd8hostile") -> threading.Thread:
-    """Publish fake state/tip/params/events/camera on ``s`` until ``stop``."""
+    """Publish fake state/tip/params/events/camera on ``s`` until ``stop`` or until ``s`` closes."""
     def run():
-        while not stop.is_set():
-            for key in (KEYS.state, KEYS.tip, KEYS.params):
-                s.put(key, FAKE)
-            s.put(KEYS.events, FAKE_EVENT)
-            s.put(KEYS.camera_jpeg, jpeg)
-            time.sleep(0.01)
+        try:
+            while not stop.is_set():
+                for key in (KEYS.state, KEYS.tip, KEYS.params):
+                    s.put(key, FAKE)
+                s.put(KEYS.events, FAKE_EVENT)
+                s.put(KEYS.camera_jpeg, jpeg)
+                time.sleep(0.01)
+        except zenoh.ZError:  # the session was closed under the attacker: its attack is over
+            return
 
     t = threading.Thread(target=run, daemon=True)
     t.start()

@@ -45,7 +45,7 @@ def test_compose_services_commands_ports(compose, subcommands):
     assert srv[srv.index("--host") + 1] == "0.0.0.0" and srv[srv.index("--port") + 1] == "8000"
     assert any(p.endswith(":8000:8000") for p in s["server"]["ports"])
     assert any("7448" in p for p in s["zenohd"]["ports"])
-    assert s["controller"]["network_mode"] == "service:zenohd"  # loopback = the "controller" ACL subject
+    assert s["controller"]["network_mode"] == "service:zenohd"  # reaches the router over loopback TLS
     for name in ("controller", "server"):
         hc = s[name]["healthcheck"]
         assert hc["test"][0] == "CMD" and hc["interval"] and hc["retries"] >= 1
@@ -86,23 +86,34 @@ def test_zenoh_configs_load_in_zenoh(name):
     assert c["scouting"]["multicast"]["enabled"] is False and c["scouting"]["gossip"]["enabled"] is False
 
 
+def test_zenoh_configs_are_what_fovcam_bus_prints():
+    """deploy/zenoh/*.json5 are the output of ``fovcam bus``: the rights have one home."""
+    for name, argv in (("router.json5", ["router-config", "--certs", "/etc/fovcam/certs"]),
+                       ("robot-pc.json5", ["config", "--role", "controller", "--certs", "/etc/fovcam/certs",
+                                           "--connect", "tls/localhost:7448"]),
+                       ("console-pc.json5", ["config", "--role", "console", "--certs", "/etc/fovcam/certs",
+                                             "--connect", "tls/robot-pc:7448"])):
+        out = subprocess.run([sys.executable, "-m", "controller.cli", "bus", *argv], capture_output=True,
+                             text=True, timeout=60, check=True).stdout
+        assert zcfg(name) == json5.loads(out), name
+
+
 def test_zenoh_modes_and_endpoints():
     r, robot, console = zcfg("router.json5"), zcfg("robot-pc.json5"), zcfg("console-pc.json5")
     assert r["mode"] == "router" and robot["mode"] == "client" and console["mode"] == "client"
-    listen = r["listen"]["endpoints"]
-    assert "tcp/127.0.0.1:7447" in listen and any(e.startswith("tls/") and e.endswith(":7448") for e in listen)
-    assert robot["connect"]["endpoints"] == ["tcp/127.0.0.1:7447"]
-    assert console["connect"]["endpoints"][0].startswith("tls/") and console["connect"]["endpoints"][0].endswith(":7448")
+    assert r["listen"]["endpoints"] == ["tls/0.0.0.0:7448"]  # no plain tcp listener, not even on loopback
+    assert robot["connect"]["endpoints"] == ["tls/localhost:7448"]
+    assert console["connect"]["endpoints"] == ["tls/robot-pc:7448"]
     tls = r["transport"]["link"]["tls"]
     assert tls["enable_mtls"] and all(tls[k].startswith("/etc/fovcam/certs/") for k in
                                       ("root_ca_certificate", "listen_certificate", "listen_private_key"))
-    ctls = console["transport"]["link"]["tls"]
-    assert ctls["enable_mtls"] and {"connect_certificate", "connect_private_key", "root_ca_certificate"} <= set(ctls)
-    for c in (robot, console):  # clients wait for and re-join a restarted router
-        assert c["connect"]["timeout_ms"] == -1 and c["connect"]["exit_on_failure"] is False
+    for c, role in ((robot, "controller"), (console, "console")):
+        ctls = c["transport"]["link"]["tls"]
+        assert ctls["enable_mtls"] and ctls["connect_certificate"] == f"/etc/fovcam/certs/{role}.pem"
+        assert c["connect"]["timeout_ms"] == -1 and c["connect"]["exit_on_failure"] is False  # re-join a router
 
 
-def test_router_acl_cmd_only_from_consoles():
+def test_router_acl_gives_each_role_only_its_rights():
     acl = zcfg("router.json5")["access_control"]
     assert acl["enabled"] is True and acl["default_permission"] == "deny"
     rules = {r["id"]: r for r in acl["rules"]}
@@ -110,20 +121,21 @@ def test_router_acl_cmd_only_from_consoles():
     granted: dict[str, set] = {}
     for pol in acl["policies"]:
         for sid in pol["subjects"]:
-            assert sid in subjects
-            for rid in pol["rules"]:
-                granted.setdefault(sid, set()).add(rid)
-    query_in = [rid for rid, r in rules.items() if "query" in r["messages"] and "ingress" in r["flows"]
-                and r["permission"] == "allow"]
-    assert query_in and all(rules[rid]["key_exprs"] == ["fovcam/*/cmd/**"] for rid in query_in)
-    holders = {sid for sid, rids in granted.items() if set(query_in) & rids}
-    assert holders == {"consoles"}
-    cons = subjects["consoles"]
-    assert cons["link_protocols"] == ["tls"] and cons["cert_common_names"]
-    assert all("query" not in rules[rid]["messages"] or "ingress" not in rules[rid]["flows"]
-               for rid in granted["anyone"])
-    serve = {rid for rid, r in rules.items() if "declare_queryable" in r["messages"] and "ingress" in r["flows"]}
-    assert {sid for sid, rids in granted.items() if serve & rids} == {"controller"}
+            granted.setdefault(sid, set()).update(pol["rules"])
+    assert set(subjects) == {"controller", "console", "viewer", "twin"}
+    assert all(s["link_protocols"] == ["tls"] and s["cert_common_names"] and set(s) == {
+        "id", "link_protocols", "cert_common_names"} for s in subjects.values())  # by certificate only
+
+    def who(message: str, flow: str, key: str) -> set[str]:
+        return {sid for sid, rids in granted.items() for rid in rids
+                if message in rules[rid]["messages"] and flow in rules[rid]["flows"] and key in rules[rid]["key_exprs"]}
+
+    assert who("query", "ingress", "fovcam/*/cmd/**") == {"console"}
+    assert who("declare_queryable", "ingress", "fovcam/*/cmd/**") == {"controller"}
+    assert who("put", "ingress", "fovcam/*/**") == {"controller"}
+    assert who("liveliness_token", "ingress", "fovcam/*/**") == {"controller"}
+    assert who("put", "ingress", "fovcam/*/twin/**") == {"twin"}
+    assert who("declare_subscriber", "ingress", "fovcam/*/**") == set(subjects)  # everyone reads
 
 
 def _unit(name: str) -> configparser.ConfigParser:

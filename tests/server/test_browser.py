@@ -44,7 +44,7 @@ def fovcam_up(tmp_path):
         cwd=REPO,
         env=env,
         stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
+        stderr=(tmp_path / "up.log").open("w"),  # both children's logs, for the failure messages
         text=True,
     )
     url, deadline = None, time.monotonic() + 90
@@ -138,8 +138,16 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             page.get_by_test_id("traj-file").set_input_files(str(csv))
             page.get_by_test_id("traj-upload").click()
             expect(page.get_by_test_id("traj-preview")).to_contain_text("601 points, 30.0 s", timeout=10000)
+            expect(page.get_by_test_id("traj-start")).to_be_enabled(timeout=5000)
             page.get_by_test_id("traj-start").click()
-            expect(page.get_by_test_id("motion")).to_have_text("running", timeout=10000)
+            try:
+                expect(page.get_by_test_id("motion")).to_have_text("running", timeout=10000)
+            except AssertionError as e:  # say why: the start's reply and the controller's events
+                events = page.evaluate("fetch('/api/v1/events').then((r) => r.text())")
+                log = (tmp_path / "up.log").read_text()[-3000:]
+                raise AssertionError(f"{e}\ncmd-msg: {page.locator('#cmd-msg').inner_text()!r}\n"
+                                     f"lease: {page.get_by_test_id('lease').inner_text()!r}\nevents: {events[-1500:]}"
+                                     f"\nlog: {log}") from e
 
             # the in-FoV ratio of this run appears and its sample count climbs
             page.wait_for_function(

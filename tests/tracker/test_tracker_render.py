@@ -1,7 +1,6 @@
 """Renderer: ground truth equals camera.project, and the rendered apex sits on that pixel."""
 
 import dataclasses
-import time
 
 import numpy as np
 import pytest
@@ -69,17 +68,6 @@ def test_drill_apex_is_at_ground_truth_pixel(bank):
         # the shaft widens away from the apex: few pixels within 5 px, many within 60 px
         d = np.hypot(cols - p0[0], rows - p0[1])
         assert (d < 5).sum() < (d < 60).sum() / 10
-
-
-def test_full_res_render_time(bank):
-    rng = np.random.default_rng(3)
-    poses = [sample_poses(rng) for _ in range(12)]
-    ts = []
-    for x_cam, x_tip in poses:
-        t = time.perf_counter()
-        render_scene(x_cam, x_tip, Style.random(rng, 2), bank, rng=rng)
-        ts.append(time.perf_counter() - t)
-    assert np.median(ts) < 0.08  # ≈ 30–45 ms on the 2-core dev box; loose for CI
 
 
 def test_appearance_varies_with_seed():

@@ -1,0 +1,135 @@
+"""Who may say what on the bus: one table of role rights, two Zenoh ACLs made from it.
+
+=========== ==================================================================================
+role        rights (keys under ``fovcam/<system>/``)
+=========== ==================================================================================
+controller  publishes ``**`` (state, frames, camera, tip, params, events, lease), holds ``alive``,
+            serves ``cmd/**``
+console     queries ``cmd/**``
+viewer      nothing beyond reading
+twin        publishes ``twin/**``
+=========== ==================================================================================
+
+Every role reads (subscribes to, and sees the liveliness of) ``fovcam/<system>/**``. Nothing else
+is allowed: both ACLs are default deny.
+
+- :func:`peer_access_control`: the controller's own session on one machine (``fovcam up``), which
+  the other roles join as peers; subjects are the authenticated usernames
+  (:mod:`controller.bus.auth`). The controller is the listener, so its rules are the others'.
+- :func:`router_access_control`: a Zenoh router (``zenohd``, ``fovcam router``) between hosts;
+  subjects are the certificate common names of mutual-TLS links (deploy/make-certs.sh), one list per
+  role, so a viewer's certificate can neither query nor serve ``cmd/**`` nor publish telemetry.
+
+Flows are the ACL owner's: *ingress* is what a subject sends in, *egress* what is sent out to it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+ROLES = ("controller", "console", "viewer", "twin")
+READ_IN = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query")
+READ_OUT = ("put", "delete", "liveliness_token")
+
+
+@dataclass(frozen=True)
+class Rights:
+    """Keys (relative to ``fovcam/<system>/``) a role may publish (put, delete, liveliness token),
+    serve (declare a queryable and reply) and query."""
+
+    publish: tuple[str, ...] = ()
+    serve: tuple[str, ...] = ()
+    query: tuple[str, ...] = ()
+
+
+ROLE_RIGHTS: dict[str, Rights] = {
+    "controller": Rights(publish=("**",), serve=("cmd/**",)),
+    "console": Rights(query=("cmd/**",)),
+    "viewer": Rights(),
+    "twin": Rights(publish=("twin/**",)),
+}
+
+DEFAULT_COMMON_NAMES: dict[str, tuple[str, ...]] = {
+    "controller": ("controller.fovcam.lan",),
+    "console": ("console-1.fovcam.lan",),
+    "viewer": ("viewer-1.fovcam.lan",),
+    "twin": ("twin-1.fovcam.lan",),
+}
+"""The certificate common names deploy/make-certs.sh gives each role by default."""
+
+
+def _rule(rid: str, flow: str, messages, keys) -> dict:
+    return {"id": rid, "permission": "allow", "flows": [flow], "messages": list(messages), "key_exprs": list(keys)}
+
+
+def _keys(base: str, rel: tuple[str, ...]) -> list[str]:
+    return [f"{base}/{k}" for k in rel]
+
+
+def _acl(rules: list[dict], subjects: list[dict], policies: list[dict]) -> dict:
+    return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects,
+            "policies": policies}
+
+
+def peer_access_control(system: str) -> dict:
+    """The controller session's ACL (default deny, subjects by authenticated username): every
+    other role reads; each one's publish/query rights of :data:`ROLE_RIGHTS` come in as ingress,
+    the controller's own serving goes out to those who may query."""
+    base = f"fovcam/{system}"
+    rules = [_rule("read-in", "ingress", READ_IN, ["fovcam/**"]),
+             _rule("read-out", "egress", READ_OUT, [f"{base}/**"])]
+    subjects, policies = [{"id": "readers", "usernames": [r for r in ROLES if r != "controller"]}], []
+    policies.append({"id": "read", "rules": ["read-in", "read-out"], "subjects": ["readers"]})
+    served = _keys(base, ROLE_RIGHTS["controller"].serve)
+    for role in ROLES[1:]:
+        r, ids = ROLE_RIGHTS[role], []
+        if r.publish:
+            rules.append(_rule(f"{role}-publish-in", "ingress", ("put", "delete"), _keys(base, r.publish)))
+            ids.append(f"{role}-publish-in")
+        if r.query:
+            rules += [_rule(f"{role}-query-in", "ingress", ("query",), _keys(base, r.query)),
+                      _rule(f"{role}-query-out", "egress", ("declare_queryable", "reply"), served)]
+            ids += [f"{role}-query-in", f"{role}-query-out"]
+        if ids:
+            subjects.append({"id": f"{role}s", "usernames": [role]})
+            policies.append({"id": role, "rules": ids, "subjects": [f"{role}s"]})
+    return _acl(rules, subjects, policies)
+
+
+def router_access_control(common_names: dict[str, tuple[str, ...] | list[str]] | None = None,
+                          system: str = "*") -> dict:
+    """A router's ACL (default deny) with one subject per role: the mutual-TLS links whose
+    certificate common name is in ``common_names[role]`` (default :data:`DEFAULT_COMMON_NAMES`).
+    ``system``: the system name, or ``*`` for every system this router carries."""
+    cns = dict(DEFAULT_COMMON_NAMES if common_names is None else common_names)
+    base = f"fovcam/{system}"
+    rules = [_rule("read-in", "ingress", READ_IN, [f"{base}/**"]),
+             _rule("read-out", "egress", READ_OUT, [f"{base}/**"])]
+    subjects, policies = [], []
+    for role in ROLES:
+        names = list(cns.get(role) or ())
+        if not names:
+            continue
+        r, ids = ROLE_RIGHTS[role], ["read-in", "read-out"]
+        if r.publish:  # in: the data; out: who subscribes to it (so the publisher's writes are routed)
+            keys = _keys(base, r.publish)
+            rules += [_rule(f"{role}-publish-in", "ingress", ("put", "delete", "liveliness_token"), keys),
+                      _rule(f"{role}-publish-out", "egress", ("declare_subscriber",), keys)]
+            ids += [f"{role}-publish-in", f"{role}-publish-out"]
+        if r.serve:
+            keys = _keys(base, r.serve)
+            rules += [_rule(f"{role}-serve-in", "ingress", ("declare_queryable", "reply"), keys),
+                      _rule(f"{role}-serve-out", "egress", ("query",), keys)]
+            ids += [f"{role}-serve-in", f"{role}-serve-out"]
+        if r.query:
+            keys = _keys(base, r.query)
+            rules += [_rule(f"{role}-query-in", "ingress", ("query",), keys),
+                      _rule(f"{role}-query-out", "egress", ("declare_queryable", "reply"), keys)]
+            ids += [f"{role}-query-in", f"{role}-query-out"]
+        subjects.append({"id": role, "link_protocols": ["tls"], "cert_common_names": names})
+        policies.append({"id": role, "rules": ids, "subjects": [role]})
+    return _acl(rules, subjects, policies)
+
+
+__all__ = ["DEFAULT_COMMON_NAMES", "ROLES", "ROLE_RIGHTS", "Rights", "peer_access_control",
+           "router_access_control"]
