@@ -21,6 +21,7 @@ BENCHES = {
     "deploy": "bench.deploy_bench",
     "load": "bench.load_bench",
     "tracker": "bench.tracker_bench",
+    "command": "bench.command_bench",
 }
 
 

@@ -69,9 +69,9 @@ class _Body:
             raise self.refused
         if self.done:
             return await self.receive()
-        left = self.deadline - asyncio.get_running_loop().time()
         try:
-            msg = await asyncio.wait_for(self.receive(), max(left, 0.0))
+            async with asyncio.timeout_at(self.deadline):  # no task per read (asyncio.wait_for makes one)
+                msg = await self.receive()
         except TimeoutError:
             self.refused = BodyRefused(408, f"body: not complete within {self.timeout_s:g} s")
             raise self.refused from None

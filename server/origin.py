@@ -18,6 +18,7 @@ left to authentication (which then answers 401).
 
 from __future__ import annotations
 
+import functools
 from urllib.parse import urlsplit
 
 from starlette.requests import cookie_parser
@@ -28,7 +29,11 @@ DEFAULT_PORT = {"http": 80, "https": 443}
 
 def normalize(url: str) -> str | None:
     """``scheme://host[:port]`` of an http(s) URL, lower-case, default port dropped; None if not one
-    (``null``, other schemes, garbage)."""
+    (``null``, other schemes, garbage). Short ones are cached (the same few origins on every request)."""
+    return _normalize_cached(url) if len(url) <= 256 else _normalize(url)
+
+
+def _normalize(url: str) -> str | None:
     try:
         u = urlsplit(url.strip())
         port = u.port
@@ -39,6 +44,9 @@ def normalize(url: str) -> str | None:
         return None
     host = f"[{host}]" if ":" in host else host
     return f"{scheme}://{host}" + ("" if port in (None, DEFAULT_PORT[scheme]) else f":{port}")
+
+
+_normalize_cached = functools.lru_cache(maxsize=256)(_normalize)
 
 
 def parse_allowed(text: str) -> tuple[str, ...]:
@@ -54,7 +62,8 @@ def parse_allowed(text: str) -> tuple[str, ...]:
     return tuple(out)
 
 
-def own_origins(host: str, scheme: str, forwarded_proto: str = "") -> set[str]:
+@functools.lru_cache(maxsize=256)  # keys: Host headers of at most max_header_bytes, 256 of them
+def own_origins(host: str, scheme: str, forwarded_proto: str = "") -> frozenset[str]:
     """The origins this request's ``Host`` header names: with the connection's scheme (``ws`` counts
     as ``http``, ``wss`` as ``https``) and ``https`` too when a TLS proxy says so."""
     schemes = {"https" if scheme in ("https", "wss") else "http"}
@@ -65,7 +74,7 @@ def own_origins(host: str, scheme: str, forwarded_proto: str = "") -> set[str]:
         n = normalize(f"{s}://{host}") if host else None
         if n:
             out.add(n)
-    return out
+    return frozenset(out)
 
 
 def request_origin(headers: dict[str, str]) -> str | None:

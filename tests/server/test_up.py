@@ -95,10 +95,9 @@ def _name(pid: int) -> str:
 @pytest.mark.parametrize("sig", [signal.SIGHUP, signal.SIGKILL])
 def test_fovcam_up_children_stop_on_hangup_and_on_its_death(tmp_path, sig):
     """SIGHUP (terminal closed): ``fovcam up`` stops both children's groups; SIGKILL: the kernel's
-    PDEATHSIG stops them. Limits [s]: the console 1.0 (the issue's figure), the controller 2.0 (it
-    stops its loop on the signal, but its own exit, session close and interpreter teardown, takes
-    0.5-1.1 s and is the controller's, not ``fovcam up``'s); both stretched by the machine's
-    oversubscription (1-minute load / cores, at most 3x: other jobs share these cores)."""
+    PDEATHSIG stops them. Every process of both groups is gone within 1.0 s (the issue's figure;
+    0.2-0.4 s measured on the idle 2-core machine), stretched by the machine's oversubscription
+    (1-minute load / cores, at most 3x: other jobs share these cores)."""
     p, _, _ = _start_up(tmp_path)
     out = subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout
     children = {int(x) for x in out.split()}
@@ -112,7 +111,7 @@ def test_fovcam_up_children_stop_on_hangup_and_on_its_death(tmp_path, sig):
         dt = _exit_times(names, 10.0)
         shown = {k: round(v, 2) for k, v in dt.items()}
         print(f"{signal.Signals(sig).name}: gone after {shown} s (load x{load:.1f})")
-        assert dt["server"] < 1.0 * load and max(dt.values()) < 2.0 * load, (dt, load)
+        assert max(dt.values()) < 1.0 * load, (dt, load)
         if sig == signal.SIGHUP:
             assert p.wait(5) == 0
     finally:
