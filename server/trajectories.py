@@ -1,8 +1,14 @@
 """Uploaded trajectories: parse (JSON or CSV ``t,x,y,z[,qw,qx,qy,qz]``), validate with the
-controller's own rules (:func:`controller.runtime.commands.validate_trajectory`: finite, ≤ 100 000 points,
+controller's own rules (:func:`controller.runtime.commands.in_world`: finite, ≤ 100 000 points,
 strictly increasing ``t``, workspace cylinder, tip speed and acceleration caps of
-:mod:`controller.control.trajectory`),
-keep them under an id, and build a preview. Nothing here talks to the controller.
+:mod:`controller.control.trajectory`), keep them under an id, and build a preview. Nothing here
+talks to the controller.
+
+Frames (:func:`controller.runtime.commands.trajectory_frame`): ``world`` (default) or ``tip``
+(positions relative to the current estimated tip; ``?frame=tip``, a JSON ``"frame": "tip"`` or a
+CSV line ``# frame: tip``). A tip-relative upload is checked and previewed anchored at the tip
+of the moment; it is kept relative and sent with ``frame: "tip"``, so the controller anchors it
+again at the tip it has when Start arrives (and checks it there again).
 """
 
 from __future__ import annotations
@@ -10,11 +16,13 @@ from __future__ import annotations
 import math
 import threading
 import uuid
+from typing import NamedTuple
 
 import numpy as np
 
 from controller.bus.messages import ValidationError
-from controller.control.trajectory import MAX_POINTS, Trajectory, validate_trajectory
+from controller.control.trajectory import MAX_POINTS, Trajectory
+from controller.runtime.commands import in_world, trajectory_frame
 
 PREVIEW_POINTS = 200
 
@@ -44,13 +52,35 @@ def _rows(obj, name: str, n: int, width: int) -> np.ndarray:
     return out
 
 
-def from_json(d) -> Trajectory:
-    """``{"t": [...] (N,) [s], "position": [[x, y, z], ...] (N, 3) [m], "orientation": optional (N, 4)}``."""
+class Upload(NamedTuple):
+    """An accepted upload: ``trajectory`` as uploaded (relative for ``frame = "tip"``), its ``frame``,
+    and ``world``, the validated world-frame trajectory it is at the moment of upload."""
+
+    trajectory: Trajectory
+    frame: str
+    world: Trajectory
+
+
+def _frame(frame: str | None, d: dict) -> str:
+    """The ``frame`` query parameter, else the body's own (JSON field or CSV line); both must agree."""
+    own = trajectory_frame(d)
+    if frame is None:
+        return own
+    given = trajectory_frame({"frame": frame.strip().lower()})
+    if "frame" in d or (own != "world"):
+        if own != given:
+            raise ValidationError("frame", f"query parameter says {given!r}, the upload itself says {own!r}")
+    return given
+
+
+def from_json(d, frame: str | None = None, tip=None) -> Upload:
+    """``{"t": [...] (N,) [s], "position": [[x, y, z], ...] (N, 3) [m], "orientation": optional (N, 4),
+    "frame": optional "world" | "tip"}``; ``tip`` (3,) [m] the current estimated tip (or None)."""
     if not isinstance(d, dict):
         raise ValidationError("body", f"must be a JSON object, got {type(d).__name__}")
-    unknown = set(d) - {"t", "position", "orientation", "name"}
+    unknown = set(d) - {"t", "position", "orientation", "name", "frame"}
     if unknown:
-        raise ValidationError(sorted(unknown)[0], "unknown field; expected t, position, orientation, name")
+        raise ValidationError(sorted(unknown)[0], "unknown field; expected t, position, orientation, name, frame")
     t = d.get("t")
     if not isinstance(t, list):
         raise ValidationError("t", "required array of times [s] is missing")
@@ -62,19 +92,30 @@ def from_json(d) -> Trajectory:
     pos = _rows(d.get("position"), "position", len(t), 3)
     ori = d.get("orientation")
     ori = None if ori is None else _rows(ori, "orientation", len(t), 4)
-    return validate_trajectory(Trajectory(times, pos, ori))
+    return _accept(Trajectory(times, pos, ori), _frame(frame, d), tip)
 
 
-def from_csv(text: str) -> Trajectory:
-    """CSV text ``t,x,y,z[,qw,qx,qy,qz]`` with an optional header row starting with ``t``."""
+def from_csv(text: str, frame: str | None = None, tip=None) -> Upload:
+    """CSV text ``t,x,y,z[,qw,qx,qy,qz]`` with an optional header row starting with ``t`` and optional
+    ``#`` lines (``# frame: tip``); ``tip`` (3,) [m] the current estimated tip (or None)."""
     lines = text.count("\n") + 1
-    if lines > MAX_POINTS + 2:  # cheap pre-check before parsing a huge upload
+    if lines > MAX_POINTS + 2 + 5:  # cheap pre-check before parsing a huge upload
         raise ValidationError("t", f"about {lines} rows exceed the limit of {MAX_POINTS} points")
-    return validate_trajectory(Trajectory.from_csv(text))
+    return _accept(Trajectory.from_csv(text), _frame(frame, {"csv": text}), tip)
 
 
-def preview(traj: Trajectory) -> dict:
-    """Summary + ≤ 200 evenly spaced points for drawing (positions [m], times [s])."""
+def _accept(traj: Trajectory, frame: str, tip) -> Upload:
+    world = in_world(traj, frame, None if tip is None else np.asarray(tip, dtype=float))
+    if frame == "world":
+        traj = world  # (orientations normalised)
+    elif traj.orientation is not None:
+        traj.orientation = world.orientation
+    return Upload(traj, frame, world)
+
+
+def preview(traj: Trajectory, frame: str = "world", anchor=None) -> dict:
+    """Summary + ≤ 200 evenly spaced points for drawing (positions [m], times [s]) of the world-frame
+    ``traj``; ``frame`` it was uploaded in and, for ``tip``, the ``anchor`` (3,) [m] it was checked at."""
     n = len(traj)
     idx = np.unique(np.linspace(0, n - 1, min(n, PREVIEW_POINTS)).round().astype(int))
     p = traj.position
@@ -90,6 +131,8 @@ def preview(traj: Trajectory) -> dict:
         "path_length_m": float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if n > 1 else 0.0,
         "t": traj.t[idx].tolist(),
         "position": p[idx].tolist(),
+        "frame": frame,
+        "anchor_m": None if anchor is None else np.asarray(anchor, dtype=float).round(6).tolist(),
     }
 
 
@@ -99,9 +142,11 @@ class TrajectoryStore:
     def __init__(self, max_items: int = 32):
         self._lock, self._items, self.max_items = threading.Lock(), {}, max_items
 
-    def add(self, traj: Trajectory, name: str, owner: str) -> dict:
+    def add(self, up: Upload, name: str, owner: str, anchor=None) -> dict:
+        """Keep ``up`` under a new id; ``anchor`` (3,) [m] the tip a tip-relative upload was checked at."""
         tid = uuid.uuid4().hex[:12]
-        entry = {"id": tid, "name": name[:120], "owner": owner, "trajectory": traj, "preview": preview(traj)}
+        entry = {"id": tid, "name": name[:120], "owner": owner, "trajectory": up.trajectory, "frame": up.frame,
+                 "preview": preview(up.world, up.frame, anchor if up.frame == "tip" else None)}
         with self._lock:
             self._items[tid] = entry
             while len(self._items) > self.max_items:

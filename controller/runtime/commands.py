@@ -55,7 +55,7 @@ def _clamp(v: np.ndarray, cap: float) -> tuple[np.ndarray, bool]:
 FRAMES = ("world", "tip")
 
 
-def _frame(d: dict) -> str:
+def trajectory_frame(d: dict) -> str:
     """The trajectory's frame: the payload's ``frame`` field, or a CSV line ``# frame: tip``."""
     frame = d.get("frame")
     if frame is None and isinstance(d.get("csv"), str):
@@ -67,6 +67,25 @@ def _frame(d: dict) -> str:
     if frame not in FRAMES:
         raise ValidationError("frame", f"must be one of {list(FRAMES)}, got {frame!r}")
     return frame
+
+
+def in_world(traj: Trajectory, frame: str, tip: np.ndarray | None, workspace: Workspace = Workspace(),
+             limits: TrajectoryLimits = TrajectoryLimits()) -> Trajectory:
+    """``traj`` moved into the world frame and validated (a new trajectory; ``traj`` is kept).
+
+    ``frame = "tip"``: positions [m] are relative to ``tip`` (3,) [m], the current estimated tip; a
+    refusal then says where the tip was. ``"world"``: validated as it is.
+    """
+    if frame == "world":
+        return validate_trajectory(Trajectory(traj.t, traj.position, traj.orientation), workspace, limits)
+    if tip is None:
+        raise ValidationError("frame", "tip-relative trajectory refused: the tip position is not known yet")
+    moved = Trajectory(traj.t, traj.position + np.asarray(tip, dtype=float), traj.orientation)
+    try:
+        return validate_trajectory(moved, workspace, limits)
+    except ValidationError as e:
+        raise ValidationError(e.field, f"{e.reason} (tip-relative: the tip is at "
+                                       f"{np.round(np.asarray(tip, dtype=float), 4).tolist()} m)") from None
 
 
 def parse_command(name: str, payload: bytes | str | dict, workspace: Workspace = Workspace(),
@@ -101,16 +120,7 @@ def parse_command(name: str, payload: bytes | str | dict, workspace: Workspace =
                 o = np.array([vector({"orientation": r}, "orientation", 4) if isinstance(r, list)
                               else _bad_row("orientation", i) for i, r in enumerate(ori)])
             traj = Trajectory(t, p, o)
-        if _frame(d) == "tip":
-            if tip is None:
-                raise ValidationError("frame", "tip-relative trajectory refused: the tip position is not known yet")
-            traj.position = traj.position + np.asarray(tip, dtype=float)
-            try:
-                validate_trajectory(traj, workspace, limits)
-            except ValidationError as e:
-                raise ValidationError(e.field, f"{e.reason} (tip-relative: the tip is at "
-                                               f"{np.round(np.asarray(tip), 4).tolist()} m)") from None
-        return Command(name, trajectory=validate_trajectory(traj, workspace, limits))
+        return Command(name, trajectory=in_world(traj, trajectory_frame(d), tip, workspace, limits))
     if name == "teleop":
         lin = np.array(vector(d, "linear", 3))
         ang = vector(d, "angular", 3, optional=True)
@@ -137,4 +147,5 @@ def payload(name: str, **fields) -> dict:
     return {"schema": f"fovcam.cmd.{name}", "version": 1, **fields}
 
 
-__all__ = ["COMMAND_NAMES", "FRAMES", "Command", "number", "parse_command", "payload"]
+__all__ = ["COMMAND_NAMES", "FRAMES", "Command", "in_world", "number", "parse_command", "payload",
+           "trajectory_frame"]

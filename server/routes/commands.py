@@ -10,6 +10,7 @@ import asyncio
 import json
 from typing import Annotated
 
+import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Request
 
 from controller.bus.messages import ValidationError
@@ -111,10 +112,14 @@ UPLOAD_DOC = {
     },
     summary="Upload and validate a tip trajectory (JSON, CSV body or CSV file upload)",
 )
-async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
+async def upload_trajectory(request: Request, who: Operator, frame: str | None = None) -> TrajectoryOut:
+    """``frame``: ``world`` (default) or ``tip`` (positions relative to the current tip; also as a JSON
+    field ``frame`` or a CSV line ``# frame: tip``)."""
     limit = request.app.state.settings.max_body_bytes  # the whole body: server.guard.Guard
     ctype = request.headers.get("content-type", "").split(";")[0].strip().lower()
     name = "upload"
+    st = request.app.state.store.get("state")
+    tip = None if st is None or st.tip_position_est is None else list(st.tip_position_est)
     try:
         if ctype == "application/json":
             body = await request.body()
@@ -125,16 +130,16 @@ async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
             except RecursionError:
                 raise ValidationError("body", "JSON nested too deeply") from None
             name = str(d.get("name") or name) if isinstance(d, dict) else name
-            traj = await asyncio.to_thread(tj.from_json, d)
+            up = await asyncio.to_thread(tj.from_json, d, frame, tip)
         elif ctype in ("text/csv", "text/plain"):
-            traj = await asyncio.to_thread(tj.from_csv, (await request.body()).decode("utf-8", "replace"))
+            up = await asyncio.to_thread(tj.from_csv, (await request.body()).decode("utf-8", "replace"), frame, tip)
         elif ctype == "multipart/form-data":
             form = await request.form(max_files=1, max_fields=4, max_part_size=limit)
             f = form.get("file")
             if f is None or isinstance(f, str):
                 raise ValidationError("file", "multipart upload needs a 'file' part with the CSV")
             name = f.filename or name
-            traj = await asyncio.to_thread(tj.from_csv, (await f.read()).decode("utf-8", "replace"))
+            up = await asyncio.to_thread(tj.from_csv, (await f.read()).decode("utf-8", "replace"), frame, tip)
         else:
             raise HTTPException(
                 415,
@@ -143,7 +148,9 @@ async def upload_trajectory(request: Request, who: Operator) -> TrajectoryOut:
             )
     except ValidationError as e:
         raise _bad(e) from None
-    e = request.app.state.trajectories.add(traj, name, who.name)
+    e = request.app.state.trajectories.add(up, name, who.name, anchor=tip)
+    if request.app.state.scene is not None:  # the 3D view previews it (world frame) before Start
+        request.app.state.scene.set_planned(up.world.position)
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 
 
@@ -173,12 +180,15 @@ async def start_trajectory(tid: str, request: Request, who: Holder) -> CommandRe
     traj = e["trajectory"]
     load = traj.to_payload()
     load.pop("schema"), load.pop("version")
+    load["frame"] = e["frame"]  # a tip-relative one is anchored by the controller at the tip it has now
     loaded = await send(request, "load_trajectory", who, **load)
     res = await send(request, "start", who)
     res.data = {**loaded.data, **res.data, "trajectory_id": tid}
     scene = request.app.state.scene
-    if scene is not None:
-        scene.set_planned(traj.position)
+    st = request.app.state.store.get("state")
+    if scene is not None and res.accepted:
+        anchor = 0.0 if e["frame"] == "world" or st is None else np.asarray(st.tip_position_est, dtype=float)
+        scene.set_planned(traj.position + anchor)
     return res
 
 

@@ -90,9 +90,10 @@ function wire() {
     if (!f) { msg("choose a CSV file first", true); return; }
     const fd = new FormData(); fd.append("file", f);
     try {
-      const r = await api("POST", "/trajectories", fd, true);
+      const r = await api("POST", "/trajectories" + ($("traj-frame").value ? `?frame=${$("traj-frame").value}` : ""), fd, true);
       trajId = r.id; const p = r.preview;
-      $("traj-preview").textContent = `${r.name}: ${p.points} points, ${p.duration_s.toFixed(1)} s, ` +
+      const where = p.frame === "tip" ? ` (relative to the tip at ${p.anchor_m.map((v) => v.toFixed(3)).join(", ")} m)` : "";
+      $("traj-preview").textContent = `${r.name}${where}: ${p.points} points, ${p.duration_s.toFixed(1)} s, ` +
         `path ${(1000 * p.path_length_m).toFixed(0)} mm, max speed ${(1000 * p.max_speed_m_s).toFixed(1)} mm/s\n` +
         `x ${p.bbox_min_m[0].toFixed(3)}..${p.bbox_max_m[0].toFixed(3)}  y ${p.bbox_min_m[1].toFixed(3)}..` +
         `${p.bbox_max_m[1].toFixed(3)}  z ${p.bbox_min_m[2].toFixed(3)}..${p.bbox_max_m[2].toFixed(3)} m`;

@@ -7,6 +7,7 @@ import math
 import re
 
 import httpx
+import numpy as np
 import pytest
 
 from tests.server.harness import ADMIN, OP1, OP2, VIEWER, auth, wait_for
@@ -343,6 +344,35 @@ def test_upload_start_pause_stop_estop(live):
         mc = c.get(f"/api/v1/runs/{rid}/mcap", headers=auth(VIEWER))
         assert mc.status_code == 200 and mc.content[:8] == b"\x89MCAP0\r\n"
         assert c.get("/api/v1/runs/..%2Fx", headers=auth(VIEWER)).status_code == 404
+
+
+def test_tip_relative_upload_is_anchored_at_the_tip(live):
+    from server.trajectories import circle_csv
+
+    console, _ = live
+    st = console.app.state.store
+    rel = circle_csv(center=(-0.01, 0.0, 0.0), radius=0.01)  # starts at the tip
+    with httpx.Client(base_url=console.url, timeout=20) as c:
+        c.delete("/api/v1/lease", headers=auth(ADMIN))
+        assert c.post("/api/v1/lease", headers=auth(OP1)).status_code == 200
+        c.post("/api/v1/motion/stop", headers=auth(OP1))
+        tip = np.array(wait_for(lambda: st.get("state")).tip_position_est)
+        r = c.post("/api/v1/trajectories?frame=tip", content=rel, headers={**auth(OP1), "Content-Type": "text/csv"})
+        assert r.status_code == 201, r.text
+        prev = r.json()["preview"]
+        assert prev["frame"] == "tip" and np.allclose(prev["anchor_m"], tip, atol=2e-3)
+        assert np.allclose(prev["position"][0], prev["anchor_m"], atol=1e-6)  # previewed where the tip is
+        r = c.post(f"/api/v1/trajectories/{r.json()['id']}/start", headers=auth(OP1))
+        assert r.status_code == 200 and r.json()["accepted"], r.text
+        assert r.json()["data"]["approach_m"] < 0.005  # it starts where the tip is, not at the world origin
+        s = wait_for(lambda: (s := st.get("state")).motion == "running" and s)
+        assert np.linalg.norm(np.array(s.tip_target) - tip) < 0.02  # the target is around the tip
+        # a world-frame circle at z = 0 is refused, naming the workspace's z range
+        r = c.post("/api/v1/trajectories", content=circle_csv(center=(0.0, 0.0, 0.0)),
+                   headers={**auth(OP1), "Content-Type": "text/csv"})
+        assert r.status_code == 422 and "outside workspace [0.1, 0.2] m" in _detail(r), r.text
+        assert c.post("/api/v1/motion/stop", headers=auth(OP1)).status_code == 200
+        assert c.delete("/api/v1/lease", headers=auth(OP1)).status_code == 200
 
 
 def test_telemetry_ws_and_mjpeg(live):

@@ -44,7 +44,9 @@ def test_lease_expires_and_is_exclusive():
 
 
 def test_circle_csv_is_the_paper_circle_and_valid():
-    tr = from_csv(circle_csv())
+    up = from_csv(circle_csv())
+    assert up.frame == "world" and up.trajectory is up.world
+    tr = up.world
     r = np.hypot(tr.position[:, 0], tr.position[:, 1])
     assert (
         np.allclose(r, 0.04) and np.allclose(tr.position[:, 2], 0.12) and tr.duration == pytest.approx(30.0)
@@ -52,6 +54,25 @@ def test_circle_csv_is_the_paper_circle_and_valid():
     p = preview(tr)
     assert p["points"] == 601 and len(p["position"]) <= 200
     assert p["max_speed_m_s"] == pytest.approx(2 * math.pi * 0.04 / 30, rel=1e-3)
+
+
+def test_tip_relative_upload_is_checked_at_the_tip_and_kept_relative():
+    rel = circle_csv(center=(-0.04, 0.0, 0.0))  # starts at the tip, a 4 cm circle around the point 4 cm to -x
+    tip = [0.04, 0.0, 0.12]
+    for up in (from_csv("# frame: tip\n" + rel, tip=tip), from_csv(rel, frame="tip", tip=tip)):
+        assert up.frame == "tip" and np.allclose(up.trajectory.position[0], 0.0, atol=1e-9)
+        assert np.allclose(up.world.position[0], tip) and np.allclose(np.hypot(*up.world.position[:, :2].T), 0.04)
+    p = preview(up.world, up.frame, tip)
+    assert p["frame"] == "tip" and p["anchor_m"] == tip and p["bbox_max_m"][2] == pytest.approx(0.12)
+    with pytest.raises(ValidationError, match=r"outside workspace \[0.1, 0.2\] m \(tip-relative: the tip is at"):
+        from_csv(rel, frame="tip", tip=[0.04, 0.0, 0.25])  # the tip above the workspace
+    with pytest.raises(ValidationError, match="the tip position is not known yet"):
+        from_csv(rel, frame="tip", tip=None)
+    with pytest.raises(ValidationError, match="query parameter says 'world', the upload itself says 'tip'"):
+        from_json({"t": [0.0], "position": [[0, 0, 0]], "frame": "tip"}, frame="world", tip=tip)
+    with pytest.raises(ValidationError) as e:  # a world circle at z = 0: the refusal names the z range
+        from_csv(circle_csv(center=(0.0, 0.0, 0.0)))
+    assert e.value.field == "position[0].z" and "z = 0.0000 m outside workspace [0.1, 0.2] m" in e.value.reason
 
 
 @pytest.mark.parametrize(
