@@ -20,6 +20,7 @@ RANKS = {
     "controller.bus": 0,
     "controller.control": 1,
     "controller.hardware": 1,
+    "controller.rig": 1,
     "controller.tracker": 2,
     "controller.sim": 3,
     "controller.runtime": 3,
