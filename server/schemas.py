@@ -52,6 +52,8 @@ class TeleopBody(BaseModel):
 
     linear: list[Linear] = Field(min_length=3, max_length=3)
     angular: list[Angular] | None = Field(default=None, min_length=3, max_length=3)
+    axes: Literal["world", "camera"] = Field(
+        default="world", description="world axes, or the camera's: +x image right, +y image down, +z toward the camera")
 
 
 class LeaseInfo(BaseModel):

@@ -41,8 +41,9 @@ class Command:
 
     name: str
     trajectory: Trajectory | None = None
-    linear: np.ndarray | None = None  # teleop tip velocity [m/s]
+    linear: np.ndarray | None = None  # teleop tip velocity [m/s], in ``axes``
     angular: np.ndarray | None = None  # teleop angular velocity [rad/s] (not used by the task QP yet)
+    axes: str = "world"  # teleop: "world", or "camera" (image right = +x, image down = +y, +z toward the camera)
     mode: str | None = None
     notes: list[str] = field(default_factory=list)
 
@@ -53,6 +54,7 @@ def _clamp(v: np.ndarray, cap: float) -> tuple[np.ndarray, bool]:
 
 
 FRAMES = ("world", "tip")
+TELEOP_AXES = ("world", "camera")
 
 
 def trajectory_frame(d: dict) -> str:
@@ -132,7 +134,8 @@ def parse_command(name: str, payload: bytes | str | dict, workspace: Workspace =
             notes.append(f"linear clamped to {MAX_TELEOP_SPEED} m/s")
         if c2:
             notes.append(f"angular clamped to {MAX_TELEOP_ANGULAR} rad/s")
-        return Command(name, linear=lin, angular=ang, notes=notes)
+        axes = string(d, "axes", choices=TELEOP_AXES, optional=True) or "world"
+        return Command(name, linear=lin, angular=ang, axes=axes, notes=notes)
     if name == "mode":
         return Command(name, mode=string(d, "mode", choices=MODES))
     return Command(name)
@@ -147,5 +150,5 @@ def payload(name: str, **fields) -> dict:
     return {"schema": f"fovcam.cmd.{name}", "version": 1, **fields}
 
 
-__all__ = ["COMMAND_NAMES", "FRAMES", "Command", "in_world", "number", "parse_command", "payload",
+__all__ = ["COMMAND_NAMES", "FRAMES", "TELEOP_AXES", "Command", "in_world", "number", "parse_command", "payload",
            "trajectory_frame"]

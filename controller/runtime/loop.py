@@ -26,6 +26,7 @@ from controller.bus.keys import Keys
 from controller.bus.messages import Event, Frames, Reply, State, ValidationError
 from controller.control.trajectory import Workspace
 from controller.hardware.interface import DriverError, RobotDriver
+from controller.kinematics import dq
 from controller.runtime.commands import Command, parse_command
 from controller.runtime.core_protocol import ControlCore, CoreOutput
 from controller.runtime.lease import LeaseGate
@@ -56,6 +57,7 @@ class ControlLoop:
                                                    getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt)
         self.motion, self.mode = Motion(self.workspace), getattr(core, "mode", "kinematic")
         self.tip_est: np.ndarray | None = None  # the estimated tip [m] after the last tick
+        self.camera_pose_est: np.ndarray | None = None  # the estimated camera pose (8,) after the last tick
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
         self.rt_priority = rt_priority
         self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
@@ -123,6 +125,8 @@ class ControlLoop:
             except ValueError as e:
                 raise ValidationError("command", str(e)) from None
             cmd = parse_command(name, payload, self.workspace, tip=self.tip_est)
+            if cmd.axes == "camera" and self.camera_pose_est is None:
+                raise ValidationError("axes", "camera axes refused: the camera pose is not known yet")
             with self._cmd_lock:
                 self.motion.check(cmd, self._estop_view, self.tip_est)
                 data = self.motion.approach_estimate(self.tip_est) if cmd.name in ("start", "resume") else {}
@@ -170,7 +174,7 @@ class ControlLoop:
             self.core.reanchor()  # hold where the tip is now, not where it was asked to be
         elif cmd.name == "teleop":
             if not sup.estop:
-                sup.teleop(cmd.linear, now)
+                sup.teleop(self._world_velocity(cmd), now)
         elif cmd.name == "mode":
             self.core.set_mode(cmd.mode)
             self.core.reanchor()
@@ -247,12 +251,24 @@ class ControlLoop:
             out = CoreOutput(np.full(self.core.n, np.nan), f"exception: {type(e).__name__}: {e}", {})
         tip = out.metrics.get("tip_position_est")
         self.tip_est = None if tip is None else np.asarray(tip, dtype=float)
+        pose = out.metrics.get("camera_pose")
+        self.camera_pose_est = None if pose is None else np.asarray(pose, dtype=float)
         q_dot, ev = sup.filter(js.q, out.q_dot, out.status)
         self._sup_event(ev)
         self._send(q_dot)
         state = publish_tick(self, t, js, q_dot, target, progress, out.metrics, result, frame_t)
         self.tick += 1
         return state
+
+    def _world_velocity(self, cmd) -> np.ndarray:
+        """A teleop velocity [m/s] in the world frame: ``camera`` axes turn by the estimated camera
+        rotation (what the operator sees in the image; the pose of the last tick)."""
+        if cmd.axes == "world":
+            return cmd.linear
+        pose = self.camera_pose_est
+        if pose is None:  # (refused in handle_command; a reset core may clear it meanwhile)
+            return np.zeros(3)
+        return dq.rotation_matrix(dq.rotation(pose)) @ cmd.linear
 
     def _send(self, q_dot: np.ndarray) -> None:
         try:

@@ -82,8 +82,14 @@ class Supervisor:
 
     # -------------------------------------------------------------------- teleop deadman
     def teleop(self, v: np.ndarray, now: float) -> None:
-        """Record a teleop tip velocity [m/s] received at ``now`` [s]."""
-        self._teleop_v, self._teleop_t, self._deadman_fired = np.asarray(v, float), now, False
+        """Record a teleop tip velocity [m/s] received at ``now`` [s]. An all-zero velocity is the
+        operator's release (the console sends one when the keys come up): teleop ends at once, and
+        without a deadman warning (the deadman is for lost messages, not for released keys)."""
+        v = np.asarray(v, float)
+        if not np.any(v):
+            self.stop_teleop()
+            return
+        self._teleop_v, self._teleop_t, self._deadman_fired = v, now, False
 
     def stop_teleop(self) -> None:
         self._teleop_v, self._deadman_fired = None, True

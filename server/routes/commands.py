@@ -249,7 +249,8 @@ async def reset_estimate(request: Request, who: Holder) -> CommandResult:
     summary="One teleop velocity sample (the controller stops after 100 ms without one)",
 )
 async def teleop(body: TeleopBody, request: Request, who: Holder) -> CommandResult:
-    return await send(request, "teleop", who, linear=body.linear, angular=body.angular or [0.0, 0.0, 0.0])
+    return await send(request, "teleop", who, linear=body.linear, angular=body.angular or [0.0, 0.0, 0.0],
+                      axes=body.axes)
 
 
 @router.post(

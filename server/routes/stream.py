@@ -2,9 +2,12 @@
 
 WebSocket ``/api/v1/ws`` (cookie or ``Authorization: Bearer``): the server pushes one JSON
 ``telemetry`` message per 1/telemetry_hz s (≤ 30 Hz). The client may send
-``{"type": "teleop", "linear": [vx, vy, vz] [m/s], "angular": [wx, wy, wz] [rad/s]}`` (lease holder
+``{"type": "teleop", "linear": [vx, vy, vz] [m/s], "angular": [wx, wy, wz] [rad/s], "axes": "world" |
+"camera"}`` (lease holder
 only; forwarded to the controller, whose 100 ms deadman stops motion when they stop),
 ``{"type": "estop"}`` (any operator) and ``{"type": "ping"}`` (renews the caller's lease).
+``/api/v1/ws?telemetry=0`` is the same socket without the telemetry push (the console's teleop
+worker, server/static/js/teleop_worker.js, sends on one of its own).
 """
 
 from __future__ import annotations
@@ -103,7 +106,8 @@ async def telemetry_ws(ws: WebSocket):
         await ws.close(code=1008)
         return
     await ws.accept()
-    q = app.state.hub.add()
+    # ?telemetry=0: a command-only socket (the page's teleop worker), no telemetry broadcast
+    q = app.state.hub.add() if ws.query_params.get("telemetry") != "0" else asyncio.Queue()
     pending: set[asyncio.Task] = set()
 
     async def sender():
@@ -148,14 +152,14 @@ async def telemetry_ws(ws: WebSocket):
                     continue
                 lease.renew(who)
                 try:  # the same limits as POST /teleop, the field named
-                    tb = TeleopBody.model_validate({k: msg.get(k) for k in ("linear", "angular")})
+                    tb = TeleopBody.model_validate({k: msg[k] for k in ("linear", "angular", "axes") if k in msg})
                 except ModelError as e:
                     reason = "; ".join(x["msg"] for x in clean(e.errors()))
                     await ws.send_text(json.dumps({"type": "error", "command": "teleop", "reason": reason}))
                     continue
                 lin, ang = tb.linear, tb.angular or [0.0, 0.0, 0.0]
-                if len(pending) < 4:  # never queue stale teleop: drop when the controller lags
-                    t = asyncio.create_task(command("teleop", linear=lin, angular=ang))
+                if len(pending) < 4 or not any(lin):  # drop stale teleop when the controller lags; never a stop
+                    t = asyncio.create_task(command("teleop", linear=lin, angular=ang, axes=tb.axes))
                     pending.add(t)
                     t.add_done_callback(pending.discard)
             else:

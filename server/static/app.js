@@ -137,7 +137,7 @@ async function boot() {
   wire();
   pushPlot = makePlots($("plot-grid"), cfg);
   startCamera($("camera"), $("overlay"), () => tel, cfg);
-  startTeleop({ send: wsSend, estop, slider: $("speed"), speedLabel: $("v-speed"), deadmanEl: $("deadman"),
+  startTeleop({ estop, onError: (text) => msg(text, true), axesEl: $("teleop-axes"), slider: $("speed"), speedLabel: $("v-speed"), deadmanEl: $("deadman"),
     capMmS: 1000 * cfg.max_teleop_speed_m_s,
     enabled: () => me.role !== "viewer" && tel && tel.lease.holder === me.name });
   connect();

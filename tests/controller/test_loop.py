@@ -179,3 +179,22 @@ def test_tracker_results_gate_adaptation_and_are_recorded(tmp_path):
     loop.close()
     run = read_run(path)
     assert run.counts["/tracker"] == 6 and run.counts["/events"] >= 1
+
+
+def test_teleop_in_camera_axes_turns_by_the_estimated_camera_rotation(tmp_path):
+    from controller.kinematics import dq
+
+    loop, core, drv = make(tmp_path, record=None)
+    r = cmd(loop, "teleop", linear=[0.002, 0, 0], axes="camera")
+    assert not r.accepted and "axes" in r.reason  # before the first tick: no camera pose yet
+    loop.step()
+    half = np.sqrt(0.5)
+    loop.camera_pose_est = dq.from_rt(np.array([half, 0, 0, half]), np.zeros(3))  # camera turned 90° about z
+    assert cmd(loop, "teleop", linear=[0.002, 0, 0], axes="camera").accepted
+    loop.step()
+    assert np.allclose(loop.supervisor._teleop_v, [0.0, 0.002, 0.0], atol=1e-12)  # camera +x = world +y
+    assert cmd(loop, "teleop", linear=[0.002, 0, 0]).accepted  # world axes: as given
+    loop.step()
+    assert np.allclose(loop.supervisor._teleop_v, [0.002, 0, 0])
+    assert not cmd(loop, "teleop", linear=[0.002, 0, 0], axes="image").accepted
+    loop.close()

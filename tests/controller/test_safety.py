@@ -70,3 +70,12 @@ def test_measurement_gate_counts():
     p = s.adaptation_paused
     assert (p["missing"], p["stale"], p["invisible"], p["low_confidence"], p["repeated"]) == (1, 1, 1, 1, 1)
     assert s.adaptation_paused_total == 3
+
+
+def test_a_zero_teleop_is_a_release_without_a_deadman_warning():
+    s = sup()
+    s.teleop(np.array([0.001, 0, 0]), now=10.0)
+    assert s.teleop_active
+    s.teleop(np.zeros(3), now=10.02)  # the console's message when the keys come up
+    assert not s.teleop_active
+    assert s.teleop_velocity(10.5) == (None, None)  # no deadman event afterwards
