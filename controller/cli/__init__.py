@@ -21,6 +21,7 @@ SUBCOMMANDS: list[str] = [
     "server.cli",
     "server.up",
     "controller.cli.tracker",
+    "controller.cli.rig",
 ]
 
 

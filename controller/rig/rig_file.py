@@ -1,0 +1,209 @@
+r"""A lab's platform in one TOML file, ``rigs/<name>.toml``, read into a frozen, checked :class:`Rig`.
+
+Sections (``docs/rig.md`` has the annotated example ``rigs/paper.toml``):
+
+==========================  ===========================================================================
+section                     keys
+==========================  ===========================================================================
+``[rig]``                   ``name``; ``description`` (optional)
+``[branches.drill]`` (R1)   ``robot`` (a DQ Robotics robot JSON file), ``[[prefix]]`` DH rows, ``mount``,
+``[branches.camera]`` (R2)  ``base``, ``effector``, ``[[points]]``, ``prior``: see :mod:`.branch`
+``[camera]``                ``intrinsics`` (a ROS camera_info YAML, :mod:`.camera_info`), ``fov_width_px``,
+                            ``fov_height_px``, ``focus_distance_m``, ``focus_band_m``,
+                            ``theta_safe_deg|_rad``, ``tracker_weights`` (optional file),
+                            ``[camera.source] kind`` (one of :data:`CAMERA_SOURCE_KINDS`)
+``[stage]``                 ``radius_m`` (work-stage cylinder), ``top_z_m`` (its top plane, world z)
+``[workspace]`` (optional)  the tip workspace cylinder: ``center_xy_m``, ``radius_m``, ``z_min_m``, ``z_max_m``
+``[driver]``                ``kind`` (one of :data:`DRIVER_KINDS`)
+==========================  ===========================================================================
+
+File paths are relative to the TOML file's directory (absolute ones are kept). Every key is
+required unless marked optional; an unknown key is an error. Any problem raises
+:class:`~controller.rig.tables.RigFileError` with one line ``<file>: <key path>: <what>``; errors of a
+referenced file (robot JSON, camera_info) keep their own message behind the rig key path.
+
+The controller's pinhole model (:class:`~controller.kinematics.camera.Intrinsics`) has no distortion
+and no skew, so the camera_info must have all-zero distortion coefficients and ``K[0,1] = 0``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from controller.rig.branch import BranchSpec, read_branch
+from controller.rig.camera_info import CameraInfo, CameraInfoError, load_camera_info
+from controller.rig.tables import RigFileError, Table
+
+__all__ = ["CAMERA_SOURCE_KINDS", "DRIVER_KINDS", "BRANCH_KEYS", "CameraSpec", "Rig", "RigFileError",
+           "StageSpec", "WorkspaceSpec", "load_rig"]
+
+DRIVER_KINDS = ("sim",)  # "ros2" comes with the rig's wiring into the controller
+CAMERA_SOURCE_KINDS = ("sim",)  # "opencv" likewise
+BRANCH_KEYS = {"drill": "R1", "camera": "R2"}
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """R2's camera: intrinsics, the real FoV, focus and θ_safe.
+
+    Attributes:
+        info: the camera_info file's contents.
+        fov_width_px, fov_height_px: the centred "real FoV" rectangle [px].
+        focus_distance_m, focus_band_m: camera → tip distance in focus and the allowed deviation [m].
+        theta_safe_rad: half-angle of the FoV cone [rad].
+        tracker_weights: the tip tracker's weights file, or None for the default.
+        source_kind: where images come from (``"sim"``).
+    """
+
+    info: CameraInfo
+    fov_width_px: int
+    fov_height_px: int
+    focus_distance_m: float
+    focus_band_m: float
+    theta_safe_rad: float
+    tracker_weights: Path | None
+    source_kind: str
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """The work stage: a vertical cylinder of ``radius_m`` about the world z axis, top plane ``top_z_m`` [m]."""
+
+    radius_m: float
+    top_z_m: float
+
+
+@dataclass(frozen=True)
+class WorkspaceSpec:
+    """The tip workspace, a vertical cylinder [m] (the numbers of ``controller.control.trajectory.Workspace``)."""
+
+    center_xy_m: tuple[float, float]
+    radius_m: float
+    z_min_m: float
+    z_max_m: float
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A rig file, read and checked (all SI).
+
+    Attributes:
+        path: the TOML file as given to :func:`load_rig`.
+        name, description: from ``[rig]``.
+        r1, r2: the drill and camera branches.
+        camera: R2's camera.
+        stage: the work stage.
+        workspace: the tip workspace, or None when the file has no ``[workspace]``.
+        driver_kind: the robot driver (``"sim"``).
+    """
+
+    path: Path
+    name: str
+    description: str
+    r1: BranchSpec
+    r2: BranchSpec
+    camera: CameraSpec
+    stage: StageSpec
+    workspace: WorkspaceSpec | None
+    driver_kind: str
+
+    @property
+    def branches(self) -> tuple[BranchSpec, BranchSpec]:
+        return (self.r1, self.r2)
+
+
+def _read(path: Path, src: str) -> Table:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RigFileError(f"{src}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise RigFileError(f"{src}: cannot read ({getattr(e, 'strerror', None) or type(e).__name__})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise RigFileError(f"{src}: not TOML: {e}") from None
+    return Table(data, src, "", path.parent)
+
+
+def _camera_info(t: Table) -> CameraInfo:
+    path = t.file("intrinsics", must_exist=False)
+    try:
+        info = load_camera_info(path)
+    except CameraInfoError as e:
+        raise t.error("intrinsics", str(e)) from None
+    if np.any(info.D != 0):
+        raise t.error("intrinsics", f"{path}: key 'distortion_coefficients': not all zero; the controller's "
+                                    "pinhole model has no distortion (give the rectified camera's info)")
+    if info.skew != 0:
+        raise t.error("intrinsics", f"{path}: key 'camera_matrix': skew K[0,1] = {info.skew!r}; "
+                                    "the controller's pinhole model has none")
+    return info
+
+
+def _camera(t: Table) -> CameraSpec:
+    info = _camera_info(t)
+    w, h = t.integer("fov_width_px", positive=True), t.integer("fov_height_px", positive=True)
+    for key, v, size in (("fov_width_px", w, info.width), ("fov_height_px", h, info.height)):
+        if v > size:
+            raise t.error(key, f"= {v} exceeds the image ({size} px in {info.path})")
+    dist = t.number("focus_distance_m", positive=True)
+    band = t.number("focus_band_m", positive=True)
+    if band >= dist:
+        raise t.error("focus_band_m", f"= {band!r} must be below focus_distance_m = {dist!r}")
+    theta = t.angle("theta_safe")
+    if not 0 < theta < np.pi / 2:
+        raise t.error(t.unit_key("theta_safe", ("rad", "deg")), "must lie in (0, 90°)")
+    weights = t.file("tracker_weights", optional=True)
+    source = t.table("source")
+    kind = source.choice("kind", CAMERA_SOURCE_KINDS, "camera source kind")
+    source.done()
+    t.done()
+    return CameraSpec(info, w, h, dist, band, theta, weights, kind)
+
+
+def _stage(t: Table) -> StageSpec:
+    out = StageSpec(t.number("radius_m", positive=True), t.number("top_z_m"))
+    t.done()
+    return out
+
+
+def _workspace(t: Table) -> WorkspaceSpec:
+    c = t.vector("center_xy_m", 2)
+    r, lo, hi = t.number("radius_m", positive=True), t.number("z_min_m"), t.number("z_max_m")
+    if hi <= lo:
+        raise t.error("z_max_m", f"= {hi!r} must be above z_min_m = {lo!r}")
+    t.done()
+    return WorkspaceSpec((float(c[0]), float(c[1])), r, lo, hi)
+
+
+def load_rig(path) -> Rig:
+    """Read and check a rig TOML file (see the module docstring and ``docs/rig.md``).
+
+    Args:
+        path: the file (str or Path); messages name it as given.
+
+    Raises:
+        RigFileError: one line naming the file, the key path and the problem.
+    """
+    path = Path(path)
+    top = _read(path, str(path))
+    rig = top.table("rig")
+    name, description = rig.string("name"), rig.string("description", optional=True, default="")
+    rig.done()
+    branches = top.table("branches")
+    r1, r2 = (read_branch(branches.table(k), k, n) for k, n in BRANCH_KEYS.items())
+    branches.done()
+    camera = _camera(top.table("camera"))
+    stage = _stage(top.table("stage"))
+    ws = top.table("workspace", optional=True)
+    workspace = None if ws is None else _workspace(ws)
+    driver = top.table("driver")
+    driver_kind = driver.choice("kind", DRIVER_KINDS, "driver kind")
+    driver.done()
+    top.done()
+    return Rig(path, name, description, r1, r2, camera, stage, workspace, driver_kind)
