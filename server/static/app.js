@@ -55,16 +55,33 @@ function render(m) {
   $("v-overruns").textContent = s.overruns; $("v-qpfail").textContent = s.qp_failures;
   $("v-age").textContent = m.state_age_s === null ? "–" : (1000 * m.state_age_s).toFixed(0);
   $("v-camera-rate").textContent = `${m.rates.camera} fps`;
+  const modeSel = $("mode");  // the selector follows the controller's real mode, unless being changed
+  if (document.activeElement !== modeSel) modeSel.value = s.mode;
+  const holder = me.role !== "viewer" && lease === me.name;
+  document.querySelectorAll(".needs-lease").forEach((el) => { el.disabled = !holder || (el.id === "traj-start" && !trajId); });
+  document.querySelectorAll(".needs-operator").forEach((el) => { el.disabled = me.role === "viewer"; });
   const key = `${m.events_total}`;
   if (key !== lastEventsKey) {
     lastEventsKey = key;
     $("events").innerHTML = "";
-    for (const e of m.events.slice().reverse()) {
-      const li = document.createElement("li"); li.className = e.level;
-      li.textContent = `t=${e.t.toFixed(2)} [${e.level}] ${e.kind}: ${e.message}`; $("events").appendChild(li);
+    for (const g of collapse(m.events.slice().reverse())) {
+      const li = document.createElement("li"); li.className = g.e.level;
+      const when = g.n > 1 ? `t=${g.last.t.toFixed(2)}…${g.e.t.toFixed(2)} ×${g.n}` : `t=${g.e.t.toFixed(2)}`;
+      li.textContent = `${when} [${g.e.level}] ${g.e.kind}: ${g.e.message}`; $("events").appendChild(li);
     }
   }
   if (pushPlot) pushPlot(m);
+}
+
+// Consecutive events of the same level, kind and message (newest first) become one line with a count.
+function collapse(events) {
+  const out = [];
+  for (const e of events) {
+    const g = out[out.length - 1];
+    if (g && g.e.kind === e.kind && g.e.level === e.level && g.e.message === e.message) { g.n += 1; g.last = e; }
+    else out.push({ e, n: 1, last: e });
+  }
+  return out;
 }
 
 function drawPreview(p) {
@@ -78,6 +95,14 @@ function drawPreview(p) {
 }
 
 function wire() {
+  const help = $("help");
+  $("help-button").onclick = () => { help.hidden = !help.hidden; };
+  help.onclick = () => { help.hidden = true; };
+  window.addEventListener("keydown", (e) => {
+    if (/INPUT|SELECT|TEXTAREA/.test(e.target.tagName) && e.target.type !== "range") return;
+    if (e.key === "?") { help.hidden = !help.hidden; e.preventDefault(); }
+    else if (e.key === "Escape") help.hidden = true;
+  });
   $("estop").onclick = () => estop();
   $("estop-reset").onclick = () => command("POST", "/estop/reset", undefined, "e-stop reset");
   $("lease-take").onclick = async () => {

@@ -164,6 +164,21 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             )  # 2 shared cores + SwiftShader: rate varies
             page.screenshot(path=str(ART / "console-running.png"), full_page=True)
 
+            # at 1280×800 with motion running, E-STOP stays at the right end of the top bar
+            page.set_viewport_size({"width": 1280, "height": 800})
+            time.sleep(0.5)
+            box = page.get_by_test_id("estop-button").bounding_box()
+            bar = page.locator("#statusbar").bounding_box()
+            assert box["y"] < bar["y"] + 12 and box["x"] + box["width"] > 1280 - 20, (box, bar)
+            # ? shows the shortcuts, Esc hides them; the bar (and its E-STOP) stays above the overlay
+            page.keyboard.press("?")
+            expect(page.get_by_test_id("help")).to_be_visible()
+            expect(page.get_by_test_id("help")).to_contain_text("Space")
+            page.keyboard.press("Escape")
+            expect(page.get_by_test_id("help")).to_be_hidden()
+            page.screenshot(path=str(ART / "console-1280.png"))
+            page.set_viewport_size({"width": 1600, "height": 1100})
+
             # Space = e-stop; motion stops and the status says so
             page.locator("body").click(position={"x": 5, "y": 1090})
             page.keyboard.press("Space")
@@ -184,6 +199,8 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             expect(viewer.get_by_test_id("lease")).to_have_text("operator", timeout=10000)
             expect(viewer.get_by_test_id("estop")).to_have_text("E-STOP LATCHED", timeout=10000)
             assert "viewer" in viewer.evaluate("document.body.className")
+            for sel in ("#traj-upload", "#traj-start", "#m-stop", "#estop-reset", "#lease-take", "#estop", "#mode"):
+                expect(viewer.locator(sel)).to_be_disabled()  # a viewer sees disabled controls
             code = viewer.evaluate("fetch('/api/v1/estop/reset', {method: 'POST'}).then((r) => r.status)")
             assert code == 403
         finally:

@@ -34,8 +34,10 @@ export function makePlots(root, cfg) {
     const u = new uPlot({
       title: spec.title, width: 300, height: 150, legend: { show: true },
       scales: { x: { time: false }, y: spec.range ? { range: spec.range } : { auto: true } },
+      // spanGaps: params (10 Hz) and measurements (per frame) arrive slower than telemetry (30 Hz);
+      // a sample without a new value is null, and the line runs on to the next value
       series: [{ label: "t [s]" }, ...spec.series.map(([label, stroke]) => ({ label, stroke, width: 1.5,
-        spanGaps: false }))],
+        spanGaps: true }))],
       axes: [{ stroke: "#8a8f98", grid: { stroke: "#2d333b" } }, { stroke: "#8a8f98", grid: { stroke: "#2d333b" },
         size: 50 }],
     }, data, div);
