@@ -14,7 +14,8 @@ import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Request
 
 from controller.bus.messages import ValidationError
-from controller.runtime.commands import payload
+from controller.control.trajectory import circle
+from controller.runtime.commands import in_world, payload
 from server import trajectories as tj
 from server.auth import Principal, lease_holder, operator, principal
 from server.schemas import (
@@ -150,6 +151,22 @@ async def upload_trajectory(request: Request, who: Operator, frame: str | None =
         raise _bad(e) from None
     e = request.app.state.trajectories.add(up, name, who.name, anchor=tip)
     if request.app.state.scene is not None:  # the 3D view previews it (world frame) before Start
+        request.app.state.scene.set_planned(up.world.position)
+    return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
+
+
+@router.post(
+    "/trajectories/paper-circle",
+    response_model=TrajectoryOut,
+    status_code=201,
+    responses=errors(401, 403),
+    summary="Upload the paper's circle (r 4 cm around the stage axis at z 0.12 m, 30 s), world frame",
+)
+def upload_paper_circle(request: Request, who: Operator) -> TrajectoryOut:
+    world = in_world(circle(), "world", None)  # the controller's own circle, checked by its own rules
+    up = tj.Upload(world, "world", world)
+    e = request.app.state.trajectories.add(up, "the paper's circle", who.name)
+    if request.app.state.scene is not None:
         request.app.state.scene.set_planned(up.world.position)
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 

@@ -114,8 +114,16 @@ function wire() {
     const f = $("traj-file").files[0];
     if (!f) { msg("choose a CSV file first", true); return; }
     const fd = new FormData(); fd.append("file", f);
+    await upload(() => api("POST", "/trajectories" + ($("traj-frame").value ? `?frame=${$("traj-frame").value}` : ""), fd, true));
+  };
+  $("demo-circle").onclick = async () => {  // one click: the paper's circle, previewed, then started
+    if (await upload(() => api("POST", "/trajectories/paper-circle"))) {
+      await command("POST", `/trajectories/${trajId}/start`, undefined, "start the paper's circle");
+    }
+  };
+  async function upload(send) {
     try {
-      const r = await api("POST", "/trajectories" + ($("traj-frame").value ? `?frame=${$("traj-frame").value}` : ""), fd, true);
+      const r = await send();
       trajId = r.id; const p = r.preview;
       const where = p.frame === "tip" ? ` (relative to the tip at ${p.anchor_m.map((v) => v.toFixed(3)).join(", ")} m)` : "";
       $("traj-preview").textContent = `${r.name}${where}: ${p.points} points, ${p.duration_s.toFixed(1)} s, ` +
@@ -124,9 +132,10 @@ function wire() {
         `${p.bbox_max_m[1].toFixed(3)}  z ${p.bbox_min_m[2].toFixed(3)}..${p.bbox_max_m[2].toFixed(3)} m`;
       $("traj-preview").classList.remove("err"); $("traj-start").disabled = false; drawPreview(p);
       msg("trajectory validated: check the preview, then Start");
+      return true;
     } catch (e) { $("traj-preview").textContent = e.message; $("traj-preview").classList.add("err"); trajId = null;
-      $("traj-start").disabled = true; }
-  };
+      $("traj-start").disabled = true; return false; }
+  }
   $("traj-start").onclick = () => trajId && command("POST", `/trajectories/${trajId}/start`, undefined, "start");
   $("m-pause").onclick = () => command("POST", "/motion/pause", undefined, "pause");
   $("m-resume").onclick = () => command("POST", "/motion/resume", undefined, "resume");

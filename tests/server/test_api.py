@@ -375,6 +375,17 @@ def test_tip_relative_upload_is_anchored_at_the_tip(live):
         assert c.delete("/api/v1/lease", headers=auth(OP1)).status_code == 200
 
 
+def test_paper_circle_in_one_call(live):
+    console, _ = live
+    with httpx.Client(base_url=console.url, timeout=20) as c:
+        r = c.post("/api/v1/trajectories/paper-circle", headers=auth(OP1))
+        assert r.status_code == 201, r.text
+        p = r.json()["preview"]
+        assert p["points"] == 1501 and p["duration_s"] == 30.0 and p["frame"] == "world"
+        assert np.allclose(p["bbox_min_m"], [-0.04, -0.04, 0.12], atol=1e-6)
+        assert c.post("/api/v1/trajectories/paper-circle", headers=auth(VIEWER)).status_code == 403
+
+
 def test_telemetry_ws_and_mjpeg(live):
     import time
 
