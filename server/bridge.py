@@ -58,6 +58,7 @@ class Bridge:
             (k.frames, lambda smp: st.put("frames", smp.payload.to_bytes())),
             (k.tip, lambda smp: st.put("tip", smp.payload.to_bytes())),
             (k.params, lambda smp: st.put("params", smp.payload.to_bytes())),
+            (k.setup, lambda smp: st.put("setup", smp.payload.to_bytes())),
             (k.events, lambda smp: st.put_event(smp.payload.to_bytes())),
             (k.camera_jpeg, self._on_camera),
             (lease_key(k.base), lambda smp: setattr(self, "lease_state", parse_lease(smp.payload.to_bytes()))),

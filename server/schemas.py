@@ -8,7 +8,7 @@ from typing import Annotated, Any, Literal, get_type_hints
 
 from pydantic import BaseModel, BeforeValidator, Field, create_model
 
-from controller.bus.messages import Event, Params, State, Tip
+from controller.bus.messages import Event, Params, Setup, State, Tip
 
 MAX_TELEOP_LINEAR = 1.0  # m/s per component accepted (the controller then caps the magnitude at 0.01)
 MAX_TELEOP_ANGULAR = 10.0  # rad/s per component accepted (the controller caps at 0.2)
@@ -140,6 +140,9 @@ class Health(BaseModel):
     loop_lateness_p99_s: float | None
     qp_failures: int | None
     commands_rejected: int | None = Field(description="commands the controller rejected since it started")
+    driver: str | None = Field(description="the controller's robot driver kind (sim, ros2); None until it says")
+    camera: str | None = Field(description="its camera source (synthetic, render, ros2, ...)")
+    tracker: str | None = Field(description="what finds the tip (oracle: the simulator's truth; unet)")
     state_rate_hz: float
     tracker_rate_hz: float
     camera_rate_hz: float
@@ -263,6 +266,9 @@ class CameraOut(BaseModel):
     age_s: float | None
 
 
+SetupOut = from_message("SetupOut", Setup, "What the controller runs: driver, camera and tracker kinds, loop rate.")
+
+
 class Telemetry(BaseModel):
     """One telemetry message (also pushed on ``/api/v1/ws``). Times [s], rates [Hz]."""
 
@@ -279,5 +285,6 @@ class Telemetry(BaseModel):
     rates: dict[str, float]
     camera: CameraOut
     lease: LeaseInfo
+    setup: SetupOut | None
     events_total: int
     events: list[EventOut]

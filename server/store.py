@@ -18,6 +18,7 @@ from controller.bus.messages import (
     Event,
     Frames,
     Params,
+    Setup,
     State,
     Tip,
     ValidationError,
@@ -53,7 +54,7 @@ class RateMeter:
 class StateStore:
     """Latest ``state``/``frames``/``tip``/``params`` per key, the event log, liveliness and rates."""
 
-    DECODERS = {"state": State, "frames": Frames, "tip": Tip, "params": Params}
+    DECODERS = {"state": State, "frames": Frames, "tip": Tip, "params": Params, "setup": Setup}
 
     def __init__(self, max_events: int = 500):
         self._lock = threading.Lock()

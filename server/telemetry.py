@@ -70,6 +70,7 @@ def snapshot(app) -> dict:
             "age_s": None if fr.t_rx is None else now - fr.t_rx,
         },
         "lease": app.state.lease.info(),
+        "setup": None if (su := st.get("setup")) is None else su.to_dict(),
         "events_total": st.event_count,
         "events": st.recent_events(15),
     }
@@ -93,6 +94,7 @@ def health(app) -> dict:
         "loop_lateness_p99_s": field("lateness_p99_s"),
         "qp_failures": field("qp_failures"),
         "commands_rejected": field("commands_rejected"),
+        **{k: None if (su := st.get("setup")) is None else getattr(su, k) for k in ("driver", "camera", "tracker")},
         "state_rate_hz": round(st.rates["state"].rate(now), 1),
         "tracker_rate_hz": round(st.rates["tip"].rate(now), 1),
         "camera_rate_hz": round(st.rates["camera"].rate(now), 1),

@@ -10,6 +10,7 @@ camera/jpeg    JPEG bytes; JSON attachment (seq, t_sim, t_wall, w, h)   when new
 tip            JSON :class:`~controller.bus.messages.Tip`               when new
 params         JSON :class:`~controller.bus.messages.Params`            10 Hz
 events         JSON :class:`~controller.bus.messages.Event` (with seq)  on occurrence
+setup          JSON :class:`~controller.bus.messages.Setup`             1 Hz
 alive          liveliness token, held while the controller runs         —
 cmd/<name>     queryable; request JSON, reply JSON ``Reply``             on request
 ============== ======================================================= =================
@@ -68,6 +69,11 @@ class Keys:
     @property
     def events(self) -> str:
         return f"{self.base}/events"
+
+    @property
+    def setup(self) -> str:
+        """``fovcam/<system>/setup``: :class:`~controller.bus.messages.Setup`, once a second."""
+        return f"{self.base}/setup"
 
     @property
     def alive(self) -> str:

@@ -395,6 +395,21 @@ class Event(_Message):
 
 
 @dataclass
+class Setup(_Message):
+    """What this controller runs, published on ``setup`` once a second: the robot ``driver`` kind
+    (``sim``, ``ros2``), the ``camera`` source (``synthetic``, ``render``, ``ros2``, ...), the
+    ``tracker`` that finds the tip (``oracle``: the simulator's truth; ``unet``), the loop rate
+    [Hz] and the rig's name."""
+
+    SCHEMA: ClassVar[str] = "fovcam.setup"
+    driver: str = wire(string, max_len=32)
+    camera: str = wire(string, max_len=32)
+    tracker: str = wire(string, max_len=32)
+    rate_hz: float = wire(number, lo=0.0, unit="Hz")
+    rig: str = wire(string, default="", max_len=128)
+
+
+@dataclass
 class Reply(_Message):
     """Reply to a ``cmd/<name>`` query: ``accepted`` and a ``reason`` naming field and limit."""
 
@@ -428,6 +443,7 @@ __all__ = [
     "SCHEMA_VERSION",
     "Event",
     "Frames",
+    "Setup",
     "Params",
     "Reply",
     "State",

@@ -59,6 +59,10 @@ def main(args) -> int:
     loop = ControlLoop(core, driver, tracker=tracker, camera=camera, rate_hz=s.rate_hz, system=s.system,
                        record=None if s.record == "off" else s.record, runs_dir=s.runs_dir,
                        rt_priority=s.rt_priority)
+    from controller.bus.messages import Setup
+
+    loop.setup = Setup(driver="sim" if s.sim else "ros2", camera=s.camera,
+                       tracker="unet" if s.camera == "unet" else "oracle", rate_hz=s.rate_hz)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

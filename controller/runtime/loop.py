@@ -23,7 +23,7 @@ import traceback
 import numpy as np
 
 from controller.bus.keys import Keys
-from controller.bus.messages import Event, Frames, Reply, State, ValidationError
+from controller.bus.messages import Event, Frames, Reply, Setup, State, ValidationError
 from controller.control.trajectory import Workspace
 from controller.hardware.interface import DriverError, RobotDriver
 from controller.kinematics import dq
@@ -58,6 +58,7 @@ class ControlLoop:
         self.motion, self.mode = Motion(self.workspace), getattr(core, "mode", "kinematic")
         self.tip_est: np.ndarray | None = None  # the estimated tip [m] after the last tick
         self.camera_pose_est: np.ndarray | None = None  # the estimated camera pose (8,) after the last tick
+        self.setup: Setup | None = None  # what runs (driver, camera, tracker kinds), published at 1 Hz
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
         self.rt_priority = rt_priority
         self.inbox: queue.SimpleQueue[tuple[Command, str | None]] = queue.SimpleQueue()
@@ -90,6 +91,7 @@ class ControlLoop:
                            "tip": JsonPublisher(session, k.tip), "params": JsonPublisher(session, k.params),
                            # events carry sequence numbers: above the camera's priority, never blocking (DROP)
                            "events": JsonPublisher(session, k.events, priority=zenoh.Priority.DATA_HIGH),
+                           "setup": JsonPublisher(session, k.setup),
                            "camera": JsonPublisher(session, k.camera_jpeg, encoding=zenoh.Encoding.IMAGE_JPEG,
                                                    express=False)}
         # cmd/lease; every command but estop needs the lease; its refusals count as rejected commands

@@ -85,6 +85,8 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
     params = Params(t, a_hat, m.get("param_error")) if a_hat is not None and every_10hz else None
     if params is not None and pubs:
         pubs["params"].put(params)
+    if every_10hz and book.slot_10hz % 10 == 0 and loop.setup is not None and "setup" in pubs:
+        pubs["setup"].put(loop.setup)  # once a second: who joins late learns what runs
     tip = None
     if result is not None and frame_t is not None and frame_t != book.last_tip_t:
         book.last_tip_t = frame_t

@@ -50,7 +50,9 @@ function render(m) {
   $("v-fov-total").textContent = s.fov_ratio_so_far === null ? "–" : `${(100 * s.fov_ratio_so_far).toFixed(1)}%`;
   $("v-tip").textContent = s.tip_position_est ? s.tip_position_est.map((x) => (1000 * x).toFixed(2)).join(", ") : "–";
   $("v-meas").textContent = fmt(s.measurement_error_deg, 3);
-  $("v-tracker").textContent = `${m.rates.tip} Hz` + (m.tip ? `, conf ${fmt(m.tip.confidence, 2)}` : "");
+  const su = m.setup;  // what the controller runs (GET /api/v1/health says the same)
+  $("v-tracker").textContent = `${su ? su.tracker + " " : ""}${m.rates.tip} Hz` + (m.tip ? `, conf ${fmt(m.tip.confidence, 2)}` : "");
+  $("v-source").textContent = su ? `${su.camera} camera, ${su.tracker} tracker, ${su.driver} robots` : "";
   $("v-period").textContent = fmt(1000 * s.period_s, 2); $("v-late").textContent = fmt(1000 * s.lateness_p99_s, 2);
   $("v-overruns").textContent = s.overruns; $("v-qpfail").textContent = s.qp_failures;
   $("v-age").textContent = m.state_age_s === null ? "–" : (1000 * m.state_age_s).toFixed(0);

@@ -88,6 +88,10 @@ def test_health_reports_controller(live):
     )  # rates over a 2 s window: wait for it to fill
     assert h["controller_online"] is True and h["last_state_age_s"] < 1.0
     assert isinstance(h["loop_overruns"], int)
+    h = wait_for(lambda: (h := httpx.get(console.url + "/api/v1/health").json())["driver"] and h)  # setup: 1 Hz
+    assert (h["driver"], h["camera"], h["tracker"]) == ("sim", "synthetic", "oracle")
+    st = httpx.get(console.url + "/api/v1/state", headers=auth(VIEWER)).json()
+    assert st["setup"]["tracker"] == "oracle" and st["setup"]["rate_hz"] == 250.0
 
 
 def test_config_is_the_python_constants(live):
