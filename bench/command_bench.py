@@ -23,7 +23,6 @@ import contextlib
 import json
 import statistics
 import tempfile
-import threading
 import time
 
 N_BLOCKS, BLOCK = 20, 100
@@ -33,7 +32,7 @@ N_BLOCKS, BLOCK = 20, 100
 def _controller(session, secured: bool):
     from controller.bus.session import declare_json_queryable
     from controller.runtime.loop import ControlLoop
-    from tests.doubles import IntegratorDriver, StubCore
+    from tests.doubles import IntegratorDriver, StubCore, stepping
 
     loop = ControlLoop(StubCore(), IntegratorDriver(16, dt=0.004), rate_hz=250, record=None,
                        runs_dir=tempfile.mkdtemp(prefix="fovcam-bench-runs-"))
@@ -42,20 +41,10 @@ def _controller(session, secured: bool):
         extra = []
     else:
         extra = [declare_json_queryable(session, loop.keys.cmd_all, loop.handle_command)]
-    stop = threading.Event()
-
-    def run():
-        while not stop.is_set():
-            loop.step()
-            time.sleep(0.004)
-
-    t = threading.Thread(target=run, daemon=True)
-    t.start()
     try:
-        yield loop
+        with stepping(loop, 0.004):
+            yield loop
     finally:
-        stop.set()
-        t.join(5)
         for q in extra:
             q.undeclare()
         if secured:

@@ -6,6 +6,7 @@ follows the wall clock when ``realtime=True``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -120,3 +121,22 @@ class StubCore:
         if self.fail == "nan":
             q_dot[:] = np.nan
         return CoreOutput(q_dot, "qp_failed" if self.fail == "qp_failed" else "ok", metrics)
+
+
+@contextlib.contextmanager
+def stepping(loop, period_s: float = 0.004):
+    """Step ``loop`` (a ControlLoop) every ``period_s`` [s] on a daemon thread while the block runs."""
+    stop = threading.Event()
+
+    def run():
+        while not stop.is_set():
+            loop.step()
+            time.sleep(period_s)
+
+    t = threading.Thread(target=run, name="stepping", daemon=True)
+    t.start()
+    try:
+        yield loop
+    finally:
+        stop.set()
+        t.join(5)

@@ -82,30 +82,17 @@ def take_lease(session, system: str = "sim", operator: str = "tests", timeout_s:
 def stub_controller(endpoint: str, runs_dir, role: str | None = "controller", period_s: float = 0.01):
     """An in-process ControlLoop (stub core, 16 joints) stepping every ``period_s`` on a session
     listening on ``endpoint`` (authenticated with ``role``'s credentials; None: plain)."""
-    import threading
-    import time
-
     from controller.bus.session import open_session
     from controller.runtime.loop import ControlLoop
-    from tests.doubles import IntegratorDriver, StubCore
+    from tests.doubles import IntegratorDriver, StubCore, stepping
 
     session = open_session(listen=True, endpoint=endpoint, role=role)
     loop = ControlLoop(StubCore(), IntegratorDriver(16, dt=0.004), rate_hz=250, runs_dir=runs_dir, record=None)
     loop.attach_bus(session)
-    stop = threading.Event()
-
-    def run():
-        while not stop.is_set():
-            loop.step()
-            time.sleep(period_s)
-
-    t = threading.Thread(target=run, name="stub-controller", daemon=True)
-    t.start()
     try:
-        yield loop
+        with stepping(loop, period_s):
+            yield loop
     finally:
-        stop.set()
-        t.join(5)
         loop.close()
         session.close()
 
