@@ -35,7 +35,8 @@ class ControllerSettings:
         sim: simulated robot and camera (the only mode until the hardware mode lands).
         camera: sim camera, one of ``synthetic`` | ``render`` | ``unet``.
         sim_seed: seed of the simulated robots' true parameters (integer ≥ 0).
-        sim_mismatch: error profile of the true parameters (``platform.MISMATCH_PROFILES``).
+        sim_mismatch: error profile of the true parameters (``platform.MISMATCH_PROFILES``; with a rig file,
+            the scale of its prior).
         tracker_fault_file: fault-injection file of the sim oracle tracker (tests), or None.
         endpoint: Zenoh locator the controller listens on, ``<protocol>/<address>``.
         zenoh_config: Zenoh JSON5 config file (client of a router unless it sets ``mode``), or None.
@@ -44,6 +45,8 @@ class ControllerSettings:
         rt_priority: SCHED_FIFO priority of the loop thread, 0 (off) to 99.
         runs_dir: directory of the MCAP recordings.
         record: ``runs`` (one MCAP per trajectory run) | ``session`` (one for the process) | ``off``.
+        rig: the rig file (``rigs/*.toml``, ``docs/rig.md``) of the simulated platform, or None for the
+            paper's (``make_platform()``, = ``rigs/paper.toml``); checked when the settings resolve.
     """
 
     sim: bool = False
@@ -58,6 +61,7 @@ class ControllerSettings:
     rt_priority: int = 50
     runs_dir: Path = Path("runs")
     record: str = "runs"
+    rig: Path | None = None  # last: keeps the positional order of the fields before it
 
 
 # ---------------------------------------------------------------------------- parsers: str -> value
@@ -108,6 +112,18 @@ def _mismatch_profiles() -> tuple[str, ...]:
 
 _LOCATOR = re.compile(r"^[a-z][a-z0-9-]*/\S+$")
 _PORT = re.compile(r":(\d{1,5})$")
+
+
+def _rig_file(s: str) -> Path:
+    """A rig file the simulation can use (loaded and checked here; the error is the loader's one line)."""
+    from controller.rig import RigFileError
+    from controller.sim.setup import check_rig
+
+    try:
+        check_rig(s)
+    except RigFileError as e:
+        raise ValueError(str(e)) from None
+    return Path(s)
 
 
 def _endpoint(s: str) -> str:
@@ -165,7 +181,10 @@ FIELDS: tuple[Field, ...] = (
           "{" + ",".join(CAMERAS) + "}"),
     Field("sim_seed", "--seed", "FOVCAM_SIM_SEED", _int_in(0), "seed of the sim robots' true parameters", "N"),
     Field("sim_mismatch", "--mismatch", "FOVCAM_SIM_MISMATCH", _choice(_mismatch_profiles),
-          "error profile of the sim robots' true parameters", "PROFILE"),
+          "error profile of the sim robots' true parameters (with --rig: its prior x 1, 0.5 or 0)", "PROFILE"),
+    Field("rig", "--rig", "FOVCAM_RIG", _rig_file,
+          "rig file of the simulated platform (rigs/*.toml, docs/rig.md); none: the paper's (= rigs/paper.toml)",
+          "FILE"),
     Field("tracker_fault_file", None, TRACKER_FAULT_ENV, Path,
           "sim oracle tracker fault injection (tests): file holding 'stall' or 'garbage'"),
     Field("endpoint", "--endpoint", "FOVCAM_ZENOH_ENDPOINT", _endpoint, "Zenoh endpoint to listen on", "LOCATOR"),

@@ -1,6 +1,7 @@
 """``fovcam controller``: run the control loop as a process on the Zenoh bus.
 
-``--sim`` runs the controller core on the simulated rig (:mod:`controller.cli.stack`). Without
+``--sim`` runs the controller core on the simulated rig (:mod:`controller.cli.stack`), the paper's
+platform or ``--rig FILE`` (env ``FOVCAM_RIG``; a bad file exits 2 with one line). Without
 ``--sim`` it refuses to start: the hardware mode (rig file, ROS 2 drivers) is not built yet.
 """
 
@@ -35,7 +36,7 @@ def build(settings):
     from controller.cli.stack import sim_stack
     from controller.sim.world import SimWorld
 
-    w = SimWorld(settings.sim_seed, settings.sim_mismatch)
+    w = SimWorld(settings.sim_seed, settings.sim_mismatch, rig=settings.rig)
     return sim_stack(w, 1.0 / settings.rate_hz, settings.camera, fault_file=settings.tracker_fault_file)
 
 

@@ -1,4 +1,9 @@
-"""``fovcam experiment``: the paper's experiment, headless, with a table, JSON and a figure."""
+"""``fovcam experiment``: the paper's experiment, headless, with a table, JSON and a figure.
+
+``--rig FILE`` runs it on a rig file's platform (``docs/rig.md``): its robots, its prior for the true
+parameters and the adaptation's bounds, its workspace circle and start pose; a bad file exits 2 with
+one line.
+"""
 
 from __future__ import annotations
 
@@ -47,11 +52,16 @@ def add_parser(sub) -> None:
         description="R1's drill tip follows a 4 cm circle (period 30 s) while R2's camera keeps it in view; "
         "the simulator moves the true robots, the controller sees only joint positions and camera pixels.",
     )
+    p.add_argument("--rig", metavar="FILE", default=None,
+                   help="rig file (rigs/*.toml, docs/rig.md): platform, prior of the true parameters and of the "
+                   "adaptation's bounds, workspace circle, start pose (default: the paper's platform, "
+                   "= rigs/paper.toml)")
     p.add_argument("--controller", choices=CONTROLLERS, default="kinematic", help="task QP only, or with adaptation")
     p.add_argument("--duration", type=_positive("duration"), default=60.0, help="sim time [s] (default 60)")
     p.add_argument("--seed", type=int, default=0, help="mismatch seed (default 0)")
     p.add_argument("--mismatch", choices=sorted(MISMATCH_PROFILES), default="typical",
-                   help="error profile of the true parameters; none = model is exact")
+                   help="error profile of the true parameters; none = model is exact; with --rig: the rig's "
+                   "prior × 1 (typical), × 0.5 (small) or × 0 (none)")
     p.add_argument("--rate", type=_positive("rate"), default=250.0, help="control rate [Hz] (default 250)")
     p.add_argument("--tracker", choices=("oracle", "unet"), default="oracle",
                    help="oracle = projected true tip; unet = rendered frames through the network")
@@ -78,7 +88,7 @@ def _config(args, controller, seed, keep_series):
     return ExperimentConfig(
         controller=controller, duration=args.duration, seed=seed, mismatch=args.mismatch, rate=args.rate,
         pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
-        tracker=args.tracker, neutral=args.neutral, keep_series=keep_series,
+        tracker=args.tracker, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
     )
 
 
@@ -101,7 +111,8 @@ def _run_one(cfg, record=False):
 
     rec = Recorder(run_id=new_run_id(f"experiment-{cfg.controller}-s{cfg.seed}"),
                    metadata={"source": "fovcam experiment", "controller": cfg.controller, "seed": cfg.seed,
-                             "mismatch": cfg.mismatch, "rate_hz": cfg.rate, "duration_s": cfg.duration})
+                             "mismatch": cfg.mismatch, "rate_hz": cfg.rate, "duration_s": cfg.duration,
+                             **({"rig": cfg.rig} if cfg.rig else {})})
     return run_experiment(cfg, recorder=rec)
 
 
@@ -109,6 +120,15 @@ def run(args) -> int:
     if args.sweep < 0:
         print(f"fovcam experiment: --sweep must be ≥ 0, got {args.sweep}", file=sys.stderr)
         return 2
+    if args.rig is not None:  # one line and exit 2 on a bad file, before any run starts
+        from controller.rig import RigFileError
+        from controller.sim.setup import check_rig
+
+        try:
+            check_rig(args.rig)
+        except (RigFileError, ValueError) as e:
+            print(f"fovcam experiment: --rig: {e}", file=sys.stderr)
+            return 2
     controllers = ["kinematic", "adaptive"] if args.compare else [args.controller]
     seeds = list(range(args.sweep)) if args.sweep else [args.seed]
     keep = bool(args.plot) and not args.sweep

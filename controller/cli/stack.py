@@ -1,6 +1,6 @@
 """Wiring: the core, driver and sources that ``fovcam controller`` runs, built from explicit choices.
 
-The simulated stack: a :class:`~controller.sim.world.SimWorld` (seed and mismatch from the settings) drives a
+The simulated stack: a :class:`~controller.sim.world.SimWorld` (seed, mismatch and rig file from the settings) drives a
 :class:`~controller.runtime.core.ControllerCore` (true parameters for sim-only metrics), a
 :class:`~controller.sim.world.SimDriver`, and by ``camera``:
 
@@ -22,7 +22,7 @@ CAMERAS = ("synthetic", "render", "unet")
 
 def sim_core(w: SimWorld, mode: str = "adaptive") -> ControllerCore:
     """The controller core on ``w``'s nominal platform, with ``w``'s truth for sim-only metrics."""
-    return ControllerCore(w.platform, w.q0, w.a_true, mode=mode)
+    return ControllerCore(w.platform, w.q0, w.a_true, mode=mode, workspace=w.workspace, prior=w.prior)
 
 
 def sim_sources(w: SimWorld, driver: SimDriver, camera: str = "synthetic", fault_file=None):

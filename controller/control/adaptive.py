@@ -131,15 +131,25 @@ class AdaptiveController(KinematicController):
     mode = "adaptive"
 
     def __init__(self, platform, a_hat, scenario, constraints=None, gains: AdaptationGains = AdaptationGains(),
-                 intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS, profile: str = "typical"):
+                 intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS, profile: str = "typical",
+                 prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
+        """``profile``: the ``MISMATCH_PROFILES`` entry whose half-widths σ set the bounds (nominal ±
+        ``gains.bounds_scale`` σ) and Λ_a; ``prior``: instead, ``(a_min, a_max, σ)`` (88,) each [m, rad],
+        e.g. a rig file's ``parameter_bounds_from_rig`` and ``prior_half_widths``."""
         constraints = constraints or default_constraints(platform)
         super().__init__(platform, a_hat, scenario, constraints)
         self.gains = gains
         self.K = intrinsics
         self.a_nominal = platform.a_nominal.copy()
-        self.a_min, self.a_max = parameter_bounds(platform, gains.bounds_scale, profile)
-        sigma = np.concatenate([np.asarray(MISMATCH_PROFILES[profile][b.name])[parameter_kinds()]
-                                for b in platform.branches])
+        if prior is None:
+            self.a_min, self.a_max = parameter_bounds(platform, gains.bounds_scale, profile)
+            sigma = np.concatenate([np.asarray(MISMATCH_PROFILES[profile][b.name])[parameter_kinds()]
+                                    for b in platform.branches])
+        else:
+            self.a_min, self.a_max, sigma = (np.array(v, dtype=np.float64) for v in prior)
+            if not (self.a_min.shape == self.a_max.shape == sigma.shape == self.a_nominal.shape and np.all(sigma > 0)
+                    and np.all(self.a_min <= self.a_nominal) and np.all(self.a_nominal <= self.a_max)):
+                raise ValueError("prior: a_min ≤ nominal ≤ a_max and σ > 0, each of the parameters' shape")
         self.Lambda2 = (gains.damping / sigma) ** 2  # diagonal of Λ_aᵀΛ_a
         self._H_damping = 2 * np.diag(self.Lambda2)
         # B_a: families whose rows depend on â and must not jump into violation through adaptation.

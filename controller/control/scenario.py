@@ -27,18 +27,28 @@ VIEW_ELEVATION_DEG = 45.0
 COBOTTA_HOME = np.deg2rad([0.0, 30.0, 100.0, 0.0, 50.0, 0.0])  # DENSO HOME_POSE
 
 
-def initial_configuration(platform: Platform, a_true, tip_start) -> np.ndarray:
-    """q (16,) with the true tip at ``tip_start`` and the true camera looking at it in focus."""
+def initial_configuration(platform: Platform, a_true, tip_start, q_guess=None) -> np.ndarray:
+    """q (16,) with the true tip at ``tip_start`` (3,) [m] and the true camera looking at it in focus.
+
+    ``q_guess``: the IK's start, (16,) [rad, m] or ``(q1, q2)`` (8,) each; default both branches at
+    ``[0, 0, COBOTTA_HOME]`` (stage, rail, DENSO's HOME_POSE). A rig file gives its own
+    (``branches.*.home_deg``, see ``controller.sim.setup``).
+    """
     a_true = np.asarray(a_true, dtype=np.float64)
     tip_start = np.asarray(tip_start, dtype=np.float64)
-    q_guess = np.concatenate([[0.0, 0.0], COBOTTA_HOME])
+    if q_guess is None:
+        g1 = g2 = np.concatenate([[0.0, 0.0], COBOTTA_HOME])
+    elif isinstance(q_guess, (tuple, list)) and len(q_guess) == 2:
+        g1, g2 = (np.asarray(g, dtype=np.float64) for g in q_guess)
+    else:
+        g1, g2 = np.split(np.asarray(q_guess, dtype=np.float64), 2)
     r1, r2 = platform.r1, platform.r2
-    q1 = solve_position_axis(r1.chain, a_true[:44], q_guess, tip_start, (0, 0, 1), DRILL_AXIS,
+    q1 = solve_position_axis(r1.chain, a_true[:44], g1, tip_start, (0, 0, 1), DRILL_AXIS,
                              r1.q_min, r1.q_max, iterations=3000, tol=1e-14)
     el = np.deg2rad(VIEW_ELEVATION_DEG)
     u = np.array([0.0, -np.cos(el), np.sin(el)])  # from the tip toward R2 (on −y)
-    t_true = evaluate_model(platform, np.concatenate([q1, q_guess]), a_true).translation(0)
-    q2 = solve_position_axis(r2.chain, a_true[44:], q_guess, t_true + FOCUS_DISTANCE_M * u, OPTICAL_AXIS, -u,
+    t_true = evaluate_model(platform, np.concatenate([q1, g2]), a_true).translation(0)
+    q2 = solve_position_axis(r2.chain, a_true[44:], g2, t_true + FOCUS_DISTANCE_M * u, OPTICAL_AXIS, -u,
                              r2.q_min, r2.q_max, iterations=3000, tol=1e-14)
     return np.concatenate([q1, q2])
 

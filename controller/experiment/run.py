@@ -18,13 +18,13 @@ from controller.control.constraints import RobotCollision, StageCollision, merge
 from controller.control.fov_metrics import RunMetrics
 from controller.control.measurement import TipSample
 from controller.control.scenario import initial_configuration
-from controller.control.trajectory import circle
 from controller.kinematics import camera
-from controller.kinematics.platform import MISMATCH_PROFILES, make_platform, mismatch
+from controller.kinematics.platform import MISMATCH_PROFILES
 from controller.runtime.core import ControllerCore
 from controller.runtime.run_writer import write_tick
 from controller.sim.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
 from controller.sim.platform import SimPlatform
+from controller.sim.setup import sim_setup
 
 __all__ = ["ExperimentConfig", "run_experiment", "CONTROLLERS"]
 
@@ -42,6 +42,7 @@ class ExperimentConfig:
     tracker: str = "oracle"
     neutral: str = "centre"
     keep_series: bool = True
+    rig: str | None = None  # a rig file (rigs/*.toml); None: the paper's platform (make_platform())
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -83,11 +84,12 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     ``recorder``: an optional :class:`controller.runtime.recording.Recorder`; the run is written to it and
     finished with the same summary metrics this function returns (``fovcam runs show`` prints them).
     """
-    platform = make_platform()
-    a_true = mismatch(cfg.seed, cfg.mismatch, platform)
-    traj = circle(duration=cfg.duration)
-    q0 = initial_configuration(platform, a_true, traj.position[0])
-    core = ControllerCore(platform, q0, a_true, mode=cfg.controller, split_update=False, neutral=cfg.neutral)
+    setup = sim_setup(cfg.seed, cfg.mismatch, cfg.rig)
+    platform, a_true = setup.platform, setup.a_true
+    traj = setup.circle(duration=cfg.duration)
+    q0 = initial_configuration(platform, a_true, traj.position[0], setup.q_guess)
+    core = ControllerCore(platform, q0, a_true, mode=cfg.controller, split_update=False, neutral=cfg.neutral,
+                          workspace=setup.workspace, prior=setup.prior)
     core.publish_metrics = False  # RunMetrics below measures what Table II needs
     ctrl = core.ctrl
     if cfg.keep_series and cfg.controller == "adaptive":
@@ -126,6 +128,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "mismatch": cfg.mismatch,
         "tracker": cfg.tracker,
         "neutral": cfg.neutral,
+        "rig": None if setup.rig is None else setup.rig.name,
         "duration_s": cfg.duration,
         "rate_hz": cfg.rate,
         **metrics.summary(),

@@ -44,7 +44,7 @@ from controller.kinematics.chain import DHChain
 
 __all__ = [
     "Branch", "Platform", "PARAMETER_KINDS", "MISMATCH_PROFILES", "make_platform", "mismatch",
-    "parameter_kinds", "parameter_bounds",
+    "parameter_kinds", "parameter_bounds", "draw_parameters",
 ]
 
 # COBOTTA (CVR038) standard DH, derived from DENSO's URDF (denso_cobotta_ros); q_DH = q_URDF
@@ -192,15 +192,25 @@ def parameter_bounds(platform: Platform, scale: float = 2.0, profile: str = "typ
     return a0 - scale * half, a0 + scale * half
 
 
+def draw_parameters(seed: int, platform: Platform, half_widths) -> np.ndarray:
+    """Nominal + uniform errors in ``[−half, +half]`` per entry, ``half_widths`` (88,) [m, rad]; the
+    random stream of :func:`mismatch` (one ``default_rng(seed)``, R1's 44 draws then R2's)."""
+    half_widths = np.asarray(half_widths, dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    out, i = [], 0
+    for b in platform.branches:
+        half = half_widths[i:i + b.a_nominal.size]
+        i += b.a_nominal.size
+        out.append(b.a_nominal + rng.uniform(-1.0, 1.0, half.size) * half)
+    return np.concatenate(out)
+
+
 def mismatch(seed: int, profile: str = "typical", platform: Platform | None = None) -> np.ndarray:
     """"True" parameters (88,) = nominal + uniform errors of ``profile`` (reproducible per seed)."""
     if profile not in MISMATCH_PROFILES:
         raise ValueError(f"profile must be one of {sorted(MISMATCH_PROFILES)}, got {profile!r}")
     platform = platform or make_platform()
-    rng = np.random.default_rng(seed)
     kinds = parameter_kinds()
-    out = []
-    for b in platform.branches:
-        half = np.asarray(MISMATCH_PROFILES[profile][b.name], dtype=np.float64)[kinds]
-        out.append(b.a_nominal + rng.uniform(-1.0, 1.0, half.size) * half)
-    return np.concatenate(out)
+    half = np.concatenate([np.asarray(MISMATCH_PROFILES[profile][b.name], dtype=np.float64)[kinds]
+                           for b in platform.branches])
+    return draw_parameters(seed, platform, half)

@@ -23,6 +23,9 @@ A branch is ``base · prefix joints · mount · arm (a DQ Robotics robot JSON) �
   ``base_rotation_deg|_rad``, ``dh_length_m``, ``dh_angle_deg|_rad``, ``effector_translation_m``,
   ``effector_rotation_deg|_rad``, and ``bound_scale`` (default 2): the adaptation bounds are
   nominal ± bound_scale × half-width.
+- ``home_deg|_rad`` (optional): the arm's joint angles (one per arm joint, revolute arms only) from
+  which the start-pose IK (``controller.control.scenario.initial_configuration``) begins; the prefix
+  joints begin at 0. Default: the COBOTTA's HOME_POSE (the paper's).
 """
 
 from __future__ import annotations
@@ -98,6 +101,7 @@ class BranchSpec:
         base, effector: ``(x, y, z, α, β, γ)`` [m, rad] of the rig file (before the arm file's frames).
         points: collision points.
         prior: prior parameter uncertainty.
+        home: the arm's IK start angles (robot.n,) [rad], or None for the default.
     """
 
     key: str
@@ -110,6 +114,7 @@ class BranchSpec:
     effector: np.ndarray
     points: tuple[CollisionPoint, ...]
     prior: Prior
+    home: np.ndarray | None = None
 
     @property
     def n(self) -> int:
@@ -209,5 +214,9 @@ def read_branch(t: Table, key: str, name: str) -> BranchSpec:
     n = len(prefix) + robot.n
     points = tuple(_point(p, n) for p in t.tables("points", optional=True))
     prior = _prior(t.table("prior"))
+    home = t.angles("home", robot.n, optional=True)
+    if home is not None and np.any(robot.chain.joint_types != 0):
+        raise t.error(t.unit_key("home", ("rad", "deg")), f"{robot.path} has prismatic joints; home is for "
+                                                          "revolute arms only")
     t.done()
-    return BranchSpec(key, name, robot, prefix, yaw, z, base, effector, points, prior)
+    return BranchSpec(key, name, robot, prefix, yaw, z, base, effector, points, prior, home)

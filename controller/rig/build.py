@@ -21,12 +21,23 @@ import numpy as np
 from controller.kinematics import dq
 from controller.kinematics.camera import Intrinsics
 from controller.kinematics.chain import DHChain, pose_from_xyz_rpy
-from controller.kinematics.platform import Branch, Platform, parameter_kinds
+from controller.kinematics.platform import (
+    MISMATCH_PROFILES,
+    Branch,
+    Platform,
+    draw_parameters,
+    parameter_kinds,
+)
 from controller.rig.branch import BranchSpec, rz_tz
 from controller.rig.rig_file import Rig
 from controller.rig.robot_json import xyz_rpy_from_pose
 
-__all__ = ["branch_from_spec", "intrinsics_from_rig", "make_platform_from_rig", "parameter_bounds_from_rig"]
+__all__ = ["PROFILE_SCALES", "branch_from_spec", "intrinsics_from_rig", "make_platform_from_rig", "mismatch_from_rig",
+           "parameter_bounds_from_rig", "prior_half_widths"]
+
+#: a mismatch profile's scale of the rig's prior: ``MISMATCH_PROFILES`` has "small" = 0.5 × "typical"
+PROFILE_SCALES = {"none": 0.0, "small": 0.5, "typical": 1.0}
+assert set(PROFILE_SCALES) == set(MISMATCH_PROFILES)
 
 
 def _readonly(v) -> np.ndarray:
@@ -77,6 +88,28 @@ def intrinsics_from_rig(rig: Rig) -> Intrinsics:
     c = rig.camera
     return Intrinsics(width=c.info.width, height=c.info.height, fx=c.info.fx, fy=c.info.fy,
                       cx=c.info.cx, cy=c.info.cy, fov_width=c.fov_width_px, fov_height=c.fov_height_px)
+
+
+def prior_half_widths(rig: Rig, platform: Platform | None = None) -> np.ndarray:
+    """The prior half-widths of every parameter, (6+4n₁+6 + 6+4n₂+6,) [m, rad]: each branch's ``[prior]``
+    spread over its parameter vector by kind (``parameter_kinds``)."""
+    platform = platform or make_platform_from_rig(rig)
+    return np.concatenate([spec.prior.half_widths[parameter_kinds(branch.chain.n)]
+                           for spec, branch in zip(rig.branches, platform.branches, strict=True)])
+
+
+def mismatch_from_rig(seed: int, rig: Rig, profile: str = "typical", platform: Platform | None = None) -> np.ndarray:
+    """"True" parameters drawn from the rig's prior: nominal + uniform errors of half-width
+    ``PROFILE_SCALES[profile]`` × the prior [m, rad], the random stream of
+    :func:`~controller.kinematics.platform.mismatch`. For ``rigs/paper.toml`` this equals
+    ``mismatch(seed, profile)`` bit for bit (its prior is the "typical" profile)."""
+    if profile not in PROFILE_SCALES:
+        raise ValueError(f"profile must be one of {sorted(PROFILE_SCALES)}, got {profile!r}")
+    platform = platform or make_platform_from_rig(rig)
+    half = prior_half_widths(rig, platform)
+    if profile != "typical":  # × 1.0 is exact anyway; keep the common path free of it
+        half = PROFILE_SCALES[profile] * half
+    return draw_parameters(seed, platform, half)
 
 
 def parameter_bounds_from_rig(rig: Rig, platform: Platform | None = None) -> tuple[np.ndarray, np.ndarray]:

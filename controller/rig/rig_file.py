@@ -13,7 +13,9 @@ section                     keys
                             ``theta_safe_deg|_rad``, ``tracker_weights`` (optional file),
                             ``[camera.source] kind`` (one of :data:`CAMERA_SOURCE_KINDS`)
 ``[stage]``                 ``radius_m`` (work-stage cylinder), ``top_z_m`` (its top plane, world z)
-``[workspace]`` (optional)  the tip workspace cylinder: ``center_xy_m``, ``radius_m``, ``z_min_m``, ``z_max_m``
+``[workspace]`` (optional)  the tip workspace cylinder: ``center_xy_m``, ``radius_m``, ``z_min_m``, ``z_max_m``;
+                            the experiment's circle: ``circle_z_m`` (optional, default ``z_min_m`` + 0.02),
+                            ``circle_radius_m`` (optional, default 0.04)
 ``[driver]``                ``kind`` (one of :data:`DRIVER_KINDS`)
 ==========================  ===========================================================================
 
@@ -44,6 +46,8 @@ __all__ = ["CAMERA_SOURCE_KINDS", "DRIVER_KINDS", "BRANCH_KEYS", "CameraSpec", "
 DRIVER_KINDS = ("sim",)  # "ros2" comes with the rig's wiring into the controller
 CAMERA_SOURCE_KINDS = ("sim",)  # "opencv" likewise
 BRANCH_KEYS = {"drill": "R1", "camera": "R2"}
+CIRCLE_ABOVE_FLOOR_M = 0.02  # default circle height above the workspace floor (the paper's: 0.12 = 0.10 + 0.02)
+CIRCLE_RADIUS_M = 0.04  # the paper's circle
 
 
 @dataclass(frozen=True)
@@ -79,12 +83,15 @@ class StageSpec:
 
 @dataclass(frozen=True)
 class WorkspaceSpec:
-    """The tip workspace, a vertical cylinder [m] (the numbers of ``controller.control.trajectory.Workspace``)."""
+    """The tip workspace, a vertical cylinder [m] (the numbers of ``controller.control.trajectory.Workspace``),
+    and the experiment's tip circle: centre ``(*center_xy_m, circle_z_m)``, radius ``circle_radius_m`` [m]."""
 
     center_xy_m: tuple[float, float]
     radius_m: float
     z_min_m: float
     z_max_m: float
+    circle_z_m: float
+    circle_radius_m: float
 
 
 @dataclass(frozen=True)
@@ -177,8 +184,14 @@ def _workspace(t: Table) -> WorkspaceSpec:
     r, lo, hi = t.number("radius_m", positive=True), t.number("z_min_m"), t.number("z_max_m")
     if hi <= lo:
         raise t.error("z_max_m", f"= {hi!r} must be above z_min_m = {lo!r}")
+    cz = t.number("circle_z_m", optional=True, default=lo + CIRCLE_ABOVE_FLOOR_M)
+    if not lo <= cz <= hi:
+        raise t.error("circle_z_m", f"= {cz!r} is outside [z_min_m, z_max_m] = [{lo!r}, {hi!r}]")
+    cr = t.number("circle_radius_m", optional=True, default=CIRCLE_RADIUS_M, positive=True)
+    if cr > r:
+        raise t.error("circle_radius_m", f"= {cr!r} exceeds the workspace radius_m = {r!r}")
     t.done()
-    return WorkspaceSpec((float(c[0]), float(c[1])), r, lo, hi)
+    return WorkspaceSpec((float(c[0]), float(c[1])), r, lo, hi, cz, cr)
 
 
 def load_rig(path) -> Rig:

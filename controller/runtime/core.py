@@ -48,12 +48,15 @@ class ControllerCore:
 
     def __init__(self, platform: Platform, q0: np.ndarray, a_true: np.ndarray | None = None, mode: str = "adaptive",
                  workspace: Workspace | None = None, limits: TrajectoryLimits | None = None,
-                 split_update: bool = True, a_hat0: np.ndarray | None = None, neutral: str = "centre"):
+                 split_update: bool = True, a_hat0: np.ndarray | None = None, neutral: str = "centre",
+                 prior: tuple | None = None):
         """``platform`` the nominal model, ``q0`` (16,) the joint positions at start, ``a_true`` (88,)
         the true parameters (simulation only: true-model metrics; None on hardware), ``a_hat0`` the
         initial estimate (default nominal), ``neutral`` R2's neutral view (see
         :class:`~controller.control.scenario.Scenario`). ``split_update``: spread an adaptation
-        update over two ticks (live) or run it whole in the tick its measurement arrives (headless)."""
+        update over two ticks (live) or run it whole in the tick its measurement arrives (headless).
+        ``prior``: the adaptation's ``(a_min, a_max, σ)`` (88,) each [m, rad] (a rig file's, see
+        :class:`~controller.control.adaptive.AdaptiveController`); None: the "typical" profile's."""
         P = platform
         self.platform, self.q0 = P, np.asarray(q0, dtype=np.float64)
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=np.float64)
@@ -66,7 +69,8 @@ class ControllerCore:
         est0 = evaluate_model(P, self.q0, a_hat0)
         hold = Trajectory(np.array([0.0, 1.0]), np.stack([est0.translation(0)] * 2))
         self.scenario = Scenario(hold, est0.pose(0)[:4].copy(), est0.translation(1).copy(), neutral)
-        self.ctrl = AdaptiveController(P, a_hat0, self.scenario)
+        self.prior = prior
+        self.ctrl = AdaptiveController(P, a_hat0, self.scenario, prior=prior)
         self._queued: Measurement | None = None  # newest new measurement, not yet prepared
         self._prepared = None  # a PreparedUpdate to complete in the next tick
         self.mode = "kinematic"
@@ -86,7 +90,7 @@ class ControllerCore:
         built, telemetry conversions) so the loop's first timed ticks cost what later ones do.
         Nothing of this core's state changes."""
         P, q = self.platform, self.q0
-        ctrl = AdaptiveController(P, P.a_nominal, self.scenario)
+        ctrl = AdaptiveController(P, P.a_nominal, self.scenario, prior=self.prior)
         model = evaluate_model(P, q, P.a_nominal)
         ctrl.task.step(model, self.scenario.target(0.0, model))
         uv = camera.project_camera(camera.camera_point(model.rotation_matrix(1), model.translation(1),

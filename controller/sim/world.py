@@ -1,7 +1,8 @@
 """The simulated world of ``fovcam controller --sim`` (and ``fovcam up``): true robots, oracle tracker.
 
-:class:`SimWorld` holds the platform, the true parameters (``platform.mismatch``) and the start
-configuration (the controller builds one from its settings' seed and mismatch profile); :class:`SimDriver` integrates the commanded q̇ on the true robots; and
+:class:`SimWorld` holds the platform, the true parameters (``platform.mismatch``, or drawn from a rig
+file's prior) and the start configuration (the controller builds one from its settings' seed, mismatch
+profile and rig file, :mod:`controller.sim.setup`); :class:`SimDriver` integrates the commanded q̇ on the true robots; and
 :class:`OracleTrackerSource` projects the true tip through the true camera at 32 Hz of sim time.
 The control core (:class:`controller.runtime.core.ControllerCore`) only sees what a real one would.
 """
@@ -16,21 +17,26 @@ import numpy as np
 from controller.control.measurement import TipSample
 from controller.control.scenario import initial_configuration
 from controller.hardware.interface import JointState
-from controller.kinematics.platform import TIP_CIRCLE_RADIUS, TIP_CIRCLE_Z, make_platform, mismatch
 from controller.sim.measurement import oracle_tracker
 from controller.sim.platform import SimPlatform
+from controller.sim.setup import sim_setup
 
 __all__ = ["SimWorld", "SimDriver", "OracleTrackerSource"]
 
 
 class SimWorld:
-    """Platform, true parameters and start configuration of one simulated session."""
+    """Platform, true parameters and start configuration of one simulated session.
 
-    def __init__(self, seed: int = 0, profile: str = "typical"):
-        self.platform = make_platform()
-        self.a_true = mismatch(seed, profile, self.platform)
-        self.start_tip = np.array([TIP_CIRCLE_RADIUS, 0.0, TIP_CIRCLE_Z])
-        self.q0 = initial_configuration(self.platform, self.a_true, self.start_tip)
+    ``rig``: a :class:`~controller.rig.Rig`, a rig file path, or None (the paper's platform, as before
+    rig files); the start tip is the rig's circle start, ``centre + (radius, 0, 0)`` [m].
+    """
+
+    def __init__(self, seed: int = 0, profile: str = "typical", rig=None):
+        self.setup = s = sim_setup(seed, profile, rig)
+        self.platform, self.a_true, self.prior, self.workspace = s.platform, s.a_true, s.prior, s.workspace
+        c = s.circle_center
+        self.start_tip = np.array([c[0] + s.circle_radius, c[1], c[2]])
+        self.q0 = initial_configuration(self.platform, self.a_true, self.start_tip, s.q_guess)
 
 
 class SimDriver:

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from controller.cli import main
-from controller.control.trajectory import Workspace
+from controller.control.trajectory import CIRCLE_CENTER, Workspace
 from controller.kinematics import camera, dq
 from controller.kinematics.chain import DHChain, pose_from_xyz_rpy
-from controller.kinematics.platform import make_platform, parameter_bounds
+from controller.kinematics.platform import TIP_CIRCLE_RADIUS, make_platform, parameter_bounds
 from controller.rig import (
     RigFileError,
     intrinsics_from_rig,
@@ -69,6 +69,7 @@ def test_paper_rig_camera_bounds_workspace():
     w, ref = rig.workspace, Workspace()
     assert (w.center_xy_m, w.radius_m, w.z_min_m, w.z_max_m) == (ref.center_xy, ref.radius_m, ref.z_min_m,
                                                                   ref.z_max_m)
+    assert (*w.center_xy_m, w.circle_z_m) == CIRCLE_CENTER and w.circle_radius_m == TIP_CIRCLE_RADIUS
 
 
 # -- a copy of the paper's rig in tmp_path, edited ---------------------------------------------------
