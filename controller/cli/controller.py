@@ -63,7 +63,8 @@ def main(args) -> int:
     from controller.bus.messages import Setup
 
     loop.setup = Setup(driver="sim" if s.sim else "ros2", camera=s.camera,
-                       tracker="unet" if s.camera == "unet" else "oracle", rate_hz=s.rate_hz)
+                       tracker="unet" if s.camera == "unet" else "oracle", rate_hz=s.rate_hz,
+                       rig=s.rig.stem if s.rig is not None else "paper")
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
