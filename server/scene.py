@@ -34,6 +34,7 @@ import time
 
 import numpy as np
 
+from controller.control.trajectory import Workspace
 from controller.kinematics import dq
 from controller.kinematics.camera import FOCUS_DISTANCE_M, THETA_SAFE_RAD
 from server.scene_parts import (
@@ -42,6 +43,7 @@ from server.scene_parts import (
     Model,
     cone_mesh,
     schematic_frames,
+    workspace_segments,
 )
 
 log = logging.getLogger(__name__)
@@ -102,6 +104,8 @@ class Scene:
         sc.set_up_direction("+z")
         sc.add_grid("/grid", width=1.6, height=1.0, cell_size=0.05, position=(0.15, 0, 0))
         sc.add_cylinder("/stage", radius=0.05, height=0.10, color=COLORS["stage"], position=(0, 0, 0.05))
+        # the tip workspace (GET /api/v1/workspace): where trajectories may go
+        sc.add_line_segments("/workspace", workspace_segments(Workspace()), COLORS["workspace"], thickness=0.0008)
         self.true = Model(sc, "/true", None)
         self.ghost = Model(sc, "/ghost", 0.3)
         self.ghost_visible = False

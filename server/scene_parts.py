@@ -20,6 +20,7 @@ COLORS = {
     "planned": (60, 200, 90),
     "executed": (230, 60, 200),
     "cone": (255, 40, 40),
+    "workspace": (90, 160, 255),
 }
 
 
@@ -65,6 +66,24 @@ def schematic_frames(tip: np.ndarray, aim: np.ndarray) -> tuple[np.ndarray, list
         else:
             rots += [quat_from_z(u)] * 10  # camera +k back along the view line: −k looks at the aim
     return np.array(out), rots
+
+
+def workspace_segments(ws, n: int = 48, posts: int = 8) -> np.ndarray:
+    """Line segments (k, 2, 3) [m] of the tip workspace ``ws`` (a
+    :class:`~controller.control.trajectory.Workspace` cylinder): its bottom and top circles and
+    ``posts`` vertical edges."""
+    a = np.linspace(0.0, 2 * np.pi, n + 1)
+    cx, cy = ws.center_xy
+    ring = np.stack([cx + ws.radius_m * np.cos(a), cy + ws.radius_m * np.sin(a)], 1)
+    segs = []
+    for z in (ws.z_min_m, ws.z_max_m):
+        p = np.column_stack([ring, np.full(n + 1, z)])
+        segs.append(np.stack([p[:-1], p[1:]], 1))
+    b = np.linspace(0.0, 2 * np.pi, posts, endpoint=False)
+    xy = np.stack([cx + ws.radius_m * np.cos(b), cy + ws.radius_m * np.sin(b)], 1)
+    segs.append(np.stack([np.column_stack([xy, np.full(posts, ws.z_min_m)]),
+                          np.column_stack([xy, np.full(posts, ws.z_max_m)])], 1))
+    return np.concatenate(segs)
 
 
 def cone_mesh(half_angle: float, length: float, n: int = 24) -> tuple[np.ndarray, np.ndarray]:

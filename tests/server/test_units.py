@@ -242,3 +242,15 @@ def test_server_imports_only_the_wire_contract():
     for f in root.rglob("*.py"):
         for m in re.finditer(r"^\s*(?:from|import)\s+(controller[\w.]*)", f.read_text(), re.M):
             assert allowed.match(m.group(1)), (f.name, m.group(1))
+
+
+def test_workspace_segments_outline_the_cylinder():
+    from controller.control.trajectory import Workspace
+    from server.scene_parts import workspace_segments
+
+    ws = Workspace()
+    s = workspace_segments(ws, n=48, posts=8)
+    assert s.shape == (48 + 48 + 8, 2, 3)
+    p = s.reshape(-1, 3)
+    assert np.allclose(np.hypot(p[:, 0], p[:, 1]), ws.radius_m)
+    assert set(np.round(p[:, 2], 9)) == {ws.z_min_m, ws.z_max_m}
