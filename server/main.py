@@ -82,6 +82,7 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
     st.bridge, st.scene = bridge, None
     st.hub, st.run_ratio = telemetry.TelemetryHub(), telemetry.RunRatio()
     st.trajectories = TrajectoryStore()
+    st.planned_path = None  # (N, 3) [m]: the last uploaded or started trajectory, for the camera overlay
     st.metrics = ServerMetrics(app)
     app.add_middleware(Guard, settings=settings, cookie_name=COOKIE)  # inside metrics: refusals counted
     app.add_middleware(RequestMetrics, metrics=st.metrics, templates=RouteTemplates(app))

@@ -281,6 +281,8 @@ class Telemetry(BaseModel):
     run: RunRatioOut
     tip: TipOut | None
     tip_path: list[list[float]]
+    planned_px: list[list[float] | None] | None = Field(
+        default=None, description="the planned tip path in the image by the estimated model [px, centre-adjusted]")
     param_error: dict[str, float] | None
     rates: dict[str, float]
     camera: CameraOut

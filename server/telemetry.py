@@ -7,6 +7,9 @@ import asyncio
 import json
 import time
 
+import numpy as np
+
+from controller.kinematics.camera import project_points
 from server.schemas import StateOut, TipOut
 
 STATE_FIELDS = tuple(StateOut.model_fields)  # the bus State's fields the page gets
@@ -43,6 +46,15 @@ class RunRatio:
         }
 
 
+def planned_pixels(path, s) -> list | None:
+    """The planned tip path (N, 3) [m] as the estimated model sees it in the image: centre-adjusted
+    pixels [px], None for points behind the camera; None without a path or a camera pose."""
+    if path is None or s is None or s.camera_pose is None:
+        return None
+    uv = project_points(np.asarray(s.camera_pose), path)
+    return [None if np.isnan(a) else [round(float(a), 1), round(float(b), 1)] for a, b in uv]
+
+
 def snapshot(app) -> dict:
     """The telemetry message (``type: "telemetry"``) from the app's store, frames and lease."""
     st, now = app.state.store, time.monotonic()
@@ -61,6 +73,7 @@ def snapshot(app) -> dict:
         "run": app.state.run_ratio.as_dict(),
         "tip": None if tip is None else {**{k: getattr(tip, k) for k in TIP_FIELDS}, "age_s": st.age("tip", now)},
         "tip_path": list(st.tip_path),
+        "planned_px": planned_pixels(getattr(app.state, "planned_path", None), s),
         "param_error": None if params is None else params.error,
         "rates": {k: round(m.rate(now), 1) for k, m in st.rates.items()},
         "camera": {

@@ -128,6 +128,21 @@ def camera_point(R_cam, t_cam, p_world) -> np.ndarray:
     return np.asarray(R_cam).T @ (np.asarray(p_world, dtype=np.float64) - t_cam)
 
 
+def project_points(x_cam, points_world, K: Intrinsics = DEFAULT_INTRINSICS) -> np.ndarray:
+    """Centre-adjusted pixels (N, 2) [px] of world points (N, 3) [m] seen from the camera pose
+    ``x_cam`` (8,); NaN rows for points not in front of the camera. Vectorised :func:`project`."""
+    x_cam = np.asarray(x_cam, dtype=np.float64)
+    R = dq.rotation_matrix(dq.rotation(x_cam))
+    t = dq.translation(x_cam)[1:]
+    p_c = (np.asarray(points_world, dtype=np.float64).reshape(-1, 3) - t) @ R  # = R^T (p - t), row-wise
+    depth = -p_c[:, 2]
+    out = np.full((len(p_c), 2), np.nan)
+    ok = depth > 1e-9
+    out[ok, 0] = K.fx * p_c[ok, 0] / depth[ok]
+    out[ok, 1] = K.fy * p_c[ok, 1] / depth[ok]
+    return out
+
+
 def angle_of(p_c) -> float:
     """Angle [rad] between the optical axis (−k) and the camera-frame point ``p_c`` (3,)."""
     x, y, z = np.asarray(p_c, dtype=np.float64).tolist()

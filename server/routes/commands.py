@@ -46,6 +46,15 @@ async def send(request: Request, name: str, who: Principal | None = None, **fiel
     return CommandResult(command=name, accepted=True, reason=reply.reason, data=reply.data)
 
 
+def show_planned(app, position: np.ndarray) -> None:
+    """The planned tip path (N, 3) [m, world]: drawn in the 3D view, and ≤ 200 points of it kept for
+    the camera overlay (projected per telemetry message, :func:`server.telemetry.snapshot`)."""
+    p = np.asarray(position, dtype=float).reshape(-1, 3)
+    app.state.planned_path = p[np.unique(np.linspace(0, len(p) - 1, min(len(p), 200)).round().astype(int))]
+    if app.state.scene is not None:
+        app.state.scene.set_planned(p)
+
+
 def command_outcome(reply) -> str:
     """``accepted``, ``rejected`` (the controller said no) or ``no_reply`` (offline, bus down)."""
     if reply.accepted:
@@ -150,8 +159,7 @@ async def upload_trajectory(request: Request, who: Operator, frame: str | None =
     except ValidationError as e:
         raise _bad(e) from None
     e = request.app.state.trajectories.add(up, name, who.name, anchor=tip)
-    if request.app.state.scene is not None:  # the 3D view previews it (world frame) before Start
-        request.app.state.scene.set_planned(up.world.position)
+    show_planned(request.app, up.world.position)  # previewed in 3D and in the camera view before Start
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 
 
@@ -166,8 +174,7 @@ def upload_paper_circle(request: Request, who: Operator) -> TrajectoryOut:
     world = in_world(circle(), "world", None)  # the controller's own circle, checked by its own rules
     up = tj.Upload(world, "world", world)
     e = request.app.state.trajectories.add(up, "the paper's circle", who.name)
-    if request.app.state.scene is not None:
-        request.app.state.scene.set_planned(up.world.position)
+    show_planned(request.app, up.world.position)
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 
 
@@ -201,11 +208,10 @@ async def start_trajectory(tid: str, request: Request, who: Holder) -> CommandRe
     loaded = await send(request, "load_trajectory", who, **load)
     res = await send(request, "start", who)
     res.data = {**loaded.data, **res.data, "trajectory_id": tid}
-    scene = request.app.state.scene
     st = request.app.state.store.get("state")
-    if scene is not None and res.accepted:
+    if res.accepted:
         anchor = 0.0 if e["frame"] == "world" or st is None else np.asarray(st.tip_position_est, dtype=float)
-        scene.set_planned(traj.position + anchor)
+        show_planned(request.app, traj.position + anchor)
     return res
 
 

@@ -388,6 +388,12 @@ def test_paper_circle_in_one_call(live):
         assert p["points"] == 1501 and p["duration_s"] == 30.0 and p["frame"] == "world"
         assert np.allclose(p["bbox_min_m"], [-0.04, -0.04, 0.12], atol=1e-6)
         assert c.post("/api/v1/trajectories/paper-circle", headers=auth(VIEWER)).status_code == 403
+        # the camera overlay gets the planned path in pixels (by the estimated model), ≤ 200 points
+        px = c.get("/api/v1/state", headers=auth(VIEWER)).json()["planned_px"]
+        assert len(px) == 200 and all(p is not None for p in px)
+        r = np.hypot(*np.array(px).T)
+        # an 8 cm wide circle at 0.405 m spans ≈ 7700 px (10.4 µm/px): the camera sees the part near the tip
+        assert r.min() < 500 and 5000 < r.max() < 12000, (r.min(), r.max())
 
 
 def test_telemetry_ws_and_mjpeg(live):

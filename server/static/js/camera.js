@@ -1,7 +1,8 @@
 // Camera overlays drawn in the browser over the MJPEG <img>, in full-resolution pixel units
 // (cfg.image, from GET /api/v1/config): the centred real FoV rectangle (cfg.real_fov), the θ_safe
 // cone's image (an ellipse of radii f·tan θ_safe), tracked tip (+ confidence), tip predicted by the
-// estimated model, recent tip path. Tip pixels arrive centre-adjusted (u right, v down from the centre).
+// estimated model, recent tip path, the planned trajectory (dashed). Pixels arrive centre-adjusted
+// (u right, v down from the centre).
 export function startCamera(img, canvas, getTelemetry, cfg) {
   const W = cfg.image.width, H = cfg.image.height, FOV_W = cfg.real_fov.width, FOV_H = cfg.real_fov.height;
   const tanSafe = Math.tan((cfg.theta_safe_deg * Math.PI) / 180);
@@ -24,6 +25,16 @@ export function startCamera(img, canvas, getTelemetry, cfg) {
     ctx.moveTo(px(0), py(-20)); ctx.lineTo(px(0), py(20)); ctx.stroke();
     const tel = getTelemetry();
     if (!tel) { requestAnimationFrame(draw); return; }
+    const planned = tel.planned_px || [];  // the uploaded / running trajectory, by the estimated model
+    if (planned.length > 1) {
+      ctx.strokeStyle = "#3fb950"; ctx.setLineDash([6, 4]); ctx.lineWidth = 1.5; ctx.beginPath();
+      let pen = false;
+      for (const p of planned) {
+        if (!p) { pen = false; continue; }
+        if (pen) ctx.lineTo(px(p[0]), py(p[1])); else { ctx.moveTo(px(p[0]), py(p[1])); pen = true; }
+      }
+      ctx.stroke(); ctx.setLineDash([]);
+    }
     const path = tel.tip_path || [];
     if (path.length > 1) {
       ctx.strokeStyle = "#79c0ff"; ctx.lineWidth = 1.5; ctx.beginPath();
