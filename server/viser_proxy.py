@@ -16,7 +16,7 @@ import logging
 from pathlib import Path
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket
+from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
 from server.auth import Principal, principal
@@ -86,8 +86,11 @@ async def viser_ws(ws: WebSocket):
     await ws.accept(subprotocol=up.subprotocol)
 
     async def down():  # viser -> browser
-        async for msg in up:
-            await (ws.send_bytes(msg) if isinstance(msg, bytes) else ws.send_text(msg))
+        try:
+            async for msg in up:
+                await (ws.send_bytes(msg) if isinstance(msg, bytes) else ws.send_text(msg))
+        except WebSocketDisconnect:  # the tab closed while we sent: nothing to report
+            return
 
     async def upward():  # browser -> viser
         while True:
@@ -107,5 +110,5 @@ async def viser_ws(ws: WebSocket):
         await up.close()
         try:
             await ws.close()
-        except RuntimeError:
+        except (RuntimeError, WebSocketDisconnect):  # already closed by the browser (tab closed)
             pass

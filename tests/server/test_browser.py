@@ -203,6 +203,12 @@ def test_console_end_to_end(fovcam_up, tmp_path):
                 expect(viewer.locator(sel)).to_be_disabled()  # a viewer sees disabled controls
             code = viewer.evaluate("fetch('/api/v1/estop/reset', {method: 'POST'}).then((r) => r.status)")
             assert code == 403
+            # closing tabs (camera stream, telemetry and viser WebSockets open) logs no traceback
+            viewer.close()
+            page.close()
+            time.sleep(1.5)
+            log = (tmp_path / "up.log").read_text()
+            assert "Traceback" not in log, log[log.find("Traceback") - 200:][:3000]
         finally:
             browser.close()
     proc.send_signal(signal.SIGTERM)
