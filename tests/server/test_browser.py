@@ -1,6 +1,7 @@
 """End to end in headless Chromium (Debian's, via Playwright): ``fovcam up`` → token URL → camera,
-3D view, telemetry → upload the paper's circle as CSV → start → in-FoV ratio climbs → Space
-e-stop → motion stops. Screenshots go to ``test-artifacts/``."""
+3D view, telemetry → a circle at z = 0 refused (the z range named) → the paper's circle relative to
+the tip uploaded as CSV → start → in-FoV ratio climbs → Space e-stop → motion stops. Screenshots go
+to ``test-artifacts/``."""
 
 from __future__ import annotations
 
@@ -78,8 +79,10 @@ def test_console_end_to_end(fovcam_up, tmp_path):
 
     proc, url = fovcam_up
     ART.mkdir(exist_ok=True)
-    csv = tmp_path / "circle.csv"
-    csv.write_text(circle_csv(radius=0.04, period=30.0, center=(0.0, 0.0, 0.12)))
+    csv = tmp_path / "circle.csv"  # relative to the tip: a 4 cm circle through where the tip is
+    csv.write_text(circle_csv(radius=0.04, period=30.0, center=(-0.04, 0.0, 0.0)))
+    at_z0 = tmp_path / "circle_z0.csv"  # a world-frame circle on the table: outside the workspace
+    at_z0.write_text(circle_csv(radius=0.04, period=30.0, center=(0.0, 0.0, 0.0)))
     with sync_playwright() as pw:
         browser = pw.chromium.launch(
             executable_path=CHROMIUM,
@@ -133,11 +136,18 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             assert float(page.get_by_test_id("t").inner_text()) > t1
             page.screenshot(path=str(ART / "console-idle.png"), full_page=True)
 
-            # upload the paper's circle through the UI, check the preview, start it
+            # a world-frame circle at z = 0 is refused, naming the workspace's z range
             assert page.get_by_test_id("run-ratio").inner_text() == "–"
+            page.get_by_test_id("traj-file").set_input_files(str(at_z0))
+            page.get_by_test_id("traj-upload").click()
+            expect(page.get_by_test_id("traj-preview")).to_contain_text("outside workspace [0.1, 0.2] m", timeout=10000)
+            expect(page.get_by_test_id("traj-start")).to_be_disabled()
+            # upload the circle relative to the tip through the UI, check the preview, start it
+            page.get_by_test_id("traj-frame").select_option("tip")
             page.get_by_test_id("traj-file").set_input_files(str(csv))
             page.get_by_test_id("traj-upload").click()
             expect(page.get_by_test_id("traj-preview")).to_contain_text("601 points, 30.0 s", timeout=10000)
+            expect(page.get_by_test_id("traj-preview")).to_contain_text("relative to the tip at")
             expect(page.get_by_test_id("traj-start")).to_be_enabled(timeout=5000)
             page.get_by_test_id("traj-start").click()
             try:
