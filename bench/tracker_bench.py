@@ -1,7 +1,8 @@
 """Tracker benchmark: U-Net latency at 576×576 batch 1 (lite and ResNet-18 U-Net), with and without a
 busy numpy thread in the same process, plus renderer and pre-processing costs, and the deployed
 ``TipTracker.predict`` (full-resolution frame in, pixel out) while the real 250 Hz control loop
-runs in a thread of the same process.
+runs in a thread of the same process, and the region-of-interest path (:mod:`controller.tracker.roi`)
+against it, interleaved (:func:`roi_vs_full`; alone: ``python -m bench.tracker_bench roi``).
 
 ``run() -> dict`` (JSON-able). Times are medians in ms; fps = 1000 / ms. Models run as deployed by
 :class:`~controller.tracker.infer.TipTracker`: BN folded, channels_last, ``torch.inference_mode``.
@@ -70,6 +71,35 @@ def _net_ms(name: str, threads: int, bf16: bool, n: int, busy: bool = False) -> 
     return _median_ms(step, n)
 
 
+def roi_vs_full(trk, frame, n: int = 50, refresh: int = 16) -> dict:
+    """``trk.predict`` (full frame) vs :class:`~controller.tracker.roi.RoiTracker` on a frame whose tip it
+    tracks, interleaved call by call (full, window-only, amortised, full, ...) so that load on a shared
+    machine hits all alike. ``window_ms``: the window path alone (``refresh=0``, median); ``amortised_ms``:
+    the deployed rules (a full frame every ``refresh``-th call; mean over ``n`` calls, so those count).
+    Times in ms; ``ratio_*`` = full / ROI."""
+    import numpy as np
+
+    from controller.tracker.roi import RoiTracker
+
+    win, amo = RoiTracker(trk, refresh=0), RoiTracker(trk, refresh=refresh)
+    calls = [trk.predict, win.predict, amo.predict]
+    for f in calls:  # warm-up; the ROI trackers lock on
+        f(frame)
+        f(frame)
+    ts: list[list[float]] = [[], [], []]
+    for _ in range(n):
+        for k, f in enumerate(calls):
+            t = time.perf_counter()
+            f(frame)
+            ts[k].append(1e3 * (time.perf_counter() - t))
+    full, w, a = (np.asarray(t) for t in ts)
+    return {"n": n, "window": win.window, "refresh": refresh, "window_modes": dict(win.counts),
+            "full_ms": round(float(np.median(full)), 2), "full_mean_ms": round(float(full.mean()), 2),
+            "window_ms": round(float(np.median(w)), 2), "amortised_ms": round(float(a.mean()), 2),
+            "ratio_window": round(float(np.median(full) / np.median(w)), 2),
+            "ratio_amortised": round(float(full.mean() / a.mean()), 2)}
+
+
 def _with_control_loop(trk, frame, seconds: float) -> dict:
     """``trk.predict(frame)`` back to back for ``seconds`` [s] while :class:`~controller.runtime.loop.ControlLoop`
     (real ControllerCore, adaptive, oracle measurements at 32 Hz, no bus, no recording) runs at 250 Hz in a
@@ -135,6 +165,7 @@ def run(quick: bool = False) -> dict:
         frame, _ = render_scene(*poses[0], styles[0], bank, rng=rng)
         out["preprocess_ms"] = round(_median_ms(lambda: trk.preprocess(frame), 20), 2)
         out["predict_end_to_end_ms_1thr"] = round(_median_ms(lambda: trk.predict(frame), 20), 2)
+        out["roi_vs_full"] = roi_vs_full(trk, frame, 20 if quick else 50)
         out["predict_bf16"] = trk.bf16
         out["predict_torchscript"] = trk.scripted is not None
         out["threshold"] = trk.threshold
@@ -148,7 +179,21 @@ def run(quick: bool = False) -> dict:
     return out
 
 
+def run_roi(n: int = 50) -> dict:
+    """Only :func:`roi_vs_full` on a rendered frame with a visible tip (``python -m bench.tracker_bench roi``)."""
+    import numpy as np
+
+    from controller.tracker.dataset import sample_poses
+    from controller.tracker.infer import TipTracker
+    from controller.tracker.render import Style, TextureBank, render_scene
+
+    rng = np.random.default_rng(0)
+    frame, _ = render_scene(*sample_poses(rng), Style.random(rng, 2), TextureBank.get(11, 2, 512), rng=rng)
+    return roi_vs_full(TipTracker(threads=1), frame, n)
+
+
 if __name__ == "__main__":
     import json
+    import sys
 
-    print(json.dumps(run(), indent=2))
+    print(json.dumps(run_roi() if sys.argv[1:] == ["roi"] else run(), indent=2))

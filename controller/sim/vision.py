@@ -15,7 +15,9 @@ subscribers on the same host, win the CPU the moment they wake. Two sources:
   are stamped with ``time.perf_counter()`` (CLOCK_MONOTONIC, shared by the processes) at capture,
   and the parent maps the stamp onto the driver's sim time.
 
-Each frame: tracker (U-Net, optional) → JPEG (``jpeg_width`` wide, for the console) → parent. Frames
+Each frame: tracker (U-Net, optional; a :class:`~controller.tracker.roi.RoiTracker`: the network runs on
+a 192×192 window of the 576-scale image around the last tip, the full frame on a miss, at a window
+edge and every 16th frame) → JPEG (``jpeg_width`` wide, for the console) → parent. Frames
 are dropped, never queued, when the child falls behind.
 """
 
@@ -69,7 +71,7 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
     if opts["tracker"]:
         from controller.tracker import load_tracker
 
-        net = load_tracker(threads=1)
+        net = load_tracker(threads=1, roi=True)  # 192² window around the last tip (tracker/roi.py)
     replay, period = None, 1.0 / opts["rate_hz"]
     if opts["source"] == "replay":
         x_cam, x_tip = opts["poses"]
@@ -98,7 +100,7 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
             img, kind = render_scene(x_cam, x_tip, style, bank, K=K, rng=rng)[0], "sim"
         tip = None
         if net is not None:
-            r = net.predict(img)  # the network sees 576×576 either way; pixels come back at full res
+            r = net.predict(img)  # 576-scale window or full 576×576 frame; pixels come back at full res
             tip = (float(r.u), float(r.v), float(r.confidence), bool(r.visible))
         small = img if img.shape[1] <= opts["jpeg_width"] else cv2.resize(
             img, (opts["jpeg_width"], img.shape[0] * opts["jpeg_width"] // img.shape[1]), interpolation=cv2.INTER_AREA)

@@ -11,7 +11,8 @@ Integration API:
   ``uv``: true centre-adjusted tip pixel [px] (= ``camera.project``) or None when the tip is not in
   the image. ``surface_z``: specimen plane height [m], default 15 mm below the tip. ``rng`` drives
   the per-frame appearance (default: a fresh random one); ``style`` fixes it (see ``render.Style``).
-* ``load_tracker(weights=None, threads=1, bf16=None) -> TipTracker`` with
+* ``load_tracker(weights=None, threads=1, bf16=None, roi=False) -> TipTracker`` (``roi=True``: a
+  :class:`~controller.tracker.roi.RoiTracker` around it, same interface) with
   ``TipTracker.predict(frame_bgr) -> TipSample(u, v, confidence, visible)``: (u, v) centre-adjusted
   full-resolution pixels [px], confidence in [0, 1], visible = confidence ≥ threshold.
 * ``TrackerThread`` (``controller.tracker.thread``) and ``SimCamera`` / ``OpenCVCamera``
@@ -38,8 +39,16 @@ def render_frame(x_cam, x_tip, *, intrinsics: Intrinsics = DEFAULT_INTRINSICS, s
     return render_scene(x_cam, x_tip, style, bank, surface_z=surface_z, K=intrinsics, rng=rng)
 
 
-def load_tracker(weights: str | None = None, threads: int | None = 1, bf16: bool | None = None):
-    """Load a :class:`~controller.tracker.infer.TipTracker` (default: shipped lite weights). Imports torch."""
+def load_tracker(weights: str | None = None, threads: int | None = 1, bf16: bool | None = None, roi: bool = False):
+    """Load a :class:`~controller.tracker.infer.TipTracker` (default: shipped lite weights). Imports torch.
+
+    ``roi=True`` wraps it in a :class:`~controller.tracker.roi.RoiTracker` (192×192 576-px window around
+    the last tip, full frame on a miss, at a window edge and every 16th frame; same ``predict``)."""
     from controller.tracker.infer import TipTracker
 
-    return TipTracker(weights, threads=threads, bf16=bf16)
+    trk = TipTracker(weights, threads=threads, bf16=bf16)
+    if roi:
+        from controller.tracker.roi import RoiTracker
+
+        return RoiTracker(trk)
+    return trk

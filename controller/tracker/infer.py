@@ -94,11 +94,12 @@ class TipTracker:
         self.K, self.size = K, size
         self.scripted = self._script() if script else None
 
-    def _script(self):
+    def _script(self, size: int | None = None):
+        """Traced, frozen copy of the network for ``size``×``size`` inputs [px] (default: ``self.size``); None if tracing fails."""
         # TorchScript is deprecated in favour of torch.compile/export, which need a C++ tool chain and
         # minutes of compilation on this CPU; torch is pinned (2.13.0), where tracing still works.
         try:
-            x = torch.zeros(1, 3, self.size, self.size).contiguous(memory_format=torch.channels_last)
+            x = torch.zeros(1, 3, size or self.size, size or self.size).contiguous(memory_format=torch.channels_last)
             with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16), \
                     warnings.catch_warnings():
                 warnings.simplefilter("ignore", DeprecationWarning)
