@@ -22,6 +22,7 @@ BENCHES = {
     "load": "bench.load_bench",
     "tracker": "bench.tracker_bench",
     "command": "bench.command_bench",
+    "pipeline": "bench.pipeline_bench",
 }
 
 

@@ -121,6 +121,8 @@ async def _measure(port: int, seconds: float, viewers: int, server_pid: int) -> 
         "telemetry_hz_min": round(min(mps), 2),
         "telemetry_hz_median": round(statistics.median(mps), 2),
         "camera_source_hz": h1["camera_rate_hz"],
+        "tracker_hz": h1["tracker_rate_hz"],
+        "tracker": h1.get("tracker"),
         "state_rate_hz": h1["state_rate_hz"],
         "controller_overruns_during": h1["loop_overruns"] - h0["loop_overruns"],
         "controller_overruns_total": h1["loop_overruns"],
@@ -141,10 +143,12 @@ def controller_priority() -> None:
     _priority(os.environ.get("FOVCAM_CONTROLLER_PRIORITY", "rt"))
 
 
-def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0) -> dict:
+def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0, camera: str = "synthetic") -> dict:
     """Run the benchmark for ``seconds`` [s] of measurement (plus ~10 s start-up, a ≤ 20 s
     baseline and 3 s warm-up). ``clients_nice`` > 0 lowers this process's (the viewers') priority
-    after the children started; it cannot be undone, so use it in a process of its own."""
+    after the children started; it cannot be undone, so use it in a process of its own.
+    ``camera``: the controller's ``--camera`` (``unet``: rendered frames and the U-Net in the
+    vision process, what ``fovcam up`` runs by default)."""
     import tempfile
 
     from bench.loop_bench import null_loop
@@ -161,7 +165,7 @@ def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0) -> dict:
     env.pop("FOVCAM_TOKENS_FILE", None)
     py = [sys.executable, "-m", "controller.cli"]
     ctrl = subprocess.Popen(
-        [*py, "controller", "--sim", "--endpoint", endpoint, "--record", "off"],
+        [*py, "controller", "--sim", "--endpoint", endpoint, "--record", "off", "--camera", camera],
         cwd=REPO,
         env=env,
         stdout=subprocess.DEVNULL,
@@ -199,6 +203,7 @@ def run(seconds: float = 60, viewers: int = 10, clients_nice: int = 0) -> dict:
             except subprocess.TimeoutExpired:
                 p.kill()
     res.update(
+        camera=camera,
         viewers=viewers,
         seconds=seconds,
         cpu_count=os.cpu_count(),

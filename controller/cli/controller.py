@@ -62,7 +62,7 @@ def main(args) -> int:
                        rt_priority=s.rt_priority)
     from controller.bus.messages import Setup
 
-    loop.setup = Setup(driver="sim" if s.sim else "ros2", camera=s.camera,
+    loop.setup = Setup(driver="sim" if s.sim else "ros2", camera="render" if s.camera == "unet" else s.camera,
                        tracker="unet" if s.camera == "unet" else "oracle", rate_hz=s.rate_hz,
                        rig=s.rig.stem if s.rig is not None else "paper")
     stop = threading.Event()
