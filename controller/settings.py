@@ -32,7 +32,7 @@ class ControllerSettings:
     """What ``fovcam controller`` runs with.
 
     Attributes:
-        sim: simulated robot and camera (the only mode until the hardware mode lands).
+        sim: simulated robot and camera; False: the hardware mode (``rig`` with ``[driver] kind = "ros2"``).
         camera: sim camera, one of ``synthetic`` | ``render`` | ``unet``.
         sim_seed: seed of the simulated robots' true parameters (integer ≥ 0).
         sim_mismatch: error profile of the true parameters (``platform.MISMATCH_PROFILES``; with a rig file,
@@ -45,7 +45,7 @@ class ControllerSettings:
         rt_priority: SCHED_FIFO priority of the loop thread, 0 (off) to 99.
         runs_dir: directory of the MCAP recordings.
         record: ``runs`` (one MCAP per trajectory run) | ``session`` (one for the process) | ``off``.
-        rig: the rig file (``rigs/*.toml``, ``docs/rig.md``) of the simulated platform, or None for the
+        rig: the rig file (``rigs/*.toml``, ``docs/rig.md``) of the platform (simulated or hardware), or None for the
             paper's (``make_platform()``, = ``rigs/paper.toml``); checked when the settings resolve.
     """
 

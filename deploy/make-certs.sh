@@ -2,9 +2,9 @@
 # Make a lab CA and one certificate per role for the router deployment (deploy/zenoh/*.json5).
 #   ./make-certs.sh [router-hostname]
 # Writes into $CERTS_DIR (absolute, or relative to deploy/; default deploy/certs/): ca.pem, router.pem, and <role>.pem for the roles
-# controller, console, viewer, twin, with the common names the router's ACL grants rights to
+# controller, console, viewer, twin, robot (the ROS 2 bridge), with the common names the router's ACL grants rights to
 # (controller.bus.rights.DEFAULT_COMMON_NAMES; override with CN_CONTROLLER, CN_CONSOLE, CN_VIEWER,
-# CN_TWIN and pass the same names to `fovcam bus router-config --cn`). EC P-256 keys, mode 0600;
+# CN_TWIN, CN_ROBOT and pass the same names to `fovcam bus router-config --cn`). EC P-256 keys, mode 0600;
 # keep ca-key.pem offline.
 set -eu
 cd "$(dirname "$0")"
@@ -27,5 +27,6 @@ sign controller "${CN_CONTROLLER:-controller.fovcam.lan}" "DNS:${CN_CONTROLLER:-
 sign console "${CN_CONSOLE:-console-1.fovcam.lan}" "DNS:${CN_CONSOLE:-console-1.fovcam.lan}"
 sign viewer "${CN_VIEWER:-viewer-1.fovcam.lan}" "DNS:${CN_VIEWER:-viewer-1.fovcam.lan}"
 sign twin "${CN_TWIN:-twin-1.fovcam.lan}" "DNS:${CN_TWIN:-twin-1.fovcam.lan}"
+sign robot "${CN_ROBOT:-robot-1.fovcam.lan}" "DNS:${CN_ROBOT:-robot-1.fovcam.lan}"
 rm -f ca.srl
 echo "certificates in $(pwd)"

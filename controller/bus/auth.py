@@ -183,10 +183,11 @@ def credentials(secrets: BusSecrets, role: str) -> dict:
 
 
 def role_config(secrets: BusSecrets, role: str, endpoint: str | None = None, mode: str = "peer",
-                system: str | None = None) -> dict:
+                system: str | None = None, robot_keys=None) -> dict:
     """The whole Zenoh config (a dict for JSON5) of a process of ``role``: the controller listens on
     ``endpoint`` (default the secrets' endpoint) with its dictionary and the ACL of ``system``
-    (default the secrets'), the others connect."""
+    (default the secrets'; ``robot_keys``: the robot bridge's keys, see
+    :func:`~controller.bus.rights.role_rights`), the others connect."""
     ep = endpoint or secrets.endpoint
     listen = role == "controller"
     cfg = {
@@ -197,16 +198,17 @@ def role_config(secrets: BusSecrets, role: str, endpoint: str | None = None, mod
         "transport": {"auth": {"usrpwd": credentials(secrets, role)}},
     }
     if listen:
-        cfg["access_control"] = peer_access_control(system or secrets.system)
+        cfg["access_control"] = peer_access_control(system or secrets.system, robot_keys)
     return cfg
 
 
-def apply_credentials(cfg, secrets: BusSecrets, role: str, acl: bool = True, system: str | None = None) -> None:
+def apply_credentials(cfg, secrets: BusSecrets, role: str, acl: bool = True, system: str | None = None,
+                      robot_keys=None) -> None:
     """Add ``role``'s credentials to a loaded ``zenoh.Config`` (``--zenoh-config``); a controller's
     also gets the ACL when ``acl`` (i.e. the file sets no ``access_control`` of its own)."""
     cfg.insert_json5("transport/auth/usrpwd", json.dumps(credentials(secrets, role)))
     if role == "controller" and acl:
-        cfg.insert_json5("access_control", json.dumps(peer_access_control(system or secrets.system)))
+        cfg.insert_json5("access_control", json.dumps(peer_access_control(system or secrets.system, robot_keys)))
 
 
 def remove_stale_socket(endpoint: str) -> None:

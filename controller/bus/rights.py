@@ -8,10 +8,17 @@ controller  publishes ``**`` (state, frames, camera, tip, params, events, lease)
 console     queries ``cmd/**``
 viewer      nothing beyond reading
 twin        publishes ``twin/**``
+robot       the ROS 2 bridge (zenoh-bridge-ros2dds) of the robots: publishes only the joint-state
+            keys and subscribes only to the velocity-command keys, both *outside* ``fovcam/``
+            (``r1/joint_states``, ``r1/forward_velocity_controller/commands``, ...: the rig's
+            ``[driver]``); reads nothing of the bus
 =========== ==================================================================================
 
-Every role reads (subscribes to, and sees the liveliness of) ``fovcam/<system>/**``. Nothing else
-is allowed: both ACLs are default deny.
+Every role but ``robot`` reads (subscribes to, and sees the liveliness of) ``fovcam/<system>/**``.
+Only the controller may publish the command keys and subscribe to the joint states. Nothing else
+is allowed: both ACLs are default deny. The robot keys default to the conventions of
+:mod:`controller.hardware.ros2` (:data:`DEFAULT_ROBOT_STATE_KEYS`, :data:`DEFAULT_ROBOT_COMMAND_KEYS`);
+a rig with other keys passes them as ``robot_keys`` (:func:`role_rights`).
 
 - :func:`peer_access_control`: the controller's own session on one machine (``fovcam up``), which
   the other roles join as peers; subjects are the authenticated usernames
@@ -27,7 +34,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-ROLES = ("controller", "console", "viewer", "twin")
+ROLES = ("controller", "console", "viewer", "twin", "robot")
+DEFAULT_ROBOT_STATE_KEYS = ("r1/joint_states", "r2/joint_states")
+DEFAULT_ROBOT_COMMAND_KEYS = ("r1/forward_velocity_controller/commands", "r2/forward_velocity_controller/commands")
 READ_IN = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query")
 READ_OUT = ("put", "delete", "liveliness_token")
 
@@ -35,11 +44,16 @@ READ_OUT = ("put", "delete", "liveliness_token")
 @dataclass(frozen=True)
 class Rights:
     """Keys (relative to ``fovcam/<system>/``) a role may publish (put, delete, liveliness token),
-    serve (declare a queryable and reply) and query."""
+    serve (declare a queryable and reply) and query; whether it reads the bus (``reads_bus``); and,
+    for the robot bridge, the absolute keys of the joint states it publishes (``states``) and of the
+    commands it subscribes to (``commands``)."""
 
     publish: tuple[str, ...] = ()
     serve: tuple[str, ...] = ()
     query: tuple[str, ...] = ()
+    reads_bus: bool = True
+    states: tuple[str, ...] = ()
+    commands: tuple[str, ...] = ()
 
 
 ROLE_RIGHTS: dict[str, Rights] = {
@@ -47,13 +61,28 @@ ROLE_RIGHTS: dict[str, Rights] = {
     "console": Rights(query=("cmd/**",)),
     "viewer": Rights(),
     "twin": Rights(publish=("twin/**",)),
+    "robot": Rights(reads_bus=False, states=DEFAULT_ROBOT_STATE_KEYS, commands=DEFAULT_ROBOT_COMMAND_KEYS),
 }
+
+
+def role_rights(robot_keys: tuple[tuple[str, ...], tuple[str, ...]] | None = None) -> dict[str, Rights]:
+    """:data:`ROLE_RIGHTS`, the robot's keys replaced by ``robot_keys = (state keys, command keys)``
+    (a rig's ``[driver]``; None: the defaults)."""
+    table = dict(ROLE_RIGHTS)
+    if robot_keys is not None:
+        states, commands = (tuple(k) for k in robot_keys)
+        for k in (*states, *commands):
+            if k.split("/")[0] == "fovcam" or "*" in k or "$" in k:
+                raise ValueError(f"robot key {k!r}: must be a plain key outside fovcam/")
+        table["robot"] = Rights(reads_bus=False, states=states, commands=commands)
+    return table
 
 DEFAULT_COMMON_NAMES: dict[str, tuple[str, ...]] = {
     "controller": ("controller.fovcam.lan",),
     "console": ("console-1.fovcam.lan",),
     "viewer": ("viewer-1.fovcam.lan",),
     "twin": ("twin-1.fovcam.lan",),
+    "robot": ("robot-1.fovcam.lan",),
 }
 """The certificate common names deploy/make-certs.sh gives each role by default."""
 
@@ -71,18 +100,22 @@ def _acl(rules: list[dict], subjects: list[dict], policies: list[dict]) -> dict:
             "policies": policies}
 
 
-def peer_access_control(system: str) -> dict:
+def peer_access_control(system: str, robot_keys: tuple[tuple[str, ...], tuple[str, ...]] | None = None) -> dict:
     """The controller session's ACL (default deny, subjects by authenticated username): every
-    other role reads; each one's publish/query rights of :data:`ROLE_RIGHTS` come in as ingress,
-    the controller's own serving goes out to those who may query."""
+    other role but the robot reads; each one's publish/query rights of :data:`ROLE_RIGHTS` come in
+    as ingress, the controller's own serving goes out to those who may query; the robot's joint
+    states come in and the commands go out to it, on its keys only (``robot_keys``: see
+    :func:`role_rights`)."""
+    table = role_rights(robot_keys)
     base = f"fovcam/{system}"
     rules = [_rule("read-in", "ingress", READ_IN, ["fovcam/**"]),
              _rule("read-out", "egress", READ_OUT, [f"{base}/**"])]
-    subjects, policies = [{"id": "readers", "usernames": [r for r in ROLES if r != "controller"]}], []
+    readers = [r for r in ROLES if r != "controller" and table[r].reads_bus]
+    subjects, policies = [{"id": "readers", "usernames": readers}], []
     policies.append({"id": "read", "rules": ["read-in", "read-out"], "subjects": ["readers"]})
-    served = _keys(base, ROLE_RIGHTS["controller"].serve)
+    served = _keys(base, table["controller"].serve)
     for role in ROLES[1:]:
-        r, ids = ROLE_RIGHTS[role], []
+        r, ids = table[role], []
         if r.publish:
             rules.append(_rule(f"{role}-publish-in", "ingress", ("put", "delete"), _keys(base, r.publish)))
             ids.append(f"{role}-publish-in")
@@ -90,6 +123,14 @@ def peer_access_control(system: str) -> dict:
             rules += [_rule(f"{role}-query-in", "ingress", ("query",), _keys(base, r.query)),
                       _rule(f"{role}-query-out", "egress", ("declare_queryable", "reply"), served)]
             ids += [f"{role}-query-in", f"{role}-query-out"]
+        if r.states:  # its puts in; the controller's subscriber out (so the bridge routes them here)
+            rules += [_rule(f"{role}-states-in", "ingress", ("put",), r.states),
+                      _rule(f"{role}-states-out", "egress", ("declare_subscriber",), r.states)]
+            ids += [f"{role}-states-in", f"{role}-states-out"]
+        if r.commands:  # its subscriber in; the controller's command puts out
+            rules += [_rule(f"{role}-commands-in", "ingress", ("declare_subscriber",), r.commands),
+                      _rule(f"{role}-commands-out", "egress", ("put",), r.commands)]
+            ids += [f"{role}-commands-in", f"{role}-commands-out"]
         if ids:
             subjects.append({"id": f"{role}s", "usernames": [role]})
             policies.append({"id": role, "rules": ids, "subjects": [f"{role}s"]})
@@ -106,11 +147,29 @@ def router_access_control(common_names: dict[str, tuple[str, ...] | list[str]] |
     rules = [_rule("read-in", "ingress", READ_IN, [f"{base}/**"]),
              _rule("read-out", "egress", READ_OUT, [f"{base}/**"])]
     subjects, policies = [], []
+    robot = ROLE_RIGHTS["robot"]
     for role in ROLES:
         names = list(cns.get(role) or ())
         if not names:
             continue
-        r, ids = ROLE_RIGHTS[role], ["read-in", "read-out"]
+        r = ROLE_RIGHTS[role]
+        ids = ["read-in", "read-out"] if r.reads_bus else []
+        if role == "controller" and (robot.states or robot.commands):
+            # the robot link: commands in and the robot's subscriber out; the joint states out, its subscriber in
+            rules += [_rule("controller-robot-in", "ingress", ("put",), robot.commands),
+                      _rule("controller-robot-in-sub", "ingress", ("declare_subscriber",), robot.states),
+                      _rule("controller-robot-out", "egress", ("put",), robot.states),
+                      _rule("controller-robot-out-sub", "egress", ("declare_subscriber",), robot.commands)]
+            ids += ["controller-robot-in", "controller-robot-in-sub", "controller-robot-out",
+                    "controller-robot-out-sub"]
+        if r.states:
+            rules += [_rule(f"{role}-states-in", "ingress", ("put",), r.states),
+                      _rule(f"{role}-states-out", "egress", ("declare_subscriber",), r.states)]
+            ids += [f"{role}-states-in", f"{role}-states-out"]
+        if r.commands:
+            rules += [_rule(f"{role}-commands-in", "ingress", ("declare_subscriber",), r.commands),
+                      _rule(f"{role}-commands-out", "egress", ("put",), r.commands)]
+            ids += [f"{role}-commands-in", f"{role}-commands-out"]
         if r.publish:  # in: the data; out: who subscribes to it (so the publisher's writes are routed)
             keys = _keys(base, r.publish)
             rules += [_rule(f"{role}-publish-in", "ingress", ("put", "delete", "liveliness_token"), keys),
@@ -131,5 +190,5 @@ def router_access_control(common_names: dict[str, tuple[str, ...] | list[str]] |
     return _acl(rules, subjects, policies)
 
 
-__all__ = ["DEFAULT_COMMON_NAMES", "ROLES", "ROLE_RIGHTS", "Rights", "peer_access_control",
-           "router_access_control"]
+__all__ = ["DEFAULT_COMMON_NAMES", "DEFAULT_ROBOT_COMMAND_KEYS", "DEFAULT_ROBOT_STATE_KEYS", "ROLES", "ROLE_RIGHTS",
+           "Rights", "peer_access_control", "role_rights", "router_access_control"]

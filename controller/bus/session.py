@@ -55,7 +55,7 @@ def config_from_file(path: str | Path) -> zenoh.Config:
 
 def open_session(*, listen: bool = True, endpoint: str | None = None, config_file: str | Path | None = None,
                  mode: str = "peer", role: str | None = None, system: str = "sim",
-                 secrets: str | Path | None = None) -> zenoh.Session:
+                 secrets: str | Path | None = None, robot_keys=None) -> zenoh.Session:
     """Open a session.
 
     Args:
@@ -67,10 +67,12 @@ def open_session(*, listen: bool = True, endpoint: str | None = None, config_fil
             role's credentials (:mod:`controller.bus.auth`); None: a plain session, no credentials.
         system: picks the default secrets file of ``role``.
         secrets: a secrets file (default ``$FOVCAM_BUS_SECRETS``, then the system's default file).
+        robot_keys: the controller's ACL: ``(joint-state keys, command keys)`` of the robot bridge
+            (a rig's ``[driver]``), None for the defaults (:func:`~controller.bus.rights.role_rights`).
     """
     if role is not None:
         return zenoh.open(auth_config(role, system=system, listen=listen, endpoint=endpoint,
-                                      config_file=config_file, mode=mode, secrets=secrets))
+                                      config_file=config_file, mode=mode, secrets=secrets, robot_keys=robot_keys))
     if config_file is not None:
         cfg = config_from_file(config_file)
     else:
@@ -81,7 +83,7 @@ def open_session(*, listen: bool = True, endpoint: str | None = None, config_fil
 
 def auth_config(role: str, *, system: str = "sim", listen: bool | None = None, endpoint: str | None = None,
                 config_file: str | Path | None = None, mode: str = "peer",
-                secrets: str | Path | None = None) -> zenoh.Config:
+                secrets: str | Path | None = None, robot_keys=None) -> zenoh.Config:
     """The Zenoh config of a process of ``role`` with its credentials applied.
 
     With ``config_file``: that file, plus the credentials if a secrets file is named (``secrets`` or
@@ -99,7 +101,8 @@ def auth_config(role: str, *, system: str = "sim", listen: bool | None = None, e
         named = secrets or os.environ.get(auth.SECRETS_ENV)
         if named:
             text = Path(config_file).read_text()
-            auth.apply_credentials(cfg, auth.load_secrets(named), role, acl="access_control" not in text, system=system)
+            auth.apply_credentials(cfg, auth.load_secrets(named), role, acl="access_control" not in text, system=system,
+                                   robot_keys=robot_keys)
         return cfg
     sec = auth.find_secrets(role, system, secrets, create=listen)
     ep = endpoint or os.environ.get(ENDPOINT_ENV) or (sec.endpoint if sec else DEFAULT_ENDPOINT)
@@ -109,7 +112,7 @@ def auth_config(role: str, *, system: str = "sim", listen: bool | None = None, e
         return make_config(mode, listen=[ep] if listen else [], connect=[] if listen else [ep])
     if listen:
         auth.remove_stale_socket(ep)
-    d = auth.role_config(sec, role, ep, mode, system)
+    d = auth.role_config(sec, role, ep, mode, system, robot_keys)
     if listen != (role == "controller"):
         d["listen"]["endpoints"], d["connect"]["endpoints"] = (([ep], []) if listen else ([], [ep]))
     return zenoh.Config.from_json5(json.dumps(d))

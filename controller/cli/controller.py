@@ -2,7 +2,9 @@
 
 ``--sim`` runs the controller core on the simulated rig (:mod:`controller.cli.stack`), the paper's
 platform or ``--rig FILE`` (env ``FOVCAM_RIG``; a bad file exits 2 with one line). Without
-``--sim`` it refuses to start: the hardware mode (rig file, ROS 2 drivers) is not built yet.
+``--sim`` it is the hardware mode (:mod:`controller.cli.hardware`): ``--rig FILE`` with
+``[driver] kind = "ros2"``, the robots behind zenoh-bridge-ros2dds on the controller's own session
+(role ``robot``); a failed start-up check exits 2 with one line.
 """
 
 from __future__ import annotations
@@ -29,15 +31,43 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=main)
 
 
-def build(settings):
-    """Construct (core, driver, tracker, camera) for ``settings`` (:class:`~controller.settings.ControllerSettings`)."""
+def build(settings, session=None):
+    """Construct (core, driver, tracker, camera) for ``settings`` (:class:`~controller.settings.ControllerSettings`);
+    the hardware mode's driver runs on ``session`` (raises HardwareModeError or StartupError, one line)."""
     if not settings.sim:
-        raise SystemExit("fovcam controller: hardware mode is not available yet: run with --sim")
+        from controller.cli.hardware import hardware_stack
+        from controller.rig import load_rig
+
+        return hardware_stack(load_rig(settings.rig) if settings.rig is not None else None, session)
     from controller.cli.stack import sim_stack
     from controller.sim.world import SimWorld
 
     w = SimWorld(settings.sim_seed, settings.sim_mismatch, rig=settings.rig)
     return sim_stack(w, 1.0 / settings.rate_hz, settings.camera, fault_file=settings.tracker_fault_file)
+
+
+def _hardware(s, open_session):
+    """``(session, stack)`` of the hardware mode, or exit status 2 after one line on stderr."""
+    from controller.cli.hardware import HardwareModeError, robot_keys
+    from controller.hardware.startup import StartupError
+    from controller.rig import RigFileError, load_rig
+
+    try:
+        keys = robot_keys(load_rig(s.rig) if s.rig is not None else None)
+    except (HardwareModeError, RigFileError) as e:
+        print(f"fovcam controller: {e}", file=sys.stderr)
+        return 2
+    session = open_session(listen=True, endpoint=s.endpoint, config_file=s.zenoh_config, role="controller",
+                           system=s.system, robot_keys=keys)
+    try:
+        return session, build(s, session)
+    except (HardwareModeError, StartupError) as e:
+        session.close()
+        print(f"fovcam controller: start-up check: {e}", file=sys.stderr)
+        return 2
+    except BaseException:
+        session.close()
+        raise
 
 
 def main(args) -> int:
@@ -54,17 +84,25 @@ def main(args) -> int:
     from controller.bus.session import open_session
     from controller.runtime.loop import ControlLoop
 
-    core, driver, tracker, camera = build(s)
-    session = open_session(listen=True, endpoint=s.endpoint, config_file=s.zenoh_config, role="controller",
-                           system=s.system)
+    if s.sim:
+        core, driver, tracker, camera = build(s)
+        session = open_session(listen=True, endpoint=s.endpoint, config_file=s.zenoh_config, role="controller",
+                               system=s.system)
+    else:
+        got = _hardware(s, open_session)
+        if isinstance(got, int):
+            return got
+        session, (core, driver, tracker, camera) = got
     loop = ControlLoop(core, driver, tracker=tracker, camera=camera, rate_hz=s.rate_hz, system=s.system,
                        record=None if s.record == "off" else s.record, runs_dir=s.runs_dir,
                        rt_priority=s.rt_priority)
     from controller.bus.messages import Setup
 
-    loop.setup = Setup(driver="sim" if s.sim else "ros2", camera=s.camera,
-                       tracker="unet" if s.camera == "unet" else "oracle", rate_hz=s.rate_hz,
-                       rig=s.rig.stem if s.rig is not None else "paper")
+    if s.sim:
+        loop.setup = Setup(driver="sim", camera=s.camera, tracker="unet" if s.camera == "unet" else "oracle",
+                           rate_hz=s.rate_hz, rig=s.rig.stem if s.rig is not None else "paper")
+    else:  # no camera source on hardware yet
+        loop.setup = Setup(driver="ros2", camera="none", tracker="none", rate_hz=s.rate_hz, rig=s.rig.stem)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

@@ -71,6 +71,11 @@ class Ros2Driver:
                 self._latest[branch.name] = (time.monotonic(), msg)
         return cb
 
+    def latest_messages(self) -> dict[str, JointStateMsg]:
+        """The newest JointState of each branch that has sent one (branch name → message), any age."""
+        with self._lock:
+            return {b: m for b, (_, m) in self._latest.items()}
+
     def _order(self, branch: Branch, msg: JointStateMsg, arr: np.ndarray, what: str) -> np.ndarray:
         n = len(branch.joints)
         if msg.name:

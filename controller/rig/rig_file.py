@@ -16,7 +16,8 @@ section                     keys
 ``[workspace]`` (optional)  the tip workspace cylinder: ``center_xy_m``, ``radius_m``, ``z_min_m``, ``z_max_m``;
                             the experiment's circle: ``circle_z_m`` (optional, default ``z_min_m`` + 0.02),
                             ``circle_radius_m`` (optional, default 0.04)
-``[driver]``                ``kind`` (one of :data:`DRIVER_KINDS`)
+``[driver]``                ``kind`` (one of :data:`DRIVER_KINDS`); for ``ros2`` the joints and keys of
+                            each branch, ``prefix``, ``stale_s``: see :mod:`.driver`
 ==========================  ===========================================================================
 
 File paths are relative to the TOML file's directory (absolute ones are kept). Every key is
@@ -38,12 +39,12 @@ import numpy as np
 
 from controller.rig.branch import BranchSpec, read_branch
 from controller.rig.camera_info import CameraInfo, CameraInfoError, load_camera_info
+from controller.rig.driver import DRIVER_KINDS, DriverSpec, read_driver
 from controller.rig.tables import RigFileError, Table
 
-__all__ = ["CAMERA_SOURCE_KINDS", "DRIVER_KINDS", "BRANCH_KEYS", "CameraSpec", "Rig", "RigFileError",
+__all__ = ["CAMERA_SOURCE_KINDS", "DRIVER_KINDS", "BRANCH_KEYS", "CameraSpec", "DriverSpec", "Rig", "RigFileError",
            "StageSpec", "WorkspaceSpec", "load_rig"]
 
-DRIVER_KINDS = ("sim",)  # "ros2" comes with the rig's wiring into the controller
 CAMERA_SOURCE_KINDS = ("sim",)  # "opencv" likewise
 BRANCH_KEYS = {"drill": "R1", "camera": "R2"}
 CIRCLE_ABOVE_FLOOR_M = 0.02  # default circle height above the workspace floor (the paper's: 0.12 = 0.10 + 0.02)
@@ -105,7 +106,8 @@ class Rig:
         camera: R2's camera.
         stage: the work stage.
         workspace: the tip workspace, or None when the file has no ``[workspace]``.
-        driver_kind: the robot driver (``"sim"``).
+        driver_kind: the robot driver (``"sim"`` or ``"ros2"``).
+        driver: the whole ``[driver]`` section (:class:`~controller.rig.driver.DriverSpec`).
     """
 
     path: Path
@@ -117,6 +119,7 @@ class Rig:
     stage: StageSpec
     workspace: WorkspaceSpec | None
     driver_kind: str
+    driver: DriverSpec | None = None
 
     @property
     def branches(self) -> tuple[BranchSpec, BranchSpec]:
@@ -215,8 +218,6 @@ def load_rig(path) -> Rig:
     stage = _stage(top.table("stage"))
     ws = top.table("workspace", optional=True)
     workspace = None if ws is None else _workspace(ws)
-    driver = top.table("driver")
-    driver_kind = driver.choice("kind", DRIVER_KINDS, "driver kind")
-    driver.done()
+    driver = read_driver(top.table("driver"), (r1, r2))
     top.done()
-    return Rig(path, name, description, r1, r2, camera, stage, workspace, driver_kind)
+    return Rig(path, name, description, r1, r2, camera, stage, workspace, driver.kind, driver)

@@ -34,6 +34,7 @@ from controller.runtime.motion import Motion
 from controller.runtime.recording import Recorder
 from controller.runtime.safety import Supervisor, SupervisorEvent
 from controller.runtime.telemetry import TelemetryBook, publish_tick
+from controller.runtime.watchdog import RobotWatchdog
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +76,7 @@ class ControlLoop:
         self._session = self._queryable = self._token = None
         self._cmd_lock = threading.Lock()
         self._estop_view = False  # e-stop as seen by command validation (set/reset on acceptance)
+        self.watchdog = RobotWatchdog()  # no fresh joint state: zero, stop, latch (controller.runtime.watchdog)
         self.events: collections.deque[Event] = collections.deque(maxlen=1000)
 
     # ------------------------------------------------------------------ bus
@@ -136,6 +138,9 @@ class ControlLoop:
                     self.supervisor.estop = True  # latch now; the event is emitted at the next tick
                     self._estop_view = True
                 elif cmd.name == "estop_reset":
+                    if self.watchdog.down:
+                        raise ValidationError("driver", "joint states are stale: estop_reset refused until "
+                                                        "they come back")
                     self._estop_view = False
                 self.inbox.put((cmd, self.motion.apply(cmd)))
         except ValidationError as e:
@@ -229,11 +234,9 @@ class ControlLoop:
         try:
             js = self.driver.read()
         except DriverError as e:
-            self.driver_t += self.dt
-            self._send(np.zeros(self.core.n))
-            self._sup_event(SupervisorEvent("fault", "driver", f"no joint state: {e}") if self.tick % 250 == 0 else None)
-            self.tick += 1
+            self._driver_lost(e, now)
             return self.last_state
+        self._sup_event(self.watchdog.good(now))
         self.driver_t = t = float(js.t)
         target, progress = goal.position, goal.progress
         if goal.finished:
@@ -261,6 +264,22 @@ class ControlLoop:
         state = publish_tick(self, t, js, q_dot, target, progress, out.metrics, result, frame_t)
         self.tick += 1
         return state
+
+    def _driver_lost(self, error: DriverError, now: float) -> None:
+        """A tick without a fresh joint state: zero at once; the watchdog's rule (controller.runtime.watchdog)."""
+        self.driver_t += self.dt
+        self._send(np.zeros(self.core.n))
+        ev, latch = self.watchdog.lost(now, error)
+        self._sup_event(ev)
+        if latch:
+            with self._cmd_lock:
+                self.supervisor.estop, self._estop_view = True, True
+                changed = self.motion.apply(Command("estop"))
+            self.supervisor.stop_teleop()
+            if changed:
+                self.emit("info", "motion", f"motion -> {changed}")
+                self._recording_transition(changed)
+        self.tick += 1
 
     def _world_velocity(self, cmd) -> np.ndarray:
         """A teleop velocity [m/s] in the world frame: ``camera`` axes turn by the estimated camera

@@ -31,10 +31,10 @@ def test_secrets_are_private_and_random(tmp_path):
         assert stat.S_IMODE(p.stat().st_mode) == 0o600
     assert stat.S_IMODE(a.directory.stat().st_mode) == 0o700
     assert a.endpoint == f"unixsock-stream/{a.directory / 'bus.sock'}"
-    assert set(a.passwords) == set(auth.ROLES) and len(set(a.passwords.values())) == 4
+    assert set(a.passwords) == set(auth.ROLES) and len(set(a.passwords.values())) == 5
     assert not set(a.passwords.values()) & set(b.passwords.values())
     lines = a.dictionary_file.read_text().split()
-    assert sorted(x.split(":")[0] for x in lines) == ["console", "twin", "viewer"]  # nobody may log in as controller
+    assert sorted(x.split(":")[0] for x in lines) == ["console", "robot", "twin", "viewer"]  # nobody may log in as controller
     assert auth.load_secrets(a.path) == a
 
 

@@ -122,7 +122,7 @@ def test_router_acl_gives_each_role_only_its_rights():
     for pol in acl["policies"]:
         for sid in pol["subjects"]:
             granted.setdefault(sid, set()).update(pol["rules"])
-    assert set(subjects) == {"controller", "console", "viewer", "twin"}
+    assert set(subjects) == {"controller", "console", "viewer", "twin", "robot"}
     assert all(s["link_protocols"] == ["tls"] and s["cert_common_names"] and set(s) == {
         "id", "link_protocols", "cert_common_names"} for s in subjects.values())  # by certificate only
 
@@ -135,7 +135,11 @@ def test_router_acl_gives_each_role_only_its_rights():
     assert who("put", "ingress", "fovcam/*/**") == {"controller"}
     assert who("liveliness_token", "ingress", "fovcam/*/**") == {"controller"}
     assert who("put", "ingress", "fovcam/*/twin/**") == {"twin"}
-    assert who("declare_subscriber", "ingress", "fovcam/*/**") == set(subjects)  # everyone reads
+    assert who("declare_subscriber", "ingress", "fovcam/*/**") == set(subjects) - {"robot"}  # all but the robot read
+    for k in ("r1/joint_states", "r2/joint_states"):  # only the robot publishes joint states, only the controller reads them
+        assert who("put", "ingress", k) == {"robot"} and who("declare_subscriber", "ingress", k) == {"controller"}
+    for k in ("r1/forward_velocity_controller/commands", "r2/forward_velocity_controller/commands"):
+        assert who("put", "ingress", k) == {"controller"} and who("declare_subscriber", "ingress", k) == {"robot"}
 
 
 def _unit(name: str) -> configparser.ConfigParser:

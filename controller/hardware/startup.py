@@ -1,0 +1,104 @@
+"""Start-up checks of the hardware mode: the robots' first joint states against the rig, before the loop runs.
+
+Each check refuses with :class:`StartupError`, one line saying why (``fovcam controller`` exits 2
+with it): no JointState on a branch within ``timeout_s`` (2 s); the JointState's joint names differ
+from the rig's (the missing and the extra ones named); the joint count differs (names repeated, or
+``position`` not one value per name); a position that is not finite or lies outside the rig's limits
+(the joint, its value and the limit, in rad or m). The first joint states, in the rig's joint order,
+are then the controller's q0.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from controller.hardware.cdr import JointStateMsg
+
+__all__ = ["StartupError", "check_joint_state", "first_joint_states", "wait_for_states"]
+
+START_TIMEOUT_S = 2.0
+
+
+class StartupError(RuntimeError):
+    """The robots cannot be taken over: one line naming the key, the joint and the problem."""
+
+
+def _unit(prismatic: bool) -> str:
+    return "m" if prismatic else "rad"
+
+
+def check_joint_state(key: str, msg: JointStateMsg, joints: Sequence[str], q_min: np.ndarray, q_max: np.ndarray,
+                      prismatic: Sequence[bool] | None = None) -> np.ndarray:
+    """The positions of ``msg`` (received on ``key``) in the order of ``joints`` (the rig's names),
+    checked against the limits ``q_min``/``q_max`` (len(joints),) [rad or m; ``prismatic[i]``: m].
+
+    Raises:
+        StartupError: names missing or extra, a count that differs, a position outside its limits.
+    """
+    joints, names = list(joints), list(msg.name)
+    prismatic = [False] * len(joints) if prismatic is None else list(prismatic)
+    missing = [j for j in joints if j not in names]
+    extra = sorted({n for n in names if n not in joints})
+    if missing or extra:
+        what = "; ".join(p for p in (f"missing {missing}" if missing else "", f"extra {extra}" if extra else "") if p)
+        raise StartupError(f"{key}: the JointState's joint names differ from the rig's: {what}")
+    if len(names) != len(joints):
+        dup = sorted({n for n in names if names.count(n) > 1})
+        raise StartupError(f"{key}: the JointState has {len(names)} joint names, the rig {len(joints)} "
+                           f"(repeated: {dup})")
+    pos = np.asarray(msg.position, dtype=float)
+    if pos.size != len(names):
+        raise StartupError(f"{key}: the JointState has {pos.size} positions for {len(names)} joint names "
+                           f"(the rig has {len(joints)} joints)")
+    vel = np.asarray(msg.velocity, dtype=float)
+    if vel.size not in (0, len(names)):
+        raise StartupError(f"{key}: the JointState has {vel.size} velocities for {len(names)} joint names")
+    idx = {n: i for i, n in enumerate(names)}
+    q = pos[[idx[j] for j in joints]]
+    for i, j in enumerate(joints):
+        u, v = _unit(prismatic[i]), float(q[i])
+        if not np.isfinite(v):
+            raise StartupError(f"{key}: joint {j!r} = {v} is not a finite position")
+        if v < q_min[i]:
+            raise StartupError(f"{key}: joint {j!r} = {v:.6g} {u} is below its limit q_min = {q_min[i]:.6g} {u}")
+        if v > q_max[i]:
+            raise StartupError(f"{key}: joint {j!r} = {v:.6g} {u} is above its limit q_max = {q_max[i]:.6g} {u}")
+    return q
+
+
+def wait_for_states(latest: Callable[[], dict[str, JointStateMsg]], keys: dict[str, str],
+                    timeout_s: float = START_TIMEOUT_S, poll_s: float = 0.005) -> dict[str, JointStateMsg]:
+    """The first JointState of every branch (``keys``: branch name → its state key), polling
+    ``latest()`` (branch name → newest message) for up to ``timeout_s`` [s].
+
+    Raises:
+        StartupError: a branch without a JointState after ``timeout_s``.
+    """
+    deadline = time.monotonic() + timeout_s
+    while True:
+        got = latest()
+        if all(b in got for b in keys):
+            return {b: got[b] for b in keys}
+        if time.monotonic() >= deadline:
+            missing = [k for b, k in keys.items() if b not in got]
+            raise StartupError(f"no JointState on {', '.join(missing)} within {timeout_s:g} s (is the robot's "
+                               "zenoh-bridge-ros2dds up and joined with the bus's robot credentials?)")
+        time.sleep(poll_s)
+
+
+def first_joint_states(driver, q_min: np.ndarray, q_max: np.ndarray, prismatic: Sequence[bool],
+                       timeout_s: float = START_TIMEOUT_S) -> np.ndarray:
+    """q0 (n,) [rad, m]: every branch's first JointState from ``driver`` (a
+    :class:`~controller.hardware.ros2.Ros2Driver`), checked (:func:`check_joint_state`) and
+    concatenated in the branches' order; limits and ``prismatic`` (n,) over all branches."""
+    msgs = wait_for_states(driver.latest_messages, {b.name: b.state_key for b in driver.branches}, timeout_s)
+    out, i = [], 0
+    for b in driver.branches:
+        k = len(b.joints)
+        out.append(check_joint_state(b.state_key, msgs[b.name], b.joints, q_min[i:i + k], q_max[i:i + k],
+                                     prismatic[i:i + k]))
+        i += k
+    return np.concatenate(out)
