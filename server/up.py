@@ -45,9 +45,10 @@ def add_parser(subparsers) -> None:
         "--record", choices=("runs", "session", "off"), default="runs", help="controller recording"
     )
     p.add_argument(
-        "--camera", choices=("synthetic", "render", "unet"), default="synthetic",
-        help="sim camera: synthetic pattern + oracle tracker (default), rendered microscope view, "
-        "or rendered view tracked by the U-Net (needs a spare core)",
+        "--camera", choices=("synthetic", "render", "unet"), default="unet",
+        help="sim camera: rendered microscope view tracked by the U-Net in the controller's vision "
+        "process (default, the paper's pipeline), rendered view with the oracle tracker, or the "
+        "synthetic test pattern with the oracle tracker (light, for tests)",
     )
     p.add_argument(
         "--priority",

@@ -27,7 +27,10 @@ pytestmark = [
 
 
 @pytest.fixture
-def fovcam_up(tmp_path):
+def fovcam_up(tmp_path, request):
+    """``fovcam up`` on free ports; ``--camera synthetic`` (light) unless the test is parametrised
+    indirectly with other arguments (``[]``: the default pipeline)."""
+    extra = getattr(request, "param", ["--camera", "synthetic"])
     env = {
         k: v
         for k, v in os.environ.items()
@@ -41,7 +44,7 @@ def fovcam_up(tmp_path):
     )
     port = free_port()
     p = subprocess.Popen(
-        [sys.executable, "-m", "controller.cli", "up", "--port", str(port)],
+        [sys.executable, "-m", "controller.cli", "up", "--port", str(port), *extra],
         cwd=REPO,
         env=env,
         stdout=subprocess.PIPE,

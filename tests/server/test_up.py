@@ -27,7 +27,7 @@ def _start_up(tmp_path, record: bool = False) -> tuple[subprocess.Popen, int, st
         PYTHONUNBUFFERED="1",
     )
     p = subprocess.Popen(
-        [sys.executable, "-m", "controller.cli", "up", "--port", str(port)]
+        [sys.executable, "-m", "controller.cli", "up", "--port", str(port), "--camera", "synthetic"]
         + ([] if record else ["--priority", "none", "--record", "off"]),
         cwd=REPO,
         env=env,

@@ -1,0 +1,63 @@
+"""In headless Chromium, a fresh ``fovcam up`` with its defaults runs the paper's pipeline: within
+20 s the console shows rendered microscope frames, says the U-Net tracks them, and the U-Net finds
+the tip. (Its rate is a benchmark's claim: ``python -m bench pipeline``, docs/bench.md.)"""
+
+from __future__ import annotations
+
+import io
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+from PIL import Image
+
+from tests.server.test_browser import ART, CHROMIUM, fovcam_up  # noqa: F401 - the fixture
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="needs Debian chromium"),
+]
+
+
+@pytest.mark.parametrize("fovcam_up", [[]], indirect=True)  # no --camera: the default
+def test_default_up_shows_rendered_frames_tracked_by_the_unet(fovcam_up):  # noqa: F811
+    from playwright.sync_api import expect, sync_playwright
+
+    _, url = fovcam_up
+    base, token = url.split("/?token=")
+    api = httpx.Client(base_url=base + "/api/v1", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+    t0 = time.monotonic()
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM,
+                                     args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"])
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 800})
+            page.goto(url)
+            expect(page.get_by_test_id("source")).to_have_text("render camera, unet tracker, sim robots",
+                                                             timeout=20000)
+            page.wait_for_function("document.getElementById('camera').naturalWidth > 0", timeout=20000)
+            deadline, tip = t0 + 20.0, None
+            while time.monotonic() < deadline:
+                tip = api.get("/state").json()["tip"]
+                if tip and tip["visible"]:
+                    break
+                time.sleep(0.2)
+            elapsed = time.monotonic() - t0
+            ART.mkdir(exist_ok=True)
+            page.screenshot(path=str(ART / "console-pipeline.png"))
+            label = page.locator("#v-tracker").inner_text()
+            health = api.get("/health").json()
+            jpeg = api.get("/camera/latest.jpg").content
+        finally:
+            browser.close()
+    print(f"tip found by the U-Net {elapsed:.1f} s after start: {tip}; console: tracker {label}, "
+          f"health: tracker {health['tracker_rate_hz']} Hz, camera {health['camera_rate_hz']} fps")
+    assert tip and tip["visible"] and tip["confidence"] > 0.5, tip  # the U-Net found the tip in time
+    assert label.startswith("unet ") and health["tracker"] == "unet" and health["camera"] == "render"
+    assert health["tracker_rate_hz"] > 0 and health["camera_rate_hz"] > 0
+    img = np.asarray(Image.open(io.BytesIO(jpeg)).convert("RGB"), float)
+    spread = float(np.abs(img[..., 0] - img[..., 2]).mean())
+    assert img.std() > 30.0 and spread > 20.0, (img.std(), spread)  # a coloured specimen (the grey
+    # synthetic pattern: std 15, channel spread 0.5)
