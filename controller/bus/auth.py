@@ -26,6 +26,10 @@ from pathlib import Path
 
 from controller.bus.rights import ROLES, peer_access_control
 
+# roles every secrets file has had since version 1; newer roles (robot) may be missing from an older
+# file, and then simply cannot join (its dictionary has no line for them)
+REQUIRED_ROLES = ("controller", "console", "viewer", "twin")
+
 log = logging.getLogger(__name__)
 
 CLIENT_ROLES = ROLES[1:]
@@ -148,8 +152,10 @@ def load_secrets(path: str | Path) -> BusSecrets:
         if d.get("schema") != SCHEMA or d.get("version") != 1:
             raise ValueError(f"schema must be {SCHEMA!r} version 1")
         pw = d["passwords"]
-        if not all(isinstance(pw.get(r), str) and len(pw[r]) >= 16 for r in ROLES):
-            raise ValueError(f"passwords: need one of >= 16 characters for each of {ROLES}")
+        if not all(isinstance(pw.get(r), str) and len(pw[r]) >= 16 for r in REQUIRED_ROLES):
+            raise ValueError(f"passwords: need one of >= 16 characters for each of {REQUIRED_ROLES}")
+        if not all(isinstance(pw[r], str) and len(pw[r]) >= 16 for r in pw if r in ROLES):
+            raise ValueError("passwords: each must be a string of >= 16 characters")
         return BusSecrets(path, str(d["system"]), str(d["endpoint"]), dict(pw))
     except (ValueError, KeyError, TypeError, AttributeError) as e:
         raise BusAuthError(f"{path}: not a fovcam bus secrets file ({e})") from None
@@ -176,6 +182,9 @@ def find_secrets(role: str, system: str, explicit: str | Path | None = None,
 
 def credentials(secrets: BusSecrets, role: str) -> dict:
     """``transport/auth/usrpwd`` for ``role`` (the controller's adds its dictionary file)."""
+    if role not in secrets.passwords:  # a file made before the role existed: that role cannot join
+        raise BusAuthError(f"{secrets.path}: no password for role {role!r} (made by an older fovcam): "
+                           "delete it and restart the controller to make a new one")
     up = {"user": role, "password": secrets.passwords[role]}
     if role == "controller":
         up["dictionary_file"] = str(secrets.dictionary_file)

@@ -97,6 +97,13 @@ function drawPreview(p) {
 }
 
 function wire() {
+  const viser = $("viser"), viserSrc = viser.getAttribute("src");
+  const showScene = (on) => {  // off: the iframe unloads, and with it the 3D rendering's CPU
+    viser.src = on ? viserSrc : "about:blank"; viser.hidden = !on; $("scene-on").checked = on;
+    localStorage.setItem("fovcam.scene", on ? "on" : "off");  // this browser's choice, kept
+  };
+  $("scene-on").onchange = (e) => showScene(e.target.checked);
+  if (localStorage.getItem("fovcam.scene") === "off") showScene(false);
   const help = $("help");
   $("help-button").onclick = () => { help.hidden = !help.hidden; };
   help.onclick = () => { help.hidden = true; };

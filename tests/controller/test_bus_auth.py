@@ -49,6 +49,21 @@ def test_secrets_open_to_others_are_refused(tmp_path):
         auth.load_secrets(s.path)
 
 
+def test_a_file_from_before_the_robot_role_still_loads_and_the_robot_cannot_join(tmp_path):
+    s = auth.create_secrets("sim", tmp_path / "old")
+    d = json.loads(s.path.read_text())
+    del d["passwords"]["robot"]  # what fovcam wrote before the robot role existed
+    s.path.write_text(json.dumps(d))
+    old = auth.load_secrets(s.path)
+    assert auth.credentials(old, "console")["user"] == "console"
+    with pytest.raises(auth.BusAuthError, match="no password for role 'robot'"):
+        auth.credentials(old, "robot")
+    d["passwords"]["viewer"] = "short"
+    s.path.write_text(json.dumps(d))
+    with pytest.raises(auth.BusAuthError, match=">= 16 characters"):
+        auth.load_secrets(s.path)
+
+
 def test_bus_config_cli_prints_a_role_config(tmp_path, capsys):
     from controller.cli import main
 

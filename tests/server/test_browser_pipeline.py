@@ -1,6 +1,8 @@
 """In headless Chromium, a fresh ``fovcam up`` with its defaults runs the paper's pipeline: within
 20 s the console shows rendered microscope frames, says the U-Net tracks them, and the U-Net finds
-the tip. (Its rate is a benchmark's claim: ``python -m bench pipeline``, docs/bench.md.)"""
+the tip; with the 3D view switched off (this machine's browser draws it in software), the tracker
+runs at ≥ 20 Hz beside the browser. (The rate as a figure: ``python -m bench pipeline``,
+docs/bench.md: 31 Hz for a viewer that is not on this machine.)"""
 
 from __future__ import annotations
 
@@ -45,6 +47,17 @@ def test_default_up_shows_rendered_frames_tracked_by_the_unet(fovcam_up):  # noq
                     break
                 time.sleep(0.2)
             elapsed = time.monotonic() - t0
+            # with the 3D view on, this machine's browser draws it in software on the cores the
+            # vision process needs; switched off (as on a tablet), the tracker runs at its rate
+            with_scene = api.get("/health").json()["tracker_rate_hz"]
+            page.get_by_test_id("scene-on").uncheck()
+            rates = []
+            for _ in range(40):  # ≤ 10 s
+                time.sleep(0.25)
+                rates.append(api.get("/health").json()["tracker_rate_hz"])
+                if len(rates) >= 12 and min(rates[-4:]) >= 20.0:
+                    break
+            rate_t = time.monotonic() - t0
             ART.mkdir(exist_ok=True)
             page.screenshot(path=str(ART / "console-pipeline.png"))
             label = page.locator("#v-tracker").inner_text()
@@ -53,10 +66,14 @@ def test_default_up_shows_rendered_frames_tracked_by_the_unet(fovcam_up):  # noq
         finally:
             browser.close()
     print(f"tip found by the U-Net {elapsed:.1f} s after start: {tip}; console: tracker {label}, "
-          f"health: tracker {health['tracker_rate_hz']} Hz, camera {health['camera_rate_hz']} fps")
+          f"health: tracker {health['tracker_rate_hz']} Hz, camera {health['camera_rate_hz']} fps; "
+          f"tracker {with_scene} Hz with the 3D view, {rates[-4:]} Hz without it, {rate_t:.1f} s after start")
     assert tip and tip["visible"] and tip["confidence"] > 0.5, tip  # the U-Net found the tip in time
     assert label.startswith("unet ") and health["tracker"] == "unet" and health["camera"] == "render"
     assert health["tracker_rate_hz"] > 0 and health["camera_rate_hz"] > 0
+    # the browser on the same 2 cores (MJPEG decode, overlays, plots) still takes some: 24-25 Hz
+    # measured here, 31 Hz for a viewer off this machine (bench pipeline); the full-frame U-Net gave 12.5
+    assert min(rates[-4:]) >= 20.0 and rate_t < 30.0, (rates, rate_t)  # (2 s rate windows, 1 s apart)
     img = np.asarray(Image.open(io.BytesIO(jpeg)).convert("RGB"), float)
     spread = float(np.abs(img[..., 0] - img[..., 2]).mean())
     assert img.std() > 30.0 and spread > 20.0, (img.std(), spread)  # a coloured specimen (the grey

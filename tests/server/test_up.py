@@ -164,7 +164,7 @@ def _controller_loss(endpoint, tmp_path):
         )
         with ConsoleServer(s) as console:
             health = lambda: httpx.get(console.url + "/api/v1/health").json()  # noqa: E731
-            wait_for(lambda: health()["controller_online"], 20)
+            wait_for(lambda: (h := health())["controller_online"] and h["last_state_age_s"] is not None, 20)
             ctrl.kill()
             ctrl.wait()
             h = wait_for(lambda: (h := health()) and not h["controller_online"] and h["stale"] and h, 5)
