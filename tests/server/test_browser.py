@@ -68,6 +68,22 @@ def fovcam_up(tmp_path, request):
             p.wait()
 
 
+BROWSER_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking"]
+
+
+def launch(pw):
+    """Debian's Chromium, headless, with the flags this machine needs."""
+    return pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
+
+
+def api_client(url: str):
+    """``(base URL, httpx client of /api/v1 with the operator's token)`` from ``fovcam up``'s link."""
+    import httpx
+
+    base, token = url.split("/?token=")
+    return base, httpx.Client(base_url=base + "/api/v1", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+
+
 def _image_std(png: bytes) -> float:
     import numpy as np
     from PIL import Image

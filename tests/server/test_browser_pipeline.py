@@ -10,12 +10,11 @@ import io
 import time
 from pathlib import Path
 
-import httpx
 import numpy as np
 import pytest
 from PIL import Image
 
-from tests.server.test_browser import ART, CHROMIUM, fovcam_up  # noqa: F401 - the fixture
+from tests.server.test_browser import ART, CHROMIUM, api_client, fovcam_up, launch  # noqa: F401 - fixture
 
 pytestmark = [
     pytest.mark.slow,
@@ -28,12 +27,10 @@ def test_default_up_shows_rendered_frames_tracked_by_the_unet(fovcam_up):  # noq
     from playwright.sync_api import expect, sync_playwright
 
     _, url = fovcam_up
-    base, token = url.split("/?token=")
-    api = httpx.Client(base_url=base + "/api/v1", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+    base, api = api_client(url)
     t0 = time.monotonic()
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM,
-                                     args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"])
+        browser = launch(pw)
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.goto(url)

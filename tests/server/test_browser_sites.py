@@ -11,11 +11,10 @@ import os
 import threading
 from pathlib import Path
 
-import httpx
 import pytest
 
 from tests.server.harness import free_port
-from tests.server.test_browser import CHROMIUM, fovcam_up  # noqa: F401 - the fixture
+from tests.server.test_browser import CHROMIUM, api_client, fovcam_up, launch  # noqa: F401 - fixture
 
 pytestmark = [
     pytest.mark.slow,
@@ -100,14 +99,12 @@ def test_other_pages_cannot_act_for_the_operator(fovcam_up):  # noqa: F811
     from playwright.sync_api import sync_playwright
 
     proc, url = fovcam_up
-    base, token = url.split("/?token=")
-    api = httpx.Client(base_url=base + "/api/v1", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+    base, api = api_client(url)
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM,
-                                     args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"])
+        browser = launch(pw)
         try:
             ctx = browser.new_context()
-            r = ctx.request.post(base + "/api/v1/login", data=json.dumps({"token": token}),
+            r = ctx.request.post(base + "/api/v1/login", data=json.dumps({"token": url.split("/?token=")[1]}),
                                  headers={"Content-Type": "application/json"})
             assert r.ok and any(c["name"] == "fovcam_session" for c in ctx.cookies())  # the operator is logged in
             assert ctx.request.get(base + "/api/v1/me").json()["role"] == "operator"  # the cookie works

@@ -9,11 +9,10 @@ import os
 import time
 from pathlib import Path
 
-import httpx
 import numpy as np
 import pytest
 
-from tests.server.test_browser import CHROMIUM, fovcam_up  # noqa: F401 - the fixture
+from tests.server.test_browser import CHROMIUM, api_client, fovcam_up, launch  # noqa: F401 - fixture
 
 pytestmark = [
     pytest.mark.slow,
@@ -76,12 +75,10 @@ def test_held_key_moves_without_deadman_and_release_stops(fovcam_up):  # noqa: F
     from playwright.sync_api import expect, sync_playwright
 
     _, url = fovcam_up
-    base, token = url.split("/?token=")
-    api = httpx.Client(base_url=base + "/api/v1", headers={"Authorization": f"Bearer {token}"}, timeout=10)
+    base, api = api_client(url)
     bus = BusState()
     with sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM,
-                                     args=["--no-sandbox", "--disable-gpu", "--disable-background-networking"])
+        browser = launch(pw)
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.goto(url)
