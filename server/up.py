@@ -51,6 +51,11 @@ def add_parser(subparsers) -> None:
         "synthetic test pattern with the oracle tracker (light, for tests)",
     )
     p.add_argument(
+        "--rig", default=None, metavar="FILE",
+        help="rig file of the simulated platform (rigs/*.toml, docs/rig.md; default the paper's, "
+        "rigs/paper.toml); checked before anything starts",
+    )
+    p.add_argument(
         "--priority",
         choices=("rt", "nice", "none"),
         default="rt",
@@ -124,6 +129,14 @@ def controller_priority(kind: str = "rt") -> None:
 def main(args) -> int:
     from controller.bus.auth import session_secrets
 
+    if args.rig:  # the controller would refuse it too, but after the console started: say it first
+        # (in a child: the rig loader pulls in the kinematics, which the console never imports)
+        r = subprocess.run([sys.executable, "-m", "controller.cli", "rig", "check", args.rig],
+                           capture_output=True, text=True, timeout=120)
+        if r.returncode != 0:
+            print(f"fovcam up: --rig: {(r.stderr.strip().splitlines() or ['invalid rig'])[-1]}", file=sys.stderr)
+            return 2
+
     # fresh bus passwords per role (0600 file, 0700 dir, removed at exit); a Unix socket in that dir
     # unless $FOVCAM_ZENOH_ENDPOINT asks for TCP (then authenticated all the same)
     bus = session_secrets(args.system, os.environ.get("FOVCAM_ZENOH_ENDPOINT"))
@@ -154,6 +167,7 @@ def main(args) -> int:
             args.record,
             "--camera",
             args.camera,
+            *(["--rig", args.rig] if args.rig else []),
         ],
         env=env,
         start_new_session=True,

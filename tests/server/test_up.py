@@ -179,3 +179,13 @@ def _controller_loss(endpoint, tmp_path):
         if ctrl.poll() is None:
             ctrl.kill()
             ctrl.wait()
+
+
+def test_fovcam_up_refuses_a_bad_rig_before_starting_anything(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[rig]\nname = 'x'\n")
+    r = subprocess.run([sys.executable, "-m", "controller.cli", "up", "--rig", str(bad), "--port", str(free_port())],
+                       cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stdout == "", (r.returncode, r.stdout)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("fovcam up: --rig: ") and str(bad) in lines[0], r.stderr
