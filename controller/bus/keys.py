@@ -99,3 +99,18 @@ class Keys:
 
 
 ALL_SYSTEMS_ALIVE = f"{PREFIX}/*/alive"
+
+# The robots' own keys, outside fovcam/: ROS 2 topics as zenoh-bridge-ros2dds maps them (``/r1/joint_states``
+# -> ``r1/joint_states``), one namespace per branch (R1 drill, R2 camera) by default.
+ROBOT_NAMESPACES = ("r1", "r2")
+
+
+def joint_state_key(namespace: str) -> str:
+    """``<namespace>/joint_states``: the robot's ``sensor_msgs/msg/JointState`` (CDR)."""
+    return f"{namespace}/joint_states"
+
+
+def velocity_command_key(namespace: str) -> str:
+    """``<namespace>/forward_velocity_controller/commands``: joint velocities,
+    ``std_msgs/msg/Float64MultiArray`` (CDR), for ros2_control's forward command controller."""
+    return f"{namespace}/forward_velocity_controller/commands"

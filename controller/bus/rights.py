@@ -17,7 +17,7 @@ robot       the ROS 2 bridge (zenoh-bridge-ros2dds) of the robots: publishes onl
 Every role but ``robot`` reads (subscribes to, and sees the liveliness of) ``fovcam/<system>/**``.
 Only the controller may publish the command keys and subscribe to the joint states. Nothing else
 is allowed: both ACLs are default deny. The robot keys default to the conventions of
-:mod:`controller.hardware.ros2` (:data:`DEFAULT_ROBOT_STATE_KEYS`, :data:`DEFAULT_ROBOT_COMMAND_KEYS`);
+:mod:`controller.bus.keys` (:data:`DEFAULT_ROBOT_STATE_KEYS`, :data:`DEFAULT_ROBOT_COMMAND_KEYS`);
 a rig with other keys passes them as ``robot_keys`` (:func:`role_rights`).
 
 - :func:`peer_access_control`: the controller's own session on one machine (``fovcam up``), which
@@ -34,9 +34,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from controller.bus.keys import ROBOT_NAMESPACES, joint_state_key, velocity_command_key
+
 ROLES = ("controller", "console", "viewer", "twin", "robot")
-DEFAULT_ROBOT_STATE_KEYS = ("r1/joint_states", "r2/joint_states")
-DEFAULT_ROBOT_COMMAND_KEYS = ("r1/forward_velocity_controller/commands", "r2/forward_velocity_controller/commands")
+DEFAULT_ROBOT_STATE_KEYS = tuple(joint_state_key(ns) for ns in ROBOT_NAMESPACES)
+DEFAULT_ROBOT_COMMAND_KEYS = tuple(velocity_command_key(ns) for ns in ROBOT_NAMESPACES)
 READ_IN = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query")
 READ_OUT = ("put", "delete", "liveliness_token")
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 import zenoh
 
+from controller.bus.keys import ROBOT_NAMESPACES, joint_state_key, velocity_command_key
 from controller.hardware.cdr import CdrError, Float64MultiArrayMsg, JointStateMsg
 from controller.hardware.interface import DriverError, JointState
 
@@ -35,12 +36,8 @@ class Branch:
 
 def default_branches(prefix: str = "") -> list[Branch]:
     """R1 (``r1``, joints ``r1_joint1..8``) and R2 (``r2``, ``r2_joint1..8``) under ``prefix``."""
-    out = []
-    for b in ("r1", "r2"):
-        ns = f"{prefix}{b}"
-        out.append(Branch(b, tuple(f"{b}_joint{i}" for i in range(1, 9)), f"{ns}/joint_states",
-                          f"{ns}/forward_velocity_controller/commands"))
-    return out
+    return [Branch(b, tuple(f"{b}_joint{i}" for i in range(1, 9)), joint_state_key(f"{prefix}{b}"),
+                   velocity_command_key(f"{prefix}{b}")) for b in ROBOT_NAMESPACES]
 
 
 class Ros2Driver:

@@ -33,6 +33,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from controller.bus.keys import ROBOT_NAMESPACES, joint_state_key, velocity_command_key
 from controller.rig.branch import BranchSpec
 from controller.rig.tables import Table
 
@@ -41,7 +42,7 @@ __all__ = ["COMMAND_TYPES", "DRIVER_KINDS", "DEFAULT_STALE_S", "DriverSpec", "Ro
 DRIVER_KINDS = ("sim", "ros2")
 DEFAULT_STALE_S = 0.05
 COMMAND_TYPES = ("std_msgs/msg/Float64MultiArray", "std_msgs/Float64MultiArray")  # the same type, two spellings
-DEFAULT_NAMESPACES = {"drill": "r1", "camera": "r2"}
+DEFAULT_NAMESPACES = dict(zip(("drill", "camera"), ROBOT_NAMESPACES, strict=True))
 _CHUNK = re.compile(r"^[A-Za-z0-9_.~+-]+$")  # one key chunk: no wildcard (*, $), no ?, #, [ or @
 
 
@@ -106,8 +107,7 @@ def _branch(t: Table, spec: BranchSpec, prefix: str) -> Ros2BranchSpec:
         raise t.error("command_type", f"{ctype!r} is not supported (yet); only {COMMAND_TYPES[0]!r}: joint "
                                       "velocities for a forward velocity controller")
     keys = {}
-    for k, default in (("state_key", f"{ns}/joint_states"),
-                       ("command_key", f"{ns}/forward_velocity_controller/commands")):
+    for k, default in (("state_key", joint_state_key(ns)), ("command_key", velocity_command_key(ns))):
         v = t.string(k, optional=True, default=default)
         keys[k] = _key(t, k, f"{prefix}/{v}" if prefix else v)
     if keys["state_key"] == keys["command_key"]:
