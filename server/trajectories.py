@@ -54,11 +54,18 @@ def _rows(obj, name: str, n: int, width: int) -> np.ndarray:
 
 class Upload(NamedTuple):
     """An accepted upload: ``trajectory`` as uploaded (relative for ``frame = "tip"``), its ``frame``,
-    and ``world``, the validated world-frame trajectory it is at the moment of upload."""
+    ``world``, the validated world-frame trajectory it is at the moment of upload, and for ``tip``
+    the ``anchor`` (3,) [m] it was checked at."""
 
     trajectory: Trajectory
     frame: str
     world: Trajectory
+    anchor: np.ndarray | None = None
+
+
+def even_indices(n: int, k: int = PREVIEW_POINTS) -> np.ndarray:
+    """At most ``k`` indices spread evenly over ``0 … n-1``, both ends included."""
+    return np.unique(np.linspace(0, n - 1, min(n, k)).round().astype(int))
 
 
 def _frame(frame: str | None, d: dict) -> str:
@@ -67,9 +74,9 @@ def _frame(frame: str | None, d: dict) -> str:
     if frame is None:
         return own
     given = trajectory_frame({"frame": frame.strip().lower()})
-    if "frame" in d or (own != "world"):
-        if own != given:
-            raise ValidationError("frame", f"query parameter says {given!r}, the upload itself says {own!r}")
+    said = "frame" in d or own != "world"  # the body named a frame itself (a CSV can only say "tip")
+    if said and own != given:
+        raise ValidationError("frame", f"query parameter says {given!r}, the upload itself says {own!r}")
     return given
 
 
@@ -105,19 +112,20 @@ def from_csv(text: str, frame: str | None = None, tip=None) -> Upload:
 
 
 def _accept(traj: Trajectory, frame: str, tip) -> Upload:
-    world = in_world(traj, frame, None if tip is None else np.asarray(tip, dtype=float))
+    tip = None if tip is None else np.asarray(tip, dtype=float)
+    world = in_world(traj, frame, tip)
     if frame == "world":
-        traj = world  # (orientations normalised)
-    elif traj.orientation is not None:
+        return Upload(world, frame, world)  # (orientations normalised)
+    if traj.orientation is not None:
         traj.orientation = world.orientation
-    return Upload(traj, frame, world)
+    return Upload(traj, frame, world, tip)
 
 
 def preview(traj: Trajectory, frame: str = "world", anchor=None) -> dict:
     """Summary + ≤ 200 evenly spaced points for drawing (positions [m], times [s]) of the world-frame
     ``traj``; ``frame`` it was uploaded in and, for ``tip``, the ``anchor`` (3,) [m] it was checked at."""
     n = len(traj)
-    idx = np.unique(np.linspace(0, n - 1, min(n, PREVIEW_POINTS)).round().astype(int))
+    idx = even_indices(n)
     p = traj.position
     v = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(traj.t) if n > 1 else np.zeros(1)
     return {
@@ -142,11 +150,11 @@ class TrajectoryStore:
     def __init__(self, max_items: int = 32):
         self._lock, self._items, self.max_items = threading.Lock(), {}, max_items
 
-    def add(self, up: Upload, name: str, owner: str, anchor=None) -> dict:
-        """Keep ``up`` under a new id; ``anchor`` (3,) [m] the tip a tip-relative upload was checked at."""
+    def add(self, up: Upload, name: str, owner: str) -> dict:
+        """Keep ``up`` under a new id."""
         tid = uuid.uuid4().hex[:12]
         entry = {"id": tid, "name": name[:120], "owner": owner, "trajectory": up.trajectory, "frame": up.frame,
-                 "preview": preview(up.world, up.frame, anchor if up.frame == "tip" else None)}
+                 "preview": preview(up.world, up.frame, up.anchor)}
         with self._lock:
             self._items[tid] = entry
             while len(self._items) > self.max_items:

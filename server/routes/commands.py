@@ -50,7 +50,7 @@ def show_planned(app, position: np.ndarray) -> None:
     """The planned tip path (N, 3) [m, world]: drawn in the 3D view, and ≤ 200 points of it kept for
     the camera overlay (projected per telemetry message, :func:`server.telemetry.snapshot`)."""
     p = np.asarray(position, dtype=float).reshape(-1, 3)
-    app.state.planned_path = p[np.unique(np.linspace(0, len(p) - 1, min(len(p), 200)).round().astype(int))]
+    app.state.planned_path = p[tj.even_indices(len(p))]
     if app.state.scene is not None:
         app.state.scene.set_planned(p)
 
@@ -158,7 +158,7 @@ async def upload_trajectory(request: Request, who: Operator, frame: str | None =
             )
     except ValidationError as e:
         raise _bad(e) from None
-    e = request.app.state.trajectories.add(up, name, who.name, anchor=tip)
+    e = request.app.state.trajectories.add(up, name, who.name)
     show_planned(request.app, up.world.position)  # previewed in 3D and in the camera view before Start
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 
@@ -208,10 +208,9 @@ async def start_trajectory(tid: str, request: Request, who: Holder) -> CommandRe
     loaded = await send(request, "load_trajectory", who, **load)
     res = await send(request, "start", who)
     res.data = {**loaded.data, **res.data, "trajectory_id": tid}
-    st = request.app.state.store.get("state")
-    if res.accepted:
-        anchor = 0.0 if e["frame"] == "world" or st is None else np.asarray(st.tip_position_est, dtype=float)
-        show_planned(request.app, traj.position + anchor)
+    st = request.app.state.store.get("state")  # (send raised unless both were accepted)
+    anchor = 0.0 if e["frame"] == "world" or st is None else np.asarray(st.tip_position_est, dtype=float)
+    show_planned(request.app, traj.position + anchor)
     return res
 
 
