@@ -25,7 +25,8 @@ import numpy as np
 from controller.kinematics import dq
 from controller.kinematics._kernels import chain_eval
 
-__all__ = ["DHChain", "ChainKinematics", "direction_jacobian", "point_jacobian", "pose_from_xyz_rpy"]
+__all__ = ["DHChain", "ChainKinematics", "direction_jacobian", "point_jacobian", "pose_from_xyz_rpy",
+           "xyz_rpy_from_pose"]
 
 
 def _quat_xyz(al: float, be: float, ga: float) -> list:
@@ -44,6 +45,32 @@ def pose_from_xyz_rpy(v) -> np.ndarray:
     if v.shape != (6,):
         raise ValueError(f"pose 6-vector must have shape (6,), got {v.shape}")
     return dq.from_rt(np.array(_quat_xyz(*v[3:].tolist())), v[:3])
+
+
+def xyz_rpy_from_pose(x) -> np.ndarray:
+    """``(x, y, z, α, β, γ)`` [m, rad] (6,) of a unit dual quaternion, the inverse of :func:`pose_from_xyz_rpy`.
+
+    The rotation is split as ``r_x(α) r_y(β) r_z(γ)`` by peeling one factor at a time off its matrix
+    (α from the third column, then β, then γ from what is left), so the pose is rebuilt to rounding
+    even at gimbal lock (β = ±π/2, where only α ± γ is defined and γ takes the rest). Ranges:
+    α, γ ∈ (−π, π], β ∈ [−π/2, π/2]. ``x`` and ``−x`` give the same 6-vector;
+    ``pose_from_xyz_rpy`` of it is ``x`` or ``−x``.
+    """
+    x = dq.dq(x)
+    if x.shape != (8,):
+        raise ValueError(f"pose must have shape (8,), got {x.shape}")
+    if not dq.is_unit(x, tol=1e-9):
+        raise ValueError("pose must be a unit dual quaternion")
+    R = dq.rotation_matrix(x[:4])
+    al = math.atan2(-R[1, 2], R[2, 2])
+    ca, sa = math.cos(al), math.sin(al)
+    M = np.array([[1.0, 0, 0], [0, ca, sa], [0, -sa, ca]]) @ R  # r_x(α)ᵀ R = r_y(β) r_z(γ)
+    be = math.atan2(M[0, 2], M[2, 2])
+    cb, sb = math.cos(be), math.sin(be)
+    N = np.array([[cb, 0, -sb], [0, 1.0, 0], [sb, 0, cb]]) @ M  # r_y(β)ᵀ M = r_z(γ)
+    ga = math.atan2(N[1, 0], N[0, 0])
+    t = dq.vec3(dq.translation(x))
+    return np.array([t[0], t[1], t[2], al, be, ga]) + 0.0  # + 0.0: no −0.0 in the output
 
 
 class ChainKinematics(NamedTuple):

@@ -12,9 +12,8 @@ from controller.rig.build import (
 )
 from controller.rig.camera_info import CameraInfo, CameraInfoError, load_camera_info
 from controller.rig.rig_file import Rig, RigFileError, load_rig
-from controller.rig.robot_json import RobotFileError, RobotModel, load_robot, xyz_rpy_from_pose
+from controller.rig.robot_json import RobotFileError, RobotModel, load_robot
 
 __all__ = ["CameraInfo", "CameraInfoError", "Rig", "RigFileError", "RobotFileError", "RobotModel",
            "branch_from_spec", "intrinsics_from_rig", "load_camera_info", "load_rig", "load_robot",
-           "make_platform_from_rig", "mismatch_from_rig", "parameter_bounds_from_rig", "prior_half_widths",
-           "xyz_rpy_from_pose"]
+           "make_platform_from_rig", "mismatch_from_rig", "parameter_bounds_from_rig", "prior_half_widths"]

@@ -36,8 +36,9 @@ from pathlib import Path
 import numpy as np
 
 from controller.kinematics import dq
+from controller.kinematics.chain import xyz_rpy_from_pose
 from controller.kinematics.platform import PARAMETER_KINDS
-from controller.rig.robot_json import RobotFileError, RobotModel, load_robot, xyz_rpy_from_pose
+from controller.rig.robot_json import RobotFileError, RobotModel, load_robot
 from controller.rig.tables import Table
 
 __all__ = ["BranchSpec", "CollisionPoint", "PrefixJoint", "Prior", "read_branch", "rz_tz",

@@ -20,7 +20,7 @@ import numpy as np
 
 from controller.kinematics import dq
 from controller.kinematics.camera import Intrinsics
-from controller.kinematics.chain import DHChain, pose_from_xyz_rpy
+from controller.kinematics.chain import DHChain, pose_from_xyz_rpy, xyz_rpy_from_pose
 from controller.kinematics.platform import (
     MISMATCH_PROFILES,
     Branch,
@@ -30,7 +30,6 @@ from controller.kinematics.platform import (
 )
 from controller.rig.branch import BranchSpec, rz_tz
 from controller.rig.rig_file import Rig
-from controller.rig.robot_json import xyz_rpy_from_pose
 
 __all__ = ["PROFILE_SCALES", "branch_from_spec", "intrinsics_from_rig", "make_platform_from_rig", "mismatch_from_rig",
            "parameter_bounds_from_rig", "prior_half_widths"]

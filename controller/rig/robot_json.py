@@ -33,7 +33,7 @@ key above must be present, every number finite, the vectors one entry per joint,
 with one line naming the file, the key and what is wrong.
 
 The result's ``parameters`` is the ``6 + 4n + 6`` vector of :class:`~controller.kinematics.chain.DHChain`
-(base and effector as ``(x, y, z, α, β, γ)``, see :func:`xyz_rpy_from_pose`), so
+(base and effector as ``(x, y, z, α, β, γ)``, see :func:`controller.kinematics.chain.xyz_rpy_from_pose`), so
 ``chain.fkm(q, parameters)`` equals ± DQ Robotics' ``fkm(q)`` of the same file.
 """
 
@@ -47,9 +47,9 @@ from pathlib import Path
 import numpy as np
 
 from controller.kinematics import dq
-from controller.kinematics.chain import DHChain
+from controller.kinematics.chain import DHChain, xyz_rpy_from_pose
 
-__all__ = ["RobotFileError", "RobotModel", "load_robot", "xyz_rpy_from_pose", "UNIT_TOLERANCE"]
+__all__ = ["RobotFileError", "RobotModel", "load_robot", "UNIT_TOLERANCE"]
 
 #: largest |normalize(x) − x| coefficient accepted for ``reference_frame`` / ``effector``
 UNIT_TOLERANCE = 1e-6
@@ -95,32 +95,6 @@ class RobotModel:
     def n(self) -> int:
         """Number of joints."""
         return self.chain.n
-
-
-def xyz_rpy_from_pose(x) -> np.ndarray:
-    """``(x, y, z, α, β, γ)`` [m, rad] (6,) of a unit dual quaternion, the inverse of ``pose_from_xyz_rpy``.
-
-    The rotation is split as ``r_x(α) r_y(β) r_z(γ)`` by peeling one factor at a time off its matrix
-    (α from the third column, then β, then γ from what is left), so the pose is rebuilt to rounding
-    even at gimbal lock (β = ±π/2, where only α ± γ is defined and γ takes the rest). Ranges:
-    α, γ ∈ (−π, π], β ∈ [−π/2, π/2]. ``x`` and ``−x`` give the same 6-vector;
-    ``pose_from_xyz_rpy`` of it is ``x`` or ``−x``.
-    """
-    x = dq.dq(x)
-    if x.shape != (8,):
-        raise ValueError(f"pose must have shape (8,), got {x.shape}")
-    if not dq.is_unit(x, tol=1e-9):
-        raise ValueError("pose must be a unit dual quaternion")
-    R = dq.rotation_matrix(x[:4])
-    al = math.atan2(-R[1, 2], R[2, 2])
-    ca, sa = math.cos(al), math.sin(al)
-    M = np.array([[1.0, 0, 0], [0, ca, sa], [0, -sa, ca]]) @ R  # r_x(α)ᵀ R = r_y(β) r_z(γ)
-    be = math.atan2(M[0, 2], M[2, 2])
-    cb, sb = math.cos(be), math.sin(be)
-    N = np.array([[cb, 0, -sb], [0, 1.0, 0], [sb, 0, cb]]) @ M  # r_y(β)ᵀ M = r_z(γ)
-    ga = math.atan2(N[1, 0], N[0, 0])
-    t = dq.vec3(dq.translation(x))
-    return np.array([t[0], t[1], t[2], al, be, ga]) + 0.0  # + 0.0: no −0.0 in the output
 
 
 # -- reading ----------------------------------------------------------------------------------------------

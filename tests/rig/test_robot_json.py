@@ -11,8 +11,8 @@ from dqrobotics.robot_modeling import DQ_SerialManipulatorDH
 from dqrobotics.utils.DQ_Math import deg2rad
 
 from controller.kinematics import dq, platform
-from controller.kinematics.chain import DHChain, pose_from_xyz_rpy
-from controller.rig import RobotFileError, load_robot, xyz_rpy_from_pose
+from controller.kinematics.chain import DHChain, pose_from_xyz_rpy, xyz_rpy_from_pose
+from controller.rig import RobotFileError, load_robot
 
 ROOT = Path(__file__).resolve().parents[2]
 LIMITS = ("lower_q_limit", "upper_q_limit", "lower_q_dot_limit", "upper_q_dot_limit")
