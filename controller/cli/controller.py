@@ -31,14 +31,9 @@ def add_parser(subparsers) -> None:
     p.set_defaults(func=main)
 
 
-def build(settings, session=None):
-    """Construct (core, driver, tracker, camera) for ``settings`` (:class:`~controller.settings.ControllerSettings`);
-    the hardware mode's driver runs on ``session`` (raises HardwareModeError or StartupError, one line)."""
-    if not settings.sim:
-        from controller.cli.hardware import hardware_stack
-        from controller.rig import load_rig
-
-        return hardware_stack(load_rig(settings.rig) if settings.rig is not None else None, session)
+def build(settings):
+    """Construct (core, driver, tracker, camera) of the simulation for ``settings``
+    (:class:`~controller.settings.ControllerSettings`); the hardware mode's is :func:`_hardware`."""
     from controller.cli.stack import sim_stack
     from controller.sim.world import SimWorld
 
@@ -48,19 +43,20 @@ def build(settings, session=None):
 
 def _hardware(s, open_session):
     """``(session, stack)`` of the hardware mode, or exit status 2 after one line on stderr."""
-    from controller.cli.hardware import HardwareModeError, robot_keys
+    from controller.cli.hardware import HardwareModeError, hardware_stack, robot_keys
     from controller.hardware.startup import StartupError
     from controller.rig import RigFileError, load_rig
 
     try:
-        keys = robot_keys(load_rig(s.rig) if s.rig is not None else None)
+        rig = load_rig(s.rig) if s.rig is not None else None
+        keys = robot_keys(rig)
     except (HardwareModeError, RigFileError) as e:
         print(f"fovcam controller: {e}", file=sys.stderr)
         return 2
     session = open_session(listen=True, endpoint=s.endpoint, config_file=s.zenoh_config, role="controller",
                            system=s.system, robot_keys=keys)
     try:
-        return session, build(s, session)
+        return session, hardware_stack(rig, session)
     except (HardwareModeError, StartupError) as e:
         session.close()
         print(f"fovcam controller: start-up check: {e}", file=sys.stderr)
