@@ -112,13 +112,18 @@ class TipTracker:
 
     def preprocess(self, frame_bgr: np.ndarray) -> torch.Tensor:
         """Full-res BGR uint8 -> (1, 3, 576, 576) normalised channels_last tensor."""
-        img = cv2.resize(frame_bgr, (self.size, self.size), interpolation=cv2.INTER_AREA)
+        return self.to_input(cv2.resize(frame_bgr, (self.size, self.size), interpolation=cv2.INTER_AREA))
+
+    def to_input(self, img: np.ndarray) -> torch.Tensor:
+        """An already resized BGR uint8 image (H, W, 3) -> (1, 3, H, W) normalised channels_last tensor."""
         x = torch.from_numpy(img).permute(2, 0, 1)[None].float()
         return ((x - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
 
-    def heatmap(self, x: torch.Tensor) -> np.ndarray:
-        """Network logits for a preprocessed batch, float32 (B, H/stride, W/stride)."""
-        net = self.model if self.scripted is None else self.scripted
+    def heatmap(self, x: torch.Tensor, net=None) -> np.ndarray:
+        """Network logits for a preprocessed batch, float32 (B, H/stride, W/stride); ``net``: another
+        traced copy of the network for another input size (default this tracker's)."""
+        if net is None:
+            net = self.model if self.scripted is None else self.scripted
         with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16):
             return net(x).float().numpy()[:, 0]
 

@@ -31,7 +31,6 @@ from math import gcd
 
 import cv2
 import numpy as np
-import torch
 
 from controller.control.measurement import TipSample
 from controller.tracker import heatmaps
@@ -112,11 +111,7 @@ class RoiTracker:
         trk, w = self.tracker, self.window
         x0, y0, c0, r0, c1, r1 = self.window_rect(centre, frame_bgr.shape)
         img = cv2.resize(frame_bgr[r0:r1, c0:c1], (w, w), interpolation=cv2.INTER_AREA)
-        x = torch.from_numpy(img).permute(2, 0, 1)[None].float()
-        x = ((x - trk.mean) / trk.std).contiguous(memory_format=torch.channels_last)
-        net = trk.model if self.scripted is None else self.scripted
-        with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=trk.bf16):
-            z = net(x).float().numpy()[0, 0]
+        z = trk.heatmap(trk.to_input(img), trk.model if self.scripted is None else self.scripted)[0]
         gx, gy, conf = heatmaps.decode(z)
         xw, yw = heatmaps.grid_to_input(gx, trk.stride), heatmaps.grid_to_input(gy, trk.stride)
         h_f, w_f = frame_bgr.shape[:2]
