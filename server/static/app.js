@@ -1,5 +1,5 @@
 // fovcam console: login, telemetry WebSocket (auto-reconnect), status bar, commands, plots, camera.
-import { api } from "/static/js/api.js";
+import { api, typing, wsUrl } from "/static/js/api.js";
 import { startCamera } from "/static/js/camera.js";
 import { makePlots } from "/static/js/plots.js";
 import { startTeleop } from "/static/js/teleop.js";
@@ -16,7 +16,7 @@ async function command(method, path, body, label) {
 }
 
 function connect() {
-  ws = new WebSocket((location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/api/v1/ws");
+  ws = new WebSocket(wsUrl("/ws"));
   ws.onmessage = (ev) => {
     const m = JSON.parse(ev.data);
     if (m.type === "telemetry") { tel = m; render(m); }
@@ -26,6 +26,9 @@ function connect() {
 }
 const wsSend = (o) => { if (ws && ws.readyState === 1) ws.send(JSON.stringify(o)); };
 setInterval(() => wsSend({ type: "ping" }), 2000);
+
+// this operator holds the lease (by the latest telemetry): the lease-only controls and teleop work
+const iHold = () => Boolean(me && me.role !== "viewer" && tel && tel.lease.holder === me.name);
 
 let pushPlot = null;
 function render(m) {
@@ -59,7 +62,7 @@ function render(m) {
   $("v-camera-rate").textContent = `${m.rates.camera} fps`;
   const modeSel = $("mode");  // the selector follows the controller's real mode, unless being changed
   if (document.activeElement !== modeSel) modeSel.value = s.mode;
-  const holder = me.role !== "viewer" && lease === me.name;
+  const holder = iHold();
   document.querySelectorAll(".needs-lease").forEach((el) => { el.disabled = !holder || (el.id === "traj-start" && !trajId); });
   document.querySelectorAll(".needs-operator").forEach((el) => { el.disabled = me.role === "viewer"; });
   const key = `${m.events_total}`;
@@ -108,7 +111,7 @@ function wire() {
   $("help-button").onclick = () => { help.hidden = !help.hidden; };
   help.onclick = () => { help.hidden = true; };
   window.addEventListener("keydown", (e) => {
-    if (/INPUT|SELECT|TEXTAREA/.test(e.target.tagName) && e.target.type !== "range") return;
+    if (typing(e)) return;
     if (e.key === "?") { help.hidden = !help.hidden; e.preventDefault(); }
     else if (e.key === "Escape") help.hidden = true;
   });
@@ -182,7 +185,7 @@ async function boot() {
   startCamera($("camera"), $("overlay"), () => tel, cfg);
   startTeleop({ estop, onError: (text) => msg(text, true), axesEl: $("teleop-axes"), slider: $("speed"), speedLabel: $("v-speed"), deadmanEl: $("deadman"),
     capMmS: 1000 * cfg.max_teleop_speed_m_s,
-    enabled: () => me.role !== "viewer" && tel && tel.lease.holder === me.name });
+    enabled: iHold });
   connect();
   if (me.role !== "viewer" && !me.lease.holder) {
     try { await api("POST", "/lease"); $("lease-msg").textContent = "you have control"; } catch (e) { /* shown */ }

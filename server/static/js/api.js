@@ -1,4 +1,10 @@
 // REST helpers: same-origin fetch with the HttpOnly session cookie; errors carry the server's detail.
+
+// The same-origin WebSocket URL of an API path (wss:// behind HTTPS), e.g. wsUrl("/ws").
+export const wsUrl = (path) => (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/api/v1" + path;
+
+// A key event meant for a form field (typing), not for the console's shortcuts (a range slider is not typing).
+export const typing = (e) => /INPUT|SELECT|TEXTAREA/.test(e.target.tagName) && e.target.type !== "range";
 export async function api(method, path, body, isForm = false) {
   const opt = { method, credentials: "same-origin", headers: {} };
   if (body !== undefined) {

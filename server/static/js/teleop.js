@@ -4,6 +4,8 @@
 // is busy with); on release it sends one zero-velocity message that stops the tip at once, and then
 // nothing: if that message is lost, the deadman stops it. Speed slider in mm/s, hard cap capMmS
 // (GET /api/v1/config max_teleop_speed_m_s; the controller clamps again).
+import { typing, wsUrl } from "/static/js/api.js";
+
 const POLL_HZ = 20;  // keys and gamepad read, badge drawn, worker told the page is alive
 const KEYS = { KeyW: [0, 1, 0], ArrowUp: [0, 1, 0], KeyS: [0, -1, 0], ArrowDown: [0, -1, 0],
   KeyA: [-1, 0, 0], ArrowLeft: [-1, 0, 0], KeyD: [1, 0, 0], ArrowRight: [1, 0, 0], KeyR: [0, 0, 1], KeyF: [0, 0, -1] };
@@ -13,12 +15,11 @@ const KEYS = { KeyW: [0, 1, 0], ArrowUp: [0, 1, 0], KeyS: [0, -1, 0], ArrowDown:
 // axes into the world by its estimated camera pose.
 export function startTeleop({ estop, slider, speedLabel, deadmanEl, capMmS, enabled, onError, axesEl }) {
   const worker = new Worker("/static/js/teleop_worker.js");
-  worker.postMessage({ url: (location.protocol === "https:" ? "wss://" : "ws://") + location.host + "/api/v1/ws?telemetry=0" });
+  worker.postMessage({ url: wsUrl("/ws?telemetry=0") });
   worker.onmessage = (ev) => ev.data.error && onError && onError(ev.data.error);
   const held = new Set();
   slider.max = String(capMmS);
   if (Number(slider.value) > capMmS) { slider.value = String(capMmS); speedLabel.textContent = slider.value; }
-  const typing = (e) => /INPUT|SELECT|TEXTAREA/.test(e.target.tagName) && e.target.type !== "range";
   window.addEventListener("keydown", (e) => {
     if (e.code === "Space" && !typing(e)) { e.preventDefault(); estop(); return; }
     if (KEYS[e.code] && !typing(e)) { e.preventDefault(); held.add(e.code); }

@@ -2,7 +2,7 @@
 // (/api/v1/ws?telemetry=0, same origin, the session cookie), so a busy page (the 3D view drawing
 // in software, a slow tablet) cannot stretch the 20 ms between teleop messages past the
 // controller's 100 ms deadman. The page posts {held: [vx, vy, vz] [m/s] or null, axes} on every change
-// and {alive: true} every 100 ms; the worker sends at 50 Hz while a velocity is held and the page
+// and {alive: true} otherwise, 20 times a second; the worker sends at 50 Hz while a velocity is held and the page
 // was heard from within PAGE_TIMEOUT_MS (a frozen page stops the tip like released keys), and one
 // zero-velocity message when it stops sending.
 const RATE_HZ = 50, PAGE_TIMEOUT_MS = 1000;
