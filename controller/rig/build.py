@@ -105,10 +105,7 @@ def mismatch_from_rig(seed: int, rig: Rig, profile: str = "typical", platform: P
     if profile not in PROFILE_SCALES:
         raise ValueError(f"profile must be one of {sorted(PROFILE_SCALES)}, got {profile!r}")
     platform = platform or make_platform_from_rig(rig)
-    half = prior_half_widths(rig, platform)
-    if profile != "typical":  # × 1.0 is exact anyway; keep the common path free of it
-        half = PROFILE_SCALES[profile] * half
-    return draw_parameters(seed, platform, half)
+    return draw_parameters(seed, platform, PROFILE_SCALES[profile] * prior_half_widths(rig, platform))
 
 
 def parameter_bounds_from_rig(rig: Rig, platform: Platform | None = None) -> tuple[np.ndarray, np.ndarray]:
