@@ -23,6 +23,7 @@ BENCHES = {
     "tracker": "bench.tracker_bench",
     "command": "bench.command_bench",
     "pipeline": "bench.pipeline_bench",
+    "hil": "bench.hil_bench",
 }
 
 

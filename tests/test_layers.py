@@ -25,6 +25,7 @@ RANKS = {
     "controller.sim": 3,
     "controller.runtime": 3,
     "controller.experiment": 4,
+    "controller.twin": 4,
     "controller.settings": 5,
     "server": 5,
     "controller.cli": 6,

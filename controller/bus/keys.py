@@ -11,6 +11,7 @@ tip            JSON :class:`~controller.bus.messages.Tip`               when new
 params         JSON :class:`~controller.bus.messages.Params`            10 Hz
 events         JSON :class:`~controller.bus.messages.Event` (with seq)  on occurrence
 setup          JSON :class:`~controller.bus.messages.Setup`             1 Hz
+twin/truth     JSON of ``fovcam twin`` (:mod:`controller.twin.truth`)   ≥ 30 Hz
 alive          liveliness token, held while the controller runs         —
 cmd/<name>     queryable; request JSON, reply JSON ``Reply``             on request
 ============== ======================================================= =================
@@ -76,6 +77,11 @@ class Keys:
         return f"{self.base}/setup"
 
     @property
+    def twin_truth(self) -> str:
+        """``fovcam/<system>/twin/truth``: the hardware twin's truth (:mod:`controller.twin.truth`), JSON."""
+        return f"{self.base}/twin/truth"
+
+    @property
     def alive(self) -> str:
         return f"{self.base}/alive"
 
@@ -114,3 +120,9 @@ def velocity_command_key(namespace: str) -> str:
     """``<namespace>/forward_velocity_controller/commands``: joint velocities,
     ``std_msgs/msg/Float64MultiArray`` (CDR), for ros2_control's forward command controller."""
     return f"{namespace}/forward_velocity_controller/commands"
+
+
+# The microscope camera's topic (``/camera/image_raw/compressed``, image_transport's compressed
+# ``sensor_msgs/msg/CompressedImage``; the raw ``sensor_msgs/msg/Image`` is ``camera/image_raw``).
+CAMERA_IMAGE_KEY = "camera/image_raw/compressed"
+CAMERA_RAW_IMAGE_KEY = "camera/image_raw"

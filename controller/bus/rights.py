@@ -8,14 +8,15 @@ controller  publishes ``**`` (state, frames, camera, tip, params, events, lease)
 console     queries ``cmd/**``
 viewer      nothing beyond reading
 twin        publishes ``twin/**``
-robot       the ROS 2 bridge (zenoh-bridge-ros2dds) of the robots: publishes only the joint-state
-            keys and subscribes only to the velocity-command keys, both *outside* ``fovcam/``
-            (``r1/joint_states``, ``r1/forward_velocity_controller/commands``, ...: the rig's
-            ``[driver]``); reads nothing of the bus
+robot       the ROS 2 bridge (zenoh-bridge-ros2dds) of the robots and the camera: publishes only
+            the joint-state keys and the camera's image key and subscribes only to the
+            velocity-command keys, all *outside* ``fovcam/`` (``r1/joint_states``,
+            ``camera/image_raw/compressed``, ``r1/forward_velocity_controller/commands``, ...: the
+            rig's ``[driver]`` and ``[camera.source]``); reads nothing of the bus
 =========== ==================================================================================
 
 Every role but ``robot`` reads (subscribes to, and sees the liveliness of) ``fovcam/<system>/**``.
-Only the controller may publish the command keys and subscribe to the joint states. Nothing else
+Only the controller may publish the command keys and subscribe to the joint states and images. Nothing else
 is allowed: both ACLs are default deny. The robot keys default to the conventions of
 :mod:`controller.bus.keys` (:data:`DEFAULT_ROBOT_STATE_KEYS`, :data:`DEFAULT_ROBOT_COMMAND_KEYS`);
 a rig with other keys passes them as ``robot_keys`` (:func:`role_rights`).
@@ -34,10 +35,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from controller.bus.keys import ROBOT_NAMESPACES, joint_state_key, velocity_command_key
+from controller.bus.keys import CAMERA_IMAGE_KEY, ROBOT_NAMESPACES, joint_state_key, velocity_command_key
 
 ROLES = ("controller", "console", "viewer", "twin", "robot")
-DEFAULT_ROBOT_STATE_KEYS = tuple(joint_state_key(ns) for ns in ROBOT_NAMESPACES)
+DEFAULT_ROBOT_STATE_KEYS = (*(joint_state_key(ns) for ns in ROBOT_NAMESPACES), CAMERA_IMAGE_KEY)  # what the robot side puts
 DEFAULT_ROBOT_COMMAND_KEYS = tuple(velocity_command_key(ns) for ns in ROBOT_NAMESPACES)
 READ_IN = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query")
 READ_OUT = ("put", "delete", "liveliness_token")

@@ -98,8 +98,10 @@ def main(args) -> int:
         loop.setup = Setup(driver="sim", camera="render" if s.camera == "unet" else s.camera,
                            tracker="unet" if s.camera == "unet" else "oracle", rate_hz=s.rate_hz,
                            rig=s.rig.stem if s.rig is not None else "paper")
-    else:  # no camera source on hardware yet
-        loop.setup = Setup(driver="ros2", camera="none", tracker="none", rate_hz=s.rate_hz, rig=s.rig.stem)
+    else:
+        has_camera = camera is not None
+        loop.setup = Setup(driver="ros2", camera="ros2" if has_camera else "none",
+                           tracker="unet" if has_camera else "none", rate_hz=s.rate_hz, rig=s.rig.stem)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

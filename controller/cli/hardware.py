@@ -4,10 +4,14 @@ The rig's ``[driver]`` must be ``kind = "ros2"``: a :class:`~controller.hardware
 on the controller's own Zenoh session (the bus's; the robot bridge joins it with the ``robot``
 role, :mod:`controller.bus.rights`), one branch per rig branch with the rig's joint names and keys
 and its ``stale_s``. The start-up checks (:mod:`controller.hardware.startup`) take the first joint
-states within 2 s against the rig's names, count and limits; q0 is that state. The core runs on
-the rig's nominal platform (``make_platform_from_rig``) with its prior and workspace, no simulator
-truth (``a_true`` None), in ``kinematic`` mode: there is no camera or tracker yet (the rig's camera
-source is ``sim`` only), so nothing could adapt.
+states within 2 s against the rig's names, count and limits; q0 is that state. With
+``[camera.source] kind = "ros2"`` the camera's image topic comes in on the same session
+(:class:`~controller.hardware.ros2_camera.Ros2Camera`; its key is one of the robot role's), its first
+image must arrive within 5 s at the intrinsics file's size, and the vision child process
+(:class:`~controller.tracker.process.TrackerProcess`) decodes and tracks every frame with the rig's
+tracker weights. The core runs on the rig's nominal platform (``make_platform_from_rig``) with its
+prior and workspace, no simulator truth (``a_true`` None), in ``kinematic`` mode until a client
+switches it (adaptive needs the camera; without one nothing could adapt).
 """
 
 from __future__ import annotations
@@ -16,8 +20,14 @@ import numpy as np
 
 from controller.control.trajectory import Workspace
 from controller.hardware.ros2 import Branch, Ros2Driver
-from controller.hardware.startup import START_TIMEOUT_S, first_joint_states
-from controller.rig import Rig, make_platform_from_rig, parameter_bounds_from_rig, prior_half_widths
+from controller.hardware.startup import START_TIMEOUT_S, check_first_image, first_joint_states
+from controller.rig import (
+    Rig,
+    intrinsics_from_rig,
+    make_platform_from_rig,
+    parameter_bounds_from_rig,
+    prior_half_widths,
+)
 from controller.runtime.core import ControllerCore
 
 __all__ = ["HardwareModeError", "hardware_stack", "robot_keys"]
@@ -38,14 +48,40 @@ def _ros2(rig: Rig | None):
 
 
 def robot_keys(rig: Rig | None) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """``(joint-state keys, command keys)`` of the rig's ROS 2 driver: the robot role's rights."""
+    """``(keys the robot side publishes, command keys)`` of the rig's ROS 2 driver and camera: the
+    robot role's rights (joint states, and the image topic when ``[camera.source]`` is ros2)."""
     d = _ros2(rig)
-    return d.state_keys, d.command_keys
+    src = rig.camera.source
+    return d.state_keys + ((src.key,) if src.kind == "ros2" else ()), d.command_keys
+
+
+def _vision(rig: Rig, session):
+    """``(tracker source, camera feed)`` of the rig's camera (the feed's ``close`` ends both); ``(None, None)``
+    without one."""
+    src = rig.camera.source
+    if src.kind != "ros2":
+        return None, None
+    from controller.hardware.ros2_camera import Ros2Camera
+    from controller.tracker.process import TrackerProcess
+
+    cam = Ros2Camera(session, src.key, src.compressed)
+    K = intrinsics_from_rig(rig)
+    try:
+        check_first_image(cam, (K.width, K.height), rig.camera.info.path)
+    except BaseException:
+        cam.close()
+        raise
+    vision = TrackerProcess(cam, K, weights=rig.camera.tracker_weights)
+    if not vision.wait_ready():
+        vision.close()
+        raise HardwareModeError("the vision process (U-Net tracker) did not start within 120 s")
+    return vision.tracker(), vision
 
 
 def hardware_stack(rig: Rig, session, timeout_s: float = START_TIMEOUT_S):
-    """``(core, driver, None, None)`` on ``session``: the driver is closed again if a start-up check
-    refuses (:class:`~controller.hardware.startup.StartupError`, one line)."""
+    """``(core, driver, tracker, camera)`` on ``session`` (tracker and camera None without a ros2 camera
+    source); the driver is closed again if a start-up check refuses
+    (:class:`~controller.hardware.startup.StartupError`, one line)."""
     spec = _ros2(rig)
     branches = [Branch(b.name, b.joints, b.state_key, b.command_key) for b in spec.branches]
     P = make_platform_from_rig(rig)
@@ -53,6 +89,7 @@ def hardware_stack(rig: Rig, session, timeout_s: float = START_TIMEOUT_S):
     driver = Ros2Driver(session, branches, stale_s=spec.stale_s)
     try:
         q0 = first_joint_states(driver, P.q_min, P.q_max, prismatic, timeout_s)
+        tracker, camera = _vision(rig, session)
     except BaseException:
         driver.close()
         raise
@@ -60,4 +97,4 @@ def hardware_stack(rig: Rig, session, timeout_s: float = START_TIMEOUT_S):
     w = rig.workspace
     ws = Workspace() if w is None else Workspace(w.center_xy_m, w.radius_m, w.z_min_m, w.z_max_m)
     core = ControllerCore(P, q0, None, mode="kinematic", workspace=ws, prior=(a_min, a_max, prior_half_widths(rig, P)))
-    return core, driver, None, None
+    return core, driver, tracker, camera

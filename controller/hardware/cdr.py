@@ -1,6 +1,7 @@
-"""Minimal CDR (XCDR1, little-endian) codec for exactly two ROS 2 messages.
+"""Minimal CDR (XCDR1, little-endian) codec for the ROS 2 messages the robot and camera links carry.
 
-``sensor_msgs/msg/JointState`` and ``std_msgs/msg/Float64MultiArray``, as zenoh-bridge-ros2dds
+``sensor_msgs/msg/JointState``, ``std_msgs/msg/Float64MultiArray``, ``sensor_msgs/msg/CompressedImage``
+and ``sensor_msgs/msg/Image``, as zenoh-bridge-ros2dds
 carries them: a 4-byte encapsulation header ``00 01 00 00`` (CDR_LE), then the fields with natural
 alignment measured from the end of that header. Strings are a uint32 length (including the NUL),
 the bytes and a NUL; sequences a uint32 count then the elements.
@@ -47,6 +48,13 @@ class _Writer:
             self._align(8)
             self.buf += xs.tobytes()
 
+    def u8(self, x: int) -> None:
+        self.buf += struct.pack("<B", x)
+
+    def u8_seq(self, data: bytes) -> None:
+        self.u32(len(data))
+        self.buf += data
+
     def bytes(self) -> bytes:
         return CDR_LE + bytes(self.buf)
 
@@ -83,6 +91,12 @@ class _Reader:
         if b[-1:] != b"\x00":
             raise CdrError("string not NUL-terminated")
         return b[:-1].decode()
+
+    def u8(self) -> int:
+        return self._take(1)[0]
+
+    def u8_seq(self) -> bytes:
+        return bytes(self._take(self.u32()))
 
     def f64_seq(self) -> np.ndarray:
         n = self.u32()
@@ -153,3 +167,75 @@ class Float64MultiArrayMsg:
         dims = [(r.string(), r.u32(), r.u32()) for _ in range(r.u32())]
         offset = r.u32()
         return cls(r.f64_seq(), dims, offset)
+
+
+def stamp_parts(stamp: float) -> tuple[int, int]:
+    """``(sec, nanosec)`` of a ROS time ``stamp`` [s]."""
+    sec = int(stamp // 1)
+    return sec, min(int(round((stamp - sec) * 1e9)), 999_999_999)
+
+
+@dataclass
+class CompressedImageMsg:
+    """sensor_msgs/msg/CompressedImage: header (stamp [s], frame_id), ``format`` ("jpeg", "png" or
+    image_transport's ``"<encoding>; jpeg compressed <encoding>"``), ``data`` (the encoded image)."""
+
+    stamp: float = 0.0
+    frame_id: str = ""
+    format: str = "jpeg"
+    data: bytes = b""
+
+    def encode(self) -> bytes:
+        w = _Writer()
+        sec, nsec = stamp_parts(self.stamp)
+        w.i32(sec)
+        w.u32(nsec)
+        w.string(self.frame_id)
+        w.string(self.format)
+        w.u8_seq(self.data)
+        return w.bytes()
+
+    @classmethod
+    def decode(cls, data: bytes) -> CompressedImageMsg:
+        r = _Reader(data)
+        sec, nsec, frame_id = r.i32(), r.u32(), r.string()
+        return cls(sec + 1e-9 * nsec, frame_id, r.string(), r.u8_seq())
+
+
+@dataclass
+class ImageMsg:
+    """sensor_msgs/msg/Image: header (stamp [s], frame_id), ``height``, ``width`` [px], ``encoding``
+    ("bgr8", "rgb8", "mono8"), ``is_bigendian``, ``step`` (bytes per row), ``data``."""
+
+    stamp: float = 0.0
+    frame_id: str = ""
+    height: int = 0
+    width: int = 0
+    encoding: str = "bgr8"
+    is_bigendian: int = 0
+    step: int = 0
+    data: bytes = b""
+
+    def encode(self) -> bytes:
+        w = _Writer()
+        sec, nsec = stamp_parts(self.stamp)
+        w.i32(sec)
+        w.u32(nsec)
+        w.string(self.frame_id)
+        w.u32(self.height)
+        w.u32(self.width)
+        w.string(self.encoding)
+        w.u8(self.is_bigendian)
+        w.u32(self.step)
+        w.u8_seq(self.data)
+        return w.bytes()
+
+    @classmethod
+    def decode(cls, data: bytes) -> ImageMsg:
+        r = _Reader(data)
+        sec, nsec, frame_id = r.i32(), r.u32(), r.string()
+        h, w, enc, big, step = r.u32(), r.u32(), r.string(), r.u8(), r.u32()
+        out = cls(sec + 1e-9 * nsec, frame_id, h, w, enc, big, step, r.u8_seq())
+        if len(out.data) != h * step:
+            raise CdrError(f"Image data has {len(out.data)} bytes, height x step = {h * step}")
+        return out

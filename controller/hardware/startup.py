@@ -5,7 +5,9 @@ with it): no JointState on a branch within ``timeout_s`` (2 s); the JointState's
 from the rig's (the missing and the extra ones named); the joint count differs (names repeated, or
 ``position`` not one value per name); a position that is not finite or lies outside the rig's limits
 (the joint, its value and the limit, in rad or m). The first joint states, in the rig's joint order,
-are then the controller's q0.
+are then the controller's q0. With a camera (:func:`check_first_image`): no image within
+``CAMERA_TIMEOUT_S`` (5 s), an image that does not decode, or one whose size differs from the
+intrinsics file's.
 """
 
 from __future__ import annotations
@@ -17,9 +19,10 @@ import numpy as np
 
 from controller.hardware.cdr import JointStateMsg
 
-__all__ = ["StartupError", "check_joint_state", "first_joint_states", "wait_for_states"]
+__all__ = ["StartupError", "check_first_image", "check_joint_state", "first_joint_states", "wait_for_states"]
 
 START_TIMEOUT_S = 2.0
+CAMERA_TIMEOUT_S = 5.0  # a camera driver may start after the robots' (and a rendering twin takes seconds)
 
 
 class StartupError(RuntimeError):
@@ -102,3 +105,29 @@ def first_joint_states(driver, q_min: np.ndarray, q_max: np.ndarray, prismatic: 
                                      prismatic[i:i + k]))
         i += k
     return np.concatenate(out)
+
+
+def check_first_image(camera, size: tuple[int, int], intrinsics_file, timeout_s: float = CAMERA_TIMEOUT_S) -> None:
+    """The first frame of ``camera`` (``wait_next(0, timeout)``, ``key``; an
+    :class:`~controller.hardware.ros2_camera.EncodedFrame`) decodes to ``size`` = (width, height) [px],
+    the size in ``intrinsics_file`` (named in the message).
+
+    Raises:
+        StartupError: no frame within ``timeout_s``, a frame that does not decode, another size.
+    """
+    import cv2
+
+    f = camera.wait_next(0, timeout_s)
+    if f is None:
+        raise StartupError(f"no image on {camera.key} within {timeout_s:g} s (is the camera's driver up and its "
+                           "zenoh-bridge-ros2dds joined with the bus's robot credentials?)")
+    if f.kind in ("jpeg", "png"):
+        img = cv2.imdecode(np.frombuffer(f.data, np.uint8), cv2.IMREAD_COLOR)
+        if img is None:
+            raise StartupError(f"{camera.key}: the first image ({f.kind}, {len(f.data)} bytes) does not decode")
+        got = (img.shape[1], img.shape[0])
+    else:
+        got = (f.width, f.height)
+    if got != tuple(size):
+        raise StartupError(f"{camera.key}: the camera sends {got[0]}x{got[1]} images, the intrinsics file "
+                           f"{intrinsics_file} is for {size[0]}x{size[1]}")

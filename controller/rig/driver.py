@@ -37,7 +37,7 @@ from controller.bus.keys import ROBOT_NAMESPACES, joint_state_key, velocity_comm
 from controller.rig.branch import BranchSpec
 from controller.rig.tables import Table
 
-__all__ = ["COMMAND_TYPES", "DRIVER_KINDS", "DEFAULT_STALE_S", "DriverSpec", "Ros2BranchSpec", "read_driver"]
+__all__ = ["COMMAND_TYPES", "DRIVER_KINDS", "DEFAULT_STALE_S", "DriverSpec", "Ros2BranchSpec", "check_key", "read_driver"]
 
 DRIVER_KINDS = ("sim", "ros2")
 DEFAULT_STALE_S = 0.05
@@ -75,8 +75,8 @@ class DriverSpec:
         return tuple(b.command_key for b in self.branches)
 
 
-def _key(t: Table, key: str, value: str) -> str:
-    """Check a Zenoh key expression written in the rig (or made from its parts)."""
+def check_key(t: Table, key: str, value: str) -> str:
+    """Check a Zenoh key expression written in the rig (or made from its parts): a plain key outside ``fovcam/``."""
     chunks = value.split("/")
     if not value or value.startswith("/") or value.endswith("/") or not all(_CHUNK.match(c) for c in chunks):
         raise t.error(key, f"{value!r} is not a plain Zenoh key (chunks of letters, digits, _ . ~ + -, joined "
@@ -101,7 +101,7 @@ def _joints(t: Table, n: int) -> tuple[str, ...]:
 def _branch(t: Table, spec: BranchSpec, prefix: str) -> Ros2BranchSpec:
     joints = _joints(t, spec.n)
     ns = t.string("namespace", optional=True, default=DEFAULT_NAMESPACES[spec.key])
-    _key(t, "namespace", ns)
+    check_key(t, "namespace", ns)
     ctype = t.string("command_type", optional=True, default=COMMAND_TYPES[0])
     if ctype not in COMMAND_TYPES:
         raise t.error("command_type", f"{ctype!r} is not supported (yet); only {COMMAND_TYPES[0]!r}: joint "
@@ -109,7 +109,7 @@ def _branch(t: Table, spec: BranchSpec, prefix: str) -> Ros2BranchSpec:
     keys = {}
     for k, default in (("state_key", joint_state_key(ns)), ("command_key", velocity_command_key(ns))):
         v = t.string(k, optional=True, default=default)
-        keys[k] = _key(t, k, f"{prefix}/{v}" if prefix else v)
+        keys[k] = check_key(t, k, f"{prefix}/{v}" if prefix else v)
     if keys["state_key"] == keys["command_key"]:
         raise t.error("command_key", f"= state_key {keys['state_key']!r}: commands and states need their own keys")
     t.done()
@@ -124,7 +124,7 @@ def read_driver(t: Table, branches: tuple[BranchSpec, BranchSpec]) -> DriverSpec
         return DriverSpec("sim")
     prefix = t.string("prefix", optional=True, default="")
     if prefix:
-        _key(t, "prefix", prefix)
+        check_key(t, "prefix", prefix)
     stale = t.number("stale_s", optional=True, default=DEFAULT_STALE_S, positive=True)
     if stale > 1.0:
         raise t.error("stale_s", f"= {stale!r} s: at most 1 s (the watchdog must stop the robot promptly)")

@@ -11,7 +11,7 @@ section                     keys
 ``[camera]``                ``intrinsics`` (a ROS camera_info YAML, :mod:`.camera_info`), ``fov_width_px``,
                             ``fov_height_px``, ``focus_distance_m``, ``focus_band_m``,
                             ``theta_safe_deg|_rad``, ``tracker_weights`` (optional file),
-                            ``[camera.source] kind`` (one of :data:`CAMERA_SOURCE_KINDS`)
+                            ``[camera.source]``: ``kind`` and its keys, see :mod:`.camera_source`
 ``[stage]``                 ``radius_m`` (work-stage cylinder), ``top_z_m`` (its top plane, world z)
 ``[workspace]`` (optional)  the tip workspace cylinder: ``center_xy_m``, ``radius_m``, ``z_min_m``, ``z_max_m``;
                             the experiment's circle: ``circle_z_m`` (optional, default ``z_min_m`` + 0.02),
@@ -39,13 +39,13 @@ import numpy as np
 
 from controller.rig.branch import BranchSpec, read_branch
 from controller.rig.camera_info import CameraInfo, CameraInfoError, load_camera_info
+from controller.rig.camera_source import CAMERA_SOURCE_KINDS, CameraSourceSpec, read_camera_source
 from controller.rig.driver import DRIVER_KINDS, DriverSpec, read_driver
 from controller.rig.tables import RigFileError, Table
 
 __all__ = ["CAMERA_SOURCE_KINDS", "DRIVER_KINDS", "BRANCH_KEYS", "CameraSpec", "DriverSpec", "Rig", "RigFileError",
            "StageSpec", "WorkspaceSpec", "load_rig"]
 
-CAMERA_SOURCE_KINDS = ("sim",)  # "opencv" likewise
 BRANCH_KEYS = {"drill": "R1", "camera": "R2"}
 CIRCLE_ABOVE_FLOOR_M = 0.02  # default circle height above the workspace floor (the paper's: 0.12 = 0.10 + 0.02)
 CIRCLE_RADIUS_M = 0.04  # the paper's circle
@@ -61,7 +61,7 @@ class CameraSpec:
         focus_distance_m, focus_band_m: camera → tip distance in focus and the allowed deviation [m].
         theta_safe_rad: half-angle of the FoV cone [rad].
         tracker_weights: the tip tracker's weights file, or None for the default.
-        source_kind: where images come from (``"sim"``).
+        source: where images come from (:class:`~controller.rig.camera_source.CameraSourceSpec`).
     """
 
     info: CameraInfo
@@ -71,7 +71,12 @@ class CameraSpec:
     focus_band_m: float
     theta_safe_rad: float
     tracker_weights: Path | None
-    source_kind: str
+    source: CameraSourceSpec
+
+    @property
+    def source_kind(self) -> str:
+        """``"sim"``, ``"ros2"`` or ``"opencv"``."""
+        return self.source.kind
 
 
 @dataclass(frozen=True)
@@ -169,11 +174,9 @@ def _camera(t: Table) -> CameraSpec:
     if not 0 < theta < np.pi / 2:
         raise t.error(t.unit_key("theta_safe", ("rad", "deg")), "must lie in (0, 90°)")
     weights = t.file("tracker_weights", optional=True)
-    source = t.table("source")
-    kind = source.choice("kind", CAMERA_SOURCE_KINDS, "camera source kind")
-    source.done()
+    source = read_camera_source(t.table("source"))
     t.done()
-    return CameraSpec(info, w, h, dist, band, theta, weights, kind)
+    return CameraSpec(info, w, h, dist, band, theta, weights, source)
 
 
 def _stage(t: Table) -> StageSpec:

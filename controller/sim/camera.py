@@ -10,7 +10,17 @@ import numpy as np
 
 from controller.hardware.camera import Frame
 
-__all__ = ["SimCamera"]
+__all__ = ["SimCamera", "scaled_intrinsics"]
+
+
+def scaled_intrinsics(K, scale: float):
+    """``K`` (:class:`~controller.kinematics.camera.Intrinsics`) for an image ``scale`` times the size, the
+    same field of view: every length in pixels times ``scale`` (sizes rounded down)."""
+    from controller.kinematics.camera import Intrinsics
+
+    return Intrinsics(width=int(K.width * scale), height=int(K.height * scale), fx=K.fx * scale, fy=K.fy * scale,
+                      cx=K.cx * scale, cy=K.cy * scale, fov_width=int(K.fov_width * scale),
+                      fov_height=int(K.fov_height * scale))
 
 
 class SimCamera:

@@ -31,39 +31,17 @@ import time
 
 import numpy as np
 
-from controller.control.measurement import TipSample
 from controller.hardware.interface import JpegFrame
+from controller.tracker.process import VisionResults
 
 __all__ = ["VisionProcess"]
 
 
-def _intrinsics(scale: float):
-    from controller.kinematics.camera import DEFAULT_INTRINSICS as K0
-    from controller.kinematics.camera import Intrinsics
-
-    return Intrinsics(width=int(K0.width * scale), height=int(K0.height * scale), fx=K0.fx * scale,
-                      fy=K0.fy * scale, cx=K0.cx * scale, cy=K0.cy * scale, fov_width=int(K0.fov_width * scale),
-                      fov_height=int(K0.fov_height * scale))
-
-
-def _lower_priority(nice) -> None:
-    """``"idle"``: SCHED_IDLE for this process's threads (falls back to niceness 19); int: niceness."""
-    if nice == "idle":
-        try:
-            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # threads started later inherit it
-            return
-        except (OSError, AttributeError):
-            nice = 19
-    if int(nice):
-        os.nice(int(nice))
-
-
 def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
-    import cv2
-
+    from controller.tracker.process import console_jpeg, lower_priority, track
     from controller.tracker.render import Style, TextureBank, render_scene
 
-    _lower_priority(opts["nice"])
+    lower_priority(opts["nice"])
     seed = opts["seed"]
     bank, rng = TextureBank.get(seed + 7919, 4), np.random.default_rng(seed)
     style = Style.random(rng, 4)
@@ -77,7 +55,10 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
         x_cam, x_tip = opts["poses"]
         replay = [render_scene(x_cam, x_tip, style, bank, rng=rng)[0] for _ in range(opts["replay_frames"])]
     else:
-        K = _intrinsics(opts["scale"])
+        from controller.kinematics.camera import DEFAULT_INTRINSICS
+        from controller.sim.camera import scaled_intrinsics
+
+        K = scaled_intrinsics(DEFAULT_INTRINSICS, opts["scale"])
     if net is not None:
         net.predict(replay[0] if replay else np.zeros((K.height, K.width, 3), np.uint8))  # first call allocates
     res.put(("ready", os.getpid()))
@@ -98,16 +79,10 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
                 return
             _, stamp, x_cam, x_tip = item
             img, kind = render_scene(x_cam, x_tip, style, bank, K=K, rng=rng)[0], "sim"
-        tip = None
-        if net is not None:
-            r = net.predict(img)  # 576-scale window or full 576×576 frame; pixels come back at full res
-            tip = (float(r.u), float(r.v), float(r.confidence), bool(r.visible))
-        small = img if img.shape[1] <= opts["jpeg_width"] else cv2.resize(
-            img, (opts["jpeg_width"], img.shape[0] * opts["jpeg_width"] // img.shape[1]), interpolation=cv2.INTER_AREA)
-        ok, jpeg = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, 80])
+        tip = track(net, img)  # 576-scale window or full 576×576 frame; pixels come back at full res
+        w, h, jpeg = console_jpeg(img, opts["jpeg_width"])
         try:
-            res.put_nowait((seq, kind, stamp, time.time(), small.shape[1], small.shape[0],
-                            jpeg.tobytes() if ok else b"", tip))
+            res.put_nowait((seq, kind, stamp, time.time(), w, h, jpeg, tip))
         except queue.Full:
             pass
         seq += 1
@@ -144,16 +119,12 @@ class VisionProcess:
             m = self._true_model()
             opts["poses"] = (m.pose(1).copy(), m.pose(0).copy())
         ctx = mp.get_context("spawn")
-        self._req, self._res = ctx.Queue(maxsize=1), ctx.Queue(maxsize=4)
-        self._proc = ctx.Process(target=_worker, args=(self._req, self._res, opts), daemon=True, name="fovcam-vision")
+        self._req, res = ctx.Queue(maxsize=1), ctx.Queue(maxsize=4)
+        self._proc = ctx.Process(target=_worker, args=(self._req, res, opts), daemon=True, name="fovcam-vision")
         self._proc.start()
-        self._frame: JpegFrame | None = None
-        self._tip = (None, None)
-        self.frames = 0  # frames received from the child
-        self._ready = threading.Event()
+        self.results = VisionResults(res, self._sim_time)
         self._stop = threading.Event()
-        workers = [(self._receive, "vision-receive")] + ([(self._feed, "vision-feed")] if source == "render" else [])
-        self._threads = [threading.Thread(target=f, daemon=True, name=n) for f, n in workers]
+        self._threads = [threading.Thread(target=self._feed, daemon=True, name="vision-feed")] if source == "render" else []
         for th in self._threads:
             th.start()
 
@@ -168,7 +139,7 @@ class VisionProcess:
         """Block until the child has loaded the network (and rendered the replay frames); False when
         it did not within ``timeout`` [s] or died."""
         deadline = time.monotonic() + timeout
-        while not self._ready.wait(0.25):
+        while not self.results.ready.wait(0.25):
             if not self._proc.is_alive() or time.monotonic() > deadline:
                 return False
         return True
@@ -199,41 +170,18 @@ class VisionProcess:
         with d._lock:
             return float(d.sim.t + (stamp - d._t_wall))
 
-    def _receive(self) -> None:
-        while not self._stop.is_set():
-            try:
-                msg = self._res.get(timeout=0.2)
-            except queue.Empty:
-                continue
-            except (EOFError, OSError):
-                return
-            if msg[0] == "ready":
-                self._ready.set()
-                continue
-            seq, kind, stamp, t_wall, w, h, jpeg, tip = msg
-            t = self._sim_time(kind, stamp)
-            self._frame = JpegFrame(seq, t, t_wall, w, h, jpeg)
-            self.frames += 1
-            if tip is not None:
-                self._tip = (TipSample(*tip), t)
-
-    # camera source
+    # camera source, tracker source
     def latest(self) -> JpegFrame | None:
-        return self._frame
+        return self.results.latest()
 
     def tracker(self):
         """A tracker source object for the loop: ``latest() -> (tip | None, frame_t | None)``."""
-        outer = self
+        return self.results.tracker()
 
-        class _Source:
-            def latest(self):
-                return outer._tip
-
-            @property
-            def frames(self):
-                return outer.frames
-
-        return _Source()
+    @property
+    def frames(self) -> int:
+        """Frames received from the child."""
+        return self.results.frames
 
     def close(self) -> None:
         self._stop.set()
@@ -245,3 +193,4 @@ class VisionProcess:
         if self._proc.is_alive():
             self._proc.terminate()
             self._proc.join(timeout=2)
+        self.results.stop()

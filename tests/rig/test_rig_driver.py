@@ -80,3 +80,35 @@ def test_bad_ros2_driver(rig_dir, case):
     msg = str(e.value)
     assert "\n" not in msg and msg.startswith(f"{path}: {key}: "), msg
     assert what in msg, msg
+
+
+CAMERA_SIM = '[camera.source]\nkind = "sim"'
+CAMERA_BAD = {  # section text: (key path, what)
+    "type": ('kind = "ros2"\nmessage_type = "sensor_msgs/msg/PointCloud2"', "camera.source.message_type",
+             "'sensor_msgs/msg/PointCloud2' is not supported"),
+    "key": ('kind = "ros2"\nkey = "fovcam/sim/camera"', "camera.source.key", "under fovcam/"),
+    "device": ('kind = "opencv"\ndevice = -1', "camera.source.device", "a device index is ≥ 0"),
+    "no_device": ('kind = "opencv"', "camera.source.device", "missing"),
+    "api": ('kind = "opencv"\ndevice = 0\napi = "dshow"', "camera.source.api", "'dshow' is not one of"),
+    "sim_key": ('kind = "sim"\nkey = "camera/x"', "camera.source.key", "unknown key"),
+}
+
+
+def test_camera_sources(rig_dir):
+    path = rig_dir / "paper.toml"
+    _edit(path, (CAMERA_SIM, '[camera.source]\nkind = "ros2"\nmessage_type = "sensor_msgs/msg/Image"'))
+    s = load_rig(path).camera.source
+    assert (s.kind, s.key, s.compressed) == ("ros2", "camera/image_raw", False)
+    _edit(path, ('kind = "ros2"\nmessage_type = "sensor_msgs/msg/Image"', 'kind = "opencv"\ndevice = "clip.avi"'))
+    s = load_rig(path).camera.source
+    assert (s.kind, s.device, s.api) == ("opencv", "clip.avi", "any")
+
+
+@pytest.mark.parametrize("case", sorted(CAMERA_BAD))
+def test_bad_camera_source_names_the_key(rig_dir, case):
+    text, key, what = CAMERA_BAD[case]
+    path = rig_dir / "paper.toml"
+    _edit(path, (CAMERA_SIM, "[camera.source]\n" + text))
+    with pytest.raises(RigFileError) as e:
+        load_rig(path)
+    assert str(e.value).startswith(f"{path}: {key}: ") and what in str(e.value), str(e.value)

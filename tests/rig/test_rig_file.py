@@ -62,7 +62,12 @@ def test_paper_rig_camera_bounds_workspace():
     c = rig.camera
     assert c.theta_safe_rad == camera.THETA_SAFE_RAD
     assert (c.focus_distance_m, c.focus_band_m) == (camera.FOCUS_DISTANCE_M, camera.FOCUS_BAND_M)
-    assert c.source_kind == rig.driver_kind == "sim" and c.tracker_weights.resolve() == WEIGHTS
+    assert c.tracker_weights.resolve() == WEIGHTS
+    # the paper's hardware: ROS 2 robots and camera (the twin plays them; --sim ignores both)
+    assert c.source_kind == rig.driver_kind == "ros2" and c.source.compressed
+    assert c.source.key == "camera/image_raw/compressed"
+    assert rig.driver.state_keys == ("r1/joint_states", "r2/joint_states") and rig.driver.stale_s == 0.05
+    assert rig.driver.branches[1].joints == tuple(f"r2_joint{i}" for i in range(1, 9))
     lo, hi = parameter_bounds_from_rig(rig)
     lo_ref, hi_ref = parameter_bounds(make_platform())
     assert np.array_equal(lo, lo_ref) and np.array_equal(hi, hi_ref)
@@ -75,11 +80,15 @@ def test_paper_rig_camera_bounds_workspace():
 # -- a copy of the paper's rig in tmp_path, edited ---------------------------------------------------
 @pytest.fixture
 def rig_dir(tmp_path):
-    """tmp_path/rigs with the paper's rig, robots and camera (tracker weights by absolute path)."""
+    """tmp_path/rigs with the paper's rig, robots and camera (tracker weights by absolute path), as a
+    simulated rig: ``[driver]`` and ``[camera.source]`` of kind ``sim`` (the tests edit them from there)."""
     d = tmp_path / "rigs"
     shutil.copytree(ROOT / "rigs" / "robots", d / "robots")
     shutil.copytree(ROOT / "rigs" / "cameras", d / "cameras")
     text = PAPER.read_text().replace('"../controller/tracker/weights/lite.pt"', json.dumps(str(WEIGHTS)))
+    text = text[:text.index("[driver]")] + '[driver]\nkind = "sim"\n'  # [driver] is the file's last section
+    i, j = text.index("[camera.source]"), text.index("[stage]")
+    text = text[:i] + '[camera.source]\nkind = "sim"\n\n' + text[j:]
     (d / "paper.toml").write_text(text)
     return d
 
@@ -141,11 +150,11 @@ def test_cli_check(rig_dir, capsys):
     assert main(["rig", "check", str(rig_dir / "paper.toml")]) == 0
     out = capsys.readouterr().out
     assert "rig 'paper'" in out and "ok" in out and "R1 (drill): 8 joints RPRRRRRR" in out
-    _edit(rig_dir / "paper.toml", ('kind = "sim"\n', 'kind = "opencv"\n'))
+    _edit(rig_dir / "paper.toml", ('kind = "sim"\n', 'kind = "webcam"\n'))
     assert main(["rig", "check", str(rig_dir / "paper.toml")]) == 2
     cap = capsys.readouterr()
     assert cap.out == "" and cap.err.count("\n") == 1 and "Traceback" not in cap.err
-    assert cap.err.startswith(f"{rig_dir / 'paper.toml'}: camera.source.kind: 'opencv' is not a known")
+    assert cap.err.startswith(f"{rig_dir / 'paper.toml'}: camera.source.kind: 'webcam' is not a known")
 
 
 # -- bad rig files: one line naming the file and the key ---------------------------------------------

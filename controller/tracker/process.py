@@ -1,0 +1,250 @@
+r"""The controller's vision child process for a real camera, and what it shares with the simulator's.
+
+:class:`TrackerProcess` (hardware mode: ``[camera.source] kind = "ros2"``) takes encoded frames from a
+camera object with ``wait_next(seq, timeout) -> EncodedFrame | None``
+(:class:`~controller.hardware.ros2_camera.Ros2Camera`) on a feeder thread and hands the newest to a
+child process (its own interpreter, ``SCHED_IDLE``: never on the control loop's GIL or time slice),
+which decodes it (a JPEG of 1600 px or wider at half size, ``cv2.IMREAD_REDUCED_COLOR_2``: the U-Net's
+576-px input is smaller still), checks its size against the intrinsics, runs the U-Net tracker
+(:class:`~controller.tracker.roi.RoiTracker`; tip pixels come back in full-resolution, centre-adjusted
+coordinates of ``K``) and encodes the console's JPEG (``jpeg_width`` wide). Frames are dropped, never
+queued, when the child is busy. Stamps stay the camera's (header time [s], the joint states' clock).
+
+Shared with :mod:`controller.sim.vision`: :func:`lower_priority`, :func:`console_jpeg`,
+:func:`track` (the child side) and :class:`VisionResults` (the parent side: newest
+:class:`~controller.hardware.interface.JpegFrame` and tip, a tracker source for the loop).
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from controller.control.measurement import TipSample
+from controller.hardware.interface import JpegFrame
+from controller.kinematics.camera import Intrinsics
+
+log = logging.getLogger(__name__)
+
+__all__ = ["TrackerProcess", "VisionResults", "console_jpeg", "decode_image", "lower_priority", "track"]
+
+
+def lower_priority(nice) -> None:
+    """``"idle"``: SCHED_IDLE for this process's threads (falls back to niceness 19); int: niceness."""
+    if nice == "idle":
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))  # threads started later inherit it
+            return
+        except (OSError, AttributeError):
+            nice = 19
+    if int(nice):
+        os.nice(int(nice))
+
+
+def console_jpeg(img: np.ndarray, jpeg_width: int) -> tuple[int, int, bytes]:
+    """``(width, height, JPEG bytes)`` of ``img`` (BGR uint8) at most ``jpeg_width`` px wide, quality 80."""
+    import cv2
+
+    small = img if img.shape[1] <= jpeg_width else cv2.resize(
+        img, (jpeg_width, img.shape[0] * jpeg_width // img.shape[1]), interpolation=cv2.INTER_AREA)
+    ok, jpeg = cv2.imencode(".jpg", small, [cv2.IMWRITE_JPEG_QUALITY, 80])
+    return small.shape[1], small.shape[0], jpeg.tobytes() if ok else b""
+
+
+def track(net, img: np.ndarray) -> tuple[float, float, float, bool] | None:
+    """``(u, v, confidence, visible)`` of the tracker ``net`` on ``img``, or None without a tracker."""
+    if net is None:
+        return None
+    r = net.predict(img)
+    return float(r.u), float(r.v), float(r.confidence), bool(r.visible)
+
+
+def decode_image(kind: str, data: bytes, width: int = 0, height: int = 0, reduce: int = 1) -> np.ndarray | None:
+    """A BGR uint8 image from a frame's bytes (``kind`` "jpeg"/"png" or a raw encoding "bgr8"/"rgb8"/
+    "mono8" of ``width``×``height``), ``reduce`` (1 or 2) times smaller; None if it does not decode."""
+    import cv2
+
+    if kind in ("jpeg", "png"):
+        flag = cv2.IMREAD_REDUCED_COLOR_2 if reduce == 2 else cv2.IMREAD_COLOR
+        return cv2.imdecode(np.frombuffer(data, np.uint8), flag)
+    ch = 1 if kind == "mono8" else 3
+    if len(data) != width * height * ch:
+        return None
+    img = np.frombuffer(data, np.uint8).reshape(height, width, ch)
+    img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR if ch == 1 else cv2.COLOR_RGB2BGR) if kind != "bgr8" else img
+    return img if reduce == 1 else cv2.resize(img, (width // reduce, height // reduce), interpolation=cv2.INTER_AREA)
+
+
+def _reduction(K: Intrinsics) -> int:
+    return 2 if K.width >= 1600 else 1
+
+
+def _decode_worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
+    lower_priority(opts["nice"])
+    K: Intrinsics = opts["K"]
+    r = _reduction(K)
+    want = (-(-K.width // r), -(-K.height // r))
+    net = None
+    if opts["tracker"]:
+        from controller.tracker.infer import TipTracker
+        from controller.tracker.roi import RoiTracker
+
+        net = RoiTracker(TipTracker(opts["weights"], threads=1, K=K))
+        net.predict(np.zeros((want[1], want[0], 3), np.uint8))  # the first call allocates
+    res.put(("ready", os.getpid()))
+    while True:
+        item = req.get()
+        if item is None:
+            return
+        seq, stamp, kind, data, w, h = item
+        img = decode_image(kind, data, w, h, r)
+        if img is None or (img.shape[1], img.shape[0]) != want:
+            got = "an undecodable image" if img is None else f"a {img.shape[1] * r}x{img.shape[0] * r} image"
+            res.put(("bad", seq, f"{got}; the intrinsics say {K.width}x{K.height}"))
+            continue
+        tip = track(net, img)
+        cw, ch, jpeg = console_jpeg(img, opts["jpeg_width"])
+        try:
+            res.put_nowait((seq, "camera", stamp, time.time(), cw, ch, jpeg, tip))
+        except queue.Full:
+            pass
+
+
+class VisionResults:
+    """The parent side of a vision child: a thread that takes its results off ``res``.
+
+    Results are ``("ready", pid)``, ``("bad", seq, why)`` or ``(seq, kind, stamp, t_wall, w, h,
+    jpeg, tip)``; ``to_time(kind, stamp)`` maps a stamp onto the controller's clock [s].
+    :meth:`latest` is the console feed (``FeedSource``), :meth:`tracker` the loop's tracker source.
+    """
+
+    def __init__(self, res, to_time: Callable[[str, float], float] = lambda kind, stamp: stamp) -> None:
+        self._res, self._to_time = res, to_time
+        self._frame: JpegFrame | None = None
+        self._tip: tuple[TipSample | None, float | None] = (None, None)
+        self.frames = 0  # frames received from the child
+        self.bad = 0  # frames the child refused (size, decoding)
+        self.ready = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._receive, daemon=True, name="vision-receive")
+        self._thread.start()
+
+    def _receive(self) -> None:
+        while not self._stop.is_set():
+            try:
+                msg = self._res.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            except (EOFError, OSError, ValueError):
+                return
+            if msg[0] == "ready":
+                self.ready.set()
+            elif msg[0] == "bad":
+                self.bad += 1
+                if self.bad == 1 or self.bad % 100 == 0:
+                    log.warning("camera frame %d refused: %s (%d so far)", msg[1], msg[2], self.bad)
+            else:
+                seq, kind, stamp, t_wall, w, h, jpeg, tip = msg
+                t = self._to_time(kind, stamp)
+                self._frame = JpegFrame(seq, t, t_wall, w, h, jpeg)
+                self.frames += 1
+                if tip is not None:
+                    self._tip = (TipSample(*tip), t)
+
+    def latest(self) -> JpegFrame | None:
+        return self._frame
+
+    def tracker(self):
+        """A tracker source object for the loop: ``latest() -> (tip | None, frame_t | None)``, ``frames``."""
+        outer = self
+
+        class _Source:
+            def latest(self):
+                return outer._tip
+
+            @property
+            def frames(self):
+                return outer.frames
+
+        return _Source()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+
+class TrackerProcess:
+    """Decode + track encoded camera frames in a child process (see the module doc).
+
+    Args:
+        camera: ``wait_next(seq, timeout) -> EncodedFrame | None`` and ``close()``.
+        K: the camera's intrinsics (full resolution); frames of another size are refused and counted.
+        weights: tracker weights (None: the shipped ones); tracker: run the U-Net (False: feed only).
+        jpeg_width: console JPEG width [px]; nice: the child's CPU priority (``"idle"`` or a niceness).
+    """
+
+    def __init__(self, camera, K: Intrinsics, weights: str | None = None, tracker: bool = True,
+                 jpeg_width: int = 960, nice: int | str = "idle") -> None:
+        self.camera, self.K = camera, K
+        ctx = mp.get_context("spawn")
+        self._req, res = ctx.Queue(maxsize=1), ctx.Queue(maxsize=4)
+        opts = {"K": K, "weights": None if weights is None else str(weights), "tracker": tracker,
+                "jpeg_width": jpeg_width, "nice": nice}
+        self._proc = ctx.Process(target=_decode_worker, args=(self._req, res, opts), daemon=True,
+                                 name="fovcam-vision")
+        self._proc.start()
+        self.results = VisionResults(res)
+        self.dropped = 0  # frames the child was too busy for
+        self._stop = threading.Event()
+        self._feeder = threading.Thread(target=self._feed, daemon=True, name="vision-feed")
+        self._feeder.start()
+
+    def _feed(self) -> None:
+        seq = 0
+        while not self._stop.is_set():
+            f = self.camera.wait_next(seq, timeout=0.2)
+            if f is None:
+                continue
+            seq = f.seq
+            try:
+                self._req.put_nowait((f.seq, f.stamp, f.kind, f.data, f.width, f.height))
+            except queue.Full:
+                self.dropped += 1
+
+    def wait_ready(self, timeout: float = 120.0) -> bool:
+        """Block until the child has loaded the network; False when it did not within ``timeout`` [s] or died."""
+        deadline = time.monotonic() + timeout
+        while not self.results.ready.wait(0.25):
+            if not self._proc.is_alive() or time.monotonic() > deadline:
+                return False
+        return True
+
+    def latest(self) -> JpegFrame | None:
+        return self.results.latest()
+
+    def tracker(self):
+        return self.results.tracker()
+
+    @property
+    def frames(self) -> int:
+        return self.results.frames
+
+    def close(self) -> None:
+        self._stop.set()
+        self.camera.close()
+        self._feeder.join(timeout=1)
+        try:
+            self._req.put(None, timeout=0.5)
+        except queue.Full:
+            pass
+        self._proc.join(timeout=2)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join(timeout=2)
+        self.results.stop()
