@@ -24,6 +24,7 @@ BENCHES = {
     "command": "bench.command_bench",
     "pipeline": "bench.pipeline_bench",
     "hil": "bench.hil_bench",
+    "hil_fov": "bench.hil_fov",
 }
 
 

@@ -5,6 +5,12 @@ dropped, optionally under the bridge's ``--namespace``) with CDR payloads. Per b
 R2 camera) this driver subscribes ``sensor_msgs/msg/JointState`` on ``<branch>/joint_states`` and
 publishes ``std_msgs/msg/Float64MultiArray`` joint velocities [rad/s or m/s] on
 ``<branch>/forward_velocity_controller/commands`` (ros2_control's forward command controller).
+
+The joint states are not taken by a Python callback: each subscriber queues into a small ring in
+Zenoh's own (native) threads, and :meth:`Ros2Driver.read`, on the loop thread, drains it and decodes
+only the newest message. A state's age is counted from the read that first saw it, so a loaded
+machine's Python threads (which a callback would have to wait for, GIL included) cannot make fresh
+states look stale; what the watchdog sees is what reached the loop.
 """
 
 from __future__ import annotations
@@ -50,26 +56,33 @@ class Ros2Driver:
         self._latest: dict[str, tuple[float, JointStateMsg]] = {}
         self._lock = threading.Lock()
         self.decode_errors = 0
-        self._subs = [session.declare_subscriber(b.state_key, self._on_state(b)) for b in self.branches]
+        self._subs = [session.declare_subscriber(b.state_key, zenoh.handlers.RingChannel(4)) for b in self.branches]
         self._pubs = [session.declare_publisher(b.command_key, encoding=zenoh.Encoding.APPLICATION_CDR,
                                                 congestion_control=zenoh.CongestionControl.BLOCK,
                                                 priority=zenoh.Priority.REAL_TIME, express=True)
                       for b in self.branches]
 
-    def _on_state(self, branch: Branch):
-        def cb(sample: zenoh.Sample) -> None:
+    def _poll(self) -> None:
+        """Take the newest JointState of each branch off its ring (older ones are dropped)."""
+        now = time.monotonic()
+        for b, sub in zip(self.branches, self._subs, strict=True):
+            sample = newest = None
+            while (sample := sub.try_recv()) is not None:
+                newest = sample
+            if newest is None:
+                continue
             try:
-                msg = JointStateMsg.decode(sample.payload.to_bytes())
+                msg = JointStateMsg.decode(newest.payload.to_bytes())
             except (CdrError, UnicodeDecodeError) as e:
                 self.decode_errors += 1
-                log.warning("bad JointState on %s: %s", branch.state_key, e)
-                return
+                log.warning("bad JointState on %s: %s", b.state_key, e)
+                continue
             with self._lock:
-                self._latest[branch.name] = (time.monotonic(), msg)
-        return cb
+                self._latest[b.name] = (now, msg)
 
     def latest_messages(self) -> dict[str, JointStateMsg]:
         """The newest JointState of each branch that has sent one (branch name → message), any age."""
+        self._poll()
         with self._lock:
             return {b: m for b, (_, m) in self._latest.items()}
 
@@ -90,6 +103,7 @@ class Ros2Driver:
         return arr
 
     def read(self) -> JointState:
+        self._poll()
         now = time.monotonic()
         qs, vs, stamps = [], [], []
         with self._lock:
