@@ -99,9 +99,8 @@ def main(args) -> int:
                            tracker="unet" if s.camera == "unet" else "oracle", rate_hz=s.rate_hz,
                            rig=s.rig.stem if s.rig is not None else "paper")
     else:
-        has_camera = camera is not None
-        loop.setup = Setup(driver="ros2", camera="ros2" if has_camera else "none",
-                           tracker="unet" if has_camera else "none", rate_hz=s.rate_hz, rig=s.rig.stem)
+        loop.setup = Setup(driver="ros2", camera=getattr(camera, "kind", "none"),
+                           tracker="none" if camera is None else "unet", rate_hz=s.rate_hz, rig=s.rig.stem)
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

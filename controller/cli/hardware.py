@@ -9,18 +9,27 @@ states within 2 s against the rig's names, count and limits; q0 is that state. W
 (:class:`~controller.hardware.ros2_camera.Ros2Camera`; its key is one of the robot role's), its first
 image must arrive within 5 s at the intrinsics file's size, and the vision child process
 (:class:`~controller.tracker.process.TrackerProcess`) decodes and tracks every frame with the rig's
-tracker weights. The core runs on the rig's nominal platform (``make_platform_from_rig``) with its
+tracker weights. With ``kind = "opencv"`` the vision child opens the capture itself (device, URL,
+video file or GStreamer pipeline) and its first frame must come within 5 s at the intrinsics' size. The core runs on the rig's nominal platform (``make_platform_from_rig``) with its
 prior and workspace, no simulator truth (``a_true`` None), in ``kinematic`` mode until a client
 switches it (adaptive needs the camera; without one nothing could adapt).
 """
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from controller.control.trajectory import Workspace
 from controller.hardware.ros2 import Branch, Ros2Driver
-from controller.hardware.startup import START_TIMEOUT_S, check_first_image, first_joint_states
+from controller.hardware.startup import (
+    START_TIMEOUT_S,
+    StartupError,
+    check_capture_size,
+    check_first_image,
+    first_joint_states,
+)
 from controller.rig import (
     Rig,
     intrinsics_from_rig,
@@ -57,24 +66,33 @@ def robot_keys(rig: Rig | None) -> tuple[tuple[str, ...], tuple[str, ...]]:
 
 def _vision(rig: Rig, session):
     """``(tracker source, camera feed)`` of the rig's camera (the feed's ``close`` ends both); ``(None, None)``
-    without one."""
-    src = rig.camera.source
-    if src.kind != "ros2":
-        return None, None
-    from controller.hardware.ros2_camera import Ros2Camera
+    with a ``sim`` camera source."""
     from controller.tracker.process import TrackerProcess
 
-    cam = Ros2Camera(session, src.key, src.compressed)
-    K = intrinsics_from_rig(rig)
+    src, K = rig.camera.source, intrinsics_from_rig(rig)
+    if src.kind == "ros2":
+        from controller.hardware.ros2_camera import Ros2Camera
+
+        cam = Ros2Camera(session, src.key, src.compressed)
+        try:
+            check_first_image(cam, (K.width, K.height), rig.camera.info.path)
+        except BaseException:
+            cam.close()
+            raise
+        vision = TrackerProcess(cam, K, weights=rig.camera.tracker_weights)
+    elif src.kind == "opencv":
+        vision = TrackerProcess(None, K, weights=rig.camera.tracker_weights, capture=(src.device, src.api))
+    else:
+        return None, None
     try:
-        check_first_image(cam, (K.width, K.height), rig.camera.info.path)
+        if not vision.wait_ready():
+            time.sleep(0.3)  # the child's last word, if it had one
+            raise StartupError(vision.results.failure or "the vision process (U-Net tracker) did not start within 120 s")
+        if src.kind == "opencv":
+            check_capture_size(vision, src.device, (K.width, K.height), rig.camera.info.path)
     except BaseException:
-        cam.close()
-        raise
-    vision = TrackerProcess(cam, K, weights=rig.camera.tracker_weights)
-    if not vision.wait_ready():
         vision.close()
-        raise HardwareModeError("the vision process (U-Net tracker) did not start within 120 s")
+        raise
     return vision.tracker(), vision
 
 

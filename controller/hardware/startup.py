@@ -19,7 +19,7 @@ import numpy as np
 
 from controller.hardware.cdr import JointStateMsg
 
-__all__ = ["StartupError", "check_first_image", "check_joint_state", "first_joint_states", "wait_for_states"]
+__all__ = ["StartupError", "check_capture_size", "check_first_image", "check_joint_state", "first_joint_states", "wait_for_states"]
 
 START_TIMEOUT_S = 2.0
 CAMERA_TIMEOUT_S = 5.0  # a camera driver may start after the robots' (and a rendering twin takes seconds)
@@ -130,4 +130,19 @@ def check_first_image(camera, size: tuple[int, int], intrinsics_file, timeout_s:
         got = (f.width, f.height)
     if got != tuple(size):
         raise StartupError(f"{camera.key}: the camera sends {got[0]}x{got[1]} images, the intrinsics file "
+                           f"{intrinsics_file} is for {size[0]}x{size[1]}")
+
+
+def check_capture_size(vision, device, size: tuple[int, int], intrinsics_file, timeout_s: float = CAMERA_TIMEOUT_S) -> None:
+    """The first frame of an OpenCV capture (``vision.wait_first_size(timeout)``) has ``size`` =
+    (width, height) [px], the size in ``intrinsics_file``.
+
+    Raises:
+        StartupError: no frame within ``timeout_s``, or another size.
+    """
+    got = vision.wait_first_size(timeout_s)
+    if got is None:
+        raise StartupError(f"no frame from the capture {device!r} within {timeout_s:g} s")
+    if tuple(got) != tuple(size):
+        raise StartupError(f"capture {device!r}: the camera sends {got[0]}x{got[1]} images, the intrinsics file "
                            f"{intrinsics_file} is for {size[0]}x{size[1]}")

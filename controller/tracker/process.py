@@ -87,6 +87,10 @@ def _reduction(K: Intrinsics) -> int:
 
 
 def _decode_worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
+    import cv2
+
+    from controller.tracker.capture import next_frame, open_capture
+
     lower_priority(opts["nice"])
     K: Intrinsics = opts["K"]
     r = _reduction(K)
@@ -98,13 +102,39 @@ def _decode_worker(req, res, opts: dict) -> None:  # pragma: no cover - child pr
 
         net = RoiTracker(TipTracker(opts["weights"], threads=1, K=K))
         net.predict(np.zeros((want[1], want[0], 3), np.uint8))  # the first call allocates
+    cap, state, seq = None, {}, 0
+    if opts["capture"] is not None:
+        device, api = opts["capture"]
+        cap = open_capture(device, api)
+        if cap is None:
+            res.put(("fail", f"cannot open the capture {device!r} (api {api})"))
+            return
+        fps = cap.get(cv2.CAP_PROP_FPS)
+        is_file = isinstance(device, str) and os.path.isfile(device)
+        state = {"file": is_file, "period": 1.0 / (fps if 1.0 <= fps <= 240.0 else 32.0), "next": time.monotonic(),
+                 "sized": False}
     res.put(("ready", os.getpid()))
     while True:
-        item = req.get()
-        if item is None:
-            return
-        seq, stamp, kind, data, w, h = item
-        img = decode_image(kind, data, w, h, r)
+        if cap is None:
+            item = req.get()
+            if item is None:
+                return
+            seq, stamp, kind, data, w, h = item
+            img = decode_image(kind, data, w, h, r)
+        else:
+            try:
+                if req.get_nowait() is None:
+                    return
+            except queue.Empty:
+                pass
+            full, stamp = next_frame(cap, res, state)
+            seq += 1
+            if full is None:
+                res.put(("bad", seq, "no frame from the capture"))
+                time.sleep(0.05)
+                continue
+            img = full if r == 1 else cv2.resize(full, (full.shape[1] // r, full.shape[0] // r),
+                                                 interpolation=cv2.INTER_AREA)
         if img is None or (img.shape[1], img.shape[0]) != want:
             got = "an undecodable image" if img is None else f"a {img.shape[1] * r}x{img.shape[0] * r} image"
             res.put(("bad", seq, f"{got}; the intrinsics say {K.width}x{K.height}"))
@@ -120,8 +150,8 @@ def _decode_worker(req, res, opts: dict) -> None:  # pragma: no cover - child pr
 class VisionResults:
     """The parent side of a vision child: a thread that takes its results off ``res``.
 
-    Results are ``("ready", pid)``, ``("bad", seq, why)`` or ``(seq, kind, stamp, t_wall, w, h,
-    jpeg, tip)``; ``to_time(kind, stamp)`` maps a stamp onto the controller's clock [s].
+    Results are ``("ready", pid)``, ``("bad", seq, why)``, ``("size", w, h)`` (a capture's first
+    frame), ``("fail", why)`` (the child ends) or ``(seq, kind, stamp, t_wall, w, h, jpeg, tip)``; ``to_time(kind, stamp)`` maps a stamp onto the controller's clock [s].
     :meth:`latest` is the console feed (``FeedSource``), :meth:`tracker` the loop's tracker source.
     """
 
@@ -131,6 +161,8 @@ class VisionResults:
         self._tip: tuple[TipSample | None, float | None] = (None, None)
         self.frames = 0  # frames received from the child
         self.bad = 0  # frames the child refused (size, decoding)
+        self.first_size: tuple[int, int] | None = None  # a capture's first frame (width, height) [px]
+        self.failure: str | None = None
         self.ready = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._receive, daemon=True, name="vision-receive")
@@ -146,6 +178,10 @@ class VisionResults:
                 return
             if msg[0] == "ready":
                 self.ready.set()
+            elif msg[0] == "size":
+                self.first_size = (msg[1], msg[2])
+            elif msg[0] == "fail":
+                self.failure = msg[1]
             elif msg[0] == "bad":
                 self.bad += 1
                 if self.bad == 1 or self.bad % 100 == 0:
@@ -183,19 +219,24 @@ class TrackerProcess:
     """Decode + track encoded camera frames in a child process (see the module doc).
 
     Args:
-        camera: ``wait_next(seq, timeout) -> EncodedFrame | None`` and ``close()``.
+        camera: ``wait_next(seq, timeout) -> EncodedFrame | None`` and ``close()``; or None with ``capture``.
+        capture: ``(device, api)``: the child opens ``cv2.VideoCapture(device, api)`` itself (a device
+            index, URL, video file or GStreamer pipeline; api ``"any"``, ``"v4l2"``, ``"gstreamer"``,
+            ``"ffmpeg"``) and stamps each frame with ``time.time()`` at capture; a video file is played
+            at its frame rate, looping.
         K: the camera's intrinsics (full resolution); frames of another size are refused and counted.
         weights: tracker weights (None: the shipped ones); tracker: run the U-Net (False: feed only).
         jpeg_width: console JPEG width [px]; nice: the child's CPU priority (``"idle"`` or a niceness).
     """
 
     def __init__(self, camera, K: Intrinsics, weights: str | None = None, tracker: bool = True,
-                 jpeg_width: int = 960, nice: int | str = "idle") -> None:
+                 jpeg_width: int = 960, nice: int | str = "idle", capture: tuple | None = None) -> None:
         self.camera, self.K = camera, K
+        self.kind = "opencv" if capture is not None else "ros2"  # what the setup message calls the source
         ctx = mp.get_context("spawn")
         self._req, res = ctx.Queue(maxsize=1), ctx.Queue(maxsize=4)
         opts = {"K": K, "weights": None if weights is None else str(weights), "tracker": tracker,
-                "jpeg_width": jpeg_width, "nice": nice}
+                "jpeg_width": jpeg_width, "nice": nice, "capture": capture}
         self._proc = ctx.Process(target=_decode_worker, args=(self._req, res, opts), daemon=True,
                                  name="fovcam-vision")
         self._proc.start()
@@ -203,7 +244,8 @@ class TrackerProcess:
         self.dropped = 0  # frames the child was too busy for
         self._stop = threading.Event()
         self._feeder = threading.Thread(target=self._feed, daemon=True, name="vision-feed")
-        self._feeder.start()
+        if camera is not None:
+            self._feeder.start()
 
     def _feed(self) -> None:
         seq = 0
@@ -225,6 +267,13 @@ class TrackerProcess:
                 return False
         return True
 
+    def wait_first_size(self, timeout: float) -> tuple[int, int] | None:
+        """A capture's first frame size (width, height) [px], waiting up to ``timeout`` [s]; None if none came."""
+        deadline = time.monotonic() + timeout
+        while self.results.first_size is None and time.monotonic() < deadline and self._proc.is_alive():
+            time.sleep(0.02)
+        return self.results.first_size
+
     def latest(self) -> JpegFrame | None:
         return self.results.latest()
 
@@ -237,8 +286,9 @@ class TrackerProcess:
 
     def close(self) -> None:
         self._stop.set()
-        self.camera.close()
-        self._feeder.join(timeout=1)
+        if self.camera is not None:
+            self.camera.close()
+            self._feeder.join(timeout=1)
         try:
             self._req.put(None, timeout=0.5)
         except queue.Full:

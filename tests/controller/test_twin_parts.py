@@ -184,3 +184,56 @@ def test_twin_refuses_bad_input_with_one_line(tmp_path):
     assert r.returncode == 2 and r.stderr == "fovcam twin: --render-scale = 0: must lie in (0, 1]\n"
     r = _twin("--rig", str(tmp_path / "none.toml"))
     assert r.returncode == 2 and r.stderr == f"fovcam twin: {tmp_path / 'none.toml'}: no such file\n"
+
+
+@pytest.mark.slow
+def test_opencv_capture_of_a_video_file_is_tracked_and_its_size_checked(world, tmp_path):
+    from controller.hardware.startup import check_capture_size
+    from controller.tracker.render import Style, TextureBank
+    from controller.twin.render import render_jpeg
+
+    m = evaluate_model(world.platform, world.q0, world.a_true)
+    style = Style.random(np.random.default_rng(4), 4)
+    style.jpeg_quality = None
+    img = cv2.imdecode(np.frombuffer(render_jpeg(m.pose(1), m.pose(0), style, TextureBank.get(7919, 4),
+                                                 camera.DEFAULT_INTRINSICS, 0.5, np.random.default_rng(4)),
+                                     np.uint8), cv2.IMREAD_COLOR)
+    clips = {}
+    for name, frame in (("full.avi", img), ("half.avi", cv2.resize(img, (960, 540)))):
+        w = cv2.VideoWriter(str(tmp_path / name), cv2.VideoWriter_fourcc(*"MJPG"), 20.0, frame.shape[1::-1])
+        for _ in range(4):
+            w.write(frame)
+        w.release()
+        clips[name] = str(tmp_path / name)
+    vision = TrackerProcess(None, camera.DEFAULT_INTRINSICS, nice=0, capture=(clips["full.avi"], "any"))
+    try:
+        assert vision.wait_ready(120) and vision.kind == "opencv"
+        check_capture_size(vision, clips["full.avi"], (1920, 1080), "cam.yaml")
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and vision.tracker().latest()[0] is None:
+            time.sleep(0.05)
+        tip, t = vision.tracker().latest()
+        u, v = camera.project(m.pose(1), m.translation(0))
+        assert tip.visible and np.hypot(tip.u - u, tip.v - v) < 20.0 and abs(t - time.time()) < 5.0, (tip, t)
+        n = vision.frames
+        time.sleep(1.0)
+        assert vision.frames > n  # the 4-frame clip loops at its 20 fps
+    finally:
+        vision.close()
+    vision = TrackerProcess(None, camera.DEFAULT_INTRINSICS, tracker=False, nice=0, capture=(clips["half.avi"], "any"))
+    try:
+        assert vision.wait_ready(60)
+        with pytest.raises(StartupError) as e:
+            check_capture_size(vision, clips["half.avi"], (1920, 1080), "cam.yaml")
+        assert str(e.value) == (f"capture {clips['half.avi']!r}: the camera sends 960x540 images, the intrinsics "
+                                "file cam.yaml is for 1920x1080")
+    finally:
+        vision.close()
+    vision = TrackerProcess(None, camera.DEFAULT_INTRINSICS, tracker=False, nice=0,
+                            capture=(str(tmp_path / "missing.avi"), "any"))
+    try:
+        assert not vision.wait_ready(30)
+        time.sleep(0.3)
+        assert vision.results.failure == f"cannot open the capture {str(tmp_path / 'missing.avi')!r} (api any)"
+    finally:
+        vision.close()
