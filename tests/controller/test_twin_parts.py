@@ -237,3 +237,17 @@ def test_opencv_capture_of_a_video_file_is_tracked_and_its_size_checked(world, t
         assert vision.results.failure == f"cannot open the capture {str(tmp_path / 'missing.avi')!r} (api any)"
     finally:
         vision.close()
+
+
+def test_the_robot_role_may_put_the_rig_camera_key():
+    from controller.bus.rights import ROLE_RIGHTS, peer_access_control
+    from controller.cli.hardware import robot_keys
+    from controller.rig import load_rig
+
+    keys = robot_keys(load_rig(REPO / "rigs" / "paper.toml"))
+    assert keys == (("r1/joint_states", "r2/joint_states", "camera/image_raw/compressed"),
+                    ("r1/forward_velocity_controller/commands", "r2/forward_velocity_controller/commands"))
+    assert ROLE_RIGHTS["robot"].states == keys[0]  # the conventions are the paper rig's keys
+    acl = peer_access_control("sim", keys)
+    robot_in = [r for r in acl["rules"] if r["id"] == "robot-states-in"]
+    assert robot_in and "camera/image_raw/compressed" in robot_in[0]["key_exprs"], acl["rules"]
