@@ -7,9 +7,10 @@ from __future__ import annotations
 from dataclasses import asdict
 
 from controller.bus.messages import FRAMES_HZ
+from controller.control.drill_teleop import MAX_DRILL_TILT_DEG
 from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_ANGULAR_SPEED, MAX_TIP_SPEED, Workspace
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_BAND_M, FOCUS_DISTANCE_M, THETA_SAFE_DEG
-from controller.runtime.commands import MAX_TELEOP_SPEED
+from controller.runtime.commands import MAX_TELEOP_ANGULAR, MAX_TELEOP_SPEED
 
 
 def wire_config(rate_hz: float | None = None) -> dict:
@@ -26,6 +27,8 @@ def wire_config(rate_hz: float | None = None) -> dict:
         "max_speed_m_s": MAX_TIP_SPEED,
         "max_accel_m_s2": MAX_TIP_ACCEL,
         "max_teleop_speed_m_s": MAX_TELEOP_SPEED,
+        "max_teleop_angular_rad_s": MAX_TELEOP_ANGULAR,
+        "max_drill_tilt_deg": MAX_DRILL_TILT_DEG,
         "workspace": {**asdict(Workspace()), "frame": "world"},
         "frames_hz": FRAMES_HZ,
         "rate_hz": rate_hz,

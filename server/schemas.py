@@ -46,8 +46,10 @@ class ModeBody(BaseModel):
 
 
 class TeleopBody(BaseModel):
-    """Tip velocity [m/s] (3,), each component in [-1, 1], and optional angular velocity [rad/s] (3,),
-    each in [-10, 10]; finite numbers only. The controller caps both magnitudes (0.01 m/s, 0.2 rad/s).
+    """Tip velocity [m/s] (3,), each component in [-1, 1], and optional drill rates [rad/s] (3,)
+    ``(tilt_x, tilt_y, spin)``, each in [-10, 10]: lean the drill toward the axes' +x / +y, turn it
+    about its axis (controller.control.drill_teleop); finite numbers only. The controller caps both
+    magnitudes (0.01 m/s, 0.2 rad/s) and the drill's tilt (30° from its start axis).
     """
 
     linear: list[Linear] = Field(min_length=3, max_length=3)
@@ -244,6 +246,8 @@ class ConfigOut(BaseModel):
     max_speed_m_s: float = Field(description="tip speed cap of trajectories and the task [m/s]")
     max_accel_m_s2: float = Field(description="tip acceleration cap of trajectories [m/s²]")
     max_teleop_speed_m_s: float = Field(description="teleop tip speed cap [m/s]")
+    max_teleop_angular_rad_s: float = Field(description="rotation teleop cap on the drill rates [rad/s]")
+    max_drill_tilt_deg: float = Field(description="rotation teleop: most drill tilt from its start axis [deg]")
     workspace: WorkspaceOut
     frames_hz: float = Field(description="most frame-pose messages per second (3D view)")
     rate_hz: float | None = Field(description="controller loop rate [Hz] measured from its state, null if unseen")

@@ -94,7 +94,8 @@ class StubCore:
     def tip(self, q: np.ndarray) -> np.ndarray:
         return self.center + self.L * q[0:3]
 
-    def step(self, t, q, tip_target, tip_velocity, measurement, frame_t, tip_rotation=None) -> CoreOutput:
+    def step(self, t, q, tip_target, tip_velocity, measurement, frame_t, tip_rotation=None,
+             tip_angular=None) -> CoreOutput:
         self.steps += 1
         if self.fail == "raise":
             raise RuntimeError("injected core failure")

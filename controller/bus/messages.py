@@ -289,7 +289,9 @@ class State(_Message):
     ``camera_pose_true`` (8,) sim only; ``angle_to_axis_true_deg`` sim only;
     ``measurement_error_deg`` angle between measured and predicted camera→tip lines;
     ``tip_pixel_est`` / ``tip_pixel_true`` (2,) centre-adjusted pixel (u, v) [px] of the tip
-    projected with the estimated / true (sim only) model, full-resolution image pixels. The frame
+    projected with the estimated / true (sim only) model, full-resolution image pixels;
+    ``drill_tilt_deg`` the estimated drill axis's angle from its start axis (the rotation teleop's
+    tilt limit, :data:`~controller.control.drill_teleop.MAX_DRILL_TILT_DEG`, is on it). The frame
     poses of the 3D view travel apart, in :class:`Frames`.
 
     Fields marked ``metric`` are the core's metrics of the same name (:meth:`from_metrics`).
@@ -323,6 +325,7 @@ class State(_Message):
     measurement_error_deg: float | None = wire(number, default=None, optional=True, unit="deg", metric=True)
     tip_pixel_est: list[float] | None = wire(vector, default=None, n=2, optional=True, unit="px", metric=True)
     tip_pixel_true: list[float] | None = wire(vector, default=None, n=2, optional=True, unit="px", metric=True)
+    drill_tilt_deg: float | None = wire(number, default=None, optional=True, unit="deg", metric=True)
 
     @classmethod
     def metric_fields(cls) -> dict:

@@ -11,7 +11,10 @@ the limit. Commands:
 ``start``           start the loaded trajectory from its first point
 ``pause/resume``    hold the tip / continue the trajectory clock
 ``stop``            hold the tip, rewind the trajectory, close the run recording
-``teleop``          ``linear`` [m/s] (3,), optional ``angular`` [rad/s] (3,); magnitude capped
+``teleop``          ``linear`` [m/s] (3,), optional ``angular`` [rad/s] (3,), both in ``axes``
+                    (``world`` | ``camera``); magnitudes capped. ``angular`` holds the drill
+                    rates ``(tilt_x, tilt_y, spin)``: lean toward the axes' +x / +y, turn about
+                    the drill axis (:mod:`controller.control.drill_teleop`)
 ``mode``            ``mode`` = ``kinematic`` | ``adaptive``
 ``estop``           latch zero velocity; ``estop_reset`` releases it
 ``reset_estimate``  reset the parameter estimate to the nominal model
@@ -25,11 +28,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.bus.messages import MODES, ValidationError, number, parse_object, string, vector
+from controller.control.drill_teleop import drill_angular_velocity, drill_axis
 from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace, validate_trajectory
+from controller.kinematics import dq
 
 MAX_COMMAND_BYTES = 16 * 1024 * 1024  # a command payload larger than this is rejected unparsed
 MAX_TELEOP_SPEED = 0.01  # m/s, teleop linear velocity is clamped to this magnitude
-MAX_TELEOP_ANGULAR = 0.2  # rad/s, teleop angular velocity clamp
+MAX_TELEOP_ANGULAR = 0.2  # rad/s, teleop drill rates (tilt_x, tilt_y, spin) are clamped to this magnitude
 COMMAND_NAMES = ("load_trajectory", "start", "pause", "resume", "stop", "teleop", "mode", "estop",
                  "estop_reset", "reset_estimate")
 
@@ -42,7 +47,7 @@ class Command:
     name: str
     trajectory: Trajectory | None = None
     linear: np.ndarray | None = None  # teleop tip velocity [m/s], in ``axes``
-    angular: np.ndarray | None = None  # teleop angular velocity [rad/s] (not used by the task QP yet)
+    angular: np.ndarray | None = None  # teleop drill rates (tilt_x, tilt_y, spin) [rad/s], tilts toward ``axes``
     axes: str = "world"  # teleop: "world", or "camera" (image right = +x, image down = +y, +z toward the camera)
     mode: str | None = None
     notes: list[str] = field(default_factory=list)
@@ -145,10 +150,30 @@ def _bad_row(name: str, i: int):
     raise ValidationError(f"{name}[{i}]", "must be an array of numbers")
 
 
+def world_twist(cmd: Command, camera_pose: np.ndarray | None, drill_rotation: np.ndarray | None) -> np.ndarray:
+    """A teleop command as ``(v, ω)`` (6,) [m/s, rad/s] in the world frame.
+
+    ``camera`` axes turn by the rotation of ``camera_pose`` (8,) (the estimated camera pose of the
+    last tick: what the operator sees in the image); the drill rates become an angular velocity
+    about the axis of ``drill_rotation`` (4,) (:func:`~controller.control.drill_teleop.drill_angular_velocity`).
+    An unknown pose gives zeros for what needs it (such commands are refused before they get here).
+    """
+    if cmd.axes == "world":
+        frame_R = np.eye(3)
+    elif camera_pose is None:
+        return np.zeros(6)
+    else:
+        frame_R = dq.rotation_matrix(dq.rotation(camera_pose))
+    w = np.zeros(3)
+    if cmd.angular is not None and np.any(cmd.angular) and drill_rotation is not None:
+        w = drill_angular_velocity(cmd.angular, frame_R, drill_axis(drill_rotation))
+    return np.concatenate([frame_R @ cmd.linear, w])
+
+
 def payload(name: str, **fields) -> dict:
     """Build a command payload, e.g. ``payload("mode", mode="adaptive")``."""
     return {"schema": f"fovcam.cmd.{name}", "version": 1, **fields}
 
 
 __all__ = ["COMMAND_NAMES", "FRAMES", "TELEOP_AXES", "Command", "in_world", "number", "parse_command", "payload",
-           "trajectory_frame"]
+           "trajectory_frame", "world_twist"]

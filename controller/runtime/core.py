@@ -18,6 +18,13 @@ from controller.bus.messages import FRAMES_HZ
 from controller.control.adaptive import AdaptiveController, parameter_error_by_kind
 from controller.control.approach import limit_rotation_error, limit_tip_error
 from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
+from controller.control.drill_teleop import (
+    MAX_DRILL_TILT_DEG,
+    clamp_tilt,
+    drill_axis,
+    integrate_rotation,
+    tilt_deg,
+)
 from controller.control.measurement import Measurement
 from controller.control.scenario import Scenario
 from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace
@@ -83,6 +90,8 @@ class ControllerCore:
         self._next_frames_t = -math.inf  # controller time [s] at which the frame poses are due again
         self._hold: np.ndarray | None = None
         self._hold_r: np.ndarray | None = None  # the drill rotation to hold (None: the start rotation)
+        self.drill_axis0 = drill_axis(self.scenario.r1_hold)  # the start axis the teleop tilt limit is about
+        self.max_drill_tilt_deg = MAX_DRILL_TILT_DEG
         self._last_t = None
 
     def warm_up(self) -> None:
@@ -123,7 +132,8 @@ class ControllerCore:
         best = min(self._q_hist, key=lambda tq: abs(tq[0] - frame_t))
         return best[1]
 
-    def step(self, t, q, tip_target, tip_velocity, measurement, frame_t, tip_rotation=None) -> CoreOutput:
+    def step(self, t, q, tip_target, tip_velocity, measurement, frame_t, tip_rotation=None,
+             tip_angular=None) -> CoreOutput:
         q = np.asarray(q, dtype=np.float64)
         self._q_hist.append((t, q.copy()))
         dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
@@ -168,10 +178,28 @@ class ControllerCore:
             self._hold = self.workspace.clamp(t_hat + (ahead * (v_max / eta / n) if n > v_max / eta else ahead))
         # the last guard: whatever moved the target or the model, the tip is never asked to go faster
         t1, v, _ = limit_tip_error(t_hat, self._hold, v, eta, v_max)
+        tilt_limited = False
+        if tip_rotation is None and tip_angular is not None and np.any(tip_angular):
+            hold_r, tilt_limited = self._turn_hold(model.pose(0)[:4], np.asarray(tip_angular, dtype=np.float64), dt)
         r1 = None if hold_r is None else limit_rotation_error(model.pose(0)[:4], hold_r, eta, self.max_angular_speed)
         res = ctrl.task.step(model, self.scenario.task_target(model, t1, v, r1))
         metrics = self._metrics(t, model, q, updated) if self.publish_metrics else {}
+        metrics["drill_tilt_limited"] = tilt_limited
         return CoreOutput(res.q_dot, "ok" if res.status == "solved" else "qp_failed", metrics)
+
+    def _turn_hold(self, r_hat: np.ndarray, omega: np.ndarray, dt: float) -> tuple[np.ndarray, bool]:
+        """Rotation teleop: the held drill rotation turned by ``omega`` (3,) [rad/s, world] for ``dt``
+        [s] (its magnitude capped at the angular speed cap), its axis kept within
+        ``max_drill_tilt_deg`` of the start axis, and never more than the cap's worth of error ahead
+        of the drill ``r_hat`` (so a release stops it at once). Returns ``(hold, tilt clamped)``."""
+        n, cap = float(np.linalg.norm(omega)), self.max_angular_speed
+        if n > cap:
+            omega = omega * (cap / n)
+        r_prev = self.scenario.r1_hold if self._hold_r is None else self._hold_r
+        r_new, clamped = clamp_tilt(integrate_rotation(r_prev, omega, dt), r_prev, self.drill_axis0,
+                                    self.max_drill_tilt_deg)
+        self._hold_r = limit_rotation_error(r_hat, r_new, self.ctrl.task.gains.eta_q, cap)
+        return self._hold_r, clamped
 
     def _metrics(self, t, est, q, updated) -> dict:
         """This tick's metrics; the frame poses (``frames_est``, ``frames_true``) only in the ticks that
@@ -186,6 +214,7 @@ class ControllerCore:
         out = {
             "tip_pixel_est": camera.project_camera(p_c),
             "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
+            "drill_tilt_deg": tilt_deg(drill_axis(est.pose(0)[:4]), self.drill_axis0),
             "focus_distance_m": math.sqrt(float(p_c @ p_c)),
             "tip_position_est": est.translation(0).copy(),
             "tip_pose_est": est.pose(0).copy(),

@@ -25,6 +25,7 @@ EXTRA_METRIC_KEYS = (
     "tip_pose_true",            # (8,) | None, same with the true model (sim only) -> recording
     "adaptation_updated",       # bool, the adaptation QP ran and changed a_hat this tick
     "collision",                # bool, a collision constraint was violated this tick (sim)
+    "drill_tilt_limited",       # bool, the rotation teleop was held at the drill tilt limit this tick
     "frames_est",               # (20, 8) vec8, only in ticks that refresh them -> ``frames``
     "frames_true",              # (20, 8) vec8 | None (sim only), same ticks -> ``frames``
 )
@@ -59,7 +60,7 @@ class ControlCore(Protocol):
 
     def step(self, t: float, q: np.ndarray, tip_target: np.ndarray | None, tip_velocity: np.ndarray | None,
              measurement: TipSample | None, frame_t: float | None,
-             tip_rotation: np.ndarray | None = None) -> CoreOutput:
+             tip_rotation: np.ndarray | None = None, tip_angular: np.ndarray | None = None) -> CoreOutput:
         """One control tick at time ``t`` [s] with joint positions ``q`` (16,).
 
         ``tip_target`` (3,) [m] desired tip position, None = hold the current one; ``tip_velocity``
@@ -67,7 +68,8 @@ class ControlCore(Protocol):
         one, or None; ``measurement`` a new, gated tracker result (None
         when there is none or the supervisor paused adaptation), ``frame_t`` its frame time [s];
         ``tip_rotation`` the drill's rotation target (unit quaternion, world frame), None = hold the
-        last one.
+        last one; ``tip_angular`` (3,) [rad/s] the rotation teleop's angular velocity (world frame),
+        integrated into the held rotation when there is no ``tip_rotation`` (None: no rotation teleop).
         May raise; the loop treats an exception like ``status="qp_failed"``.
         """
         ...

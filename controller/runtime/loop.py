@@ -24,10 +24,10 @@ import numpy as np
 
 from controller.bus.keys import Keys
 from controller.bus.messages import Event, Frames, Reply, Setup, State, ValidationError
+from controller.control.drill_teleop import MAX_DRILL_TILT_DEG
 from controller.control.trajectory import Workspace
 from controller.hardware.interface import DriverError, RobotDriver
-from controller.kinematics import dq
-from controller.runtime.commands import Command, parse_command
+from controller.runtime.commands import Command, parse_command, world_twist
 from controller.runtime.core_protocol import ControlCore, CoreOutput
 from controller.runtime.lease import LeaseGate
 from controller.runtime.motion import Motion
@@ -59,6 +59,8 @@ class ControlLoop:
         self.motion, self.mode = Motion(self.workspace), getattr(core, "mode", "kinematic")
         self.tip_est: np.ndarray | None = None  # the estimated tip [m] after the last tick
         self.camera_pose_est: np.ndarray | None = None  # the estimated camera pose (8,) after the last tick
+        self.drill_rotation_est: np.ndarray | None = None  # the estimated drill rotation (4,) after the last tick
+        self._tilt_limited = False  # the rotation teleop pressed against the tilt limit last tick
         self.setup: Setup | None = None  # what runs (driver, camera, tracker kinds), published at 1 Hz
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
         self.rt_priority = rt_priority
@@ -131,6 +133,8 @@ class ControlLoop:
             cmd = parse_command(name, payload, self.workspace, tip=self.tip_est)
             if cmd.axes == "camera" and self.camera_pose_est is None:
                 raise ValidationError("axes", "camera axes refused: the camera pose is not known yet")
+            if cmd.angular is not None and np.any(cmd.angular) and self.drill_rotation_est is None:
+                raise ValidationError("angular", "rotation teleop refused: the drill pose is not known yet")
             with self._cmd_lock:
                 self.motion.check(cmd, self._estop_view, self.tip_est)
                 data = self.motion.approach_estimate(self.tip_est) if cmd.name in ("start", "resume") else {}
@@ -181,7 +185,7 @@ class ControlLoop:
             self.core.reanchor()  # hold where the tip is now, not where it was asked to be
         elif cmd.name == "teleop":
             if not sup.estop:
-                sup.teleop(self._world_velocity(cmd), now)
+                sup.teleop(world_twist(cmd, self.camera_pose_est, self.drill_rotation_est), now)
         elif cmd.name == "mode":
             self.core.set_mode(cmd.mode)
             self.core.reanchor()
@@ -242,15 +246,16 @@ class ControlLoop:
         if goal.finished:
             self.emit("info", "motion", "motion -> done")
             self._recording_transition("done")
-        tip_v, ev = sup.teleop_velocity(now)
+        twist, ev = sup.teleop_velocity(now)  # (v [m/s], ω [rad/s]) in the world, or None
         self._sup_event(ev)
+        tip_v, tip_w = (None, None) if twist is None else (twist[:3], twist[3:])
         if target is not None:
-            tip_v = goal.velocity  # the target's own velocity is the feed-forward
+            tip_v, tip_w = goal.velocity, None  # the target's own velocity is the feed-forward
         result, frame_t = self.tracker.latest() if self.tracker is not None else (None, None)
         meas = sup.gate_measurement(result, frame_t, t)
         try:
             out = self.core.step(t, js.q, target, tip_v, meas, frame_t if meas is not None else None,
-                                 tip_rotation=goal.rotation if target is not None else None)
+                                 tip_rotation=goal.rotation if target is not None else None, tip_angular=tip_w)
         except Exception as e:
             log.debug("core.step raised", exc_info=True)
             out = CoreOutput(np.full(self.core.n, np.nan), f"exception: {type(e).__name__}: {e}", {})
@@ -258,6 +263,9 @@ class ControlLoop:
         self.tip_est = None if tip is None else np.asarray(tip, dtype=float)
         pose = out.metrics.get("camera_pose")
         self.camera_pose_est = None if pose is None else np.asarray(pose, dtype=float)
+        drill = out.metrics.get("tip_pose_est")
+        self.drill_rotation_est = None if drill is None else np.asarray(drill[:4], dtype=float)
+        self._tilt_event(bool(out.metrics.get("drill_tilt_limited")))
         q_dot, ev = sup.filter(js.q, out.q_dot, out.status)
         self._sup_event(ev)
         self._send(q_dot)
@@ -281,15 +289,13 @@ class ControlLoop:
                 self._recording_transition(changed)
         self.tick += 1
 
-    def _world_velocity(self, cmd) -> np.ndarray:
-        """A teleop velocity [m/s] in the world frame: ``camera`` axes turn by the estimated camera
-        rotation (what the operator sees in the image; the pose of the last tick)."""
-        if cmd.axes == "world":
-            return cmd.linear
-        pose = self.camera_pose_est
-        if pose is None:  # (refused in handle_command; a reset core may clear it meanwhile)
-            return np.zeros(3)
-        return dq.rotation_matrix(dq.rotation(pose)) @ cmd.linear
+    def _tilt_event(self, limited: bool) -> None:
+        """One warning when the rotation teleop reaches the tilt limit (not one per tick it stays there)."""
+        if limited and not self._tilt_limited:
+            tilt = getattr(self.core, "max_drill_tilt_deg", MAX_DRILL_TILT_DEG)
+            self.emit("warning", "tilt_limit", f"drill tilt limit reached: the drill axis stays within {tilt:.0f}° "
+                                               "of its start axis (tilt back, or turn about the drill axis)")
+        self._tilt_limited = limited
 
     def _send(self, q_dot: np.ndarray) -> None:
         try:

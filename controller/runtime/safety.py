@@ -82,7 +82,8 @@ class Supervisor:
 
     # -------------------------------------------------------------------- teleop deadman
     def teleop(self, v: np.ndarray, now: float) -> None:
-        """Record a teleop tip velocity [m/s] received at ``now`` [s]. An all-zero velocity is the
+        """Record a teleop velocity received at ``now`` [s]: the tip's [m/s] (3,), or the tip's and the
+        drill's angular velocity ``(v [m/s], ω [rad/s])`` (6,), world frame. An all-zero velocity is the
         operator's release (the console sends one when the keys come up): teleop ends at once, and
         without a deadman warning (the deadman is for lost messages, not for released keys)."""
         v = np.asarray(v, float)

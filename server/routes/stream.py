@@ -2,8 +2,8 @@
 
 WebSocket ``/api/v1/ws`` (cookie or ``Authorization: Bearer``): the server pushes one JSON
 ``telemetry`` message per 1/telemetry_hz s (≤ 30 Hz). The client may send
-``{"type": "teleop", "linear": [vx, vy, vz] [m/s], "angular": [wx, wy, wz] [rad/s], "axes": "world" |
-"camera"}`` (lease holder
+``{"type": "teleop", "linear": [vx, vy, vz] [m/s], "angular": [tilt_x, tilt_y, spin] [rad/s], "axes":
+"world" | "camera"}`` (the drill rates: server.schemas.TeleopBody; lease holder
 only; forwarded to the controller, whose 100 ms deadman stops motion when they stop),
 ``{"type": "estop"}`` (any operator) and ``{"type": "ping"}`` (renews the caller's lease).
 ``/api/v1/ws?telemetry=0`` is the same socket without the telemetry push (the console's teleop

@@ -184,8 +184,9 @@ async function boot() {
   pushPlot = makePlots($("plot-grid"), cfg);
   startCamera($("camera"), $("overlay"), () => tel, cfg);
   startTeleop({ estop, onError: (text) => msg(text, true), axesEl: $("teleop-axes"), slider: $("speed"), speedLabel: $("v-speed"), deadmanEl: $("deadman"),
-    capMmS: 1000 * cfg.max_teleop_speed_m_s,
-    enabled: iHold });
+    capMmS: 1000 * cfg.max_teleop_speed_m_s, turnSlider: $("turn"), turnLabel: $("v-turn"), tiltEl: $("v-tilt"),
+    capDegS: Math.floor(cfg.max_teleop_angular_rad_s * 1800 / Math.PI) / 10, tiltLimitDeg: cfg.max_drill_tilt_deg,
+    telemetry: () => tel && tel.state, enabled: iHold });
   connect();
   if (me.role !== "viewer" && !me.lease.holder) {
     try { await api("POST", "/lease"); $("lease-msg").textContent = "you have control"; } catch (e) { /* shown */ }

@@ -192,9 +192,9 @@ def test_teleop_in_camera_axes_turns_by_the_estimated_camera_rotation(tmp_path):
     loop.camera_pose_est = dq.from_rt(np.array([half, 0, 0, half]), np.zeros(3))  # camera turned 90° about z
     assert cmd(loop, "teleop", linear=[0.002, 0, 0], axes="camera").accepted
     loop.step()
-    assert np.allclose(loop.supervisor._teleop_v, [0.0, 0.002, 0.0], atol=1e-12)  # camera +x = world +y
+    assert np.allclose(loop.supervisor._teleop_v, [0.0, 0.002, 0.0, 0, 0, 0], atol=1e-12)  # camera +x = world +y
     assert cmd(loop, "teleop", linear=[0.002, 0, 0]).accepted  # world axes: as given
     loop.step()
-    assert np.allclose(loop.supervisor._teleop_v, [0.002, 0, 0])
+    assert np.allclose(loop.supervisor._teleop_v, [0.002, 0, 0, 0, 0, 0])
     assert not cmd(loop, "teleop", linear=[0.002, 0, 0], axes="image").accepted
     loop.close()

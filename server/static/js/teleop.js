@@ -1,25 +1,39 @@
-// Teleoperation: hold-to-move keys and the Gamepad API (RB = deadman). The held velocity [m/s] goes
-// to the teleop worker (teleop_worker.js), which sends {type: "teleop", linear} on a WebSocket of its
-// own at 50 Hz (five messages inside the controller's 100 ms deadman, whatever the page's main thread
-// is busy with); on release it sends one zero-velocity message that stops the tip at once, and then
-// nothing: if that message is lost, the deadman stops it. Speed slider in mm/s, hard cap capMmS
-// (GET /api/v1/config max_teleop_speed_m_s; the controller clamps again).
+// Teleoperation: hold-to-move keys, the Gamepad API (RB = deadman) and a 3D mouse (teleop_input.js).
+// The held velocity goes to the teleop worker (teleop_worker.js), which sends {type: "teleop", linear
+// [m/s], angular [rad/s], axes} on a WebSocket of its own at 50 Hz (five messages inside the
+// controller's 100 ms deadman, whatever the page's main thread is busy with); on release it sends one
+// zero-velocity message that stops the tip and the drill at once, and then nothing: if that message is
+// lost, the deadman stops it. `angular` holds the drill rates (tilt toward the axes' +x, tilt toward
+// their +y, spin about the drill axis; controller/control/drill_teleop.py). Speed sliders in mm/s and
+// °/s, hard caps from GET /api/v1/config (max_teleop_speed_m_s, max_teleop_angular_rad_s; the
+// controller clamps again and keeps the drill within max_drill_tilt_deg of its start axis).
 import { typing, wsUrl } from "/static/js/api.js";
+import { KEYS, addKeys, addPad } from "/static/js/teleop_input.js";
 
 const POLL_HZ = 20;  // keys and gamepad read, badge drawn, worker told the page is alive
-const KEYS = { KeyW: [0, 1, 0], ArrowUp: [0, 1, 0], KeyS: [0, -1, 0], ArrowDown: [0, -1, 0],
-  KeyA: [-1, 0, 0], ArrowLeft: [-1, 0, 0], KeyD: [1, 0, 0], ArrowRight: [1, 0, 0], KeyR: [0, 0, 1], KeyF: [0, 0, -1] };
+const DEG = Math.PI / 180;
 
-// Keys give an intent (right, up, toward): world axes read it as (+x, +y, +z), camera axes as the
-// camera frame's (+x image right, −y image up, +z toward the camera); the controller turns camera
-// axes into the world by its estimated camera pose.
-export function startTeleop({ estop, slider, speedLabel, deadmanEl, capMmS, enabled, onError, axesEl }) {
+// A scaled intent (each axis in [-1, 1]): its direction at `speed`, or slower (norm ≤ 1 keeps its length).
+const scaled = (v, speed) => { const n = Math.hypot(...v); return n > 0 ? v.map((x) => (x / Math.max(1, n)) * speed) : [0, 0, 0]; };
+
+function capSlider(slider, label, cap) {
+  slider.max = String(cap);
+  if (Number(slider.value) > cap) slider.value = String(cap);
+  label.textContent = slider.value;
+  slider.addEventListener("input", () => { label.textContent = slider.value; });
+}
+
+// Intents (right, up, toward) and (tilt right, tilt up, spin): world axes read them as (+x, +y, +z)
+// and tilts toward (+x, +y); camera axes as the camera frame's (+x image right, −y image up, +z toward
+// the camera). The controller turns camera axes into the world by its estimated camera pose.
+export function startTeleop({ estop, slider, speedLabel, turnSlider, turnLabel, deadmanEl, tiltEl, capMmS, capDegS,
+  tiltLimitDeg, telemetry, enabled, onError, axesEl }) {
   const worker = new Worker("/static/js/teleop_worker.js");
   worker.postMessage({ url: wsUrl("/ws?telemetry=0") });
   worker.onmessage = (ev) => ev.data.error && onError && onError(ev.data.error);
   const held = new Set();
-  slider.max = String(capMmS);
-  if (Number(slider.value) > capMmS) { slider.value = String(capMmS); speedLabel.textContent = slider.value; }
+  capSlider(slider, speedLabel, capMmS);
+  capSlider(turnSlider, turnLabel, capDegS);
   window.addEventListener("keydown", (e) => {
     if (e.code === "Space" && !typing(e)) { e.preventDefault(); estop(); return; }
     if (KEYS[e.code] && !typing(e)) { e.preventDefault(); held.add(e.code); }
@@ -27,35 +41,33 @@ export function startTeleop({ estop, slider, speedLabel, deadmanEl, capMmS, enab
   window.addEventListener("keyup", (e) => held.delete(e.code));
   window.addEventListener("blur", () => held.clear());
   document.addEventListener("visibilitychange", () => held.clear());
-  slider.addEventListener("input", () => { speedLabel.textContent = slider.value; });
   if (axesEl) axesEl.addEventListener("change", () => axesEl.blur());  // the keys drive teleop again
-  let pad = null;
-  window.addEventListener("gamepadconnected", (e) => { pad = e.gamepad.index; });
-  window.addEventListener("gamepaddisconnected", () => { pad = null; });  // disconnect = stop
+  const pads = new Set();
+  window.addEventListener("gamepadconnected", (e) => pads.add(e.gamepad.index));
+  window.addEventListener("gamepaddisconnected", (e) => pads.delete(e.gamepad.index));  // disconnect = stop
 
-  function vector() {
-    const v = [0, 0, 0];
-    for (const k of held) KEYS[k].forEach((x, i) => (v[i] += x));
-    let live = held.size > 0;
-    const gp = pad !== null && navigator.getGamepads ? navigator.getGamepads()[pad] : null;
-    if (gp && gp.buttons[5] && gp.buttons[5].pressed) {
-      const dz = (x) => (Math.abs(x) < 0.12 ? 0 : x);
-      v[0] += dz(gp.axes[0]); v[1] += -dz(gp.axes[1]); v[2] += -dz(gp.axes[3] ?? 0); live = true;
-    }
+  function command() {
+    const out = { lin: [0, 0, 0], rot: [0, 0, 0] };
+    let live = addKeys(held, out);
+    const all = pads.size && navigator.getGamepads ? navigator.getGamepads() : [];
+    for (const i of pads) if (all[i] && addPad(all[i], out)) live = true;
     const camera = axesEl && axesEl.value === "camera";
-    if (camera) v[1] = -v[1];  // image up is the camera's −y
-    const n = Math.hypot(...v), speed = Math.min(capMmS, Number(slider.value)) / 1000;
-    return { live, axes: camera ? "camera" : "world", lin: n > 0 ? v.map((x) => (x / Math.max(1, n)) * speed) : [0, 0, 0] };
+    if (camera) { out.lin[1] = -out.lin[1]; out.rot[1] = -out.rot[1]; }  // image up is the camera's −y
+    const v = Math.min(capMmS, Number(slider.value)) / 1000, w = Math.min(capDegS, Number(turnSlider.value)) * DEG;
+    return { live, axes: camera ? "camera" : "world", linear: scaled(out.lin, v), angular: scaled(out.rot, w) };
   }
   let last = "null";
   function update() {
-    const { live, lin, axes } = vector();
+    const { live, linear, angular, axes } = command();
     const on = live && enabled();
+    const mm = linear.map((x) => (1000 * x).toFixed(1)).join(", "), deg = angular.map((x) => (x / DEG).toFixed(1)).join(", ");
     deadmanEl.classList.toggle("live", on);
-    deadmanEl.textContent = on ? `deadman: HELD  v = [${lin.map((x) => (1000 * x).toFixed(1)).join(", ")}] mm/s (${axes})`
-      : "deadman: released";
-    const held = on ? lin : null, key = JSON.stringify([held, axes]);
-    worker.postMessage(key !== last ? { held, axes } : { alive: true });
+    deadmanEl.textContent = on ? `deadman: HELD  v = [${mm}] mm/s  ω = [${deg}] °/s (${axes})` : "deadman: released";
+    const s = telemetry(), tilt = s && s.drill_tilt_deg;
+    tiltEl.textContent = typeof tilt === "number" ? `${tilt.toFixed(1)}° of ${tiltLimitDeg}°` : "–";
+    tiltEl.classList.toggle("limit", typeof tilt === "number" && tilt > tiltLimitDeg - 0.5);
+    const msg = on ? { held: { linear, angular }, axes } : { held: null, axes }, key = JSON.stringify(msg);
+    worker.postMessage(key !== last ? msg : { alive: true });
     last = key;
   }
   window.addEventListener("keydown", update);
