@@ -5,11 +5,14 @@ start :data:`~controller.control.scenario.DRILL_AXIS`). The operator commands th
 [rad/s] in a frame with axes ``e_x``, ``e_y`` (the world's, or the camera's: image right, image
 down): ``(tilt_x, tilt_y, spin)``.
 
-- ``tilt_x > 0`` leans the drill toward ``+e_x``: its shank direction ``s = −a`` turns toward
-  ``+e_x`` about the tip (which the task holds), about the axis ``s × e_x⊥`` (perpendicular to the
-  drill, so a tilt never spins it). In camera axes, "tilt right" moves the shank right in the image:
-  the image of the point ``tip + L s`` moves toward +u relative to the image of the tip.
-- ``tilt_y`` the same toward ``+e_y`` (camera axes: image down; the console's "tilt up" sends −).
+- ``tilt_x > 0`` leans the drill toward ``+e_x``: its shank direction ``s = −a`` turns about the tip
+  (which the task holds) toward ``+e_x`` and not along ``e_y``, i.e. about ``e_y`` projected
+  perpendicular to the drill (a tilt never spins it). In camera axes, "tilt right" thus moves the
+  shank straight right in the image: the image of the point ``tip + L s`` moves toward +u, not in v,
+  relative to the image of the tip (exactly so for an orthographic view, to first order near the
+  image centre where the tip is kept). In world axes the shank moves toward +x seen from above.
+- ``tilt_y`` the same toward ``+e_y``, about ``e_x`` projected (camera axes: image down; the
+  console's "tilt up" sends −).
 - ``spin > 0`` turns the drill about ``+a`` (right-handed).
 
 The held rotation integrates the resulting world angular velocity (:func:`integrate_rotation`);
@@ -42,17 +45,21 @@ def drill_angular_velocity(rates, frame_R: np.ndarray, axis: np.ndarray) -> np.n
 
     ``frame_R`` (3, 3) the rotation of the operator's axes frame in the world (its columns ``e_x``,
     ``e_y``, ``e_z``; identity for world axes); ``axis`` (3,) the current drill axis (unit, world).
-    A tilt direction along the drill (``e ∥ a``) has no tilt axis and contributes nothing.
+    A tilt with no direction (the drill along ``e_x`` or ``e_y``) contributes nothing.
     """
     tilt_x, tilt_y, spin = (float(x) for x in rates)
     a = np.asarray(axis, dtype=float)
     s = -a
     w = spin * a
-    for rate, e in ((tilt_x, frame_R[:, 0]), (tilt_y, frame_R[:, 1])):
-        k = np.cross(s, e)  # = s × e⊥; |k| = sin(angle between s and e)
+    for rate, e_to, e_about in ((tilt_x, frame_R[:, 0], frame_R[:, 1]), (tilt_y, frame_R[:, 1], frame_R[:, 0])):
+        k = e_about - np.dot(e_about, a) * a  # the other axis, perpendicular to the drill
         n = float(np.linalg.norm(k))
-        if rate != 0.0 and n > 1e-6:
-            w = w + rate * k / n
+        if rate == 0.0 or n < 1e-6:
+            continue
+        k = k / n
+        toward = float(np.dot(np.cross(k, s), e_to))  # the shank moves along k × s: its share along e_to
+        if abs(toward) > 1e-6:
+            w = w + rate * math.copysign(1.0, toward) * k
     return w
 
 
@@ -69,7 +76,7 @@ def integrate_rotation(r: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarra
 
 def tilt_deg(axis: np.ndarray, axis0: np.ndarray) -> float:
     """Angle [deg] between the drill axis ``axis`` and its start axis ``axis0`` (both unit, (3,))."""
-    return math.degrees(math.acos(float(np.clip(np.dot(axis, axis0), -1.0, 1.0))))
+    return math.degrees(math.atan2(float(np.linalg.norm(np.cross(axis, axis0))), float(np.dot(axis, axis0))))
 
 
 def clamp_tilt(r_new: np.ndarray, r_old: np.ndarray, axis0: np.ndarray,

@@ -92,6 +92,7 @@ class ControllerCore:
         self._hold_r: np.ndarray | None = None  # the drill rotation to hold (None: the start rotation)
         self.drill_axis0 = drill_axis(self.scenario.r1_hold)  # the start axis the teleop tilt limit is about
         self.max_drill_tilt_deg = MAX_DRILL_TILT_DEG
+        self._turning = False  # a rotation teleop velocity came with the last tick
         self._last_t = None
 
     def warm_up(self) -> None:
@@ -178,9 +179,12 @@ class ControllerCore:
             self._hold = self.workspace.clamp(t_hat + (ahead * (v_max / eta / n) if n > v_max / eta else ahead))
         # the last guard: whatever moved the target or the model, the tip is never asked to go faster
         t1, v, _ = limit_tip_error(t_hat, self._hold, v, eta, v_max)
-        tilt_limited = False
-        if tip_rotation is None and tip_angular is not None and np.any(tip_angular):
+        tilt_limited, turning = False, tip_rotation is None and tip_angular is not None and np.any(tip_angular)
+        if turning:
             hold_r, tilt_limited = self._turn_hold(model.pose(0)[:4], np.asarray(tip_angular, dtype=np.float64), dt)
+        elif self._turning and tip_rotation is None:  # released: hold the drill where it is (no angular
+            hold_r = self._hold_r = model.pose(0)[:4].copy()  # feed-forward, so the hold led it by ω/η)
+        self._turning = turning
         r1 = None if hold_r is None else limit_rotation_error(model.pose(0)[:4], hold_r, eta, self.max_angular_speed)
         res = ctrl.task.step(model, self.scenario.task_target(model, t1, v, r1))
         metrics = self._metrics(t, model, q, updated) if self.publish_metrics else {}
