@@ -42,15 +42,12 @@ export function startTeleop({ estop, slider, speedLabel, turnSlider, turnLabel, 
   window.addEventListener("blur", () => held.clear());
   document.addEventListener("visibilitychange", () => held.clear());
   if (axesEl) axesEl.addEventListener("change", () => axesEl.blur());  // the keys drive teleop again
-  const pads = new Set();
-  window.addEventListener("gamepadconnected", (e) => pads.add(e.gamepad.index));
-  window.addEventListener("gamepaddisconnected", (e) => pads.delete(e.gamepad.index));  // disconnect = stop
 
   function command() {
     const out = { lin: [0, 0, 0], rot: [0, 0, 0] };
     let live = addKeys(held, out);
-    const all = pads.size && navigator.getGamepads ? navigator.getGamepads() : [];
-    for (const i of pads) if (all[i] && addPad(all[i], out)) live = true;
+    // every connected pad, read each poll (one that disconnects drops out of the list: it stops)
+    for (const gp of navigator.getGamepads ? navigator.getGamepads() : []) if (gp && gp.connected && addPad(gp, out)) live = true;
     const camera = axesEl && axesEl.value === "camera";
     if (camera) { out.lin[1] = -out.lin[1]; out.rot[1] = -out.rot[1]; }  // image up is the camera's −y
     const v = Math.min(capMmS, Number(slider.value)) / 1000, w = Math.min(capDegS, Number(turnSlider.value)) * DEG;
