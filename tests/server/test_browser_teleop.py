@@ -210,6 +210,11 @@ def test_rotation_teleop_keys_3d_mouse_and_gamepad(fovcam_up):  # noqa: F811
         try:
             page = browser.new_page(viewport={"width": 1280, "height": 800})
             page.add_init_script(FAKE_PADS)
+            # the 3D view off while measuring (this browser's saved choice): its software rendering takes
+            # this 2-core machine's CPU; it is switched on for the screenshot at the end
+            page.add_init_script("if (window.top === window) localStorage.setItem('fovcam.scene', 'off');")
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
             page.goto(url)
             expect(page.get_by_test_id("online")).to_have_text("controller online", timeout=20000)
             expect(page.get_by_test_id("lease")).to_contain_text("(you)", timeout=10000)
@@ -217,16 +222,15 @@ def test_rotation_teleop_keys_3d_mouse_and_gamepad(fovcam_up):  # noqa: F811
                 page.eval_on_selector(sel, "(e, v) => { e.value = v; e.dispatchEvent(new Event('input')); }", value)
             page.locator("#teleop-axes").select_option("camera")
             page.locator("body").click(position={"x": 5, "y": 790})
-            t_seen = bus.last["t"]
-            while bus.last["t"] == t_seen:  # the controller's state comes in
+            t_seen, t_wait = bus.last["t"], time.monotonic()
+            while bus.last["t"] == t_seen and time.monotonic() - t_wait < 10:  # the controller's state comes in
                 time.sleep(0.05)
-            # keys: L = tilt right for 1.5 s (and a screenshot) at 10 °/s
+            # keys: L = tilt right for 1.5 s at 10 °/s
             s0 = bus.last
             page.keyboard.down("KeyL")
             time.sleep(1.5)
+            assert not errors, errors  # the page's scripts run without an exception
             expect(page.get_by_test_id("deadman")).to_contain_text("ω = [10.0, 0.0, 0.0] °/s (camera)")
-            ART.mkdir(exist_ok=True)
-            page.screenshot(path=str(ART / "console-teleop-rotate.png"))
             page.keyboard.up("KeyL")
             time.sleep(0.3)
             s1 = bus.last
@@ -239,6 +243,14 @@ def test_rotation_teleop_keys_3d_mouse_and_gamepad(fovcam_up):  # noqa: F811
             g0, g1, gb = drive(page, bus, 1.0, ("pad", [0.8, 0, 0, 0], [5]))
             n0, n1, nb = drive(page, bus, 0.6, ("pad", [0.8, 0, 0, 0], []))
             h0, h1, hb = drive(page, bus, 1.0, ("pad", [0, 0, 0.8, 0], [5]))  # right stick: tilt right
+            # the screenshot (docs/console-teleop-rotate.png): the 3D view on, I (tilt up) held
+            page.get_by_test_id("scene-on").check()
+            page.locator("body").click(position={"x": 5, "y": 790})
+            page.keyboard.down("KeyI")
+            time.sleep(3.0)
+            ART.mkdir(exist_ok=True)
+            page.screenshot(path=str(ART / "console-teleop-rotate.png"))
+            page.keyboard.up("KeyI")
         finally:
             browser.close()
             bus.close()
@@ -254,13 +266,15 @@ def test_rotation_teleop_keys_3d_mouse_and_gamepad(fovcam_up):  # noqa: F811
     whole = rotation_angle(drill_at(bus, s0["t"]), drill_at(bus, s1["t"])) / (s1["t"] - s0["t"])
     still = [np.linalg.norm(np.array(b["tip_position_true"]) - a["tip_position_true"]) for a, b in ((z0, z1), (n0, n1))]
     still_r = [rotation_angle(drill_at(bus, a["t"]), drill_at(bus, b["t"])) for a, b in ((z0, z1), (n0, n1))]
-    print("badges:", mb, rb, zb, gb, nb, hb, sep="\n  ")
-    print(f"times {s0['t']:.2f}..{s1['t']:.2f} s, {len(bus.frames)} frames messages")
+    print("deadman badges:", mb, rb, zb, gb, nb, hb, sep="\n  ")
     print(f"L held 1.5 s: shank {key_tilt.round(1)} px, {np.degrees(whole):.2f} °/s over the hold, at most "
           f"{np.degrees(rates.max()):.2f} °/s between frames ({len(rates)} intervals), tilt pill {tilt_text!r}; "
           f"3D mouse: tip {mouse_move.round(1)} px, shank {mouse_tilt.round(1)} px; gamepad: tip "
           f"{pad_move.round(1)} px, shank {pad_tilt.round(1)} px; dead zone / no RB: tip "
           f"{1e3 * np.array(still).round(6)} mm, drill {np.degrees(still_r).round(3)}°")
+    assert "ω = [0.0, 0.0, 0.0]" in mb and "v = [1.1, 0.0, 0.0] mm/s" in mb, mb  # 2 mm/s · (0.6 − 0.12) / 0.88
+    assert "ω = [5.5, 0.0, 0.0] °/s" in rb and "ω = [7.7, 0.0, 0.0] °/s" in hb, (rb, hb)  # 10 °/s scaled the same
+    assert zb == nb == "deadman: released", (zb, nb)  # the dead zone; a gamepad without RB
     assert key_tilt[0] > 5 and abs(key_tilt[1]) < 0.5 * key_tilt[0], key_tilt  # tilt right: shank toward +u
     assert len(rates) > 20 and rates.max() <= MAX_TIP_ANGULAR_SPEED * 1.05, rates.max()  # never over the cap
     assert np.radians(3) < whole <= np.radians(10) * 1.05, np.degrees(whole)  # about the slider's 10 °/s, not more
