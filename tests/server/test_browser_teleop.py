@@ -72,6 +72,22 @@ class BusState:
         self.session.close()
 
 
+def open_console(browser, url: str, *init_scripts: str, errors: list | None = None):
+    """A 1280×800 page of the console at ``url`` (after ``init_scripts``), online and holding the
+    lease; the page's uncaught exceptions go to ``errors``."""
+    from playwright.sync_api import expect
+
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    for js in init_scripts:
+        page.add_init_script(js)
+    if errors is not None:
+        page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url)
+    expect(page.get_by_test_id("online")).to_have_text("controller online", timeout=20000)
+    expect(page.get_by_test_id("lease")).to_contain_text("(you)", timeout=10000)
+    return page
+
+
 def in_first_image(s0: dict, s1: dict) -> np.ndarray:
     """The tip's move from state ``s0`` to ``s1`` in pixels of the image at ``s0``: what the operator
     sees of it against the specimen (R2 follows the tip, so its pixel alone barely changes)."""
@@ -92,10 +108,7 @@ def test_held_key_moves_without_deadman_and_release_stops(fovcam_up):  # noqa: F
     with sync_playwright() as pw:
         browser = launch(pw)
         try:
-            page = browser.new_page(viewport={"width": 1280, "height": 800})
-            page.goto(url)
-            expect(page.get_by_test_id("online")).to_have_text("controller online", timeout=20000)
-            expect(page.get_by_test_id("lease")).to_contain_text("(you)", timeout=10000)
+            page = open_console(browser, url)
             page.locator("body").click(position={"x": 5, "y": 790})
             # camera axes: what the operator sees; 2 mm/s for 1 s ≈ 190 px
             page.locator("#speed").fill("2")
@@ -154,6 +167,7 @@ window.__setPad = (kind, axes, pressed) => {
 };
 navigator.getGamepads = () => [window.__pad];
 """
+SCENE_OFF = "if (window.top === window) localStorage.setItem('fovcam.scene', 'off');"
 
 
 def drill_at(bus: BusState, t: float) -> np.ndarray:
@@ -208,16 +222,10 @@ def test_rotation_teleop_keys_3d_mouse_and_gamepad(fovcam_up):  # noqa: F811
     with sync_playwright() as pw:
         browser = launch(pw)
         try:
-            page = browser.new_page(viewport={"width": 1280, "height": 800})
-            page.add_init_script(FAKE_PADS)
+            errors: list[str] = []
             # the 3D view off while measuring (this browser's saved choice): its software rendering takes
             # this 2-core machine's CPU; it is switched on for the screenshot at the end
-            page.add_init_script("if (window.top === window) localStorage.setItem('fovcam.scene', 'off');")
-            errors: list[str] = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            page.goto(url)
-            expect(page.get_by_test_id("online")).to_have_text("controller online", timeout=20000)
-            expect(page.get_by_test_id("lease")).to_contain_text("(you)", timeout=10000)
+            page = open_console(browser, url, FAKE_PADS, SCENE_OFF, errors=errors)
             for sel, value in (("#speed", "2"), ("#turn", "10")):  # as a drag would (no actionability waits)
                 page.eval_on_selector(sel, "(e, v) => { e.value = v; e.dispatchEvent(new Event('input')); }", value)
             page.locator("#teleop-axes").select_option("camera")
