@@ -1,16 +1,15 @@
 """``GET /api/v1/config``: the wire facts the page draws and limits with, from their one home in the
 controller packages (camera facts in :mod:`controller.kinematics.camera`, caps and workspace in
-:mod:`controller.control.trajectory`, the teleop cap in :mod:`controller.runtime.commands`)."""
+:mod:`controller.control.trajectory`, the teleop caps in :mod:`controller.runtime.commands`)."""
 
 from __future__ import annotations
 
 from dataclasses import asdict
 
 from controller.bus.messages import FRAMES_HZ
-from controller.control.drill_teleop import MAX_DRILL_TILT_DEG
 from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_ANGULAR_SPEED, MAX_TIP_SPEED, Workspace
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_BAND_M, FOCUS_DISTANCE_M, THETA_SAFE_DEG
-from controller.runtime.commands import MAX_TELEOP_ANGULAR, MAX_TELEOP_SPEED
+from controller.runtime.commands import MAX_DRILL_TILT_DEG, MAX_TELEOP_ANGULAR, MAX_TELEOP_SPEED
 
 
 def wire_config(rate_hz: float | None = None) -> dict:

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.bus.messages import MODES, ValidationError, number, parse_object, string, vector
-from controller.control.drill_teleop import drill_angular_velocity, drill_axis
+from controller.control.drill_teleop import MAX_DRILL_TILT_DEG, drill_angular_velocity, drill_axis
 from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace, validate_trajectory
 from controller.kinematics import dq
 
@@ -175,5 +175,5 @@ def payload(name: str, **fields) -> dict:
     return {"schema": f"fovcam.cmd.{name}", "version": 1, **fields}
 
 
-__all__ = ["COMMAND_NAMES", "FRAMES", "TELEOP_AXES", "Command", "in_world", "number", "parse_command", "payload",
+__all__ = ["COMMAND_NAMES", "MAX_DRILL_TILT_DEG", "MAX_TELEOP_ANGULAR", "MAX_TELEOP_SPEED", "FRAMES", "TELEOP_AXES", "Command", "in_world", "number", "parse_command", "payload",
            "trajectory_frame", "world_twist"]
