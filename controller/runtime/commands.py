@@ -175,5 +175,5 @@ def payload(name: str, **fields) -> dict:
     return {"schema": f"fovcam.cmd.{name}", "version": 1, **fields}
 
 
-__all__ = ["COMMAND_NAMES", "MAX_DRILL_TILT_DEG", "MAX_TELEOP_ANGULAR", "MAX_TELEOP_SPEED", "FRAMES", "TELEOP_AXES", "Command", "in_world", "number", "parse_command", "payload",
-           "trajectory_frame", "world_twist"]
+__all__ = ["COMMAND_NAMES", "MAX_DRILL_TILT_DEG", "MAX_TELEOP_ANGULAR", "MAX_TELEOP_SPEED", "FRAMES", "TELEOP_AXES",
+           "Command", "in_world", "number", "parse_command", "payload", "trajectory_frame", "world_twist"]

@@ -5,7 +5,7 @@
 // Keys: W/S A/D ↑↓←→ R/F move, I/K J/L tilt, U/O spin (listed in the ? overlay).
 // Gamepad (standard mapping): RB (button 5) is the deadman; left stick moves right/up, RT/LT
 // (buttons 7/6) toward/away, right stick tilts, D-pad ←/→ (buttons 14/15) spins.
-// 3D mouse (a SpaceMouse shows up as a non-standard gamepad with 6 axes: 0–2 translation x right,
+// 3D mouse (a SpaceMouse shows up as a gamepad with 6 axes: 0–2 translation x right,
 // y toward you, z down; 3–5 rotation about them, right-handed): pushing the cap moves the tip that
 // way (away = up, down = away from the camera), tilting it tilts the drill the same way, twisting
 // it clockwise spins the drill clockwise seen from above. The cap springs back to rest when let go,
@@ -24,9 +24,11 @@ export const dz = (x) => (Math.abs(x ?? 0) < DEAD_ZONE ? 0 : Math.sign(x) * (Mat
 
 const btn = (gp, i) => (gp.buttons[i] ? gp.buttons[i].value || (gp.buttons[i].pressed ? 1 : 0) : 0);
 
-// A 3D mouse: a non-standard-mapping gamepad with at least 6 axes, or one its name says is one.
-export const isSpaceMouse = (gp) => /3dconnexion|spacemouse|space ?navigator/i.test(gp.id)
-  || (gp.mapping !== "standard" && gp.axes.length >= 6);
+// A 3D mouse: by its name (3Dconnexion's USB vendor ids 256f and 046d c6xx, or its product names),
+// with 6 axes. Not "any non-standard pad with 6 axes": a gamepad without the standard mapping has
+// its triggers at rest at −1, which must not move anything without its deadman.
+const SPACE_MOUSE = /3dconnexion|spacemouse|space ?navigator|space ?pilot|space ?explorer|vendor: 256f|vendor: 046d product: c6/i;
+export const isSpaceMouse = (gp) => SPACE_MOUSE.test(gp.id) && gp.axes.length >= 6;
 
 // Adds the held keys' intents to {lin, rot}; returns whether any was held.
 export function addKeys(held, out) {
