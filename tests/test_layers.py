@@ -22,6 +22,7 @@ RANKS = {
     "controller.hardware": 1,
     "controller.rig": 1,
     "controller.tracker": 2,
+    "controller.calibration": 2,
     "controller.sim": 3,
     "controller.runtime": 3,
     "controller.experiment": 4,

@@ -22,6 +22,7 @@ SUBCOMMANDS: list[str] = [
     "server.up",
     "controller.cli.tracker",
     "controller.cli.rig",
+    "controller.cli.calibrate",
 ]
 
 

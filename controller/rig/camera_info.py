@@ -20,18 +20,25 @@ Other keys are ignored, as ``camera_info_manager`` ignores them. Checks: every k
 ``rows × cols`` = the number of entries and the shapes above, finite numbers, K upper-triangular with
 ``K[2,2] = 1`` and ``fx, fy > 0``, R orthonormal (to 1e-6). Any violation raises
 :class:`CameraInfoError` with one line naming the file and the key.
+
+:func:`dump_camera_info` writes the same format back (the layout ``camera_calibration`` writes:
+block mappings, flow-style ``data`` lists, every float to full double precision), and
+:func:`write_camera_info` saves it atomically after reading it back through :func:`load_camera_info`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+import os
+import tempfile
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import yaml
 
-__all__ = ["CameraInfo", "CameraInfoError", "DISTORTION_MODELS", "load_camera_info"]
+__all__ = ["CameraInfo", "CameraInfoError", "DISTORTION_MODELS", "dump_camera_info", "load_camera_info",
+           "make_camera_info", "write_camera_info"]
 
 #: distortion models and their number of coefficients (image_geometry's PinholeCameraModel)
 DISTORTION_MODELS = {"plumb_bob": 5, "rational_polynomial": 8, "equidistant": 4}
@@ -47,7 +54,8 @@ class CameraInfo:
     """A ROS camera_info file, in pixels.
 
     Attributes:
-        path: the file as given to :func:`load_camera_info`.
+        path: the file as given to :func:`load_camera_info`; None for one built in memory
+            (:func:`make_camera_info`).
         camera_name: the file's ``camera_name``.
         width, height: image size [px].
         K: camera matrix (3, 3) [px]; ``fx = K[0,0]``, ``fy = K[1,1]``, ``cx = K[0,2]``, ``cy = K[1,2]``.
@@ -57,7 +65,7 @@ class CameraInfo:
         P: projection matrix (3, 4) [px].
     """
 
-    path: Path
+    path: Path | None
     camera_name: str
     width: int
     height: int
@@ -177,3 +185,77 @@ def load_camera_info(path) -> CameraInfo:
     if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0:
         raise _fail(src, "rectification_matrix", "is not a rotation matrix (tolerance 1e-6)")
     return CameraInfo(path, name, width, height, K, model, D.ravel(), R, P)
+
+
+def _frozen(a, shape: tuple[int, ...]) -> np.ndarray:
+    out = np.array(a, dtype=np.float64).reshape(shape)
+    out.setflags(write=False)
+    return out
+
+
+def make_camera_info(camera_name: str, width: int, height: int, K, D, distortion_model: str = "plumb_bob",
+                     R=None, P=None) -> CameraInfo:
+    """A :class:`CameraInfo` built in memory (``path`` None), e.g. from a calibration.
+
+    Args:
+        camera_name: the ``camera_name``.
+        width, height: image size [px].
+        K: camera matrix (3, 3) [px].
+        D: distortion coefficients, ``DISTORTION_MODELS[distortion_model]`` of them.
+        distortion_model: a key of :data:`DISTORTION_MODELS`.
+        R: rectification rotation (3, 3); identity (a monocular camera) when None.
+        P: projection matrix (3, 4) [px]; ``[K | 0]`` when None.
+    """
+    K = _frozen(K, (3, 3))
+    D = np.asarray(D, dtype=np.float64).ravel()
+    if distortion_model not in DISTORTION_MODELS or D.size != DISTORTION_MODELS[distortion_model]:
+        raise ValueError(f"distortion_model {distortion_model!r} with {D.size} coefficients: expected one of "
+                         + ", ".join(f"{m} ({n})" for m, n in DISTORTION_MODELS.items()))
+    R = np.eye(3) if R is None else R
+    P = np.hstack([K, np.zeros((3, 1))]) if P is None else P
+    return CameraInfo(None, camera_name, int(width), int(height), K, distortion_model, _frozen(D, (D.size,)),
+                      _frozen(R, (3, 3)), _frozen(P, (3, 4)))
+
+
+def _yaml_matrix(key: str, m: np.ndarray, rows: int, cols: int) -> str:
+    data = ", ".join(repr(float(x)) for x in np.asarray(m).ravel())
+    return f"{key}:\n  rows: {rows}\n  cols: {cols}\n  data: [{data}]\n"
+
+
+def dump_camera_info(info: CameraInfo) -> str:
+    """The camera_info YAML text of ``info`` (the layout ROS' ``camera_calibration`` writes)."""
+    return (f"image_width: {info.width}\nimage_height: {info.height}\n"
+            f"camera_name: {yaml.safe_dump(info.camera_name, width=math.inf).splitlines()[0]}\n"
+            + _yaml_matrix("camera_matrix", info.K, 3, 3)
+            + f"distortion_model: {info.distortion_model}\n"
+            + _yaml_matrix("distortion_coefficients", info.D, 1, info.D.size)
+            + _yaml_matrix("rectification_matrix", info.R, 3, 3)
+            + _yaml_matrix("projection_matrix", info.P, 3, 4))
+
+
+def write_camera_info(info: CameraInfo, path) -> CameraInfo:
+    """Save ``info`` as camera_info YAML at ``path``: written to a temporary file beside it, read back
+    with :func:`load_camera_info` (so a file that would not load is never left), then renamed over
+    ``path``. Returns the file as read back.
+
+    Raises:
+        CameraInfoError: the text does not read back (e.g. non-finite numbers), or the folder cannot be
+            written; ``path`` is then untouched.
+    """
+    path = Path(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    except OSError as e:
+        raise _fail(str(path), None, f"cannot write ({e.strerror or type(e).__name__})") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(dump_camera_info(info))
+        try:
+            back = load_camera_info(tmp)
+        except CameraInfoError as e:
+            raise _fail(str(path), None, f"would not read back: {str(e).split(': ', 1)[1]}") from None
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return replace(back, path=path)

@@ -1,0 +1,81 @@
+r"""Intrinsic calibration from chessboard views: ``cv2.calibrateCameraExtended`` and its figures.
+
+The model is OpenCV's pinhole with plumb-bob distortion (``k1, k2, p1, p2, k3``; ``k3`` can be held
+at 0 as ROS' ``camera_calibration`` does by default). The result is a ROS camera_info: ``K`` and ``D``
+as calibrated, ``R = I`` (monocular) and ``P`` = ``cv2.getOptimalNewCameraMatrix(K, D, size, alpha=0)``
+(the rectified image's matrix, as ``camera_calibration`` writes it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from controller.calibration.board import CalibrationError, Chessboard
+from controller.calibration.detect import View
+from controller.rig.camera_info import CameraInfo, make_camera_info
+
+__all__ = ["MIN_VIEWS", "IntrinsicCalibration", "calibrate_intrinsics"]
+
+MIN_VIEWS = 3
+
+
+@dataclass(frozen=True)
+class IntrinsicCalibration:
+    """An intrinsic calibration.
+
+    Attributes:
+        image_size: (width, height) [px].
+        K: camera matrix (3, 3) [px].
+        D: plumb-bob coefficients ``k1, k2, p1, p2, k3`` (5,).
+        rms_px: RMS reprojection error over all corners [px] (``calibrateCamera``'s return value).
+        view_errors_px: RMS reprojection error of each view (n_views,) [px].
+        view_names: the views' names, in order.
+        rvecs, tvecs: board poses in the camera frame (n_views, 3) [rad (Rodrigues), m].
+        std_intrinsics: standard deviations of ``fx, fy, cx, cy, k1, k2, p1, p2, k3`` (9,) [px, 1].
+    """
+
+    image_size: tuple[int, int]
+    K: np.ndarray
+    D: np.ndarray
+    rms_px: float
+    view_errors_px: np.ndarray
+    view_names: tuple[str, ...]
+    rvecs: np.ndarray
+    tvecs: np.ndarray
+    std_intrinsics: np.ndarray
+
+    def camera_info(self, camera_name: str) -> CameraInfo:
+        """The calibration as a ROS camera_info (``R = I``, ``P`` of the rectified image, alpha 0)."""
+        P, _ = cv2.getOptimalNewCameraMatrix(self.K, self.D, self.image_size, 0.0)
+        return make_camera_info(camera_name, *self.image_size, self.K, self.D, "plumb_bob",
+                                P=np.hstack([P, np.zeros((3, 1))]))
+
+
+def calibrate_intrinsics(views: list[View], board: Chessboard, image_size: tuple[int, int],
+                         fix_k3: bool = False) -> IntrinsicCalibration:
+    """Calibrate the camera from the kept views (at least :data:`MIN_VIEWS`).
+
+    Args:
+        views: detected boards (:func:`~controller.calibration.detect.select_views`).
+        board: the target (its square size sets the unit of ``tvecs``).
+        image_size: (width, height) [px].
+        fix_k3: hold ``k3 = 0`` (``cv2.CALIB_FIX_K3``).
+    Raises:
+        CalibrationError: fewer than :data:`MIN_VIEWS` views.
+    """
+    if len(views) < MIN_VIEWS:
+        raise CalibrationError(f"{len(views)} usable board view(s), calibration needs at least {MIN_VIEWS}")
+    obj = [board.object_points()] * len(views)
+    img = [v.corners.reshape(-1, 1, 2).astype(np.float32) for v in views]
+    flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
+    rms, K, D, rvecs, tvecs, std_in, _, per_view = cv2.calibrateCameraExtended(
+        obj, img, tuple(image_size), None, None, flags=flags)
+    return IntrinsicCalibration(
+        image_size=(int(image_size[0]), int(image_size[1])), K=K, D=D.ravel()[:5], rms_px=float(rms),
+        view_errors_px=np.asarray(per_view, dtype=np.float64).ravel(), view_names=tuple(v.name for v in views),
+        rvecs=np.asarray(rvecs, dtype=np.float64).reshape(-1, 3),
+        tvecs=np.asarray(tvecs, dtype=np.float64).reshape(-1, 3),
+        std_intrinsics=np.asarray(std_in, dtype=np.float64).ravel()[:9])
