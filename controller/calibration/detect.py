@@ -24,7 +24,7 @@ __all__ = ["DEFAULT_MAX_EDGE_WIDTH_PX", "DEFAULT_MIN_MOVE", "Rejection", "View",
            "edge_width", "select_views"]
 
 DEFAULT_MAX_EDGE_WIDTH_PX = 5.0
-DEFAULT_MIN_MOVE = 0.01  # fraction of the image diagonal
+DEFAULT_MIN_MOVE = 0.005  # fraction of the image diagonal
 _FIND_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
 SUBPIX_WINDOW = (11, 11)
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
