@@ -4,6 +4,10 @@
   chessboard intrinsics (``controller.calibration``), the report on stdout, the ROS camera_info YAML
   to ``--out`` (without ``--out`` the YAML goes to stdout and the report to stderr).
 - ``fovcam calibrate check FILE``: read a camera_info YAML and print its intrinsics.
+- ``fovcam calibrate render --camera FILE --board COLSxROWS --square METRES --out DIR``: chessboard views
+  rendered through a known camera (``controller.calibration.sim_board``), optionally that camera with
+  a focal error and a k1 (``--focal-error``, ``--k1``, as ``fovcam experiment --true-focal-error``,
+  ``--true-k1``), for calibration in simulation; ``--truth FILE`` writes that camera's camera_info.
 
 Bad input: one line on stderr naming the option, file or limit, exit 2, nothing written.
 """
@@ -36,6 +40,19 @@ def add_parser(subparsers) -> None:
                    help="reject a view whose corners moved less than FRACTION of the image diagonal from a kept "
                         f"view as a duplicate (default {DEFAULT_MIN_MOVE:g})")
     i.set_defaults(func=intrinsics_main)
+    r = sub.add_parser("render", help="render chessboard views through a known camera (calibration in simulation)")
+    r.add_argument("--camera", required=True, metavar="FILE", help="the camera's camera_info YAML (plumb_bob)")
+    r.add_argument("--focal-error", type=float, default=0.0, metavar="F",
+                   help="render with fx, fy x (1 + F) (default 0), in (-0.5, 0.5)")
+    r.add_argument("--k1", type=float, default=None, metavar="K1",
+                   help="render with the lens replaced by plumb-bob k1 alone, in [-1, 1] (default: the file's lens)")
+    r.add_argument("--board", required=True, metavar="COLSxROWS", help="inner corners, e.g. 9x6")
+    r.add_argument("--square", required=True, type=float, metavar="METRES", help="square side [m], > 0")
+    r.add_argument("--out", required=True, metavar="DIR", help="a new (or empty) folder for view00.png ...")
+    r.add_argument("--tilt-deg", type=float, default=30.0, help="board tilts ± this [deg] (default 30), in (0, 80]")
+    r.add_argument("--supersample", type=int, default=4, help="samples per pixel and axis (default 4), 1..8")
+    r.add_argument("--truth", metavar="FILE", help="also write the rendering camera's camera_info YAML")
+    r.set_defaults(func=render_main)
     c = sub.add_parser("check", help="read a camera_info YAML; exit 0 with its intrinsics or 2 with why not")
     c.add_argument("file", help="the camera_info YAML file")
     c.set_defaults(func=check_main)
@@ -98,4 +115,58 @@ def check_main(args) -> int:
     d = ", ".join(f"{x:.6g}" for x in info.D)
     print(f"{info.path}: ok: {info.camera_name} {info.width}x{info.height} px, fx {info.fx:.6g}, fy {info.fy:.6g}, "
           f"cx {info.cx:.6g}, cy {info.cy:.6g} px, skew {info.skew:.6g}; {info.distortion_model} [{d}]")
+    return 0
+
+
+def _render_camera(args):
+    from controller.calibration import CalibrationError
+    from controller.kinematics.camera import perturbed
+    from controller.rig.camera_info import intrinsics_from_camera_info, load_camera_info
+
+    if not -0.5 < args.focal_error < 0.5:
+        raise CalibrationError(f"--focal-error: must be in (-0.5, 0.5), got {args.focal_error!r}")
+    if args.k1 is not None and not -1 <= args.k1 <= 1:
+        raise CalibrationError(f"--k1: must be in [-1, 1], got {args.k1!r}")
+    if not 0 < args.tilt_deg <= 80:
+        raise CalibrationError(f"--tilt-deg: must be in (0, 80], got {args.tilt_deg!r}")
+    if not 1 <= args.supersample <= 8:
+        raise CalibrationError(f"--supersample: must be in 1..8, got {args.supersample}")
+    info = load_camera_info(args.camera)
+    return info.camera_name, perturbed(intrinsics_from_camera_info(info, info.width, info.height),
+                                       args.focal_error, args.k1)
+
+
+def render_main(args) -> int:
+    from pathlib import Path
+
+    import cv2
+
+    from controller.calibration import CalibrationError, parse_board
+    from controller.calibration.sim_board import calibration_poses, render_board_views
+    from controller.rig.camera_info import CameraInfoError, camera_info_from_intrinsics, write_camera_info
+
+    out = Path(args.out)
+    try:
+        board = parse_board(args.board, args.square)
+        name, K = _render_camera(args)
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise CalibrationError(f"--out: {out} exists and is not an empty folder")
+        size = (K.width, K.height)
+        poses = calibration_poses(board, K.matrix, size, tilt_deg=args.tilt_deg)
+        images = render_board_views(board, K.matrix, K.distortion, size, poses, args.supersample)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise CalibrationError(f"--out: {out}: cannot create ({e.strerror or type(e).__name__})") from None
+        for i, img in enumerate(images):
+            cv2.imwrite(str(out / f"view{i:02d}.png"), img)
+        if args.truth:
+            write_camera_info(camera_info_from_intrinsics(K, name), args.truth)
+    except (CalibrationError, CameraInfoError) as e:
+        print(str(e), file=sys.stderr)
+        return 2
+    d = ", ".join(f"{x:.6g}" for x in K.distortion)
+    print(f"rendered {len(images)} views of a {board.cols}x{board.rows} board ({board.square_m:g} m squares) "
+          f"through fx {K.fx:.6g}, fy {K.fy:.6g}, cx {K.cx:.6g}, cy {K.cy:.6g} px, plumb_bob [{d}] into {out}"
+          + (f"; camera in {args.truth}" if args.truth else ""))
     return 0

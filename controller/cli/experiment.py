@@ -42,6 +42,19 @@ def _nonneg(name):
     return parse
 
 
+def _in_range(name, lo, hi, closed=False):
+    def parse(s):
+        try:
+            v = float(s)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--{name} must be a number, got {s!r}") from None
+        if not ((lo <= v <= hi) if closed else (lo < v < hi)):
+            raise argparse.ArgumentTypeError(f"--{name} must be in {'[' if closed else '('}{lo:g}, {hi:g}"
+                                             f"{']' if closed else ')'}, got {s}")
+        return v
+    return parse
+
+
 def add_parser(sub) -> None:
     from controller.experiment.run import CONTROLLERS
     from controller.kinematics.platform import MISMATCH_PROFILES
@@ -71,6 +84,13 @@ def add_parser(sub) -> None:
     p.add_argument("--pixel-noise", type=_nonneg("pixel-noise"), default=0.0, metavar="PX", help="tracker noise σ [px]")
     p.add_argument("--latency-ms", type=_nonneg("latency-ms"), default=0.0, metavar="MS", help="frame latency [ms]")
     p.add_argument("--dropout", type=_fraction, default=0.0, metavar="P", help="probability a frame is lost")
+    p.add_argument("--true-focal-error", type=_in_range("true-focal-error", -0.5, 0.5), default=0.0, metavar="F",
+                   help="the true camera's fx, fy = nominal x (1 + F), e.g. 0.03 (oracle tracker; default 0)")
+    p.add_argument("--true-k1", type=_in_range("true-k1", -1, 1, closed=True), default=0.0, metavar="K1",
+                   help="the true camera's plumb-bob k1, e.g. -0.2 (oracle tracker; default 0)")
+    p.add_argument("--controller-intrinsics", metavar="FILE", default=None,
+                   help="ROS camera_info YAML the controller's camera model uses (e.g. from `fovcam calibrate "
+                   "intrinsics`; its distortion is removed from each measured pixel); default: the nominal pinhole")
     p.add_argument("--compare", action="store_true", help="run both controllers on the same seed(s)")
     p.add_argument("--sweep", type=int, default=0, metavar="N", help="seeds 0..N-1 (implies a summary table)")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes for --sweep (default 2)")
@@ -89,6 +109,7 @@ def _config(args, controller, seed, keep_series):
         controller=controller, duration=args.duration, seed=seed, mismatch=args.mismatch, rate=args.rate,
         pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
         tracker=args.tracker, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
+        true_focal_error=args.true_focal_error, true_k1=args.true_k1, controller_intrinsics=args.controller_intrinsics,
     )
 
 
@@ -128,6 +149,18 @@ def run(args) -> int:
             check_rig(args.rig)
         except (RigFileError, ValueError) as e:
             print(f"fovcam experiment: --rig: {e}", file=sys.stderr)
+            return 2
+    if args.tracker != "oracle" and (args.true_focal_error or args.true_k1):
+        print("fovcam experiment: --true-focal-error and --true-k1 need --tracker oracle", file=sys.stderr)
+        return 2
+    if args.controller_intrinsics is not None:
+        from controller.kinematics.camera import DEFAULT_INTRINSICS as K0
+        from controller.rig.camera_info import CameraInfoError, intrinsics_from_camera_info, load_camera_info
+
+        try:
+            intrinsics_from_camera_info(load_camera_info(args.controller_intrinsics), K0.fov_width, K0.fov_height)
+        except CameraInfoError as e:
+            print(f"fovcam experiment: --controller-intrinsics: {e}", file=sys.stderr)
             return 2
     controllers = ["kinematic", "adaptive"] if args.compare else [args.controller]
     seeds = list(range(args.sweep)) if args.sweep else [args.seed]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import asdict, dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -43,6 +44,9 @@ class ExperimentConfig:
     neutral: str = "centre"
     keep_series: bool = True
     rig: str | None = None  # a rig file (rigs/*.toml); None: the paper's platform (make_platform())
+    true_focal_error: float = 0.0  # the true camera's fx, fy = nominal × (1 + this)
+    true_k1: float = 0.0  # the true camera's plumb-bob k1 (k2 = p1 = p2 = k3 = 0)
+    controller_intrinsics: str | None = None  # camera_info YAML the controller uses; None: the nominal pinhole
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -55,11 +59,37 @@ class ExperimentConfig:
             raise ValueError(f"mismatch must be one of {sorted(MISMATCH_PROFILES)}, got {self.mismatch!r}")
         if self.tracker not in ("oracle", "unet"):
             raise ValueError(f"tracker must be 'oracle' or 'unet', got {self.tracker!r}")
+        if not (math.isfinite(self.true_focal_error) and -0.5 < self.true_focal_error < 0.5):
+            raise ValueError(f"true focal error must be in (-0.5, 0.5), got {self.true_focal_error}")
+        if not (math.isfinite(self.true_k1) and abs(self.true_k1) <= 1):
+            raise ValueError(f"true k1 must be in [-1, 1], got {self.true_k1}")
+        if self.tracker != "oracle" and (self.true_focal_error or self.true_k1):
+            raise ValueError("a true camera other than the nominal one needs tracker 'oracle'")
 
 
-def make_tracker(name: str, seed: int):
+def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera.Intrinsics]:
+    """The true camera and the controller's camera model of an experiment.
+
+    True: the nominal camera (``DEFAULT_INTRINSICS``) with fx, fy × ``(1 + true_focal_error)`` and plumb-bob
+    ``k1 = true_k1``. The controller's: ``controller_intrinsics`` (a camera_info YAML, the nominal real-FoV
+    rectangle) or the nominal pinhole.
+
+    Raises:
+        CameraInfoError: a ``controller_intrinsics`` file that does not read (one line).
+    """
+    nominal = camera.DEFAULT_INTRINSICS
+    true = camera.perturbed(nominal, cfg.true_focal_error, cfg.true_k1)
+    if cfg.controller_intrinsics is None:
+        return true, nominal
+    from controller.rig.camera_info import intrinsics_from_camera_info, load_camera_info
+
+    info = load_camera_info(cfg.controller_intrinsics)
+    return true, intrinsics_from_camera_info(info, nominal.fov_width, nominal.fov_height)
+
+
+def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
     if name == "oracle":
-        return oracle_tracker
+        return partial(oracle_tracker, intrinsics=true_camera)
     from controller.sim.unet_tracker import unet_tracker
 
     return unet_tracker(seed)
@@ -84,6 +114,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     ``recorder``: an optional :class:`controller.runtime.recording.Recorder`; the run is written to it and
     finished with the same summary metrics this function returns (``fovcam runs show`` prints them).
     """
+    true_camera, controller_camera = experiment_cameras(cfg)
     setup = sim_setup(cfg.seed, cfg.mismatch, cfg.rig)
     platform, a_true = setup.platform, setup.a_true
     traj = setup.circle(duration=cfg.duration)
@@ -92,11 +123,13 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
                           workspace=setup.workspace, prior=setup.prior)
     core.publish_metrics = False  # RunMetrics below measures what Table II needs
     ctrl = core.ctrl
+    if cfg.controller == "adaptive":
+        ctrl.K = controller_camera  # the measured line through the controller's camera model
     if cfg.keep_series and cfg.controller == "adaptive":
         ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
-    sim = SimPlatform(platform, a_true, q0)
-    pipeline = MeasurementPipeline(cfg.pipeline, make_tracker(cfg.tracker, cfg.seed), seed=cfg.seed + 1000)
-    metrics = RunMetrics(keep_series=cfg.keep_series)
+    sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera)
+    pipeline = MeasurementPipeline(cfg.pipeline, make_tracker(cfg.tracker, cfg.seed, true_camera), seed=cfg.seed + 1000)
+    metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
     dt = 1.0 / cfg.rate
     n_ticks = int(round(cfg.duration * cfg.rate))
@@ -129,6 +162,9 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "tracker": cfg.tracker,
         "neutral": cfg.neutral,
         "rig": None if setup.rig is None else setup.rig.name,
+        "true_focal_error": cfg.true_focal_error,
+        "true_k1": cfg.true_k1,
+        "controller_intrinsics": cfg.controller_intrinsics,
         "duration_s": cfg.duration,
         "rate_hz": cfg.rate,
         **metrics.summary(),

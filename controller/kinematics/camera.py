@@ -5,6 +5,13 @@ of the camera (R2 effector) frame, so the optical axis is −k. ``u`` grows with
 ``v`` with the image row (both measured from the principal point), so an image pixel (col, row)
 has ``u = col − c_x``, ``v = row − c_y``.
 
+Lens distortion (``Intrinsics.distortion``, ROS/OpenCV plumb-bob ``k1, k2, p1, p2, k3``, default none):
+the controller works in *undistorted* coordinates. :func:`project_camera`, :func:`project`, the
+real-FoV rectangle (:func:`in_real_fov`) and the θ_safe cone are the pinhole camera's; a pixel
+measured in the image is undistorted (:func:`undistort_uv`, ``cv2.undistortPoints`` semantics)
+before :func:`pixel_to_line` builds the measured line; :func:`distort_uv` and
+:func:`project_points` give where a point appears in the (distorted) image, for overlays.
+
 Default intrinsics: 1920×1080 image, principal point at the centre, square pixels and
 ``f / s = 375 / tan(0.55°) ≈ 39 063 px``, so that the θ_safe = 0.55° cone touches the top and
 bottom edges of the centred 1150×750 "real FoV" rectangle (the paper's). At the 0.405 m
@@ -14,10 +21,11 @@ focus distance one pixel is 0.405 / 39 063 ≈ 10.4 µm, and the real FoV is ≈
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from controller.kinematics import distortion as lens
 from controller.kinematics import dq
 
 THETA_SAFE_DEG = 0.55  # the paper's θ_safe: half-angle of the FoV cone [deg]
@@ -34,7 +42,8 @@ class Intrinsics:
         width, height: image size [px].
         fx, fy: focal length over pixel size, f/s_x and f/s_y [px].
         cx, cy: principal point [px] (image column, row).
-        fov_width, fov_height: the centred "real FoV" rectangle [px].
+        fov_width, fov_height: the centred "real FoV" rectangle [px] (undistorted coordinates).
+        distortion: plumb-bob ``k1, k2, p1, p2, k3`` (5,) of the lens; all zero: a pinhole.
     """
 
     width: int = 1920
@@ -45,24 +54,67 @@ class Intrinsics:
     cy: float = 540.0
     fov_width: int = 1150
     fov_height: int = 750
+    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in ("width", "height", "fx", "fy", "fov_width", "fov_height"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"Intrinsics.{name} must be > 0, got {getattr(self, name)}")
+        d = tuple(float(x) for x in np.asarray(self.distortion, dtype=np.float64).ravel())
+        if len(d) != 5 or not all(math.isfinite(x) for x in d):
+            raise ValueError(f"Intrinsics.distortion must be 5 finite plumb-bob coefficients, got {self.distortion}")
+        object.__setattr__(self, "distortion", d)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The camera matrix K (3, 3) [px]."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    @property
+    def distorted(self) -> bool:
+        """True when the lens has any non-zero distortion coefficient."""
+        return lens.is_distorted(self.distortion)
 
 
 DEFAULT_INTRINSICS = Intrinsics()
+
+
+def perturbed(K: Intrinsics, focal_error: float = 0.0, k1: float | None = None) -> Intrinsics:
+    """``K`` with fx, fy × ``(1 + focal_error)`` and, when ``k1`` is given, the lens replaced by plumb-bob
+    ``k1`` alone (k2 = p1 = p2 = k3 = 0): a true camera that differs from the nominal one."""
+    s = 1.0 + focal_error
+    lens_d = K.distortion if k1 is None else (k1, 0.0, 0.0, 0.0, 0.0)
+    return replace(K, fx=K.fx * s, fy=K.fy * s, distortion=lens_d)
+
+
+def distort_uv(uv: tuple[float, float] | None, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, float] | None:
+    """Where the lens puts the centre-adjusted pinhole pixel ``uv`` [px]: its centre-adjusted image pixel
+    (None stays None; unchanged without distortion)."""
+    if uv is None or not K.distorted:
+        return uv
+    col, row = lens.distort_pixels([to_image(*uv, K)], K.matrix, K.distortion)[0]
+    return from_image(float(col), float(row), K)
+
+
+def undistort_uv(u: float, v: float, K: Intrinsics = DEFAULT_INTRINSICS) -> tuple[float, float]:
+    """The centre-adjusted pinhole pixel [px] the lens maps to the measured centre-adjusted image pixel
+    ``(u, v)`` [px] (``cv2.undistortPoints`` with ``P = K``; unchanged without distortion)."""
+    if not K.distorted:
+        return u, v
+    col, row = lens.undistort_pixels([to_image(u, v, K)], K.matrix, K.distortion)[0]
+    return from_image(float(col), float(row), K)
 
 
 def pixel_to_line(u: float, v: float, K: Intrinsics = DEFAULT_INTRINSICS) -> np.ndarray:
     r"""Measured line direction ``y = l_oc(u, v)`` (paper eq. measured_line), camera frame.
 
     Args:
-        u, v: centre-adjusted pixel [px].
+        u, v: centre-adjusted pixel as measured in the image [px]; ``K``'s lens distortion is removed
+            first (:func:`undistort_uv`).
     Returns:
-        Unit pure quaternion, shape (4,): ``(u s_x i + v s_y j − f k) / ‖·‖``.
+        Unit pure quaternion, shape (4,): ``(u s_x i + v s_y j − f k) / ‖·‖`` of the undistorted pixel.
     """
+    u, v = undistort_uv(u, v, K)
     d = np.array([0.0, u / K.fx, v / K.fy, -1.0])
     return d / np.linalg.norm(d)
 
@@ -130,7 +182,8 @@ def camera_point(R_cam, t_cam, p_world) -> np.ndarray:
 
 def project_points(x_cam, points_world, K: Intrinsics = DEFAULT_INTRINSICS) -> np.ndarray:
     """Centre-adjusted pixels (N, 2) [px] of world points (N, 3) [m] seen from the camera pose
-    ``x_cam`` (8,); NaN rows for points not in front of the camera. Vectorised :func:`project`."""
+    ``x_cam`` (8,), where they appear in the image: :func:`project` then, with a lens, :func:`distort_uv`
+    (for overlays drawn on the camera image); NaN rows for points not in front of the camera."""
     x_cam = np.asarray(x_cam, dtype=np.float64)
     R = dq.rotation_matrix(dq.rotation(x_cam))
     t = dq.translation(x_cam)[1:]
@@ -140,6 +193,9 @@ def project_points(x_cam, points_world, K: Intrinsics = DEFAULT_INTRINSICS) -> n
     ok = depth > 1e-9
     out[ok, 0] = K.fx * p_c[ok, 0] / depth[ok]
     out[ok, 1] = K.fy * p_c[ok, 1] / depth[ok]
+    if K.distorted and ok.any():
+        c = np.array([K.cx, K.cy])
+        out[ok] = lens.distort_pixels(out[ok] + c, K.matrix, K.distortion) - c
     return out
 
 

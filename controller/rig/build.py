@@ -29,6 +29,7 @@ from controller.kinematics.platform import (
     parameter_kinds,
 )
 from controller.rig.branch import BranchSpec, rz_tz
+from controller.rig.camera_info import intrinsics_from_camera_info
 from controller.rig.rig_file import Rig
 
 __all__ = ["PROFILE_SCALES", "branch_from_spec", "intrinsics_from_rig", "make_platform_from_rig", "mismatch_from_rig",
@@ -83,10 +84,9 @@ def make_platform_from_rig(rig: Rig) -> Platform:
 
 
 def intrinsics_from_rig(rig: Rig) -> Intrinsics:
-    """The pinhole :class:`~controller.kinematics.camera.Intrinsics` of the rig's camera [px]."""
+    """The :class:`~controller.kinematics.camera.Intrinsics` of the rig's camera [px], its distortion included."""
     c = rig.camera
-    return Intrinsics(width=c.info.width, height=c.info.height, fx=c.info.fx, fy=c.info.fy,
-                      cx=c.info.cx, cy=c.info.cy, fov_width=c.fov_width_px, fov_height=c.fov_height_px)
+    return intrinsics_from_camera_info(c.info, c.fov_width_px, c.fov_height_px)
 
 
 def prior_half_widths(rig: Rig, platform: Platform | None = None) -> np.ndarray:

@@ -37,8 +37,11 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-__all__ = ["CameraInfo", "CameraInfoError", "DISTORTION_MODELS", "dump_camera_info", "load_camera_info",
-           "make_camera_info", "write_camera_info"]
+from controller.kinematics.camera import Intrinsics
+
+__all__ = ["CameraInfo", "CameraInfoError", "DISTORTION_MODELS", "camera_info_from_intrinsics", "dump_camera_info",
+           "intrinsics_from_camera_info",
+           "load_camera_info", "make_camera_info", "write_camera_info"]
 
 #: distortion models and their number of coefficients (image_geometry's PinholeCameraModel)
 DISTORTION_MODELS = {"plumb_bob": 5, "rational_polynomial": 8, "equidistant": 4}
@@ -259,3 +262,28 @@ def write_camera_info(info: CameraInfo, path) -> CameraInfo:
         if os.path.exists(tmp):
             os.unlink(tmp)
     return replace(back, path=path)
+
+
+def intrinsics_from_camera_info(info: CameraInfo, fov_width: int, fov_height: int) -> Intrinsics:
+    """The controller's camera model of a camera_info: K's fx, fy, cx, cy [px], the image size, the
+    plumb-bob coefficients, and the real-FoV rectangle ``fov_width × fov_height`` [px] (undistorted).
+
+    Raises:
+        CameraInfoError: a skewed K (``K[0,1] ≠ 0``), a distortion model other than ``plumb_bob``, or a
+            real FoV larger than the image (the message names the file and the key).
+    """
+    src = str(info.path) if info.path is not None else info.camera_name
+    if info.skew != 0:
+        raise _fail(src, "camera_matrix", f"skew K[0,1] = {info.skew!r}; the controller's camera model has none")
+    if info.distortion_model != "plumb_bob":
+        raise _fail(src, "distortion_model", f"{info.distortion_model!r}: the controller's camera model is plumb_bob")
+    if not (0 < fov_width <= info.width and 0 < fov_height <= info.height):
+        raise _fail(src, "image_width", f"the real FoV {fov_width}x{fov_height} px exceeds the image "
+                                        f"{info.width}x{info.height} px")
+    return Intrinsics(width=info.width, height=info.height, fx=info.fx, fy=info.fy, cx=info.cx, cy=info.cy,
+                      fov_width=fov_width, fov_height=fov_height, distortion=tuple(float(x) for x in info.D))
+
+
+def camera_info_from_intrinsics(K: Intrinsics, camera_name: str) -> CameraInfo:
+    """The camera_info (in memory, ``plumb_bob``, ``R = I``, ``P = [K | 0]``) of the controller's camera model."""
+    return make_camera_info(camera_name, K.width, K.height, K.matrix, K.distortion)

@@ -25,8 +25,8 @@ required unless marked optional; an unknown key is an error. Any problem raises
 :class:`~controller.rig.tables.RigFileError` with one line ``<file>: <key path>: <what>``; errors of a
 referenced file (robot JSON, camera_info) keep their own message behind the rig key path.
 
-The controller's pinhole model (:class:`~controller.kinematics.camera.Intrinsics`) has no distortion
-and no skew, so the camera_info must have all-zero distortion coefficients and ``K[0,1] = 0``.
+The controller's camera model (:class:`~controller.kinematics.camera.Intrinsics`) has plumb-bob
+distortion and no skew, so the camera_info must be ``plumb_bob`` with ``K[0,1] = 0``.
 """
 
 from __future__ import annotations
@@ -38,7 +38,12 @@ from pathlib import Path
 import numpy as np
 
 from controller.rig.branch import BranchSpec, read_branch
-from controller.rig.camera_info import CameraInfo, CameraInfoError, load_camera_info
+from controller.rig.camera_info import (
+    CameraInfo,
+    CameraInfoError,
+    intrinsics_from_camera_info,
+    load_camera_info,
+)
 from controller.rig.driver import DRIVER_KINDS, DriverSpec, read_driver
 from controller.rig.tables import RigFileError, Table
 
@@ -146,12 +151,10 @@ def _camera_info(t: Table) -> CameraInfo:
         info = load_camera_info(path)
     except CameraInfoError as e:
         raise t.error("intrinsics", str(e)) from None
-    if np.any(info.D != 0):
-        raise t.error("intrinsics", f"{path}: key 'distortion_coefficients': not all zero; the controller's "
-                                    "pinhole model has no distortion (give the rectified camera's info)")
-    if info.skew != 0:
-        raise t.error("intrinsics", f"{path}: key 'camera_matrix': skew K[0,1] = {info.skew!r}; "
-                                    "the controller's pinhole model has none")
+    try:
+        intrinsics_from_camera_info(info, 1, 1)  # skew and distortion model; the FoV is checked below
+    except CameraInfoError as e:
+        raise t.error("intrinsics", str(e)) from None
     return info
 
 

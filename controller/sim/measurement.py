@@ -39,9 +39,10 @@ class PipelineOptions:
 
 
 def oracle_tracker(true_model, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
-    """Projection of the true tip through the true camera: (u, v, confidence 1) or None if not in the image."""
+    """Projection of the true tip through the true camera, its lens included (the pixel where the tip
+    appears in the image): (u, v, confidence 1) or None if not in the image."""
     p_c = camera.camera_point(true_model.rotation_matrix(1), true_model.translation(1), true_model.translation(0))
-    uv = camera.project_camera(p_c, intrinsics)
+    uv = camera.distort_uv(camera.project_camera(p_c, intrinsics), intrinsics)
     if not camera.in_image(uv, intrinsics):
         return None
     return uv[0], uv[1], 1.0

@@ -32,6 +32,7 @@ import numpy as np
 
 from controller.kinematics import camera, dq
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
+from controller.tracker.lens import apply_lens
 from controller.tracker.textures import TEXEL_M, TEXTURE_KINDS, TextureBank, make_texture  # noqa: F401 (re-exported)
 
 SURFACE_OFFSET_M = 0.015  # default specimen plane: this far below the tip [m]
@@ -260,6 +261,7 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
             M = np.array([[n[0] * step, e[0] * step, p0[0] + e[0] * (s0 - step * margin) - n[0] * step * half],
                           [n[1] * step, e[1] * step, p0[1] + e[1] * (s0 - step * margin) - n[1] * step * half]])
             _composite(frame, pre, M)
+    frame, uv = apply_lens(frame, uv, K)  # plumb-bob distortion of K, if any (tracker/lens.py)
     frame = _camera_effects(frame, style, bank, K, rng)
     if not draw_drill or uv is None or not camera.in_image(uv, K):
         uv = None

@@ -162,8 +162,9 @@ def _bad_camera_info(d: Path) -> None:
 
 
 def _distorted(d: Path) -> None:
-    text = (d / "cameras" / "paper_camera_info.yaml").read_text()
-    (d / "cameras" / "bad.yaml").write_text(text.replace("[0.0, 0.0, 0.0, 0.0, 0.0]", "[-0.1, 0.0, 0.0, 0.0, 0.0]"))
+    text = (d / "cameras" / "paper_camera_info.yaml").read_text()  # a model the controller does not have
+    (d / "cameras" / "bad.yaml").write_text(text.replace("plumb_bob", "equidistant").replace(
+        "cols: 5\n  data: [0.0, 0.0, 0.0, 0.0, 0.0]", "cols: 4\n  data: [0.1, 0.0, 0.0, 0.0]"))
 
 
 CAM = '[branches.camera]\nrobot = "robots/cobotta.json"'
@@ -187,7 +188,7 @@ BAD = {  # case: (edits, extra files, key path, what)
     "malformed_camera_info": ([("cameras/paper_camera_info.yaml", "cameras/bad.yaml")], _bad_camera_info,
                               "camera.intrinsics", "key 'camera_matrix.data': has 8 numbers, rows × cols = 9"),
     "distortion": ([("cameras/paper_camera_info.yaml", "cameras/bad.yaml")], _distorted, "camera.intrinsics",
-                   "key 'distortion_coefficients': not all zero"),
+                   "key 'distortion_model': 'equidistant': the controller's camera model is plumb_bob"),
     "non_unit_dq": ([("base = { translation_m = [0.0, 0.0, 0.0], euler_xyz_deg = [0.0, 0.0, 0.0] }",
                       "base = { dq = [1.0, 0.1, 0, 0, 0, 0, 0, 0] }")], None, "branches.drill.base.dq",
                     "not a unit dual quaternion"),
