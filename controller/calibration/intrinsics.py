@@ -1,7 +1,9 @@
 r"""Intrinsic calibration from chessboard views: ``cv2.calibrateCameraExtended`` and its figures.
 
-The model is OpenCV's pinhole with plumb-bob distortion (``k1, k2, p1, p2, k3``; ``k3`` can be held
-at 0 as ROS' ``camera_calibration`` does by default). The result is a ROS camera_info: ``K`` and ``D``
+The model is OpenCV's pinhole with plumb-bob distortion (``k1, k2, p1, p2, k3``). For a narrow field
+(a microscope) some terms are not observable and are held instead: ``radial`` < 3 holds ``k3`` (and
+``k2``) at 0, as ROS' ``camera_calibration`` holds ``k3`` by default; ``zero_tangent`` holds ``p1 = p2 = 0``;
+``fix_principal_point`` keeps ``(cx, cy)`` at the image centre. The result is a ROS camera_info: ``K`` and ``D``
 as calibrated, ``R = I`` (monocular) and ``P`` = ``cv2.getOptimalNewCameraMatrix(K, D, size, alpha=0)``
 (the rectified image's matrix, as ``camera_calibration`` writes it).
 """
@@ -17,7 +19,7 @@ from controller.calibration.board import CalibrationError, Chessboard
 from controller.calibration.detect import View
 from controller.rig.camera_info import CameraInfo, make_camera_info
 
-__all__ = ["MIN_VIEWS", "IntrinsicCalibration", "calibrate_intrinsics"]
+__all__ = ["MIN_VIEWS", "IntrinsicCalibration", "calibrate_intrinsics", "calibration_flags"]
 
 MIN_VIEWS = 3
 
@@ -54,15 +56,27 @@ class IntrinsicCalibration:
                                 P=np.hstack([P, np.zeros((3, 1))]))
 
 
+def calibration_flags(radial: int = 3, zero_tangent: bool = False, fix_principal_point: bool = False) -> int:
+    """``cv2.calibrateCamera`` flags: ``radial`` (1..3) radial coefficients estimated, the others held at 0."""
+    if radial not in (1, 2, 3):
+        raise CalibrationError(f"--radial: must be 1, 2 or 3 coefficients, got {radial}")
+    flags = {1: cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3, 2: cv2.CALIB_FIX_K3, 3: 0}[radial]
+    if zero_tangent:
+        flags |= cv2.CALIB_ZERO_TANGENT_DIST
+    if fix_principal_point:
+        flags |= cv2.CALIB_FIX_PRINCIPAL_POINT
+    return flags
+
+
 def calibrate_intrinsics(views: list[View], board: Chessboard, image_size: tuple[int, int],
-                         fix_k3: bool = False) -> IntrinsicCalibration:
+                         flags: int = 0) -> IntrinsicCalibration:
     """Calibrate the camera from the kept views (at least :data:`MIN_VIEWS`).
 
     Args:
         views: detected boards (:func:`~controller.calibration.detect.select_views`).
         board: the target (its square size sets the unit of ``tvecs``).
         image_size: (width, height) [px].
-        fix_k3: hold ``k3 = 0`` (``cv2.CALIB_FIX_K3``).
+        flags: ``cv2.calibrateCamera`` flags (:func:`calibration_flags`); 0: all of K and D free.
     Raises:
         CalibrationError: fewer than :data:`MIN_VIEWS` views.
     """
@@ -70,7 +84,6 @@ def calibrate_intrinsics(views: list[View], board: Chessboard, image_size: tuple
         raise CalibrationError(f"{len(views)} usable board view(s), calibration needs at least {MIN_VIEWS}")
     obj = [board.object_points()] * len(views)
     img = [v.corners.reshape(-1, 1, 2).astype(np.float32) for v in views]
-    flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
     rms, K, D, rvecs, tvecs, std_in, _, per_view = cv2.calibrateCameraExtended(
         obj, img, tuple(image_size), None, None, flags=flags)
     return IntrinsicCalibration(

@@ -31,7 +31,11 @@ def add_parser(subparsers) -> None:
     i.add_argument("--out", metavar="FILE", help="camera_info YAML to write (default: YAML to stdout, report to "
                                                  "stderr)")
     i.add_argument("--camera-name", default="camera", help="the file's camera_name (default: camera)")
-    i.add_argument("--fix-k3", action="store_true", help="hold k3 = 0 (ROS camera_calibration's default)")
+    i.add_argument("--radial", type=int, default=3, choices=(1, 2, 3),
+                   help="radial coefficients estimated: 3 = k1 k2 k3 (default), 2 = k3 held at 0 (ROS "
+                   "camera_calibration's default), 1 = k1 only (a narrow field)")
+    i.add_argument("--zero-tangent", action="store_true", help="hold p1 = p2 = 0")
+    i.add_argument("--fix-principal-point", action="store_true", help="keep cx, cy at the image centre")
     i.add_argument("--step", type=int, default=1, help="use every STEP-th video frame (default 1)")
     i.add_argument("--max-edge-width", type=float, default=DEFAULT_MAX_EDGE_WIDTH_PX, metavar="PX",
                    help=f"reject a board whose mean edge width exceeds PX as blurred (default "
@@ -74,7 +78,7 @@ def intrinsics_main(args) -> int:
     from controller.calibration.coverage import coverage
     from controller.calibration.detect import select_views
     from controller.calibration.frames import read_frames
-    from controller.calibration.intrinsics import calibrate_intrinsics
+    from controller.calibration.intrinsics import calibrate_intrinsics, calibration_flags
     from controller.calibration.report import intrinsics_report
     from controller.rig.camera_info import CameraInfoError, dump_camera_info, write_camera_info
 
@@ -88,7 +92,8 @@ def intrinsics_main(args) -> int:
             raise CalibrationError(f"--images: no usable {board.cols}x{board.rows} board in {len(frames)} frame(s) "
                                    f"of {args.images} ({', '.join(reasons)})")
         h, w = frames[0][1].shape[:2]
-        cal = calibrate_intrinsics(views, board, (w, h), fix_k3=args.fix_k3)
+        flags = calibration_flags(args.radial, args.zero_tangent, args.fix_principal_point)
+        cal = calibrate_intrinsics(views, board, (w, h), flags)
         info = cal.camera_info(args.camera_name)
         report = intrinsics_report(len(frames), views, rejected, cal, coverage([v.corners for v in views], (w, h)))
         if args.out:

@@ -93,12 +93,22 @@ def test_left_set_agrees_with_opencv_and_writes_ros_camera_info(tmp_path, capsys
 def test_yaml_to_stdout_without_out(tmp_path, capsys, left_images):
     folder = link_images(left_images[:5], tmp_path / "five")
     rc, out, err = _run(capsys, "intrinsics", "--images", str(folder), "--board", "9x6", "--square", "0.025",
-                        "--fix-k3")
+                        "--radial", "2")
     assert rc == 0, err
     assert "frames: 5 read, 5 used" in err and "RMS reprojection error" in err
     doc = yaml.safe_load(out)
-    assert doc["distortion_coefficients"]["data"][4] == 0.0  # --fix-k3
+    assert doc["distortion_coefficients"]["data"][4] == 0.0  # --radial 2
+    assert doc["distortion_coefficients"]["data"][1] != 0.0
     assert list(tmp_path.iterdir()) == [folder]
+    # a narrow field's model: k1 only, no tangential terms, the principal point at the image centre
+    rc, out, err = _run(capsys, "intrinsics", "--images", str(folder), "--board", "9x6", "--square", "0.025",
+                        "--radial", "1", "--zero-tangent", "--fix-principal-point")
+    assert rc == 0, err
+    doc = yaml.safe_load(out)
+    k1, *rest = doc["distortion_coefficients"]["data"]
+    assert -0.35 < k1 < -0.15 and rest == [0.0, 0.0, 0.0, 0.0]
+    K = doc["camera_matrix"]["data"]
+    assert (K[2], K[5]) == (319.5, 239.5)  # OpenCV's centre of a 640x480 image, (w - 1) / 2, (h - 1) / 2
 
 
 def test_blurred_and_duplicate_frames_are_rejected_with_reasons(tmp_path, capsys, left_images):

@@ -34,7 +34,7 @@ def test_calibration_recovers_the_known_lens(tmp_path, capsys):
         cv2.imwrite(str(folder / f"view{i:02d}.png"), img)
     out = tmp_path / "sim.yaml"
     rc = main(["calibrate", "intrinsics", "--images", str(folder), "--board", "9x6", "--square", "0.02",
-               "--fix-k3", "--out", str(out)])
+               "--radial", "2", "--out", str(out)])
     text = capsys.readouterr().out
     assert rc == 0 and "frames: 15 read, 15 used, 0 rejected" in text
     info = load_camera_info(out)
