@@ -23,6 +23,7 @@ SUBCOMMANDS: list[str] = [
     "controller.cli.tracker",
     "controller.cli.rig",
     "controller.cli.twin",
+    "controller.cli.calibrate",
 ]
 
 

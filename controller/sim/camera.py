@@ -15,12 +15,13 @@ __all__ = ["SimCamera", "scaled_intrinsics"]
 
 def scaled_intrinsics(K, scale: float):
     """``K`` (:class:`~controller.kinematics.camera.Intrinsics`) for an image ``scale`` times the size, the
-    same field of view: every length in pixels times ``scale`` (sizes rounded down)."""
-    from controller.kinematics.camera import Intrinsics
+    same field of view and lens: every length in pixels times ``scale`` (sizes rounded down); the
+    distortion coefficients (normalised coordinates) stay."""
+    from dataclasses import replace
 
-    return Intrinsics(width=int(K.width * scale), height=int(K.height * scale), fx=K.fx * scale, fy=K.fy * scale,
-                      cx=K.cx * scale, cy=K.cy * scale, fov_width=int(K.fov_width * scale),
-                      fov_height=int(K.fov_height * scale))
+    return replace(K, width=int(K.width * scale), height=int(K.height * scale), fx=K.fx * scale, fy=K.fy * scale,
+                   cx=K.cx * scale, cy=K.cy * scale, fov_width=int(K.fov_width * scale),
+                   fov_height=int(K.fov_height * scale))
 
 
 class SimCamera:
