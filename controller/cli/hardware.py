@@ -115,4 +115,5 @@ def hardware_stack(rig: Rig, session, timeout_s: float = START_TIMEOUT_S):
     w = rig.workspace
     ws = Workspace() if w is None else Workspace(w.center_xy_m, w.radius_m, w.z_min_m, w.z_max_m)
     core = ControllerCore(P, q0, None, mode="kinematic", workspace=ws, prior=(a_min, a_max, prior_half_widths(rig, P)))
+    core.ctrl.K = intrinsics_from_rig(rig)  # the measured line through the rig's camera (its lens undistorted)
     return core, driver, tracker, camera
