@@ -134,8 +134,12 @@ class Twin:
 
     def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:
         """Play until ``stop`` is set or ``duration_s`` [s] passed; returns counts."""
+        import gc
+
         from controller.runtime.loop import enter_realtime, leave_realtime
 
+        gc.collect()
+        gc.freeze()  # what exists now never gets scanned again: no collection pauses the joint states for tens of ms
         stop = stop or threading.Event()
         o = self.opts
         realtime = enter_realtime(o.rt_priority)  # the robots' own controllers run on their own hardware
