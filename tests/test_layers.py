@@ -21,6 +21,7 @@ RANKS = {
     "controller.control": 1,
     "controller.hardware": 1,
     "controller.rig": 1,
+    "controller.foxglove": 1,
     "controller.tracker": 2,
     "controller.sim": 3,
     "controller.runtime": 3,

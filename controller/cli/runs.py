@@ -80,8 +80,10 @@ def _flatten(d: dict, prefix: str = "") -> dict:
         key = f"{prefix}{k}"
         if isinstance(v, dict):
             out.update(_flatten(v, key + "."))
+        elif isinstance(v, bytes):
+            out[key] = f"<{len(v)} bytes>"
         elif isinstance(v, list):
-            out.update({f"{key}[{i}]": x for i, x in enumerate(v)})
+            out.update(_flatten({f"[{i}]": x for i, x in enumerate(v)}, key))
         else:
             out[key] = v
     return out

@@ -20,7 +20,8 @@ from controller.control.measurement import TipSample
 from controller.control.scenario import initial_configuration
 from controller.kinematics import camera
 from controller.kinematics.platform import MISMATCH_PROFILES
-from controller.runtime.core import ControllerCore
+from controller.runtime.core import ControllerCore, model_frames
+from controller.runtime.recording import POSE_EVERY
 from controller.runtime.run_writer import write_tick
 from controller.sim.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
 from controller.sim.platform import SimPlatform
@@ -68,13 +69,16 @@ def make_tracker(name: str, seed: int):
 def _record_tick(rec, k, t, q, q_dot, progress, true_model, est, tip, frame_t, ctrl, a_true, updated, metrics) -> None:
     """Write one tick to an MCAP run through the live loop's writer (same channels and payloads)."""
     p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
+    frames = model_frames(est, true_model) if k % POSE_EVERY == 0 else None
     write_tick(rec, k, t, q, q_dot, {
         "angle_to_axis_deg": metrics.last_est_angle_deg, "angle_to_axis_true_deg": metrics.last_angle_deg,
         "in_fov": metrics.last_in_fov, "focus_distance_m": math.sqrt(float(p_c @ p_c)),
         "collision": metrics.last_collision, "qp_failures": metrics.qp_failures, "progress": progress,
         "measurement_error_deg": None if ctrl.last_error_rad is None else math.degrees(ctrl.last_error_rad),
         "motion": "running"}, tip_pose_est=est.pose(0), tip_pose_true=true_model.pose(0), camera_pose=est.pose(1),
-        tip=tip, frame_t=frame_t, a_hat=ctrl.a_hat if updated else None,
+        tip=tip, frame_t=frame_t, tip_pixel_est=camera.project_camera(p_c),
+        frames_est=None if frames is None else frames[:20], frames_true=None if frames is None else frames[20:],
+        a_hat=ctrl.a_hat if updated else None,
         error=parameter_error_by_kind(ctrl.a_hat, a_true) if updated else None)
 
 

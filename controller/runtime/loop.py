@@ -32,6 +32,7 @@ from controller.runtime.core_protocol import ControlCore, CoreOutput
 from controller.runtime.lease import LeaseGate
 from controller.runtime.motion import Motion
 from controller.runtime.recording import Recorder
+from controller.runtime.run_writer import write_event
 from controller.runtime.safety import Supervisor, SupervisorEvent
 from controller.runtime.telemetry import TelemetryBook, publish_tick
 from controller.runtime.watchdog import RobotWatchdog
@@ -164,7 +165,7 @@ class ControlLoop:
         if "events" in self.publishers:
             self.publishers["events"].put(ev)
         if self.recorder is not None:
-            self.recorder.write("/events", ev.t, ev.to_dict())
+            write_event(self.recorder, ev.to_dict())
         return ev
 
     def _sup_event(self, ev: SupervisorEvent | None) -> None:

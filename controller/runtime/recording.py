@@ -1,91 +1,43 @@
 """MCAP recording of runs: one file per run under ``$FOVCAM_RUNS_DIR`` (default ``./runs``).
 
-Channels (JSON message encoding, ``jsonschema`` schemas; Foxglove well-known names where they exist):
-
-===================== ========================= ==========================================
-topic                 schema                    rate
-===================== ========================= ==========================================
-/joint_states         fovcam.JointState         every tick (t [s], position, velocity)
-/fov_metrics          fovcam.FovMetrics         every tick (:data:`FOV_FIELDS`; unknown: null)
-/tip/pose_est         foxglove.PoseInFrame      every ``POSE_EVERY`` ticks (full pose)
-/tip/pose_true        foxglove.PoseInFrame      every ``POSE_EVERY`` ticks (sim)
-/camera/pose          foxglove.PoseInFrame      every ``POSE_EVERY`` ticks (estimated model)
-/camera/compressed    foxglove.CompressedImage  each new frame (base64 JPEG; live, with a camera)
-/tracker              fovcam.Tip                each new tracker result (:data:`TIP_FIELDS`)
-/params               fovcam.Params             each change of a_hat (:data:`PARAMS_FIELDS`)
-/loop                 fovcam.LoopStats          10 Hz (:data:`LOOP_FIELDS`; live only)
-/events               fovcam.Event              on occurrence (live only)
-===================== ========================= ==========================================
+Written with the ``foxglove-sdk`` (its MCAP sink, one ``foxglove.Context`` per run) on the
+channels of :mod:`controller.foxglove.channels`: Foxglove's well-known protobuf schemas where one
+exists (transforms, scene, joint states, poses, camera image, calibration and overlays, log), JSON
+rows with ``fovcam.*`` JSON Schemas for the run metrics, tracker output, parameter estimate, loop
+timing and bus events. A recording opens in Foxglove as is (docs/foxglove.md).
 
 The per-tick channels have one writer, :func:`controller.runtime.run_writer.write_tick`, used by
 the live loop and by ``fovcam experiment``: a run from either path has the same channels and payloads.
 
 Metadata ``run`` (written first) and ``metrics`` (written by :meth:`Recorder.finish`). Messages are
-serialised and written on a background thread; chunks are flushed to the OS every
-``flush_interval_s``, so a SIGKILL loses at most that much: :func:`read_run` reads such a file
-leniently up to its last complete chunk.
+built and written on a background thread; chunks are flushed to the OS every ``flush_interval_s``,
+so a SIGKILL loses at most that much: :func:`read_run` reads such a file leniently up to its last
+complete chunk and decodes every message with its schema (protobuf or JSON).
 """
 
 from __future__ import annotations
 
-import base64
 import json
 import logging
 import os
 import queue
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-import orjson
-
 from controller.control.fov_metrics import RowMetrics
+from controller.foxglove.channels import FOV_FIELDS, LOOP_FIELDS, PARAMS_FIELDS, SCHEMAS, TIP_FIELDS, TOPICS
 
 log = logging.getLogger(__name__)
 
+__all__ = ["RUNS_ENV", "POSE_EVERY", "TOPICS", "SCHEMAS", "FOV_FIELDS", "TIP_FIELDS", "PARAMS_FIELDS",
+           "LOOP_FIELDS", "Recorder", "RunFile", "read_run", "runs_dir", "new_run_id"]
+
 RUNS_ENV = "FOVCAM_RUNS_DIR"
-
-_TIME = {"type": "object", "properties": {"sec": {"type": "integer"}, "nsec": {"type": "integer"}}}
-_V3 = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
-_Q = {"type": "object", "properties": {k: {"type": "number"} for k in "xyzw"}}
-_NUMS = {"type": "array", "items": {"type": "number"}}
 POSE_EVERY = 5  # ticks per pose message (50 Hz at 250 Hz)
-#: The fields of each per-tick payload, in order; every message carries all of them (null if unknown).
-FOV_FIELDS = ("t", "angle_to_axis_deg", "angle_to_axis_true_deg", "in_fov", "focus_distance_m", "collision",
-              "measurement_error_deg", "qp_failures", "overruns", "progress", "motion")
-TIP_FIELDS = ("t", "u", "v", "confidence", "visible", "frame_t")
-PARAMS_FIELDS = ("t", "a_hat", "error")
-LOOP_FIELDS = ("t", "period_s", "lateness_p99_s", "overruns", "qp_failures", "adaptation_paused")
-
-
-def _fields(names, **types) -> dict:
-    return {"type": "object", "required": list(names),
-            "properties": {k: types.get(k, {}) for k in names}}
-
-
-SCHEMAS: dict[str, dict] = {
-    "foxglove.PoseInFrame": {"type": "object", "properties": {
-        "timestamp": _TIME, "frame_id": {"type": "string"},
-        "pose": {"type": "object", "properties": {"position": _V3, "orientation": _Q}}}},
-    "foxglove.CompressedImage": {"type": "object", "properties": {
-        "timestamp": _TIME, "frame_id": {"type": "string"},
-        "data": {"type": "string", "contentEncoding": "base64"}, "format": {"type": "string"}}},
-    "fovcam.JointState": _fields(("t", "position", "velocity"), t={"type": "number"}, position=_NUMS,
-                                 velocity=_NUMS),
-    "fovcam.FovMetrics": _fields(FOV_FIELDS, t={"type": "number"}),
-    "fovcam.Tip": _fields(TIP_FIELDS, t={"type": "number"}),
-    "fovcam.Params": _fields(PARAMS_FIELDS, t={"type": "number"}, a_hat=_NUMS),
-    "fovcam.LoopStats": _fields(LOOP_FIELDS, t={"type": "number"}),
-    "fovcam.Event": {"type": "object"},
-}
-TOPICS: dict[str, str] = {
-    "/joint_states": "fovcam.JointState", "/fov_metrics": "fovcam.FovMetrics",
-    "/tip/pose_est": "foxglove.PoseInFrame", "/tip/pose_true": "foxglove.PoseInFrame",
-    "/camera/pose": "foxglove.PoseInFrame", "/camera/compressed": "foxglove.CompressedImage",
-    "/tracker": "fovcam.Tip", "/params": "fovcam.Params", "/loop": "fovcam.LoopStats", "/events": "fovcam.Event",
-}
+PATH_LEN = 150  # recent tip positions / pixels kept for the scene's and the image's path
 
 
 def runs_dir() -> Path:
@@ -96,61 +48,60 @@ def new_run_id(prefix: str = "run") -> str:
     return time.strftime(f"{prefix}-%Y%m%d-%H%M%S-") + f"{time.time_ns() % 1_000_000:06d}"
 
 
-def stamp(t: float) -> dict:
-    sec = int(np.floor(t))
-    return {"sec": sec, "nsec": int(round((t - sec) * 1e9)) % 1_000_000_000}
-
-
-def pose_in_frame(t: float, x: np.ndarray, frame_id: str = "world") -> dict:
-    """foxglove.PoseInFrame from a unit dual quaternion (8,), vec8 order."""
-    from controller.kinematics import dq
-
-    x = np.asarray(x, float)
-    r, p = dq.rotation(x), dq.vec3(dq.translation(x))
-    return {"timestamp": stamp(t), "frame_id": frame_id, "pose": {
-        "position": {"x": float(p[0]), "y": float(p[1]), "z": float(p[2])},
-        "orientation": {"x": float(r[1]), "y": float(r[2]), "z": float(r[3]), "w": float(r[0])}}}
-
-
 class Recorder:
-    """Write one run to ``<directory>/<run_id>.mcap`` from any thread (non-blocking ``write``)."""
+    """Write one run to ``<directory>/<run_id>.mcap`` from any thread (non-blocking ``write``).
+
+    ``tip_path`` (positions [m]) and ``pixel_path`` (tracked (u, v) [px]) keep the recent drill tip
+    for the scene's and the image's path; ``image_size`` is the recorded image's (w, h) [px] once known.
+    """
 
     def __init__(self, directory: str | Path | None = None, run_id: str | None = None, metadata: dict | None = None,
                  flush_interval_s: float = 0.5, chunk_size: int = 512 * 1024, max_queue: int = 100_000):
-        from mcap.writer import CompressionType, Writer
+        import foxglove
+        from foxglove.mcap import MCAPWriteOptions
+
+        from controller.foxglove.channels import RunChannels
 
         self.run_id = run_id or new_run_id()
         self.directory = Path(directory) if directory is not None else runs_dir()
         self.directory.mkdir(parents=True, exist_ok=True)
         self.path = self.directory / f"{self.run_id}.mcap"
-        self._file = open(self.path, "wb")
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
-        self._writer.start(profile="", library="fovcam")
-        schema_ids = {name: self._writer.register_schema(name, "jsonschema", json.dumps(s).encode())
-                      for name, s in SCHEMAS.items()}
-        self._channels = {topic: self._writer.register_channel(topic, "json", schema_ids[name])
-                          for topic, name in TOPICS.items()}
+        ctx = foxglove.Context()
+        self._writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=ctx,
+                                          writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile="",
+                                                                          compression_threads=0))
+        self._channels = RunChannels(ctx)
         meta = {"run_id": self.run_id, "started_wall": f"{time.time():.3f}"}
         meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in (metadata or {}).items()})
-        self._writer.add_metadata("run", meta)
+        self._writer.write_metadata("run", meta)
         self._writer.flush()
-        self._file.flush()
         self.flush_interval_s, self.max_queue = flush_interval_s, max_queue
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self.counts: dict[str, int] = {t: 0 for t in TOPICS}
         self.dropped = 0
         self.metrics = RowMetrics()
+        self.tip_path: deque = deque(maxlen=PATH_LEN)
+        self.pixel_path: deque = deque(maxlen=PATH_LEN)
+        self.image_size: tuple[int, int] | None = None
+        self.next_calibration_t = float("-inf")  # when the camera model is due again [s]
         self._closed = False
         self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"recorder-{self.run_id}", daemon=True)
         self._thread.start()
 
-    def write(self, topic: str, t: float, msg: dict) -> None:
-        """Queue ``msg`` on ``topic`` at log time ``t`` [s]; never blocks (drops and counts when full)."""
+    def write(self, topic: str, t: float, msg) -> None:
+        """Queue ``msg`` on ``topic`` at log time ``t`` [s]; never blocks (drops and counts when full).
+
+        ``msg``: a dict (``fovcam.*`` channels), a ``foxglove.messages`` object, or a callable
+        without arguments that builds one on the writer thread (keeps the tick short)."""
         if self._closed:
             return
-        if topic not in self._channels:
-            raise KeyError(f"unknown recording topic {topic!r}; known: {sorted(self._channels)}")
+        if topic not in TOPICS:
+            raise KeyError(f"unknown recording topic {topic!r}; known: {sorted(TOPICS)}")
+        rows = TOPICS[topic].startswith("fovcam.")
+        if isinstance(msg, dict) != rows:
+            want = "a dict" if rows else "a foxglove message or a callable building one"
+            raise TypeError(f"{topic} ({TOPICS[topic]}) takes {want}, got {type(msg).__name__}")
         if self._q.qsize() > self.max_queue:
             self.dropped += 1
             return
@@ -159,9 +110,14 @@ class Recorder:
         self.counts[topic] += 1
         self._q.put((topic, t, msg))
 
-    def image(self, t: float, jpeg: bytes, frame_id: str = "camera") -> None:
-        self.write("/camera/compressed", t, {"timestamp": stamp(t), "frame_id": frame_id, "format": "jpeg",
-                                             "data": jpeg})
+    def image(self, t: float, jpeg: bytes, width: int | None = None, height: int | None = None) -> None:
+        """A camera frame (JPEG) at ``t`` [s], ``width`` × ``height`` [px] when known."""
+        from controller.foxglove.convert import timestamp
+        from controller.foxglove.frames import optical_frame
+
+        if width and height:
+            self.image_size = (int(width), int(height))
+        self.write("/camera/compressed", t, lambda: _compressed(timestamp(t), optical_frame(), jpeg))
 
     def _run(self) -> None:
         # Wake every 50 ms and drain in a batch: one GIL hand-off per batch, not one per message,
@@ -187,13 +143,9 @@ class Recorder:
                 self._writer.flush()  # finishes the chunk and hands it to the OS
                 last_flush = time.monotonic()
 
-    def _write_one(self, topic: str, t: float, msg: dict) -> None:
+    def _write_one(self, topic: str, t: float, msg) -> None:
         try:
-            if topic == "/camera/compressed":
-                msg = dict(msg, data=base64.b64encode(msg["data"]).decode())
-            data = orjson.dumps(msg, default=_json_default, option=orjson.OPT_SERIALIZE_NUMPY)
-            ns = max(0, int(t * 1e9))
-            self._writer.add_message(self._channels[topic], ns, data, ns)
+            self._channels.log(topic, t, msg() if callable(msg) else msg)
         except Exception:  # noqa: BLE001
             log.exception("recording %s failed", topic)
 
@@ -208,13 +160,21 @@ class Recorder:
         final = self.metrics.result()
         final.update(metrics or {})
         final["dropped_messages"] = self.dropped
-        self._writer.add_metadata("metrics", {k: json.dumps(v, default=_json_default) for k, v in final.items()})
-        self._writer.finish()
-        self._file.close()
+        self._writer.write_metadata("metrics", {k: json.dumps(v, default=_json_default) for k, v in final.items()})
+        self._channels.close()
+        self._writer.close()
         return final
 
 
+def _compressed(stamp, frame_id: str, jpeg: bytes):
+    from foxglove.messages import CompressedImage
+
+    return CompressedImage(timestamp=stamp, frame_id=frame_id, data=jpeg, format="jpeg")
+
+
 def _json_default(x):
+    import numpy as np
+
     if isinstance(x, np.ndarray):
         return x.tolist()
     if isinstance(x, (np.floating, np.integer, np.bool_)):
@@ -249,33 +209,51 @@ class RunFile:
         return out
 
 
+def _decoder(channel, schema):
+    """bytes -> dict for one channel: JSON as is, protobuf through the schema's descriptors."""
+    if channel.message_encoding == "json":
+        return json.loads
+    from mcap_protobuf.decoder import DecoderFactory
+
+    from controller.foxglove.convert import to_dict
+
+    decode = DecoderFactory().decoder_for(channel.message_encoding, schema)
+    if decode is None:
+        raise ValueError(f"{channel.topic}: no decoder for {channel.message_encoding!r}")
+    return lambda data: to_dict(decode(data))
+
+
 def read_run(path: str | Path, topics: set[str] | None = None, keep: bool = True) -> RunFile:
     """Read an MCAP run leniently: every complete record up to the end or the first damaged one.
 
-    ``topics`` restricts which decoded messages are kept (counts cover all); ``keep=False`` keeps none.
+    ``topics`` restricts which decoded messages are kept (counts cover all; ``/fov_metrics`` is
+    always kept, for the metrics); ``keep=False`` keeps none.
     """
     from mcap.records import Channel, Footer, Message, Metadata, Schema
     from mcap.stream_reader import StreamReader
 
     run = RunFile(Path(path))
-    channels: dict[int, str] = {}
+    channels: dict[int, tuple[str, Channel, Schema | None]] = {}
     schemas: dict[int, Schema] = {}
+    decoders: dict[int, object] = {}  # channel id -> bytes -> dict, made on its first kept message
     with open(path, "rb") as f:
         try:
             for rec in StreamReader(f, skip_magic=False).records:
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec
                 elif isinstance(rec, Channel):
-                    channels[rec.id] = rec.topic
                     s = schemas.get(rec.schema_id)
+                    channels[rec.id] = (rec.topic, rec, s)
                     run.channels[rec.topic] = {"message_encoding": rec.message_encoding,
                                                "schema": None if s is None else s.name,
                                                "schema_encoding": None if s is None else s.encoding}
                 elif isinstance(rec, Message):
-                    topic = channels.get(rec.channel_id, f"#{rec.channel_id}")
+                    topic, ch, s = channels.get(rec.channel_id, (f"#{rec.channel_id}", None, None))
                     run.counts[topic] = run.counts.get(topic, 0) + 1
                     if keep and (topics is None or topic in topics or topic == "/fov_metrics"):
-                        run.messages.append((topic, rec.log_time, json.loads(rec.data)))
+                        if rec.channel_id not in decoders:
+                            decoders[rec.channel_id] = _decoder(ch, s)
+                        run.messages.append((topic, rec.log_time, decoders[rec.channel_id](rec.data)))
                 elif isinstance(rec, Metadata):
                     run.metadata[rec.name] = dict(rec.metadata)
                 elif isinstance(rec, Footer):

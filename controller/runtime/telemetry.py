@@ -102,14 +102,15 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
             pubs["camera"].put(frame.jpeg, attachment=camera_attachment(frame.seq, frame.t_sim, frame.t_wall,
                                                                         frame.width, frame.height))
         if rec is not None:
-            rec.image(t, frame.jpeg)
+            rec.image(t, frame.jpeg, frame.width, frame.height)
     if rec is not None:
         write_tick(rec, loop.tick, t, js.q, q_dot, {
             **{k: m.get(k) for k in ("angle_to_axis_deg", "angle_to_axis_true_deg", "in_fov", "focus_distance_m",
                                      "collision", "measurement_error_deg")},
             "qp_failures": sup.qp_failures, "overruns": loop.overruns, "progress": float(progress),
             "motion": state.motion}, tip_pose_est=m.get("tip_pose_est"), tip_pose_true=m.get("tip_pose_true"),
-            camera_pose=m.get("camera_pose"), tip=tip, frame_t=frame_t,
+            camera_pose=m.get("camera_pose"), tip=tip, frame_t=frame_t, tip_pixel_est=m.get("tip_pixel_est"),
+            frames_est=m.get("frames_est"), frames_true=m.get("frames_true"),
             a_hat=a_hat if m.get("adaptation_updated") else None, error=m.get("param_error"),
             loop={"period_s": loop.period_s, "lateness_p99_s": state.lateness_p99_s, "overruns": loop.overruns,
                   "qp_failures": sup.qp_failures, "adaptation_paused": sup.adaptation_paused} if every_10hz else None)

@@ -9,18 +9,21 @@ import textwrap
 import time
 
 import numpy as np
+import pytest
 
 from controller.cli import main as fovcam
 from controller.runtime.recording import TOPICS, Recorder, read_run
+from controller.runtime.run_writer import joint_states
 
 WRITER = textwrap.dedent("""
     import sys, time
     from controller.runtime.recording import Recorder
+    from controller.runtime.run_writer import joint_states
     rec = Recorder(sys.argv[1], run_id="killed", flush_interval_s=0.1, chunk_size=1 << 20)
     i = 0
     while True:
         t = i * 0.004
-        rec.write("/joint_states", t, {"t": t, "position": [0.0] * 16, "velocity": [0.0] * 16})
+        rec.write("/joint_states", t, joint_states(t, [0.0] * 16, [0.0] * 16))
         rec.write("/fov_metrics", t, {"t": t, "angle_to_axis_deg": 0.3, "angle_to_axis_true_deg": 0.4,
                                       "in_fov": i % 2 == 0, "qp_failures": 0})
         i += 1
@@ -35,7 +38,7 @@ def test_counts_and_channels(tmp_path):
     n = 2000
     for i in range(n):
         t = i * 0.004
-        rec.write("/joint_states", t, {"t": t, "position": [0.0] * 16, "velocity": [0.0] * 16})
+        rec.write("/joint_states", t, joint_states(t, np.full(16, 0.25), np.zeros(16)))
         rec.write("/fov_metrics", t, {"t": t, "angle_to_axis_deg": 0.1, "in_fov": True})
         if i % 8 == 0:
             rec.image(t, b"\xff\xd8fakejpeg\xff\xd9")
@@ -46,17 +49,26 @@ def test_counts_and_channels(tmp_path):
     with open(rec.path, "rb") as f:
         summary = make_reader(f).get_summary()
     topics = {c.topic for c in summary.channels.values()}
-    assert set(TOPICS) == topics
+    assert topics == {"/joint_states", "/fov_metrics", "/camera/compressed"} and topics <= set(TOPICS)
     by_topic = {summary.channels[cid].topic: k for cid, k in summary.statistics.channel_message_counts.items()}
     assert by_topic["/joint_states"] == n and by_topic["/camera/compressed"] == n // 8
     schemas = {s.name for s in summary.schemas.values()}
-    assert {"foxglove.PoseInFrame", "foxglove.CompressedImage"} <= schemas
+    assert schemas == {"foxglove.JointStates", "fovcam.FovMetrics", "foxglove.CompressedImage"}
     run = read_run(rec.path)
     assert run.complete and run.counts["/fov_metrics"] == n
     img = next(m for t, _, m in run.messages if t == "/camera/compressed")
-    import base64
+    assert img["data"] == b"\xff\xd8fakejpeg\xff\xd9" and img["format"] == "jpeg"
+    js = next(m for t, _, m in run.messages if t == "/joint_states")
+    assert [j["name"] for j in js["joints"]][:2] == ["r1/joint1", "r1/joint2"] and js["joints"][15]["position"] == 0.25
 
-    assert base64.b64decode(img["data"]).startswith(b"\xff\xd8") and img["format"] == "jpeg"
+
+def test_a_dict_on_a_foxglove_channel_is_refused(tmp_path):
+    rec = Recorder(tmp_path, run_id="typed")
+    with pytest.raises(TypeError, match="/joint_states .foxglove.JointStates. takes a foxglove message"):
+        rec.write("/joint_states", 0.0, {"t": 0.0, "position": [0.0] * 16})
+    with pytest.raises(TypeError, match="/fov_metrics .fovcam.FovMetrics. takes a dict"):
+        rec.write("/fov_metrics", 0.0, lambda: None)
+    rec.finish()
 
 
 def test_sigkill_leaves_readable_file(tmp_path, capsys):
@@ -87,7 +99,8 @@ def test_sigkill_leaves_readable_file(tmp_path, capsys):
         csv_path = tmp_path / "out.csv"
         assert fovcam(["runs", "export", "killed", "--csv", "--channel", "/joint_states", "--out", str(csv_path)]) == 0
         lines = csv_path.read_text().splitlines()
-        assert lines[0].startswith("t,position[0]") and len(lines) == n + 1
+        assert lines[0].startswith("timestamp.sec,timestamp.nsec,joints[0].name,joints[0].position") \
+            and len(lines) == n + 1
     finally:
         del os.environ["FOVCAM_RUNS_DIR"]
 

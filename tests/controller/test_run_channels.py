@@ -17,7 +17,7 @@ from controller.sim.world import OracleTrackerSource, SimDriver, SimWorld
 SEED = 0
 TICKS = 500  # 2 s at 250 Hz
 # only the live loop has these: its timing (/loop), operator and supervisor events, a camera source
-LIVE_ONLY = {"/loop", "/events", "/camera/compressed"}
+LIVE_ONLY = {"/loop", "/events", "/log", "/camera/compressed"}
 
 
 def _shape(msg: dict, prefix: str = "") -> frozenset:
@@ -71,17 +71,21 @@ def runs(tmp_path_factory):
 def test_same_channels_schemas_and_encodings(runs):
     live, exp = runs
     assert live.complete and exp.complete
-    assert live.channels == exp.channels
-    assert set(live.channels) == set(TOPICS)
+    assert set(live.channels) - LIVE_ONLY == set(exp.channels) - LIVE_ONLY
+    assert set(TOPICS) - {"/camera/compressed"} == set(live.channels)  # no camera source in this live run
     for topic, ch in live.channels.items():
-        assert ch == {"message_encoding": "json", "schema": TOPICS[topic], "schema_encoding": "jsonschema"}
-        assert ch["schema"] in SCHEMAS
+        if TOPICS[topic].startswith("foxglove."):  # Foxglove's well-known schemas, protobuf (foxglove-sdk)
+            assert ch == {"message_encoding": "protobuf", "schema": TOPICS[topic], "schema_encoding": "protobuf"}
+        else:
+            assert ch == {"message_encoding": "json", "schema": TOPICS[topic], "schema_encoding": "jsonschema"}
+            assert ch["schema"] in SCHEMAS
+        assert exp.channels.get(topic, ch) == ch
 
 
 def test_same_channels_carry_messages_with_the_same_fields(runs):
     live, exp = runs
     per_tick = {"/joint_states", "/fov_metrics", "/tip/pose_est", "/tip/pose_true", "/camera/pose", "/tracker",
-                "/params"}
+                "/params", "/tf", "/scene", "/camera/calibration", "/camera/annotations"}
     assert per_tick <= set(exp.counts) and per_tick <= set(live.counts), (live.counts, exp.counts)
     assert set(live.counts) - LIVE_ONLY == set(exp.counts) - LIVE_ONLY
     live_shapes, exp_shapes = _shapes(live), _shapes(exp)

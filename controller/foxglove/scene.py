@@ -1,0 +1,103 @@
+"""The 3D scene of a run as ``foxglove.SceneUpdate``: both branches' links, the work stage, the
+FoV cone and focus band on the camera, the estimated model as a ghost over the true one (sim), and
+the drill tip's recent path. Sizes [m]; link lines join the frame origins of
+:mod:`controller.foxglove.frames` (world frame)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from foxglove.messages import (
+    Color,
+    CylinderPrimitive,
+    LinePrimitive,
+    LinePrimitiveLineType,
+    Point3,
+    Pose,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    Vector3,
+)
+
+from controller.foxglove.convert import timestamp
+from controller.foxglove.frames import N_PER_BRANCH, WORLD, optical_frame
+from controller.kinematics import dq
+from controller.kinematics.camera import FOCUS_BAND_M, FOCUS_DISTANCE_M, THETA_SAFE_RAD
+
+__all__ = ["scene_update", "BRANCH_COLORS"]
+
+BRANCH_COLORS = ((0.27, 0.51, 0.78), (0.78, 0.47, 0.24))  # R1 (drill), R2 (camera): RGB in [0, 1]
+STAGE_COLOR = (0.67, 0.67, 0.63, 1.0)  # RGBA in [0, 1]
+CONE_COLOR = (1.0, 0.16, 0.16, 0.25)
+BAND_COLOR = (0.2, 0.9, 0.3, 0.35)
+PATH_COLOR = (0.9, 0.24, 0.78, 1.0)
+LINK_THICKNESS = 0.012  # m
+GHOST_ALPHA = 0.35
+
+
+def _rgba(c, alpha: float = 1.0) -> Color:
+    return Color(r=c[0], g=c[1], b=c[2], a=c[3] * alpha)
+
+
+def _p(v) -> Point3:
+    return Point3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def _at(z: float) -> Pose:
+    return Pose(position=Vector3(x=0.0, y=0.0, z=z), orientation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0))
+
+
+def _origins(frames: np.ndarray) -> np.ndarray:
+    """Frame origins [m] (20, 3) of vec8 poses (20, 8)."""
+    return dq.vec3(dq.translation(frames))
+
+
+def _links(stamp, model: str, frames: np.ndarray, alpha: float) -> SceneEntity:
+    o = _origins(frames)
+    lines = []
+    for b, (r, g, bl) in enumerate(BRANCH_COLORS):
+        pts = o[b * N_PER_BRANCH:(b + 1) * N_PER_BRANCH]
+        lines.append(LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_at(0.0), thickness=LINK_THICKNESS,
+                                   points=[_p(v) for v in pts], color=_rgba((r, g, bl, 1.0), alpha)))
+    return SceneEntity(timestamp=stamp, frame_id=WORLD, id=f"{model}/links", lines=lines)
+
+
+def _camera_entities(stamp, model: str, alpha: float) -> list[SceneEntity]:
+    """FoV cone (apex at the camera, half-angle θ_safe, to the far edge of the focus band) and the
+    focus band (the slab |distance − focus| ≤ band), in the camera's optical frame (+z forward)."""
+    far = FOCUS_DISTANCE_M + FOCUS_BAND_M
+    d_far = 2 * far * math.tan(THETA_SAFE_RAD)
+    cone = CylinderPrimitive(pose=_at(far / 2), size=Vector3(x=d_far, y=d_far, z=far), bottom_scale=0.0,
+                             top_scale=1.0, color=_rgba(CONE_COLOR, alpha))
+    d_band = 4 * FOCUS_DISTANCE_M * math.tan(THETA_SAFE_RAD)
+    band = CylinderPrimitive(pose=_at(FOCUS_DISTANCE_M), size=Vector3(x=d_band, y=d_band, z=2 * FOCUS_BAND_M),
+                             bottom_scale=1.0, top_scale=1.0,
+                             color=_rgba(BAND_COLOR, alpha))
+    frame = optical_frame(model)
+    return [SceneEntity(timestamp=stamp, frame_id=frame, id=f"{model}/fov_cone", frame_locked=True, cylinders=[cone]),
+            SceneEntity(timestamp=stamp, frame_id=frame, id=f"{model}/focus_band", frame_locked=True,
+                        cylinders=[band])]
+
+
+def scene_update(t: float, frames_est, frames_true=None, path=(), stage_radius: float = 0.05,
+                 stage_top_z: float = 0.10) -> SceneUpdate:
+    """The scene at ``t`` [s] from the frame poses (20, 8) of the estimated and (sim) true model;
+    ``path`` the drill tip's recent positions [m] (k, 3), world frame. With a true model the
+    estimated one is drawn as a ghost (alpha :data:`GHOST_ALPHA`)."""
+    stamp = timestamp(t)
+    stage = CylinderPrimitive(pose=_at(stage_top_z / 2),
+                              size=Vector3(x=2 * stage_radius, y=2 * stage_radius, z=stage_top_z),
+                              bottom_scale=1.0, top_scale=1.0, color=_rgba(STAGE_COLOR))
+    entities = [SceneEntity(timestamp=stamp, frame_id=WORLD, id="stage", cylinders=[stage])]
+    ghost = GHOST_ALPHA if frames_true is not None else 1.0
+    for model, frames, alpha in (("true", frames_true, 1.0), ("est", frames_est, ghost)):
+        if frames is not None:
+            entities.append(_links(stamp, model, np.asarray(frames, float), alpha))
+            entities += _camera_entities(stamp, model, alpha)
+    if len(path) >= 2:
+        entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD, id="tip_path", lines=[
+            LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_at(0.0), thickness=0.002,
+                          points=[_p(v) for v in path], color=_rgba(PATH_COLOR))]))
+    return SceneUpdate(entities=entities)
