@@ -23,6 +23,7 @@ RANKS = {
     "controller.rig": 1,
     "controller.foxglove": 1,
     "controller.tracker": 2,
+    "controller.replay": 2,
     "controller.sim": 3,
     "controller.runtime": 3,
     "controller.experiment": 4,

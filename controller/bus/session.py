@@ -121,15 +121,17 @@ def auth_config(role: str, *, system: str = "sim", listen: bool | None = None, e
 class JsonPublisher:
     """Publisher of bus messages (objects with ``to_json``) or raw bytes on one key.
 
-    ``congestion_control`` is DROP by default: telemetry must never block the control loop.
+    ``congestion_control`` is DROP by default: telemetry must never block the control loop; a
+    process without one (a replay) may ``block`` instead and lose nothing.
     """
 
     def __init__(self, session: zenoh.Session, key: str, *, express: bool = True,
                  encoding: zenoh.Encoding = zenoh.Encoding.APPLICATION_JSON,
-                 priority: zenoh.Priority = zenoh.Priority.DATA):
+                 priority: zenoh.Priority = zenoh.Priority.DATA, block: bool = False):
         self.key = key
-        self._pub = session.declare_publisher(key, encoding=encoding, congestion_control=zenoh.CongestionControl.DROP,
-                                              priority=priority, express=express)
+        cc = zenoh.CongestionControl.BLOCK if block else zenoh.CongestionControl.DROP
+        self._pub = session.declare_publisher(key, encoding=encoding, congestion_control=cc, priority=priority,
+                                              express=express)
         self.errors = 0
 
     def put(self, msg, attachment: bytes | None = None) -> bool:

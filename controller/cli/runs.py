@@ -1,4 +1,5 @@
-"""``fovcam runs list | show ID | export ID --csv``: inspect recorded MCAP runs (``$FOVCAM_RUNS_DIR``)."""
+"""``fovcam runs list | show ID | export ID --csv | replay ID``: inspect recorded MCAP runs
+(``$FOVCAM_RUNS_DIR``) and play one back on the bus as its controller published it."""
 
 from __future__ import annotations
 
@@ -23,6 +24,31 @@ def add_parser(subparsers) -> None:
     e.add_argument("--channel", default="/fov_metrics", help="topic to export (default /fov_metrics)")
     e.add_argument("--out", default=None, help="output file (default stdout)")
     e.set_defaults(func=cmd_export)
+    r = sub.add_parser("replay", help="publish a run on the bus as a live controller would (commands are refused)",
+                       description="Publish a recorded run on fovcam/<system>/... exactly as the controller that "
+                                   "recorded it did (state, frames, camera, tip, params, events, setup, alive), so "
+                                   "`fovcam server` and the console show it unchanged. Every cmd/* query is "
+                                   "answered accepted: false, naming the replay. Runs until the end of the run "
+                                   "(or, with --loop, until SIGINT/SIGTERM).")
+    r.add_argument("run_id")
+    r.add_argument("--system", default="sim", help="system name in the keys fovcam/<system>/... (default sim)")
+    r.add_argument("--speed", type=float, default=1.0, help=f"playback speed, x real time, in (0, {MAX_SPEED:g}] "
+                                                            "(default 1)")
+    r.add_argument("--from", dest="t_from", type=float, default=0.0, metavar="S",
+                   help="start S seconds after the run's start (default 0)")
+    r.add_argument("--loop", action="store_true", help="start again at --from when the run ends")
+    r.add_argument("--endpoint", default=None, help="Zenoh endpoint to listen on, as the controller does "
+                                                    "(default $FOVCAM_ZENOH_ENDPOINT or tcp/127.0.0.1:7447)")
+    r.add_argument("--zenoh-config", default=None, metavar="FILE", help="Zenoh JSON5 config file (client of a router)")
+    r.set_defaults(func=cmd_replay)
+
+
+MAX_SPEED = 100.0
+
+
+def _fail(command: str, message: str) -> int:
+    print(f"fovcam runs {command}: {message}", file=sys.stderr)
+    return 2
 
 
 def _dir(args) -> Path:
@@ -109,4 +135,63 @@ def cmd_export(args) -> int:
     finally:
         if args.out:
             f.close()
+    return 0
+
+
+def cmd_replay(args) -> int:
+    import math
+
+    from controller.bus.keys import validate_system
+
+    try:
+        validate_system(args.system)
+    except ValueError as e:
+        return _fail("replay", f"--system: {e}")
+    if not (math.isfinite(args.speed) and 0 < args.speed <= MAX_SPEED):
+        return _fail("replay", f"--speed must be in (0, {MAX_SPEED:g}], got {args.speed:g}")
+    try:
+        path = _path(args)
+    except SystemExit as e:
+        return _fail("replay", str(e))
+    from controller.replay.timeline import TOPICS, build_timeline
+    from controller.runtime.recording import read_run
+
+    timeline = build_timeline(read_run(path, topics=TOPICS))
+    duration = timeline.t1 - timeline.t0
+    if not timeline.samples:
+        return _fail("replay", f"run {args.run_id!r} has no messages to replay")
+    if not (math.isfinite(args.t_from) and 0 <= args.t_from < duration):
+        return _fail("replay", f"--from must be in [0, {duration:.3f}) s (the run's length), got {args.t_from:g}")
+    import signal
+    import threading
+
+    from controller.bus.session import open_session
+    from controller.replay.player import ReplayPlayer
+
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    from controller.bus.auth import BusAuthError
+
+    try:
+        session = open_session(listen=True, endpoint=args.endpoint, config_file=args.zenoh_config,
+                               role="controller", system=args.system)
+    except BusAuthError as e:
+        return _fail("replay", f"bus: {e}")
+    player = ReplayPlayer(session, timeline, path.stem, args.system)
+    # the player runs on its own thread: a signal stops the replay even while a put waits on the bus
+    worker = threading.Thread(target=player.play, args=(args.speed, args.t_from, args.loop, stop), name="replay",
+                              daemon=True)
+    try:
+        print(f"replaying {path.stem} as system {args.system}: {duration:.1f} s from {args.t_from:g} s "
+              f"at {args.speed:g}x{' (loop)' if args.loop else ''}", file=sys.stderr, flush=True)
+        worker.start()
+        while worker.is_alive() and not stop.wait(0.2):
+            pass
+        stop.set()
+        worker.join(timeout=2.0)
+        print(f"replayed {player.published} samples; {player.refused} commands refused", file=sys.stderr)
+    finally:
+        player.close()
+        session.close()
     return 0

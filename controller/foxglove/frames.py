@@ -15,9 +15,10 @@ Input: the 20 frame poses of :class:`~controller.bus.messages.Frames` (world fra
 from __future__ import annotations
 
 import numpy as np
-from foxglove.messages import FrameTransform, FrameTransforms
+from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Vector3
 
-from controller.foxglove.convert import relative, rt, timestamp
+from controller.foxglove.convert import relative, timestamp
+from controller.kinematics import dq
 
 __all__ = ["WORLD", "MODELS", "frame_names", "tip_frame", "optical_frame", "frame_transforms", "ROT_X_PI"]
 
@@ -45,17 +46,24 @@ def optical_frame(model: str = "est") -> str:
     return f"{model}/r2/camera_optical"
 
 
-def _edges(model: str, frames: np.ndarray) -> list[tuple[str, str, np.ndarray]]:
-    """(parent, child, child-in-parent vec8) for one model's subtree."""
+def _edges(model: str, frames: np.ndarray) -> tuple[list[tuple[str, str]], np.ndarray]:
+    """(parent, child) names and the child-in-parent poses (k, 8) of one model's subtree, in one batch."""
     names = frame_names(model)
     stage = f"{model}/stage"
-    edges = [(WORLD, stage, IDENTITY)]
+    pairs, parent, child = [(WORLD, stage)], [IDENTITY], [IDENTITY]
     for b in range(2):
         i0 = b * N_PER_BRANCH
-        edges.append((stage, names[i0], frames[i0]))
-        edges += [(names[i - 1], names[i], relative(frames[i - 1], frames[i])) for i in range(i0 + 1, i0 + N_PER_BRANCH)]
-    edges.append((names[-1], optical_frame(model), ROT_X_PI))
-    return edges
+        pairs.append((stage, names[i0]))
+        parent.append(IDENTITY)
+        child.append(frames[i0])
+        for i in range(i0 + 1, i0 + N_PER_BRANCH):
+            pairs.append((names[i - 1], names[i]))
+            parent.append(frames[i - 1])
+            child.append(frames[i])
+    pairs.append((names[-1], optical_frame(model)))
+    parent.append(IDENTITY)
+    child.append(ROT_X_PI)
+    return pairs, relative(np.array(parent), np.array(child))
 
 
 def frame_transforms(t: float, frames_est, frames_true=None) -> FrameTransforms:
@@ -65,8 +73,9 @@ def frame_transforms(t: float, frames_est, frames_true=None) -> FrameTransforms:
     for model, frames in zip(MODELS, (frames_est, frames_true), strict=True):
         if frames is None:
             continue
-        for parent, child, x in _edges(model, np.asarray(frames, float)):
-            p, q = rt(x)
+        pairs, x = _edges(model, np.asarray(frames, float))
+        rot, pos = x[:, :4].tolist(), dq.vec3(dq.translation(x)).tolist()
+        for (parent, child), (w, qx, qy, qz), (px, py, pz) in zip(pairs, rot, pos, strict=True):
             out.append(FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
-                                      translation=p, rotation=q))
+                                      translation=Vector3(x=px, y=py, z=pz), rotation=Quaternion(x=qx, y=qy, z=qz, w=w)))
     return FrameTransforms(transforms=out)

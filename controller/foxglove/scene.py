@@ -41,8 +41,8 @@ def _rgba(c, alpha: float = 1.0) -> Color:
     return Color(r=c[0], g=c[1], b=c[2], a=c[3] * alpha)
 
 
-def _p(v) -> Point3:
-    return Point3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+def _points(v) -> list[Point3]:
+    return [Point3(x=x, y=y, z=z) for x, y, z in np.asarray(v, float).tolist()]
 
 
 def _at(z: float) -> Pose:
@@ -60,7 +60,7 @@ def _links(stamp, model: str, frames: np.ndarray, alpha: float) -> SceneEntity:
     for b, (r, g, bl) in enumerate(BRANCH_COLORS):
         pts = o[b * N_PER_BRANCH:(b + 1) * N_PER_BRANCH]
         lines.append(LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_at(0.0), thickness=LINK_THICKNESS,
-                                   points=[_p(v) for v in pts], color=_rgba((r, g, bl, 1.0), alpha)))
+                                   points=_points(pts), color=_rgba((r, g, bl, 1.0), alpha)))
     return SceneEntity(timestamp=stamp, frame_id=WORLD, id=f"{model}/links", lines=lines)
 
 
@@ -99,5 +99,5 @@ def scene_update(t: float, frames_est, frames_true=None, path=(), stage_radius: 
     if len(path) >= 2:
         entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD, id="tip_path", lines=[
             LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_at(0.0), thickness=0.002,
-                          points=[_p(v) for v in path], color=_rgba(PATH_COLOR))]))
+                          points=_points(path), color=_rgba(PATH_COLOR))]))
     return SceneUpdate(entities=entities)

@@ -210,7 +210,8 @@ class ControlLoop:
             self.recorder = None
 
     def _open_recorder(self, meta: dict) -> None:
-        meta = {"system": self.keys.system, "rate_hz": self.rate_hz, "mode": self.mode, **meta}
+        meta = {"system": self.keys.system, "rate_hz": self.rate_hz, "mode": self.mode,
+                **({"setup": self.setup.to_dict()} if self.setup is not None else {}), **meta}
         self.recorder = Recorder(self.runs_dir, metadata=meta)
         log.info("recording run %s to %s", self.recorder.run_id, self.recorder.path)
 
