@@ -15,6 +15,7 @@ SUBCOMMANDS: list[str] = [
     "controller.cli.experiment",
     "controller.cli.controller",
     "controller.cli.runs",
+    "controller.cli.foxglove",
     "controller.cli.router",
     "controller.cli.health",
     "controller.cli.bus",

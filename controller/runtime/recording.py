@@ -23,7 +23,6 @@ import os
 import queue
 import threading
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,7 +36,6 @@ __all__ = ["RUNS_ENV", "POSE_EVERY", "TOPICS", "SCHEMAS", "FOV_FIELDS", "TIP_FIE
 
 RUNS_ENV = "FOVCAM_RUNS_DIR"
 POSE_EVERY = 5  # ticks per pose message (50 Hz at 250 Hz)
-PATH_LEN = 150  # recent tip positions / pixels kept for the scene's and the image's path
 
 
 def runs_dir() -> Path:
@@ -51,8 +49,8 @@ def new_run_id(prefix: str = "run") -> str:
 class Recorder:
     """Write one run to ``<directory>/<run_id>.mcap`` from any thread (non-blocking ``write``).
 
-    ``tip_path`` (positions [m]) and ``pixel_path`` (tracked (u, v) [px]) keep the recent drill tip
-    for the scene's and the image's path; ``image_size`` is the recorded image's (w, h) [px] once known.
+    ``view`` (:class:`~controller.foxglove.view.RunView`) carries the Foxglove view's recent tip path
+    and image size from one message to the next.
     """
 
     def __init__(self, directory: str | Path | None = None, run_id: str | None = None, metadata: dict | None = None,
@@ -61,6 +59,7 @@ class Recorder:
         from foxglove.mcap import MCAPWriteOptions
 
         from controller.foxglove.channels import RunChannels
+        from controller.foxglove.view import RunView
 
         self.run_id = run_id or new_run_id()
         self.directory = Path(directory) if directory is not None else runs_dir()
@@ -80,10 +79,7 @@ class Recorder:
         self.counts: dict[str, int] = {t: 0 for t in TOPICS}
         self.dropped = 0
         self.metrics = RowMetrics()
-        self.tip_path: deque = deque(maxlen=PATH_LEN)
-        self.pixel_path: deque = deque(maxlen=PATH_LEN)
-        self.image_size: tuple[int, int] | None = None
-        self.next_calibration_t = float("-inf")  # when the camera model is due again [s]
+        self.view = RunView()
         self._closed = False
         self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"recorder-{self.run_id}", daemon=True)
@@ -112,12 +108,9 @@ class Recorder:
 
     def image(self, t: float, jpeg: bytes, width: int | None = None, height: int | None = None) -> None:
         """A camera frame (JPEG) at ``t`` [s], ``width`` × ``height`` [px] when known."""
-        from controller.foxglove.convert import timestamp
-        from controller.foxglove.frames import optical_frame
+        from controller.foxglove.view import image
 
-        if width and height:
-            self.image_size = (int(width), int(height))
-        self.write("/camera/compressed", t, lambda: _compressed(timestamp(t), optical_frame(), jpeg))
+        image(self, t, jpeg, width, height)
 
     def _run(self) -> None:
         # Wake every 50 ms and drain in a batch: one GIL hand-off per batch, not one per message,
@@ -164,12 +157,6 @@ class Recorder:
         self._channels.close()
         self._writer.close()
         return final
-
-
-def _compressed(stamp, frame_id: str, jpeg: bytes):
-    from foxglove.messages import CompressedImage
-
-    return CompressedImage(timestamp=stamp, frame_id=frame_id, data=jpeg, format="jpeg")
 
 
 def _json_default(x):
