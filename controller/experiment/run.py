@@ -13,6 +13,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from controller.bus.messages import FRAMES_HZ
 from controller.control.adaptive import parameter_error_by_kind
 from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
 from controller.control.fov_metrics import RunMetrics
@@ -21,7 +22,6 @@ from controller.control.scenario import initial_configuration
 from controller.kinematics import camera
 from controller.kinematics.platform import MISMATCH_PROFILES
 from controller.runtime.core import ControllerCore, model_frames
-from controller.runtime.recording import POSE_EVERY
 from controller.runtime.run_writer import write_tick
 from controller.sim.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
 from controller.sim.platform import SimPlatform
@@ -66,10 +66,13 @@ def make_tracker(name: str, seed: int):
     return unet_tracker(seed)
 
 
-def _record_tick(rec, k, t, q, q_dot, progress, true_model, est, tip, frame_t, ctrl, a_true, updated, metrics) -> None:
+def _record_tick(rec, k, t, rate, q, q_dot, progress, true_model, est, tip, frame_t, ctrl, a_true, updated,
+                 metrics) -> None:
     """Write one tick to an MCAP run through the live loop's writer (same channels and payloads)."""
     p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
-    frames = model_frames(est, true_model) if k % POSE_EVERY == 0 else None
+    # the frame poses at the live core's rate (FRAMES_HZ of controller time): transform tree and scene
+    due = k == 0 or math.floor(k * FRAMES_HZ / rate) != math.floor((k - 1) * FRAMES_HZ / rate)
+    frames = model_frames(est, true_model) if due else None
     write_tick(rec, k, t, q, q_dot, {
         "angle_to_axis_deg": metrics.last_est_angle_deg, "angle_to_axis_true_deg": metrics.last_angle_deg,
         "in_fov": metrics.last_in_fov, "focus_distance_m": math.sqrt(float(p_c @ p_c)),
@@ -120,7 +123,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         metrics.add(t, true_model, core.last_model, status, ctrl.task.last_rows,
                     true_model.collision_rows(collision_spec)[0], cycle)
         if recorder is not None:
-            _record_tick(recorder, k, t, q, out.q_dot, k / n_ticks, true_model, core.last_model, tip,
+            _record_tick(recorder, k, t, cfg.rate, q, out.q_dot, k / n_ticks, true_model, core.last_model, tip,
                          None if meas is None else meas.frame_t, ctrl, a_true, ctrl.updates != updates, metrics)
         sim.step(out.q_dot, dt)
         if progress is not None and k % int(cfg.rate) == 0:

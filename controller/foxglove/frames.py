@@ -14,6 +14,8 @@ Input: the 20 frame poses of :class:`~controller.bus.messages.Frames` (world fra
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Vector3
 
@@ -46,24 +48,33 @@ def optical_frame(model: str = "est") -> str:
     return f"{model}/r2/camera_optical"
 
 
-def _edges(model: str, frames: np.ndarray) -> tuple[list[tuple[str, str]], np.ndarray]:
-    """(parent, child) names and the child-in-parent poses (k, 8) of one model's subtree, in one batch."""
+@functools.cache
+def _tree(model: str) -> tuple[tuple[tuple[str, str], ...], np.ndarray, np.ndarray]:
+    """One model's edges (parent, child) and, per edge, the rows of parent and child pose in
+    ``[identity, the 20 frames, ROT_X_PI]``: the tree's shape, built once per model."""
     names = frame_names(model)
     stage = f"{model}/stage"
-    pairs, parent, child = [(WORLD, stage)], [IDENTITY], [IDENTITY]
+    pairs, parent, child = [(WORLD, stage)], [0], [0]
     for b in range(2):
         i0 = b * N_PER_BRANCH
         pairs.append((stage, names[i0]))
-        parent.append(IDENTITY)
-        child.append(frames[i0])
+        parent.append(0)
+        child.append(i0 + 1)
         for i in range(i0 + 1, i0 + N_PER_BRANCH):
             pairs.append((names[i - 1], names[i]))
-            parent.append(frames[i - 1])
-            child.append(frames[i])
+            parent.append(i)
+            child.append(i + 1)
     pairs.append((names[-1], optical_frame(model)))
-    parent.append(IDENTITY)
-    child.append(ROT_X_PI)
-    return pairs, relative(np.array(parent), np.array(child))
+    parent.append(0)
+    child.append(2 * N_PER_BRANCH + 1)
+    return tuple(pairs), np.array(parent), np.array(child)
+
+
+def _edges(model: str, frames: np.ndarray) -> tuple[tuple[tuple[str, str], ...], np.ndarray]:
+    """(parent, child) names and the child-in-parent poses (k, 8) of one model's subtree, in one batch."""
+    pairs, parent, child = _tree(model)
+    poses = np.concatenate([IDENTITY[None], frames, ROT_X_PI[None]])
+    return pairs, relative(poses[parent], poses[child])
 
 
 def frame_transforms(t: float, frames_est, frames_true=None) -> FrameTransforms:

@@ -5,6 +5,7 @@ the drill tip's recent path. Sizes [m]; link lines join the frame origins of
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -64,9 +65,12 @@ def _links(stamp, model: str, frames: np.ndarray, alpha: float) -> SceneEntity:
     return SceneEntity(timestamp=stamp, frame_id=WORLD, id=f"{model}/links", lines=lines)
 
 
-def _camera_entities(stamp, model: str, alpha: float) -> list[SceneEntity]:
+@functools.cache
+def _camera_entities(model: str, alpha: float) -> tuple[SceneEntity, SceneEntity]:
     """FoV cone (apex at the camera, half-angle θ_safe, to the far edge of the focus band) and the
-    focus band (the slab |distance − focus| ≤ band), in the camera's optical frame (+z forward)."""
+    focus band (the slab |distance − focus| ≤ band), locked to the camera's optical frame (+z
+    forward): the same at every time, so built once (stamp 0)."""
+    stamp = timestamp(0.0)
     far = FOCUS_DISTANCE_M + FOCUS_BAND_M
     d_far = 2 * far * math.tan(THETA_SAFE_RAD)
     cone = CylinderPrimitive(pose=_at(far / 2), size=Vector3(x=d_far, y=d_far, z=far), bottom_scale=0.0,
@@ -76,9 +80,18 @@ def _camera_entities(stamp, model: str, alpha: float) -> list[SceneEntity]:
                              bottom_scale=1.0, top_scale=1.0,
                              color=_rgba(BAND_COLOR, alpha))
     frame = optical_frame(model)
-    return [SceneEntity(timestamp=stamp, frame_id=frame, id=f"{model}/fov_cone", frame_locked=True, cylinders=[cone]),
+    return (SceneEntity(timestamp=stamp, frame_id=frame, id=f"{model}/fov_cone", frame_locked=True, cylinders=[cone]),
             SceneEntity(timestamp=stamp, frame_id=frame, id=f"{model}/focus_band", frame_locked=True,
-                        cylinders=[band])]
+                        cylinders=[band]))
+
+
+@functools.cache
+def _stage(stage_radius: float, stage_top_z: float) -> SceneEntity:
+    """The work stage, a cylinder on the world frame's z axis (the same at every time: built once)."""
+    stage = CylinderPrimitive(pose=_at(stage_top_z / 2),
+                              size=Vector3(x=2 * stage_radius, y=2 * stage_radius, z=stage_top_z),
+                              bottom_scale=1.0, top_scale=1.0, color=_rgba(STAGE_COLOR))
+    return SceneEntity(timestamp=timestamp(0.0), frame_id=WORLD, id="stage", cylinders=[stage])
 
 
 def scene_update(t: float, frames_est, frames_true=None, path=(), stage_radius: float = 0.05,
@@ -87,15 +100,12 @@ def scene_update(t: float, frames_est, frames_true=None, path=(), stage_radius: 
     ``path`` the drill tip's recent positions [m] (k, 3), world frame. With a true model the
     estimated one is drawn as a ghost (alpha :data:`GHOST_ALPHA`)."""
     stamp = timestamp(t)
-    stage = CylinderPrimitive(pose=_at(stage_top_z / 2),
-                              size=Vector3(x=2 * stage_radius, y=2 * stage_radius, z=stage_top_z),
-                              bottom_scale=1.0, top_scale=1.0, color=_rgba(STAGE_COLOR))
-    entities = [SceneEntity(timestamp=stamp, frame_id=WORLD, id="stage", cylinders=[stage])]
+    entities = [_stage(stage_radius, stage_top_z)]
     ghost = GHOST_ALPHA if frames_true is not None else 1.0
     for model, frames, alpha in (("true", frames_true, 1.0), ("est", frames_est, ghost)):
         if frames is not None:
             entities.append(_links(stamp, model, np.asarray(frames, float), alpha))
-            entities += _camera_entities(stamp, model, alpha)
+            entities += _camera_entities(model, alpha)
     if len(path) >= 2:
         entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD, id="tip_path", lines=[
             LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_at(0.0), thickness=0.002,

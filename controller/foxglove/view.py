@@ -16,7 +16,7 @@ __all__ = ["RunView", "row", "finite", "joint_states", "pose_in_frame", "image",
 
 JOINT_NAMES = tuple(f"{b}/joint{i}" for b in ("r1", "r2") for i in range(1, 9))
 CALIBRATION_PERIOD_S = 1.0  # the camera model is re-sent once a second (late joiners, seeking)
-PATH_LEN = 150  # recent tip positions / pixels kept for the scene's and the image's path
+PATH_LEN = 60  # recent tip positions (50 Hz) / tracked pixels (≈ 32 Hz) drawn as the path: ≈ 1-2 s
 _LOG_LEVELS = {"debug": "Debug", "info": "Info", "warning": "Warning", "error": "Error", "fault": "Fatal"}
 
 

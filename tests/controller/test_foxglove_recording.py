@@ -13,6 +13,7 @@ from mcap.decoder import DecoderFactory as McapDecoderFactory
 from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
+from controller.bus.messages import FRAMES_HZ
 from controller.experiment.run import ExperimentConfig, run_experiment
 from controller.foxglove.convert import to_dict
 from controller.foxglove.frames import WORLD, optical_frame, tip_frame
@@ -76,7 +77,8 @@ def test_every_message_decodes_with_its_schema(run):
         decoded[topic] = decoded.get(topic, 0) + 1
     assert decoded == counts and sum(counts.values()) == summary.statistics.message_count
     ticks = int(DURATION * 250)
-    assert counts["/joint_states"] == ticks and counts["/tf"] == ticks // 5 and counts["/scene"] == ticks // 5
+    frames = int(DURATION * FRAMES_HZ)  # the live core's rate of frame poses
+    assert counts["/joint_states"] == ticks and counts["/tf"] == frames and counts["/scene"] == frames
     assert counts["/camera/calibration"] == DURATION  # once a second
 
 
@@ -100,7 +102,8 @@ def _compose(tree: dict, frame: str) -> tuple[np.ndarray, list[str]]:
 def test_transform_tree_joins_world_to_both_tips_and_cameras(run):
     _, _, msgs = run
     poses = {(topic, t): m for topic, t, m in msgs if topic in ("/tip/pose_est", "/tip/pose_true", "/camera/pose")}
-    tfs = [(t, m) for topic, t, m in msgs if topic == "/tf"]
+    tfs = [(t, m) for topic, t, m in msgs if topic == "/tf" and ("/tip/pose_est", t) in poses]  # same tick as a pose
+    assert len(tfs) >= DURATION * 10  # every 25th tick (30 Hz and 50 Hz meet at 10 Hz)
     for t, msg in (tfs[0], tfs[len(tfs) // 2], tfs[-1]):
         tree = _tree(msg)
         assert len(tree) == len(msg["transforms"]) == 2 * 22  # 2 models x (stage + 2 x 10 frames + optical)

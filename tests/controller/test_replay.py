@@ -15,6 +15,7 @@ import pytest
 import zenoh
 
 from controller.bus.keys import Keys
+from controller.bus.messages import FRAMES_HZ
 from controller.bus.session import open_session, request
 from controller.control.fov_metrics import RowMetrics
 from controller.experiment.run import ExperimentConfig, run_experiment
@@ -53,7 +54,7 @@ def test_timeline_rebuilds_states_and_world_frames(recorded):
     assert len(states) == DURATION * 250 and [s.tick for s in states[:3]] == [0, 1, 2]
     assert tl.mode == "adaptive" and states[-1].t == pytest.approx(DURATION - 0.004)
     frames = [s.msg for s in tl.samples if s.key == "frames"]
-    assert len(frames) == len(states) // 5
+    assert len(frames) == DURATION * FRAMES_HZ
     # the composed /tf tree gives back the model's own world poses (the console's frames)
     setup = sim_setup(3, "typical")
     f = frames[0]
