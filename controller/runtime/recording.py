@@ -2,9 +2,9 @@
 
 Written with the ``foxglove-sdk`` (its MCAP sink, one ``foxglove.Context`` per run) on the
 channels of :mod:`controller.foxglove.channels`: Foxglove's well-known protobuf schemas where one
-exists (transforms, scene, joint states, poses, camera image, calibration and overlays, log), JSON
-rows with ``fovcam.*`` JSON Schemas for the run metrics, tracker output, parameter estimate, loop
-timing and bus events. A recording opens in Foxglove as is (docs/foxglove.md).
+exists (transforms, scene, joint states, poses, camera image, calibration and overlays, events,
+log), JSON rows with ``fovcam.*`` JSON Schemas for the run metrics, tracker output, parameter
+estimate and loop timing. A recording opens in Foxglove as is (docs/foxglove.md).
 
 The per-tick channels have one writer, :func:`controller.runtime.run_writer.write_tick`, used by
 the live loop and by ``fovcam experiment``: a run from either path has the same channels and payloads.
