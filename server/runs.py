@@ -69,3 +69,47 @@ def list_runs(runs_dir: Path) -> list[dict]:
         if stat.S_ISREG(st.st_mode) and RUN_ID.match(p.stem) and not p.stem.startswith("."):
             out.append({"id": p.stem, "size_bytes": st.st_size, "modified_unix_s": st.st_mtime})
     return sorted(out, key=lambda r: r["modified_unix_s"], reverse=True)
+
+
+CAMERA_TOPIC = "/camera/compressed"
+
+
+def camera_timeline(f: BinaryIO) -> dict:
+    """``{"t0", "t1", "frames"}`` of an open MCAP run: its first and last log time and the log times of
+    its camera frames (``/camera/compressed``), all [s]; read leniently (a run still being written)."""
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    cams, frames, t0, t1 = set(), [], None, None
+    try:
+        for rec in StreamReader(f, skip_magic=False).records:
+            if isinstance(rec, Channel) and rec.topic == CAMERA_TOPIC:
+                cams.add(rec.id)
+            elif isinstance(rec, Message):
+                t = rec.log_time * 1e-9
+                t0 = t if t0 is None else min(t0, t)
+                t1 = t if t1 is None else max(t1, t)
+                if rec.channel_id in cams:
+                    frames.append(t)
+    except Exception:  # noqa: BLE001 - truncated: what was read
+        pass
+    return {"t0": t0 or 0.0, "t1": t1 or 0.0, "frames": sorted(frames)}
+
+
+def camera_frame(f: BinaryIO, t: float) -> bytes | None:
+    """The JPEG of the last camera frame logged at or before ``t`` [s] (the first one before it
+    starts), through the file's index; None without frames or index (a run still being written)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    reader = make_reader(f, decoder_factories=[DecoderFactory()])
+    try:
+        ns = max(0, int(t * 1e9))
+        for it in (reader.iter_decoded_messages(topics=[CAMERA_TOPIC], ending_at=ns, reverse=True),
+                   reader.iter_decoded_messages(topics=[CAMERA_TOPIC])):
+            for _schema, _channel, _message, image in it:
+                return bytes(image.data)
+    except (McapError, EOFError, ValueError):
+        return None
+    return None

@@ -6,8 +6,9 @@ from __future__ import annotations
 import os
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Request
-from fastapi.responses import StreamingResponse
+from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi.responses import Response, StreamingResponse
+from pydantic import BaseModel
 
 from server import runs as runs_mod
 from server.auth import Principal, principal
@@ -15,6 +16,14 @@ from server.schemas import RunDetail, RunSummary, body_200, errors
 
 router = APIRouter(tags=["runs"])
 Viewer = Annotated[Principal, Depends(principal)]
+
+
+class RunTimeline(BaseModel):
+    """A run's time line for the console's player: first and last log time and the camera frames' [s]."""
+
+    t0: float
+    t1: float
+    frames: list[float]
 
 
 @router.get(
@@ -64,3 +73,29 @@ def download_run(run_id: str, request: Request, _: Viewer) -> StreamingResponse:
     size = os.fstat(f.fileno()).st_size
     headers = {"Content-Length": str(size), "Content-Disposition": f'attachment; filename="{run_id}.mcap"'}
     return StreamingResponse(_chunks(f, size), media_type="application/octet-stream", headers=headers)
+
+
+@router.get(
+    "/runs/{run_id}/timeline",
+    response_model=RunTimeline,
+    responses=errors(401, 404),
+    summary="A run's first and last log time and its camera frames' log times [s] (the console's player)",
+)
+def run_timeline(run_id: str, request: Request, _: Viewer) -> dict:
+    with _open(request, run_id) as f:
+        return runs_mod.camera_timeline(f)
+
+
+@router.get(
+    "/runs/{run_id}/camera.jpg",
+    summary="The run's camera frame at log time t [s] (the last one at or before t)",
+    response_class=Response,
+    responses={**body_200("image/jpeg"), **errors(401, 404)},
+)
+def run_camera(run_id: str, request: Request, _: Viewer,
+               t: Annotated[float, Query(ge=0.0, le=1e6, description="log time [s]")] = 0.0) -> Response:
+    with _open(request, run_id) as f:
+        jpeg = runs_mod.camera_frame(f, t)
+    if jpeg is None:
+        raise HTTPException(404, f"run {run_id[:128]!r} has no camera frame (or no index yet)")
+    return Response(jpeg, media_type="image/jpeg", headers={"Cache-Control": "private, max-age=3600"})
