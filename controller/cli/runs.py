@@ -165,14 +165,13 @@ def cmd_replay(args) -> int:
     import signal
     import threading
 
+    from controller.bus.auth import BusAuthError
     from controller.bus.session import open_session
     from controller.replay.player import ReplayPlayer
 
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    from controller.bus.auth import BusAuthError
-
     try:
         session = open_session(listen=True, endpoint=args.endpoint, config_file=args.zenoh_config,
                                role="controller", system=args.system)

@@ -72,11 +72,11 @@ class FoxgloveBridge:
                                             capabilities=[])
         self._next_state_t = float("-inf")
         self._predicted = None  # the estimated model's tip pixel (u, v) [px] of the latest state
+        self.errors = 0  # malformed samples dropped
         k = self.keys
         self._subs = [session.declare_subscriber(key, self._guard(fn)) for key, fn in (
             (k.state, self._state), (k.frames, self._frames), (k.camera_jpeg, self._camera), (k.tip, self._tip),
             (k.params, self._params), (k.events, self._event))]
-        self.errors = 0
 
     @property
     def port(self) -> int:

@@ -2,8 +2,8 @@
 keys, payloads and priorities (``state`` with its publish-time attachment, ``frames``,
 ``camera/jpeg``, ``tip``, ``params``, ``events``, ``setup`` at 1 Hz, the ``alive`` token), paced by
 the wall clock at ``speed`` × real time. Publishers block rather than drop (there is no control
-loop to protect), so a subscriber that keeps up sees every sample. Every ``cmd/**`` query is answered ``accepted: false``
-with a reason naming the replay: nothing can be commanded through a replay."""
+loop to protect), so a subscriber that keeps up sees every sample. Every ``cmd/**`` query is
+answered ``accepted: false`` with a reason naming the replay: nothing can be commanded through it."""
 
 from __future__ import annotations
 

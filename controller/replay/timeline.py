@@ -16,6 +16,7 @@ import numpy as np
 from controller.bus.messages import MODES, Event, Frames, Params, State, Tip, camera_attachment
 from controller.foxglove.frames import MODELS, WORLD, frame_names
 from controller.kinematics import dq
+from controller.kinematics.camera import DEFAULT_INTRINSICS
 
 __all__ = ["Sample", "Timeline", "build_timeline", "frames_from_tf"]
 
@@ -95,7 +96,9 @@ def build_timeline(run) -> Timeline:
     samples: list[Sample] = []
     latest: dict[str, dict] = {}
     joints = None
-    size = (None, None)
+    # the image size from the run's last camera model (the first ones may predate the first image)
+    size = next(((m["width"], m["height"]) for topic, _, m in reversed(run.messages) if topic == "/camera/calibration"),
+                (DEFAULT_INTRINSICS.width, DEFAULT_INTRINSICS.height))
     fov_in = fov_known = seq = 0
     tick = 0
     for _, _, topic, m in msgs:
@@ -103,8 +106,6 @@ def build_timeline(run) -> Timeline:
             latest[topic] = m["pose"]
         elif topic == "/joint_states":
             joints = m["joints"]
-        elif topic == "/camera/calibration":
-            size = (m["width"], m["height"])
         elif topic == "/fov_metrics":
             if joints is None:
                 continue
@@ -129,7 +130,7 @@ def build_timeline(run) -> Timeline:
             samples.append(Sample(t, "frames", Frames(t, est, true)))
         elif topic == "/camera/compressed":
             t = _stamp(m["timestamp"])
-            samples.append(Sample(t, "camera", m["data"], camera_attachment(seq, t, t, size[0] or 0, size[1] or 0)))
+            samples.append(Sample(t, "camera", m["data"], camera_attachment(seq, t, t, *size)))
             seq += 1
         elif topic == "/tracker":
             samples.append(Sample(m["t"], "tip", Tip(m["u"], m["v"], m["confidence"], m["visible"], m["frame_t"])))

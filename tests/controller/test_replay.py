@@ -65,6 +65,25 @@ def test_timeline_rebuilds_states_and_world_frames(recorded):
     assert all(len(p.a_hat) == 88 for p in by_key["params"]) and by_key["params"][-1].error is not None
 
 
+def test_timeline_camera_frames_carry_the_recorded_image_size(tmp_path):
+    from controller.bus.messages import parse_camera_attachment
+    from controller.runtime.run_writer import write_tick
+
+    setup = sim_setup(0, "typical")
+    frames = model_frames(evaluate_model(setup.platform, np.zeros(16), setup.a_true))
+    rec = Recorder(tmp_path, run_id="cam")
+    for k in range(50):
+        t = 0.04 * k
+        rec.image(t, bytes([0xFF, 0xD8, k, 0xFF, 0xD9]), 640, 360)
+        write_tick(rec, k, t, np.zeros(16), np.zeros(16), {"in_fov": True}, frames_est=frames)
+    rec.finish()
+    cams = [s for s in build_timeline(read_run(rec.path, topics=TOPICS)).samples if s.key == "camera"]
+    assert [c.msg[2] for c in cams] == list(range(50))  # every JPEG, in order
+    a = [parse_camera_attachment(c.attachment) for c in cams]
+    assert [x["seq"] for x in a] == list(range(50)) and {(x["width"], x["height"]) for x in a} == {(640, 360)}
+    assert a[10]["t_sim"] == pytest.approx(0.4)
+
+
 def test_replay_round_trip_metrics_and_refused_commands(recorded, endpoint, bus):  # noqa: F811
     keys = Keys("replay1")
     p = subprocess.Popen([sys.executable, "-m", "controller.cli", "runs", "--dir", str(recorded), "replay", "exp",
