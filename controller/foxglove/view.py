@@ -104,8 +104,10 @@ def write_view(sink, t: float, frames_est, frames_true=None) -> None:
 
     v = sink.view
     fe, ft, path = finite(frames_est), finite(frames_true), np.array(v.tip_path)
-    if fe is None:
+    if fe is None or fe.shape != (20, 8):
         return
+    if ft is not None and ft.shape != (20, 8):
+        ft = None
     sink.write("/tf", t, lambda: frame_transforms(t, fe, ft))
     sink.write("/scene", t, lambda: scene_update(t, fe, ft, path))
     if t >= v.next_calibration_t:
