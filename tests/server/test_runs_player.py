@@ -46,6 +46,7 @@ def test_timeline_and_frame_at_a_time(runs):
         assert h.get("/runs/cam/camera.jpg").status_code == 200  # t defaults to the start
 
 
+@pytest.mark.slow  # a browser, like the other Chromium tests (make test runs it, make test-fast does not)
 def test_scrubbing_the_timeline_changes_the_camera_frame(runs):
     from pathlib import Path
 
