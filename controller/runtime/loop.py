@@ -32,6 +32,7 @@ from controller.runtime.core_protocol import ControlCore, CoreOutput
 from controller.runtime.lease import LeaseGate
 from controller.runtime.motion import Motion
 from controller.runtime.recording import Recorder
+from controller.runtime.run_writer import write_event
 from controller.runtime.safety import Supervisor, SupervisorEvent
 from controller.runtime.telemetry import TelemetryBook, publish_tick
 from controller.runtime.watchdog import RobotWatchdog
@@ -168,7 +169,7 @@ class ControlLoop:
         if "events" in self.publishers:
             self.publishers["events"].put(ev)
         if self.recorder is not None:
-            self.recorder.write("/events", ev.t, ev.to_dict())
+            write_event(self.recorder, ev.to_dict())
         return ev
 
     def _sup_event(self, ev: SupervisorEvent | None) -> None:
@@ -213,7 +214,8 @@ class ControlLoop:
             self.recorder = None
 
     def _open_recorder(self, meta: dict) -> None:
-        meta = {"system": self.keys.system, "rate_hz": self.rate_hz, "mode": self.mode, **meta}
+        meta = {"system": self.keys.system, "rate_hz": self.rate_hz, "mode": self.mode,
+                **({"setup": self.setup.to_dict()} if self.setup is not None else {}), **meta}
         self.recorder = Recorder(self.runs_dir, metadata=meta)
         log.info("recording run %s to %s", self.recorder.run_id, self.recorder.path)
 
