@@ -16,6 +16,8 @@ __all__ = ["RunView", "row", "finite", "joint_states", "pose_in_frame", "image",
 
 JOINT_NAMES = tuple(f"{b}/joint{i}" for b in ("r1", "r2") for i in range(1, 9))
 CALIBRATION_PERIOD_S = 1.0  # the camera model is re-sent once a second (late joiners, seeking)
+VIEW_EVERY = 3  # transform tree and scene on every 3rd frame refresh (30 Hz -> 10 Hz): building them is the
+# recorder's main cost, and the recorder shares the control loop's GIL (at 30 Hz: ~120 overruns in 30 s)
 PATH_LEN = 60  # recent tip positions (50 Hz) / tracked pixels (≈ 32 Hz) drawn as the path: ≈ 1-2 s
 _LOG_LEVELS = {"debug": "Debug", "info": "Info", "warning": "Warning", "error": "Error", "fault": "Fatal"}
 
@@ -30,6 +32,7 @@ class RunView:
     pixel_path: deque = field(default_factory=lambda: deque(maxlen=PATH_LEN))
     image_size: tuple[int, int] | None = None
     next_calibration_t: float = -math.inf
+    refreshes: int = 0  # frame refreshes seen (the view is written on every VIEW_EVERY-th)
 
 
 def _json(x):
@@ -97,12 +100,16 @@ def image(sink, t: float, jpeg: bytes, width: int | None = None, height: int | N
 
 
 def write_view(sink, t: float, frames_est, frames_true=None) -> None:
-    """Transform tree and scene from the frame poses (20, 8) and, once a second, the camera model."""
+    """Transform tree and scene from the frame poses (20, 8), on every ``VIEW_EVERY``-th refresh, and, once a
+    second, the camera model."""
     from controller.foxglove.camera import camera_calibration
     from controller.foxglove.frames import frame_transforms, optical_frame
     from controller.foxglove.scene import scene_update
 
     v = sink.view
+    v.refreshes += 1
+    if (v.refreshes - 1) % VIEW_EVERY:
+        return
     fe, ft, path = finite(frames_est), finite(frames_true), np.array(v.tip_path)
     if fe is None or fe.shape != (20, 8):
         return

@@ -10,7 +10,9 @@ The per-tick channels have one writer, :func:`controller.runtime.run_writer.writ
 the live loop and by ``fovcam experiment``: a run from either path has the same channels and payloads.
 
 Metadata ``run`` (written first) and ``metrics`` (written by :meth:`Recorder.finish`). Messages are
-built and written on a background thread; chunks are flushed to the OS every ``flush_interval_s``,
+built and written on a background thread that hands the GIL back after every message (the control
+loop's tick must never wait for a batch), in uncompressed chunks (the JPEG frames, most of a run,
+do not compress, and zstd on a chunk held the GIL for milliseconds); chunks are flushed to the OS every ``flush_interval_s``,
 so a SIGKILL loses at most that much: :func:`read_run` reads such a file leniently up to its last
 complete chunk and decodes every message with its schema (protobuf or JSON).
 """
@@ -68,7 +70,7 @@ class Recorder:
         ctx = foxglove.Context()
         self._writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=ctx,
                                           writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile="",
-                                                                          compression_threads=0))
+                                                                          compression=None, compression_threads=0))
         self._channels = RunChannels(ctx)
         meta = {"run_id": self.run_id, "started_wall": f"{time.time():.3f}"}
         meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in (metadata or {}).items()})
@@ -132,6 +134,7 @@ class Recorder:
                     done = True
                     break
                 self._write_one(topic, t, msg)
+                time.sleep(0)  # hand the GIL over between messages: a waiting loop tick takes it at once
             if done or time.monotonic() - last_flush >= self.flush_interval_s:
                 self._writer.flush()  # finishes the chunk and hands it to the OS
                 last_flush = time.monotonic()

@@ -18,6 +18,7 @@ from controller.experiment.run import ExperimentConfig, run_experiment
 from controller.foxglove.convert import to_dict
 from controller.foxglove.frames import WORLD, optical_frame, tip_frame
 from controller.foxglove.scene import GHOST_ALPHA
+from controller.foxglove.view import VIEW_EVERY
 from controller.kinematics import dq
 from controller.kinematics.camera import DEFAULT_INTRINSICS, THETA_SAFE_RAD
 from controller.runtime.recording import SCHEMAS, TOPICS, Recorder
@@ -77,7 +78,7 @@ def test_every_message_decodes_with_its_schema(run):
         decoded[topic] = decoded.get(topic, 0) + 1
     assert decoded == counts and sum(counts.values()) == summary.statistics.message_count
     ticks = int(DURATION * 250)
-    frames = int(DURATION * FRAMES_HZ)  # the live core's rate of frame poses
+    frames = int(DURATION * FRAMES_HZ) // VIEW_EVERY  # every 3rd of the live core's frame refreshes
     assert counts["/joint_states"] == ticks and counts["/tf"] == frames and counts["/scene"] == frames
     assert counts["/camera/calibration"] == DURATION  # once a second
 
@@ -103,7 +104,7 @@ def test_transform_tree_joins_world_to_both_tips_and_cameras(run):
     _, _, msgs = run
     poses = {(topic, t): m for topic, t, m in msgs if topic in ("/tip/pose_est", "/tip/pose_true", "/camera/pose")}
     tfs = [(t, m) for topic, t, m in msgs if topic == "/tf" and ("/tip/pose_est", t) in poses]  # same tick as a pose
-    assert len(tfs) >= DURATION * 10  # every 25th tick (30 Hz and 50 Hz meet at 10 Hz)
+    assert len(tfs) >= DURATION  # the view (10 Hz of 30 Hz frame refreshes) meets the 50 Hz poses ≥ 1 Hz
     for t, msg in (tfs[0], tfs[len(tfs) // 2], tfs[-1]):
         tree = _tree(msg)
         assert len(tree) == len(msg["transforms"]) == 2 * 22  # 2 models x (stage + 2 x 10 frames + optical)

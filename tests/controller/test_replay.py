@@ -19,6 +19,7 @@ from controller.bus.messages import FRAMES_HZ
 from controller.bus.session import open_session, request
 from controller.control.fov_metrics import RowMetrics
 from controller.experiment.run import ExperimentConfig, run_experiment
+from controller.foxglove.view import VIEW_EVERY
 from controller.kinematics.model import evaluate_model
 from controller.replay.timeline import TOPICS, build_timeline
 from controller.runtime.commands import payload
@@ -54,7 +55,7 @@ def test_timeline_rebuilds_states_and_world_frames(recorded):
     assert len(states) == DURATION * 250 and [s.tick for s in states[:3]] == [0, 1, 2]
     assert tl.mode == "adaptive" and states[-1].t == pytest.approx(DURATION - 0.004)
     frames = [s.msg for s in tl.samples if s.key == "frames"]
-    assert len(frames) == DURATION * FRAMES_HZ
+    assert len(frames) == DURATION * FRAMES_HZ // VIEW_EVERY  # the recorded view: every 3rd frame refresh
     # the composed /tf tree gives back the model's own world poses (the console's frames)
     setup = sim_setup(3, "typical")
     f = frames[0]
@@ -138,7 +139,7 @@ def test_replay_round_trip_metrics_and_refused_commands(recorded, endpoint, bus)
         assert replayed[key] == pytest.approx(recorded_metrics[key], abs=1e-12), key
     # the experiment's duration is the configured one; the states span it less one tick
     assert replayed["duration_s"] + 1 / 250 == pytest.approx(recorded_metrics["duration_s"], abs=1e-9)
-    assert other["frames"] >= 150 and other["tip"] >= 100 and other["params"] >= 100 and other["setup"] >= 1
+    assert other["frames"] >= 50 and other["tip"] >= 100 and other["params"] >= 100 and other["setup"] >= 1
     for r in (reply, lease):
         assert not r.accepted and "replay of run 'exp'" in r.reason and "replay1" in r.reason
 
