@@ -55,6 +55,13 @@ class _Writer:
         self.u32(len(data))
         self.buf += data
 
+    def header(self, stamp: float, frame_id: str) -> None:
+        """std_msgs/msg/Header: stamp (sec, nanosec) of ``stamp`` [s], ``frame_id``."""
+        sec, nsec = stamp_parts(stamp)
+        self.i32(sec)
+        self.u32(nsec)
+        self.string(frame_id)
+
     def bytes(self) -> bytes:
         return CDR_LE + bytes(self.buf)
 
@@ -94,6 +101,11 @@ class _Reader:
 
     def u8(self) -> int:
         return self._take(1)[0]
+
+    def header(self) -> tuple[float, str]:
+        """std_msgs/msg/Header: ``(stamp [s], frame_id)``."""
+        sec, nsec = self.i32(), self.u32()
+        return sec + 1e-9 * nsec, self.string()
 
     def u8_seq(self) -> bytes:
         return bytes(self._take(self.u32()))
@@ -187,10 +199,7 @@ class CompressedImageMsg:
 
     def encode(self) -> bytes:
         w = _Writer()
-        sec, nsec = stamp_parts(self.stamp)
-        w.i32(sec)
-        w.u32(nsec)
-        w.string(self.frame_id)
+        w.header(self.stamp, self.frame_id)
         w.string(self.format)
         w.u8_seq(self.data)
         return w.bytes()
@@ -198,8 +207,8 @@ class CompressedImageMsg:
     @classmethod
     def decode(cls, data: bytes) -> CompressedImageMsg:
         r = _Reader(data)
-        sec, nsec, frame_id = r.i32(), r.u32(), r.string()
-        return cls(sec + 1e-9 * nsec, frame_id, r.string(), r.u8_seq())
+        stamp, frame_id = r.header()
+        return cls(stamp, frame_id, r.string(), r.u8_seq())
 
 
 @dataclass
@@ -218,10 +227,7 @@ class ImageMsg:
 
     def encode(self) -> bytes:
         w = _Writer()
-        sec, nsec = stamp_parts(self.stamp)
-        w.i32(sec)
-        w.u32(nsec)
-        w.string(self.frame_id)
+        w.header(self.stamp, self.frame_id)
         w.u32(self.height)
         w.u32(self.width)
         w.string(self.encoding)
@@ -233,9 +239,9 @@ class ImageMsg:
     @classmethod
     def decode(cls, data: bytes) -> ImageMsg:
         r = _Reader(data)
-        sec, nsec, frame_id = r.i32(), r.u32(), r.string()
+        stamp, frame_id = r.header()
         h, w, enc, big, step = r.u32(), r.u32(), r.string(), r.u8(), r.u32()
-        out = cls(sec + 1e-9 * nsec, frame_id, h, w, enc, big, step, r.u8_seq())
+        out = cls(stamp, frame_id, h, w, enc, big, step, r.u8_seq())
         if len(out.data) != h * step:
             raise CdrError(f"Image data has {len(out.data)} bytes, height x step = {h * step}")
         return out

@@ -31,8 +31,7 @@ import time
 
 import numpy as np
 
-from controller.hardware.interface import JpegFrame
-from controller.tracker.process import VisionResults
+from controller.tracker.process import ResultsFeed, VisionResults, stop_child
 
 __all__ = ["VisionProcess"]
 
@@ -88,7 +87,7 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
         seq += 1
 
 
-class VisionProcess:
+class VisionProcess(ResultsFeed):
     """Camera source (``latest() -> JpegFrame``) and tracker source (``tracker().latest() -> (tip, frame_t)``).
 
     Args:
@@ -170,27 +169,7 @@ class VisionProcess:
         with d._lock:
             return float(d.sim.t + (stamp - d._t_wall))
 
-    # camera source, tracker source
-    def latest(self) -> JpegFrame | None:
-        return self.results.latest()
-
-    def tracker(self):
-        """A tracker source object for the loop: ``latest() -> (tip | None, frame_t | None)``."""
-        return self.results.tracker()
-
-    @property
-    def frames(self) -> int:
-        """Frames received from the child."""
-        return self.results.frames
-
     def close(self) -> None:
         self._stop.set()
-        try:
-            self._req.put(None, timeout=0.5)
-        except queue.Full:
-            pass
-        self._proc.join(timeout=2)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join(timeout=2)
+        stop_child(self._req, self._proc)
         self.results.stop()

@@ -33,7 +33,8 @@ from controller.kinematics.camera import Intrinsics
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TrackerProcess", "VisionResults", "console_jpeg", "decode_image", "lower_priority", "track"]
+__all__ = ["ResultsFeed", "TrackerProcess", "VisionResults", "console_jpeg", "decode_image", "lower_priority",
+           "stop_child", "track"]
 
 
 def lower_priority(nice) -> None:
@@ -46,6 +47,19 @@ def lower_priority(nice) -> None:
             nice = 19
     if int(nice):
         os.nice(int(nice))
+
+
+def stop_child(req, proc) -> None:
+    """Ask a child process to end (``None`` on its request queue ``req``), then join it, terminating it
+    when it has not ended within 2 s."""
+    try:
+        req.put(None, timeout=0.5)
+    except queue.Full:
+        pass
+    proc.join(timeout=2)
+    if proc.is_alive():
+        proc.terminate()
+        proc.join(timeout=2)
 
 
 def console_jpeg(img: np.ndarray, jpeg_width: int) -> tuple[int, int, bytes]:
@@ -215,7 +229,26 @@ class VisionResults:
         self._stop.set()
 
 
-class TrackerProcess:
+class ResultsFeed:
+    """The camera feed (``latest``) and the loop's tracker source (``tracker``) of an object whose
+    ``results`` is a :class:`VisionResults`."""
+
+    results: VisionResults
+
+    def latest(self) -> JpegFrame | None:
+        return self.results.latest()
+
+    def tracker(self):
+        """A tracker source object for the loop: ``latest() -> (tip | None, frame_t | None)``."""
+        return self.results.tracker()
+
+    @property
+    def frames(self) -> int:
+        """Frames received from the child."""
+        return self.results.frames
+
+
+class TrackerProcess(ResultsFeed):
     """Decode + track encoded camera frames in a child process (see the module doc).
 
     Args:
@@ -274,27 +307,10 @@ class TrackerProcess:
             time.sleep(0.02)
         return self.results.first_size
 
-    def latest(self) -> JpegFrame | None:
-        return self.results.latest()
-
-    def tracker(self):
-        return self.results.tracker()
-
-    @property
-    def frames(self) -> int:
-        return self.results.frames
-
     def close(self) -> None:
         self._stop.set()
         if self.camera is not None:
             self.camera.close()
             self._feeder.join(timeout=1)
-        try:
-            self._req.put(None, timeout=0.5)
-        except queue.Full:
-            pass
-        self._proc.join(timeout=2)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join(timeout=2)
+        stop_child(self._req, self._proc)
         self.results.stop()

@@ -109,12 +109,7 @@ class TwinCamera:
         return self._proc.is_alive()
 
     def close(self) -> None:
+        from controller.tracker.process import stop_child
+
         self._stop.set()
-        try:
-            self._req.put(None, timeout=0.5)
-        except queue.Full:
-            pass
-        self._proc.join(timeout=2)
-        if self._proc.is_alive():
-            self._proc.terminate()
-            self._proc.join(timeout=2)
+        stop_child(self._req, self._proc)
