@@ -6,11 +6,10 @@ R2 camera) this driver subscribes ``sensor_msgs/msg/JointState`` on ``<branch>/j
 publishes ``std_msgs/msg/Float64MultiArray`` joint velocities [rad/s or m/s] on
 ``<branch>/forward_velocity_controller/commands`` (ros2_control's forward command controller).
 
-The joint states are not taken by a Python callback: each subscriber queues into a small ring in
-Zenoh's own (native) threads, and :meth:`Ros2Driver.read`, on the loop thread, drains it and decodes
-only the newest message. A state's age is counted from the read that first saw it, so a loaded
-machine's Python threads (which a callback would have to wait for, GIL included) cannot make fresh
-states look stale; what the watchdog sees is what reached the loop.
+The subscriber's callback only notes the arrival time and keeps the newest sample of each branch
+(no decoding: it holds the GIL for microseconds, so under load it does not lag behind the robot);
+:meth:`Ros2Driver.read`, on the loop thread, decodes only the newest message. A state's age is
+counted from its arrival.
 """
 
 from __future__ import annotations
@@ -56,29 +55,35 @@ class Ros2Driver:
         self._latest: dict[str, tuple[float, JointStateMsg]] = {}
         self._lock = threading.Lock()
         self.decode_errors = 0
-        self._subs = [session.declare_subscriber(b.state_key, zenoh.handlers.RingChannel(4)) for b in self.branches]
+        self._raw: dict[str, tuple[float, zenoh.Sample]] = {}  # branch -> (arrival [s], newest sample)
+        self._seen: dict[str, tuple[float, zenoh.Sample]] = {}
+        self._subs = [session.declare_subscriber(b.state_key, self._on_state(b)) for b in self.branches]
         self._pubs = [session.declare_publisher(b.command_key, encoding=zenoh.Encoding.APPLICATION_CDR,
                                                 congestion_control=zenoh.CongestionControl.BLOCK,
                                                 priority=zenoh.Priority.REAL_TIME, express=True)
                       for b in self.branches]
 
+    def _on_state(self, branch: Branch):
+        def cb(sample: zenoh.Sample) -> None:
+            self._raw[branch.name] = (time.monotonic(), sample)  # one dict store: atomic under the GIL
+        return cb
+
     def _poll(self) -> None:
-        """Take the newest JointState of each branch off its ring (older ones are dropped)."""
-        now = time.monotonic()
-        for b, sub in zip(self.branches, self._subs, strict=True):
-            sample = newest = None
-            while (sample := sub.try_recv()) is not None:
-                newest = sample
-            if newest is None:
+        """Decode the newest JointState of each branch that arrived since the last poll."""
+        for b in self.branches:
+            item = self._raw.get(b.name)
+            if item is None or item is self._seen.get(b.name):
                 continue
+            self._seen[b.name] = item
+            t_rx, sample = item
             try:
-                msg = JointStateMsg.decode(newest.payload.to_bytes())
+                msg = JointStateMsg.decode(sample.payload.to_bytes())
             except (CdrError, UnicodeDecodeError) as e:
                 self.decode_errors += 1
                 log.warning("bad JointState on %s: %s", b.state_key, e)
                 continue
             with self._lock:
-                self._latest[b.name] = (now, msg)
+                self._latest[b.name] = (t_rx, msg)
 
     def latest_messages(self) -> dict[str, JointStateMsg]:
         """The newest JointState of each branch that has sent one (branch name → message), any age."""
