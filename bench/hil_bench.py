@@ -22,22 +22,15 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from bench.hil_fov import _free_port, bus_secrets
+
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "paper.toml"
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _stats(loop, faults: int, tracker_frames: int) -> dict:
@@ -144,20 +137,10 @@ def render_cost(n: int = 12) -> dict:
 
 
 def run(seconds: float | None = None) -> dict:
-    from controller.bus.auth import SECRETS_ENV, create_secrets
-
     seconds = float(os.environ.get("HIL_SECONDS", 30.0)) if seconds is None else seconds
-    with tempfile.TemporaryDirectory(prefix="fovcam-hil-bench-") as d:
-        old = os.environ.get(SECRETS_ENV)
-        os.environ[SECRETS_ENV] = str(create_secrets("sim", os.path.join(d, "bus")).path)
-        try:
-            hw = hardware(seconds)
-            sm = sim(seconds)
-        finally:
-            if old is None:
-                os.environ.pop(SECRETS_ENV, None)
-            else:
-                os.environ[SECRETS_ENV] = old
+    with bus_secrets():
+        hw = hardware(seconds)
+        sm = sim(seconds)
     ratio = {k: (hw[k] / sm[k] if sm[k] else None) for k in ("overruns", "tick_ms_p50", "tick_ms_p99", "lateness_ms_p99")}
     return {"seconds": seconds, "hardware_beside_twin": hw, "sim": sm, "ratio_hardware_over_sim": ratio,
             "twin_camera": render_cost()}

@@ -31,7 +31,7 @@ import time
 
 import numpy as np
 
-from controller.tracker.process import ResultsFeed, VisionResults, stop_child
+from controller.tracker.process import ResultsFeed, VisionResults, stop_child, wait_child_ready
 
 __all__ = ["VisionProcess"]
 
@@ -137,11 +137,7 @@ class VisionProcess(ResultsFeed):
     def wait_ready(self, timeout: float = 120.0) -> bool:
         """Block until the child has loaded the network (and rendered the replay frames); False when
         it did not within ``timeout`` [s] or died."""
-        deadline = time.monotonic() + timeout
-        while not self.results.ready.wait(0.25):
-            if not self._proc.is_alive() or time.monotonic() > deadline:
-                return False
-        return True
+        return wait_child_ready(self.results.ready, self._proc.is_alive, timeout)
 
     def _feed(self) -> None:
         from controller.kinematics.model import evaluate_model

@@ -34,7 +34,7 @@ from controller.kinematics.camera import Intrinsics
 log = logging.getLogger(__name__)
 
 __all__ = ["ResultsFeed", "TrackerProcess", "VisionResults", "console_jpeg", "decode_image", "lower_priority",
-           "stop_child", "track"]
+           "stop_child", "track", "wait_child_ready"]
 
 
 def lower_priority(nice) -> None:
@@ -60,6 +60,16 @@ def stop_child(req, proc) -> None:
     if proc.is_alive():
         proc.terminate()
         proc.join(timeout=2)
+
+
+def wait_child_ready(ready: threading.Event, alive: Callable[[], bool], timeout: float) -> bool:
+    """Block until a child process's ``ready`` event is set; False when ``alive()`` turns False or
+    ``timeout`` [s] passes first."""
+    deadline = time.monotonic() + timeout
+    while not ready.wait(0.25):
+        if not alive() or time.monotonic() > deadline:
+            return False
+    return True
 
 
 def console_jpeg(img: np.ndarray, jpeg_width: int) -> tuple[int, int, bytes]:
@@ -294,11 +304,7 @@ class TrackerProcess(ResultsFeed):
 
     def wait_ready(self, timeout: float = 120.0) -> bool:
         """Block until the child has loaded the network; False when it did not within ``timeout`` [s] or died."""
-        deadline = time.monotonic() + timeout
-        while not self.results.ready.wait(0.25):
-            if not self._proc.is_alive() or time.monotonic() > deadline:
-                return False
-        return True
+        return wait_child_ready(self.results.ready, self._proc.is_alive, timeout)
 
     def wait_first_size(self, timeout: float) -> tuple[int, int] | None:
         """A capture's first frame size (width, height) [px], waiting up to ``timeout`` [s]; None if none came."""

@@ -126,11 +126,9 @@ class Twin:
 
     def wait_ready(self, timeout_s: float = 120.0) -> bool:
         """True once the renderer is up (textures made); False if it died or took longer than ``timeout_s``."""
-        deadline = time.monotonic() + timeout_s
-        while not self.camera.ready.wait(0.2):
-            if not self.camera.alive() or time.monotonic() > deadline:
-                return False
-        return True
+        from controller.tracker.process import wait_child_ready
+
+        return wait_child_ready(self.camera.ready, self.camera.alive, timeout_s)
 
     def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:
         """Play until ``stop`` is set or ``duration_s`` [s] passed; returns counts."""
