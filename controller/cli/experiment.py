@@ -78,6 +78,8 @@ def add_parser(sub) -> None:
     p.add_argument("--rate", type=_positive("rate"), default=250.0, help="control rate [Hz] (default 250)")
     p.add_argument("--tracker", choices=("oracle", "unet"), default="oracle",
                    help="oracle = projected true tip; unet = rendered frames through the network")
+    p.add_argument("--backgrounds", choices=("procedural", "photos"), default="procedural",
+                   help="with --tracker unet: the rendered specimen, a procedural texture or a held-out photo")
     p.add_argument("--neutral", choices=("centre", "fixed"), default="centre",
                    help="R2's weak preference: keep the tip centred at the focus distance (default) "
                    "or the paper's fixed start position")
@@ -108,7 +110,7 @@ def _config(args, controller, seed, keep_series):
     return ExperimentConfig(
         controller=controller, duration=args.duration, seed=seed, mismatch=args.mismatch, rate=args.rate,
         pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
-        tracker=args.tracker, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
+        tracker=args.tracker, backgrounds=args.backgrounds, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
         true_focal_error=args.true_focal_error, true_k1=args.true_k1, controller_intrinsics=args.controller_intrinsics,
     )
 

@@ -11,7 +11,8 @@ def _train(args: argparse.Namespace) -> int:
 
     card = train(args.out, model_name=args.model, images=args.images, epochs=args.epochs, seed=args.seed,
                  batch=args.batch, threads=args.threads, workers=args.workers, neg_fraction=args.neg_fraction,
-                 val_negatives=args.val_negatives, threshold=args.threshold,
+                 val_negatives=args.val_negatives, threshold=args.threshold, backgrounds=args.backgrounds,
+                 init=args.init, lr=args.lr, cache=args.cache,
                  bf16={"auto": None, "on": True, "off": False}[args.bf16])
     print(json.dumps(card["validation"], indent=2))
     print(f"wrote {args.out} ({card['wall_s']:.0f} s)")
@@ -34,11 +35,18 @@ def _eval(args: argparse.Namespace) -> int:
                   file=sys.stderr)
 
     res, extra = evaluate(frames=args.frames, seed=args.seed, weights=args.weights, negatives=args.negatives,
-                          threads=args.threads, bf16={"auto": None, "on": True, "off": False}[args.bf16])
+                          threads=args.threads, bf16={"auto": None, "on": True, "off": False}[args.bf16],
+                          backgrounds=args.backgrounds, rich=args.rich)
     print(json.dumps({**res, **extra}, indent=2))
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(res, f, indent=2)
+            json.dump({**res, **extra}, f, indent=2)
+    if args.plot:
+        from controller.tracker.confidence import plot_reliability
+
+        plot_reliability(extra["calibration"]["bins"], args.plot,
+                         f"{args.backgrounds}{' rich' if args.rich else ''}, seed {args.seed}: "
+                         f"ECE {extra['calibration']['ece']:.3f}")
     return 0
 
 
@@ -54,6 +62,11 @@ def add_parser(subparsers) -> None:
     t.add_argument("--val-negatives", type=int, default=400, help="extra tip-absent validation frames")
     t.add_argument("--threshold", type=float, default=None,
                    help="confidence threshold (default: calibrated, <= 0.5%% false detections on validation)")
+    t.add_argument("--backgrounds", choices=["procedural", "photos", "mixed"], default="mixed",
+                   help="specimen backgrounds: procedural textures, real photos (training split), or both")
+    t.add_argument("--init", default=None, help="weights to start from (fine-tune) instead of a fresh network")
+    t.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (OneCycle)")
+    t.add_argument("--cache", default=None, help="folder for the rendered frames; a rerun with the same data skips rendering")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--batch", type=int, default=16)
     t.add_argument("--threads", type=int, default=2, help="torch threads")
@@ -67,7 +80,11 @@ def add_parser(subparsers) -> None:
     e.add_argument("--weights", default=None, help="weights .pt (default: shipped lite.pt)")
     e.add_argument("--threads", type=int, default=1, help="torch threads for inference")
     e.add_argument("--bf16", choices=["auto", "on", "off"], default="auto")
+    e.add_argument("--backgrounds", choices=["procedural", "photos", "mixed"], default="procedural",
+                   help="procedural textures of the seed, or the held-out photo split")
+    e.add_argument("--rich", action="store_true", help="the training set's domain randomisation, not the sim's look")
     e.add_argument("--json", default=None, help="write the metrics JSON here")
+    e.add_argument("--plot", default=None, help="write the reliability diagram (PNG) here")
     e.set_defaults(func=_eval)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 

@@ -42,6 +42,7 @@ class ExperimentConfig:
     rate: float = 250.0  # Hz
     pipeline: PipelineOptions = field(default_factory=PipelineOptions)
     tracker: str = "oracle"
+    backgrounds: str = "procedural"  # the rendered specimen with --tracker unet: "procedural" or "photos"
     neutral: str = "centre"
     keep_series: bool = True
     rig: str | None = None  # a rig file (rigs/*.toml); None: the paper's platform (make_platform())
@@ -64,6 +65,8 @@ class ExperimentConfig:
             raise ValueError(f"true focal error must be in (-0.5, 0.5), got {self.true_focal_error}")
         if not (math.isfinite(self.true_k1) and abs(self.true_k1) <= 1):
             raise ValueError(f"true k1 must be in [-1, 1], got {self.true_k1}")
+        if self.backgrounds not in ("procedural", "photos"):
+            raise ValueError(f"backgrounds must be 'procedural' or 'photos', got {self.backgrounds!r}")
         if self.tracker != "oracle" and (self.true_focal_error or self.true_k1):
             raise ValueError("a true camera other than the nominal one needs tracker 'oracle'")
 
@@ -88,12 +91,13 @@ def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera
     return true, intrinsics_from_camera_info(info, nominal.fov_width, nominal.fov_height)
 
 
-def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
+def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.DEFAULT_INTRINSICS,
+                 backgrounds: str = "procedural"):
     if name == "oracle":
         return partial(oracle_tracker, intrinsics=true_camera)
     from controller.sim.unet_tracker import unet_tracker
 
-    return unet_tracker(seed)
+    return unet_tracker(seed, backgrounds=backgrounds)
 
 
 def _record_tick(rec, k, t, rate, q, q_dot, progress, true_model, est, tip, frame_t, ctrl, a_true, updated,
@@ -135,7 +139,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     if cfg.keep_series and cfg.controller == "adaptive":
         ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
     sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera)
-    pipeline = MeasurementPipeline(cfg.pipeline, make_tracker(cfg.tracker, cfg.seed, true_camera), seed=cfg.seed + 1000)
+    pipeline = MeasurementPipeline(cfg.pipeline, make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds), seed=cfg.seed + 1000)
     metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
     dt = 1.0 / cfg.rate
@@ -166,7 +170,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "controller": cfg.controller,
         "seed": cfg.seed,
         "mismatch": cfg.mismatch,
-        "tracker": cfg.tracker,
+        "tracker": cfg.tracker, "backgrounds": cfg.backgrounds,
         "neutral": cfg.neutral,
         "rig": None if setup.rig is None else setup.rig.name,
         "true_focal_error": cfg.true_focal_error,

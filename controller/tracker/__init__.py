@@ -10,7 +10,8 @@ Integration API:
   tip). ``frame_bgr``: (1080, 1920, 3) uint8 after DoF blur, vignetting, noise and a JPEG round trip.
   ``uv``: true centre-adjusted tip pixel [px] (= ``camera.project``) or None when the tip is not in
   the image. ``surface_z``: specimen plane height [m], default 15 mm below the tip. ``rng`` drives
-  the per-frame appearance (default: a fresh random one); ``style`` fixes it (see ``render.Style``).
+  the per-frame appearance (default: a fresh random one); ``style`` fixes it (see ``render.Style``);
+  ``bank``: the backgrounds (default: 4 procedural textures of ``seed``; ``photos.PhotoBank`` for photos).
 * ``load_tracker(weights=None, threads=1, bf16=None, roi=False) -> TipTracker`` (``roi=True``: a
   :class:`~controller.tracker.roi.RoiTracker` around it, same interface) with
   ``TipTracker.predict(frame_bgr) -> TipSample(u, v, confidence, visible)``: (u, v) centre-adjusted
@@ -27,13 +28,13 @@ __all__ = ["render_frame", "load_tracker"]
 
 
 def render_frame(x_cam, x_tip, *, intrinsics: Intrinsics = DEFAULT_INTRINSICS, surface_z: float | None = None,
-                 rng=None, seed: int = 0, style=None):
+                 rng=None, seed: int = 0, style=None, bank=None):
     """Render one full-resolution frame; see the module docstring. Returns ``(frame_bgr, uv | None)``."""
     import numpy as np
 
     from controller.tracker.render import Style, TextureBank, render_scene
 
-    bank = TextureBank.get(seed + 7919, 4)
+    bank = bank if bank is not None else TextureBank.get(seed + 7919, 4)
     rng = rng if rng is not None else np.random.default_rng()
     style = style if style is not None else Style.random(rng, len(bank.textures))
     return render_scene(x_cam, x_tip, style, bank, surface_z=surface_z, K=intrinsics, rng=rng)

@@ -27,6 +27,22 @@ STATUS_CODE = {VISIBLE: 0, PARTIAL: 1, ABSENT: 2}
 N_TEXTURES = 32  # specimen textures per data-set seed
 
 NET_SIZE = 576
+BACKGROUNDS = ("procedural", "photos", "mixed")
+N_PHOTOS = 96  # photo textures per data-set seed (photos.PhotoBank)
+PHOTO_SHARE = 0.6  # of the frames of a "mixed" set
+RICH_SHARE = 0.75  # of the frames of a "mixed" set: Style.random_rich, the rest Style.random
+
+
+def make_bank(seed: int, backgrounds: str = "procedural", split: str = "train", n_textures: int = N_TEXTURES):
+    """The background bank of data set ``seed``: procedural textures, photos of ``split``, or both."""
+    from controller.tracker.photos import MixedBank, PhotoBank
+
+    if backgrounds not in BACKGROUNDS:
+        raise ValueError(f"backgrounds: {backgrounds!r} is not one of {', '.join(BACKGROUNDS)}")
+    if backgrounds == "photos":
+        return PhotoBank.get(split, seed + 7919, N_PHOTOS)
+    proc = TextureBank.get(seed + 7919, n_textures)
+    return proc if backgrounds == "procedural" else MixedBank(proc, PhotoBank.get(split, seed + 7919, N_PHOTOS))
 
 
 def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -143,8 +159,14 @@ def _sample_poses_once(rng: np.random.Generator, kind: str, K: Intrinsics):
 
 def sample_frame(rng: np.random.Generator, bank: TextureBank, kind: str = "visible",
                  surface_offset: tuple[float, float] = (2e-3, 25e-3), K: Intrinsics = DEFAULT_INTRINSICS,
-                 with_axis: bool = False, with_status: bool = False):
+                 with_axis: bool = False, with_status: bool = False, rich: bool = False,
+                 photo_share: float = PHOTO_SHARE, info: dict | None = None):
     """Render one random full-resolution frame; returns ``(frame_bgr, uv_or_None[, status][, axis])``.
+
+    ``rich=True`` draws the training set's domain randomisation (:meth:`Style.random_rich`). With a
+    :class:`~controller.tracker.photos.MixedBank`, a share ``photo_share`` of the frames has a photo
+    background, the rest a procedural texture. ``info`` (a dict) receives the background's
+    ``family`` ("procedural" or the photo family) and ``texture`` index.
 
     ``uv``: apex pixel when it is in the image. ``with_status=True`` adds the ground-truth status
     ("visible" / "partial" / "absent", :func:`~controller.tracker.render.tip_status`).
@@ -153,7 +175,14 @@ def sample_frame(rng: np.random.Generator, bank: TextureBank, kind: str = "visib
     no drill drawn).
     """
     x_cam, x_tip = sample_poses(rng, kind, K)
-    style = Style.random(rng, len(bank.textures))
+    style = (Style.random_rich if rich else Style.random)(rng, len(bank.textures))
+    n_proc = getattr(bank, "n_procedural", None)
+    if n_proc is not None:
+        photo = rng.random() < photo_share
+        style.texture = int(n_proc + rng.integers(len(bank.textures) - n_proc) if photo else rng.integers(n_proc))
+    if info is not None:
+        fams = getattr(bank, "family", None)
+        info.update(texture=style.texture, family=fams[style.texture] if fams else "procedural")
     surface_z = float(dq.translation(x_tip)[3] - rng.uniform(*surface_offset))
     draw = kind != "far" or rng.random() < 0.5
     frame, uv, status = render_scene(x_cam, x_tip, style, bank, surface_z=surface_z, K=K, rng=rng,
@@ -209,7 +238,8 @@ def to_net(frame: np.ndarray, uv, K: Intrinsics = DEFAULT_INTRINSICS, size: int 
     return img, (None if uv is None else uv_to_net(uv, K, size))
 
 
-def render_net_frames(seed: int, start: int, stop: int, neg_fraction: float = 0.35, n_textures: int = N_TEXTURES):
+def render_net_frames(seed: int, start: int, stop: int, neg_fraction: float = 0.35, n_textures: int = N_TEXTURES,
+                      backgrounds: str = "procedural"):
     """Frames ``start..stop-1`` of data set ``seed`` at 576×576.
 
     Returns uint8 images (n, 576, 576, 3); the apex xy (n, 2) when it is in the image (NaN: not);
@@ -218,17 +248,21 @@ def render_net_frames(seed: int, start: int, stop: int, neg_fraction: float = 0.
     even off-image (NaN: no drill).
 
     Frame i uses ``default_rng([seed, i])`` and the texture bank of ``seed``, so any split of the
-    index range over worker processes gives identical data.
+    index range over worker processes gives identical data. ``backgrounds`` (:func:`make_bank`,
+    training split of the photos): "mixed" also draws :data:`RICH_SHARE` of the frames with the
+    rich domain randomisation.
     """
-    bank = TextureBank.get(seed + 7919, n_textures)
+    bank = make_bank(seed, backgrounds, "train", n_textures)
     n = stop - start
     imgs = np.empty((n, NET_SIZE, NET_SIZE, 3), np.uint8)
     xy = np.full((n, 2), np.nan, np.float32)
     status = np.full(n, STATUS_CODE[ABSENT], np.int8)
     axis = np.full((n, 6), np.nan, np.float32)
     for k, i in enumerate(range(start, stop)):
-        frame, uv, st, ax = sample_frame(np.random.default_rng([seed, i]), bank, kind_for(i, neg_fraction),
-                                         with_status=True, with_axis=True)
+        rng = np.random.default_rng([seed, i])
+        rich = backgrounds != "procedural" and rng.random() < RICH_SHARE
+        frame, uv, st, ax = sample_frame(rng, bank, kind_for(i, neg_fraction), with_status=True, with_axis=True,
+                                         rich=rich)
         imgs[k], p = to_net(frame, uv)
         status[k] = STATUS_CODE[st]
         if p is not None:
@@ -239,10 +273,11 @@ def render_net_frames(seed: int, start: int, stop: int, neg_fraction: float = 0.
 
 
 def build_set(n: int, seed: int, neg_fraction: float = 0.35, n_textures: int = N_TEXTURES, workers: int = 1,
-              log=None, start: int = 0):
+              log=None, start: int = 0, backgrounds: str = "procedural"):
     """Render frames ``start..start+n-1`` of data set ``seed`` (:func:`render_net_frames`) in ``workers`` processes."""
     chunk = 125
-    jobs = [(seed, a, min(a + chunk, start + n), neg_fraction, n_textures) for a in range(start, start + n, chunk)]
+    jobs = [(seed, a, min(a + chunk, start + n), neg_fraction, n_textures, backgrounds)
+            for a in range(start, start + n, chunk)]
     if workers <= 1:
         parts = [render_net_frames(*j) for j in jobs]
     else:
@@ -255,6 +290,28 @@ def build_set(n: int, seed: int, neg_fraction: float = 0.35, n_textures: int = N
                 if log and len(parts) % 4 == 0:
                     log(f"rendered {sum(len(p[0]) for p in parts)}/{n}")
     return tuple(np.concatenate([p[j] for p in parts]) for j in range(4))
+
+
+def cached_set(cache_dir: str | None, n: int, seed: int, **kw):
+    """:func:`build_set` through an on-disk cache: ``cache_dir/<key>.npz`` (key: every argument
+    that changes the frames), written after the first render and memory-mapped on later calls.
+    ``cache_dir=None`` renders without caching."""
+    import hashlib
+    import os
+
+    if cache_dir is None:
+        return build_set(n, seed, **kw)
+    key = {k: v for k, v in kw.items() if k not in ("workers", "log")}
+    name = hashlib.sha1(repr((n, seed, sorted(key.items()))).encode()).hexdigest()[:16]
+    path = os.path.join(cache_dir, f"frames-{name}")
+    if os.path.exists(path + ".done"):
+        return tuple(np.load(f"{path}-{j}.npy", mmap_mode="r") for j in range(4))
+    arrays = build_set(n, seed, **kw)
+    os.makedirs(cache_dir, exist_ok=True)
+    for j, a in enumerate(arrays):
+        np.save(f"{path}-{j}.npy", a)
+    open(path + ".done", "w").close()
+    return arrays
 
 
 def _render_job(args):

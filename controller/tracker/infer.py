@@ -4,7 +4,9 @@ Pipeline: 1920×1080 BGR uint8 → INTER_AREA resize to 576×576 (the training p
 ``(x − 127.5) / 64`` NCHW float32 in channels_last → U-Net under ``torch.inference_mode`` (BN
 folded into the convs; bf16 autocast when enabled) → argmax + local soft-argmax on the heatmap →
 full-resolution centre-adjusted (u, v) [px], confidence in [0, 1] (softmax mass around the peak,
-null "no tip" bin included) and ``visible = confidence ≥ threshold``.
+null "no tip" bin included, then the weights' Platt calibration when they carry one: the probability
+that the pixel is within 20 px of a visible tip, :mod:`.confidence`) and
+``visible = confidence ≥ threshold``.
 
 bf16: ``bf16=None`` (default) enables it only on CPUs with AMX-BF16, where it measured 1.5–2.5×
 faster with unchanged accuracy (see the model card / bench); elsewhere fp32.
@@ -23,6 +25,7 @@ from torch import nn
 from controller.control.measurement import TipSample
 from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 from controller.tracker import heatmaps, models
+from controller.tracker.confidence import apply_platt
 
 DEFAULT_WEIGHTS = os.path.join(os.path.dirname(__file__), "weights", "lite.pt")
 
@@ -90,6 +93,7 @@ class TipTracker:
         self.stride = int(ck["stride"])
         self.mean, self.std = float(ck["mean"]), float(ck["std"])
         self.threshold = float(ck["threshold"] if threshold is None else threshold)
+        self.platt = ck.get("platt")  # confidence calibration (confidence.py); None: raw peak mass
         self.bf16 = has_amx() if bf16 is None else bool(bf16)
         self.K, self.size = K, size
         self.scripted = self._script() if script else None
@@ -127,9 +131,14 @@ class TipTracker:
         with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16):
             return net(x).float().numpy()[:, 0]
 
+    def calibrated(self, raw: float) -> float:
+        """Raw peak mass -> the confidence reported (the weights' Platt map, if any)."""
+        return raw if self.platt is None else float(apply_platt(raw, self.platt))
+
     def decode(self, logits: np.ndarray) -> TipSample:
         """Heatmap logits -> full-resolution centre-adjusted result."""
-        gx, gy, conf = heatmaps.decode(logits)
+        gx, gy, raw = heatmaps.decode(logits)
+        conf = self.calibrated(raw)
         x = heatmaps.grid_to_input(gx, self.stride)
         y = heatmaps.grid_to_input(gy, self.stride)
         col = (x + 0.5) * self.K.width / self.size - 0.5

@@ -33,6 +33,7 @@ import numpy as np
 from controller.kinematics import camera, dq
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
 from controller.tracker.lens import apply_lens
+from controller.tracker.randomise import Extras, after_drill, draw_distractors
 from controller.tracker.textures import TEXEL_M, TEXTURE_KINDS, TextureBank, make_texture  # noqa: F401 (re-exported)
 
 SURFACE_OFFSET_M = 0.015  # default specimen plane: this far below the tip [m]
@@ -68,6 +69,8 @@ class Style:
     vignette: float = 0.3
     noise: float = 0.5
     jpeg_quality: int | None = 85
+    tip_power: float = 1.0  # cone radius ∝ (distance from apex / cone length)^tip_power: < 1 blunt, > 1 sharp
+    extras: Extras | None = None  # distractors, occluders, motion blur, colour fringes (randomise.py)
 
     @classmethod
     def random(cls, rng: np.random.Generator, n_textures: int) -> Style:
@@ -86,6 +89,27 @@ class Style:
             gradient=tuple(rng.uniform(-0.35, 0.35, 2)), vignette=float(rng.uniform(0.0, 0.6)),
             noise=float(rng.uniform(0.2, 1.0)), jpeg_quality=int(rng.integers(55, 96)),
         )
+
+
+    @classmethod
+    def random_rich(cls, rng: np.random.Generator, n_textures: int) -> Style:
+        """:meth:`random` plus the training set's domain randomisation: tip shape, gold / dark / bright
+        metals, wider exposure, and :class:`~controller.tracker.randomise.Extras`."""
+        st = cls.random(rng, n_textures)
+        r = rng.random()
+        if r < 0.2:  # titanium-nitride gold
+            st.metal = tuple(float(v) for v in np.array([60.0, 150.0, 200.0]) * rng.uniform(0.7, 1.15, 3))
+        elif r < 0.35:  # dark (black oxide) or very bright steel
+            st.metal = tuple(float(v) for v in np.full(3, rng.choice([rng.uniform(55, 100), rng.uniform(215, 250)]))
+                             * rng.uniform(0.95, 1.05, 3))
+        st.tip_power = float(rng.uniform(0.6, 1.6))
+        st.tex_scale = float(rng.uniform(0.35, 2.0))
+        st.gain = float(rng.uniform(0.45, 1.5))
+        st.dof_px_per_mm = float(rng.uniform(0.15, 0.9))
+        st.noise = float(rng.uniform(0.2, 1.6))
+        st.jpeg_quality = int(rng.integers(35, 96))
+        st.extras = Extras.random(rng)
+        return st
 
 
 def _outside_distance(uv, K: Intrinsics) -> float:
@@ -138,8 +162,10 @@ def _surface_background(x_cam, style: Style, bank: TextureBank, surface_z: float
     cr, sr = np.cos(style.tex_rot), np.sin(style.tex_rot)
     tex = (pts @ np.array([[cr, -sr], [sr, cr]])) / (TEXEL_M * style.tex_scale) + np.asarray(style.tex_shift)
     H = cv2.getPerspectiveTransform(corners[:4].astype(np.float32), tex[:4].astype(np.float32))
+    periodic = getattr(bank, "periodic", None)  # photos (photos.PhotoBank) mirror at the border
+    border = cv2.BORDER_WRAP if periodic is None or periodic[style.texture] else cv2.BORDER_REFLECT_101
     bg = cv2.warpPerspective(bank.textures[style.texture], H, (w, h),
-                             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_WRAP)
+                             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=border)
     return bg, float(lam[4])  # camera-frame rays have k-component −1, so λ is the depth
 
 
@@ -154,7 +180,8 @@ def _drill_sprite(style: Style, a: float, g: float, ddepth: float, depth_tip: fl
     """
     s = s0 + step * np.arange(-margin, int((s1 - s0) / step) + margin + 1, dtype=np.float32)
     t = np.maximum(s, 0) / a  # metres along the axis
-    rad = np.where(t < style.cone_len_m, style.bit_radius_m * t / style.cone_len_m, style.bit_radius_m)
+    rad = np.where(t < style.cone_len_m, style.bit_radius_m * (t / style.cone_len_m) ** style.tip_power,
+                   style.bit_radius_m)
     taper = np.clip((t - style.bit_len_m) / 0.6e-3, 0, 1)
     rad = rad + taper * (style.chuck_radius_m - style.bit_radius_m)
     rad_px = rad * g * depth_tip / np.maximum(depth_tip + ddepth * t, 0.05) / step
@@ -237,6 +264,8 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
             cv2.line(shadow, tuple(int(v) for v in sh0), tuple(int(v) for v in sh1), 255, th, cv2.LINE_AA)
             shadow = cv2.GaussianBlur(shadow, (0, 0), 2.0 + 6.0 / q)
             bg = (bg * (1.0 - 0.55 / 255.0 * shadow[..., None])).astype(np.uint8)
+    if style.extras is not None:
+        draw_distractors(bg, style.extras, rng)
     bg = cv2.GaussianBlur(bg, (0, 0), sig_bg / q)
     frame = cv2.resize(bg, (K.width, K.height), interpolation=cv2.INTER_LINEAR)
     if visible_drill:
@@ -261,6 +290,8 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
             M = np.array([[n[0] * step, e[0] * step, p0[0] + e[0] * (s0 - step * margin) - n[0] * step * half],
                           [n[1] * step, e[1] * step, p0[1] + e[1] * (s0 - step * margin) - n[1] * step * half]])
             _composite(frame, pre, M)
+    if style.extras is not None:
+        frame = after_drill(frame, style.extras, p0 if visible_drill else None, rng)
     frame, uv = apply_lens(frame, uv, K)  # plumb-bob distortion of K, if any (tracker/lens.py)
     frame = _camera_effects(frame, style, bank, K, rng)
     if not draw_drill or uv is None or not camera.in_image(uv, K):

@@ -112,7 +112,8 @@ class RoiTracker:
         x0, y0, c0, r0, c1, r1 = self.window_rect(centre, frame_bgr.shape)
         img = cv2.resize(frame_bgr[r0:r1, c0:c1], (w, w), interpolation=cv2.INTER_AREA)
         z = trk.heatmap(trk.to_input(img), trk.model if self.scripted is None else self.scripted)[0]
-        gx, gy, conf = heatmaps.decode(z)
+        gx, gy, raw = heatmaps.decode(z)
+        conf = trk.calibrated(raw)
         xw, yw = heatmaps.grid_to_input(gx, trk.stride), heatmaps.grid_to_input(gy, trk.stride)
         h_f, w_f = frame_bgr.shape[:2]
         col_f = c0 + (xw + 0.5) * (c1 - c0) / w - 0.5  # frame px

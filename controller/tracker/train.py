@@ -31,8 +31,9 @@ import cv2
 import numpy as np
 
 from controller.tracker import heatmaps
+from controller.tracker.confidence import CORRECT_PX, apply_platt, expected_calibration_error, fit_platt
 from controller.tracker.crops import CROP, augment_crop
-from controller.tracker.dataset import N_TEXTURES, NEG_MIX, NET_SIZE, build_set
+from controller.tracker.dataset import N_TEXTURES, NEG_MIX, NET_SIZE, cached_set
 from controller.tracker.render import ABSENT_MARGIN_PX
 
 MEAN, STD = 127.5, 64.0  # input normalisation: (BGR − MEAN) / STD
@@ -123,7 +124,8 @@ def evaluate_images(model, imgs: np.ndarray, xy: np.ndarray, threshold: float, b
 def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 55, seed: int = 0,
           batch: int = 16, lr: float = 3e-3, bf16: bool | None = None, threads: int = 2,
           threshold: float | None = None, workers: int = 2, neg_fraction: float = 0.35,
-          val_negatives: int = 400, mined: int = 3, max_fdr: float = 0.005, log=print) -> dict:
+          val_negatives: int = 400, mined: int = 3, max_fdr: float = 0.005, backgrounds: str = "procedural",
+          init: str | None = None, cache: str | None = None, log=print) -> dict:
     """Render data, train, validate, calibrate the threshold, write ``out`` (.pt) and its .json model card.
 
     ``images`` frames of data set ``seed`` (``neg_fraction`` tip-absent, mostly hard negatives) are
@@ -132,6 +134,11 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
     from tip-absent training frames drawn in proportion to their last loss (online hard-negative
     mining). ``threshold=None`` calibrates it on the validation split: the lowest giving
     ≤ ``max_fdr`` false detections on the validation negatives (:func:`calibrate_threshold`).
+    ``backgrounds``: "procedural", "photos" or "mixed" (:func:`~controller.tracker.dataset.make_bank`;
+    photos of the training split only). ``init``: weights to start from (fine-tuning) instead of a
+    fresh network. ``cache``: a folder for the rendered frames (:func:`~controller.tracker.dataset.cached_set`),
+    so a second run with the same data arguments skips the rendering. The confidence is calibrated on the validation split (:mod:`.confidence`:
+    Platt scaling for P(tip within 20 px)) and the threshold is taken on the calibrated scale.
     """
     import torch
 
@@ -143,18 +150,26 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
     torch.set_num_threads(threads)
     cv2.setNumThreads(1)
     bf16 = has_amx() if bf16 is None else bf16
-    imgs, xy, status, axis = build_set(images, seed, neg_fraction=neg_fraction, workers=workers, log=log)
+    imgs, xy, status, axis = cached_set(cache, images, seed, neg_fraction=neg_fraction, workers=workers, log=log,
+                                        backgrounds=backgrounds)
     n_val = max(images // 10, 1)
     tr_i, tr_xy, tr_st, tr_ax = imgs[:-n_val], xy[:-n_val], status[:-n_val], axis[:-n_val]
     va_i, va_xy, va_st = imgs[-n_val:], xy[-n_val:], status[-n_val:]
     if val_negatives > 0:
-        ni, nxy, nst, _ = build_set(val_negatives, seed, neg_fraction=1.0, workers=workers, start=1_000_000)
+        ni, nxy, nst, _ = cached_set(cache, val_negatives, seed, neg_fraction=1.0, workers=workers, start=1_000_000,
+                                     backgrounds=backgrounds)
         va_i, va_xy, va_st = np.concatenate([va_i, ni]), np.concatenate([va_xy, nxy]), np.concatenate([va_st, nst])
     t_data = time.time() - t_start
     counts = {k: int((tr_st == c).sum()) for k, c in (("visible", 0), ("partial", 1), ("absent", 2))}
     log(f"rendered {images} + {val_negatives} frames in {t_data:.0f} s ({len(tr_i)} train {counts} / "
         f"{len(va_i)} val)")
-    model = models.build(model_name).to(memory_format=torch.channels_last)
+    model = models.build(model_name)
+    if init:
+        ck = torch.load(init, map_location="cpu", weights_only=True)
+        if ck["model"] != model_name:
+            raise ValueError(f"init: {init} holds a {ck['model']!r} network, not {model_name!r}")
+        model.load_state_dict(ck["state_dict"])
+    model = model.to(memory_format=torch.channels_last)
     steps = max(int(epochs * len(tr_i) / batch), 1)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.15)
@@ -193,11 +208,17 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
             log(f"step {step + 1}/{steps} loss {np.mean(losses[-100:]):.3f} ({time.time() - t_start:.0f} s)")
     model.eval()
     t_val = time.time()
-    pts, conf = confidences(model, va_i, bf16=has_amx())  # as deployed (bf16 on AMX CPUs)
+    pts, raw = confidences(model, va_i, bf16=has_amx())  # as deployed (bf16 on AMX CPUs)
+    err = np.hypot(*((pts - va_xy) * np.array([1920 / NET_SIZE, 1080 / NET_SIZE])).T)
+    keep = va_st != 1
+    correct = (va_st == 0) & (err <= CORRECT_PX)
+    platt = fit_platt(raw[keep], correct[keep])
+    conf = apply_platt(raw, platt)
     calibrated = calibrate_threshold(conf[va_st == 2], max_fdr)
     thr = calibrated if threshold is None else float(threshold)
     val = metrics_at(pts, conf, va_xy, va_st, thr)
     val["threshold"] = thr
+    val["ece_validation"] = expected_calibration_error(conf[keep], correct[keep])
     val["at_0.5"] = {k: v for k, v in metrics_at(pts, conf, va_xy, va_st, 0.5).items()
                      if k in ("detection_rate", "false_detection_rate")}
     wall = time.time() - t_start
@@ -217,7 +238,9 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
             "threshold": thr, "threshold_rule": (f"lowest with <= {max_fdr:.1%} false detections on the "
                                                  "validation negatives (floor 0.1)" if threshold is None
                                                  else "given"),
-            "threshold_calibrated": calibrated,
+            "threshold_calibrated": calibrated, "calibration": {"platt": list(platt), "event": (
+                f"tip visible and the pixel within {CORRECT_PX:.0f} px (full resolution)"), "fit_on": "validation split"},
+            "backgrounds": backgrounds, "init": os.path.relpath(init) if init else None,
             "render_wall_s": round(t_data, 1), "wall_s": round(wall, 1),
             "final_loss": float(np.mean(losses[-100:])), "validation": val,
             "normalisation": {"mean": MEAN, "std": STD, "order": "BGR"},
@@ -226,7 +249,7 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     state = {k: v.detach().clone() for k, v in model.state_dict().items()}
     torch.save({"model": model_name, "state_dict": state, "threshold": thr, "stride": model.stride,
-                "mean": MEAN, "std": STD}, out)
+                "mean": MEAN, "std": STD, "platt": list(platt)}, out)
     with open(os.path.splitext(out)[0] + ".json", "w") as f:
         json.dump(card, f, indent=2)
     return card

@@ -20,7 +20,8 @@ def _cli(*args):
 
 
 @pytest.mark.parametrize("args, name", [(["--duration", "-1"], "--duration"), (["--controller", "magic"], "--controller"),
-                                        (["--rate", "0"], "--rate"), (["--dropout", "1.5"], "--dropout")])
+                                        (["--rate", "0"], "--rate"), (["--dropout", "1.5"], "--dropout"),
+                                        (["--backgrounds", "skimage"], "--backgrounds")])
 def test_bad_arguments_exit_nonzero_naming_the_argument(args, name):
     r = _cli(*args)
     assert r.returncode != 0

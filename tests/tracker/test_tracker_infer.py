@@ -42,11 +42,23 @@ def test_tracker_uses_the_calibrated_threshold_of_the_model_card(tracker):
 
 def test_shipped_weights_relaxed_accuracy_on_50_frames(tracker):
     m, extra = evaluate(frames=40, negatives=10, seed=4242, tracker=tracker)
-    assert set(m) == {"median_px", "p95_px", "detection_rate", "false_detection_rate", "ms_per_frame", "fps"}
+    assert set(m) == {"median_px", "p95_px", "detection_rate", "within_20px_rate", "false_detection_rate",
+                      "ms_per_frame", "fps"}
+    assert m["within_20px_rate"] <= m["detection_rate"]
     assert m["median_px"] < 10.0
     assert m["detection_rate"] >= 0.9
     assert m["false_detection_rate"] <= 0.2
     assert extra["n_visible"] == 40 and extra["n_without_tip"] == 10
+    assert set(extra["by_negative_kind"]) <= {"edge", "shaft", "outside", "far"} and len(extra["by_negative_kind"]) >= 3
+    assert sum(b["n"] for b in extra["calibration"]["bins"]) == 50 and 0 <= extra["calibration"]["ece"] <= 1
+
+
+def test_photo_evaluation_counts_each_family_and_uses_held_out_photos_only(tracker):
+    m, extra = evaluate(frames=12, negatives=8, seed=4343, tracker=tracker, backgrounds="photos", rich=True)
+    fam = extra["by_family"]
+    assert "procedural" not in fam and set(fam) <= {"opencv", "openarena", "gnome"}
+    assert sum(f["n_visible"] for f in fam.values()) == 12 and sum(f["n_absent"] for f in fam.values()) == 8
+    assert extra["backgrounds"] == "photos" and extra["rich"] is True
 
 
 def test_predict_api_units(tracker):
