@@ -91,6 +91,9 @@ def add_parser(sub) -> None:
     p.add_argument("--controller-intrinsics", metavar="FILE", default=None,
                    help="ROS camera_info YAML the controller's camera model uses (e.g. from `fovcam calibrate "
                    "intrinsics`; its distortion is removed from each measured pixel); default: the nominal pinhole")
+    p.add_argument("--adapt-intrinsics", action="store_true",
+                   help="the adaptive controller also estimates the focal length (one scale of fx, fy, within "
+                   "±10 %%) and the principal point (within ±50 px) online, from the camera model it starts at")
     p.add_argument("--compare", action="store_true", help="run both controllers on the same seed(s)")
     p.add_argument("--sweep", type=int, default=0, metavar="N", help="seeds 0..N-1 (implies a summary table)")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes for --sweep (default 2)")
@@ -110,6 +113,7 @@ def _config(args, controller, seed, keep_series):
         pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
         tracker=args.tracker, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
         true_focal_error=args.true_focal_error, true_k1=args.true_k1, controller_intrinsics=args.controller_intrinsics,
+        adapt_intrinsics=args.adapt_intrinsics,
     )
 
 
@@ -137,6 +141,17 @@ def _run_one(cfg, record=False):
     return run_experiment(cfg, recorder=rec)
 
 
+def _print_intrinsics(results) -> None:
+    """One line per run that adapted the intrinsics: fx and the principal point, start → end (truth)."""
+    for r in results:
+        c = r.get("intrinsics")
+        if c is None:
+            continue
+        s, e, t = c["start"], c["end"], c.get("true", {})
+        print(f"intrinsics seed {r['seed']:>3}: fx {s['fx']:.1f} -> {e['fx']:.1f} px (true {t.get('fx', float('nan')):.1f}),"
+              f" cx {s['cx']:.2f} -> {e['cx']:.2f}, cy {s['cy']:.2f} -> {e['cy']:.2f} px")
+
+
 def run(args) -> int:
     if args.sweep < 0:
         print(f"fovcam experiment: --sweep must be ≥ 0, got {args.sweep}", file=sys.stderr)
@@ -152,6 +167,9 @@ def run(args) -> int:
             return 2
     if args.tracker != "oracle" and (args.true_focal_error or args.true_k1):
         print("fovcam experiment: --true-focal-error and --true-k1 need --tracker oracle", file=sys.stderr)
+        return 2
+    if args.adapt_intrinsics and not (args.compare or args.controller == "adaptive"):
+        print("fovcam experiment: --adapt-intrinsics needs --controller adaptive (or --compare)", file=sys.stderr)
         return 2
     if args.controller_intrinsics is not None:
         from controller.kinematics.camera import DEFAULT_INTRINSICS as K0
@@ -180,6 +198,7 @@ def run(args) -> int:
     print(HEADER)
     for r in results:
         print(_row(r))
+    _print_intrinsics(results)
     out: dict | list = results[0] if len(results) == 1 else {"runs": results}
     if len(results) > 1:
         summary = {}

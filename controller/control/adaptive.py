@@ -14,7 +14,11 @@ On each new camera measurement (pixel (u, v) of the drill tip, 32 Hz):
            N_â ȧ = 0                                     (eq. complementary_jacobian)
            x̃ᵀ J_x,â ȧ ≤ 0                               (Lyapunov: adaptation never increases the task error)
 
-  and ``â ← â + T ȧ`` with T the measurement period. B_a uses ``max(h, 0)``: adaptation must not
+  and ``â ← â + T ȧ`` with T the measurement period. With :meth:`AdaptiveController.adapt_intrinsics`
+  the decision variable is ``[ȧ; ċ]``, ĉ the camera's focal scale and principal point
+  (``controller/control/intrinsics_adaptation.py``): ``J_ŷ,â`` gains the columns ``−∂y/∂ĉ`` (the
+  measured line depends on ĉ), the other rows zeros in them (neither the task error nor the
+  unmeasured quantities depend on ĉ), and ĉ its own bounds. B_a uses ``max(h, 0)``: adaptation must not
   push an estimated constraint further into violation, but safety rows never drive the estimate
   away from what the camera sees.
 
@@ -29,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.control.constraints import default_constraints
+from controller.control.intrinsics_adaptation import IntrinsicsBounds, IntrinsicsEstimate
 from controller.control.kinematic import KinematicController
 from controller.control.measurement import Measurement
 from controller.control.measurement_model import (
@@ -113,8 +118,8 @@ def _enforce_exactly(a_dot, N_a, lyap):
 @dataclass(frozen=True)
 class PreparedUpdate:
     """An adaptation update between :meth:`AdaptiveController.prepare` and ``complete``: the frame's
-    joint positions ``q``, the â it was built on, ``N_a`` (4, 88), the QP's ``H`` (88, 88) and ``g``
-    (88,), the model at the frame, and the measurement error [rad]."""
+    joint positions ``q``, the â it was built on, ``N_a`` (4, n), the QP's ``H`` (n, n) and ``g``
+    (n,), the model at the frame, and the measurement error [rad]; n = 88, or 91 with the intrinsics."""
 
     q: np.ndarray
     a_hat: np.ndarray
@@ -167,9 +172,18 @@ class AdaptiveController(KinematicController):
         self.equality_max = 0.0  # max |N_a ȧ|
         self.series = {"adapt_t": [], "measurement_error_deg": [], "param_err": []}
         self._a_true_for_series = None
+        self.intrinsics_estimate: IntrinsicsEstimate | None = None  # set by adapt_intrinsics
+
+    def adapt_intrinsics(self, bounds: IntrinsicsBounds = IntrinsicsBounds()) -> None:
+        """From now on also estimate the focal scale and principal point of ``self.K`` (starting at it)."""
+        est = self.intrinsics_estimate = IntrinsicsEstimate(self.K, bounds)
+        self._H_damping = 2 * np.diag(np.concatenate([self.Lambda2, (self.gains.damping / est.sigma) ** 2]))
+        self.qp = DenseQP(88 + est.n, 4, self.qp.n_in, eps_primal_inf=1e-9)
 
     def reset_estimate(self) -> None:
         self.a_hat = self.a_nominal.copy()
+        if self.intrinsics_estimate is not None:
+            self.intrinsics_estimate.reset()
         self.qp.reset()
 
     def step(self, t: float, q: np.ndarray, measurement: Measurement | None = None):
@@ -208,7 +222,11 @@ class AdaptiveController(KinematicController):
             self.rejected["low_confidence"] += 1
             return None
         model_f = evaluate_model(self.platform, m.q, self.a_hat, parameters=True)
-        y = camera.pixel_to_line(m.u, m.v, self.K)
+        est = self.intrinsics_estimate
+        if est is None:
+            y, J_c = camera.pixel_to_line(m.u, m.v, self.K), np.zeros((4, 0))
+        else:
+            y, J_c = est.line(m.u, m.v)
         y_hat, _ = estimated_line(model_f)
         y_err = y_hat - y
         err = float(np.linalg.norm(y_err))
@@ -216,11 +234,13 @@ class AdaptiveController(KinematicController):
         if err > G.max_error_rad:
             self.rejected["outlier"] += 1
             return None
-        J_y = measurement_jacobian(model_f)
+        J_y = np.hstack([measurement_jacobian(model_f), -J_c])  # ỹ̇ = J_ŷ,â ȧ − (∂y/∂ĉ) ċ
+        if est is not None:  # fit ỹ in the tangent plane at ŷ (see IntrinsicsEstimate.tangent)
+            J_y, y_err = est.tangent(y_hat, J_y, y_err)
         H = 2 * (J_y.T @ J_y) + self._H_damping
         g = 2 * G.eta_a * J_y.T @ y_err
-        return PreparedUpdate(m.q, self.a_hat, complementary_jacobian(model_f), H, g,
-                              model_f, self.last_error_rad)
+        N_a = np.pad(complementary_jacobian(model_f), ((0, 0), (0, J_c.shape[1])))
+        return PreparedUpdate(m.q, self.a_hat, N_a, H, g, model_f, self.last_error_rad)
 
     def complete(self, t: float, q: np.ndarray, p: PreparedUpdate, target=None) -> bool:
         """Second half: the Lyapunov row and parameter-space VFIs at the current ``q``, the QP, â ← â + T ȧ.
@@ -239,19 +259,26 @@ class AdaptiveController(KinematicController):
         A_b = -np.vstack([r.J_a for r in rows])
         b_b = G.vfi_fraction * np.concatenate([r.eta * np.maximum(r.h, 0.0) for r in rows])
         C = np.vstack([lyap[None], A_b])
+        n_c = self.qp.n - 88  # intrinsics columns: neither the task error nor the VFIs depend on ĉ
+        C, lyap = np.pad(C, ((0, 0), (0, n_c))), np.pad(lyap, (0, n_c))
         u = np.concatenate([[0.0], b_b])
         N_a = p.N_a
         T = G.period_s
-        lb = (self.a_min - self.a_hat) / T
-        ub = (self.a_max - self.a_hat) / T
-        res = self.qp.solve(p.H, p.g, A=N_a, b=np.zeros(4), C=C, u=u, lb=np.minimum(lb, 0), ub=np.maximum(ub, 0))
+        lb = np.minimum((self.a_min - self.a_hat) / T, 0)
+        ub = np.maximum((self.a_max - self.a_hat) / T, 0)
+        est = self.intrinsics_estimate
+        if est is not None:
+            lb, ub = (np.concatenate(b) for b in zip((lb, ub), est.box(T)))
+        res = self.qp.solve(p.H, p.g, A=N_a, b=np.zeros(4), C=C, u=u, lb=lb, ub=ub)
         if res.status != "solved":
             self.rejected["qp_failed"] += 1
             return False
         a_dot = _enforce_exactly(res.z, N_a, lyap)
         self.lyapunov_max = max(self.lyapunov_max, float(lyap @ a_dot))
         self.equality_max = max(self.equality_max, float(np.abs(N_a @ a_dot).max()))
-        self.a_hat = np.clip(self.a_hat + T * a_dot, self.a_min, self.a_max)
+        self.a_hat = np.clip(self.a_hat + T * a_dot[:88], self.a_min, self.a_max)
+        if est is not None:
+            est.step(a_dot[88:], T)
         self.updates += 1
         s = self.series
         s["adapt_t"].append(t)
@@ -260,9 +287,12 @@ class AdaptiveController(KinematicController):
             s["param_err"].append(parameter_error_by_kind(self.a_hat, self._a_true_for_series))
         return True
 
-    def report(self, a_true) -> dict:
+    def report(self, a_true, true_camera: camera.Intrinsics | None = None) -> dict:
+        """The run's adaptation figures; with intrinsics adaptation also ``intrinsics`` (start, end and,
+        given ``true_camera``, the truth)."""
         errs = self.series["measurement_error_deg"]
         n = max(1, len(errs) // 10)  # end: median over the last 10 % of updates
+        extra = {} if self.intrinsics_estimate is None else {"intrinsics": self.intrinsics_estimate.report(true_camera)}
         return {
             "parameter_error": {
                 "start": parameter_error_by_kind(self.a_nominal, a_true),
@@ -277,4 +307,5 @@ class AdaptiveController(KinematicController):
             "lyapunov_max": self.lyapunov_max if self.updates else None,
             "equality_max": self.equality_max,
             "a_hat_within_bounds": bool(np.all(self.a_hat >= self.a_min - 1e-12) and np.all(self.a_hat <= self.a_max + 1e-12)),
+            **extra,
         }

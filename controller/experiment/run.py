@@ -48,6 +48,7 @@ class ExperimentConfig:
     true_focal_error: float = 0.0  # the true camera's fx, fy = nominal × (1 + this)
     true_k1: float = 0.0  # the true camera's plumb-bob k1 (k2 = p1 = p2 = k3 = 0)
     controller_intrinsics: str | None = None  # camera_info YAML the controller uses; None: the nominal pinhole
+    adapt_intrinsics: bool = False  # the adaptive controller also estimates focal scale and principal point
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -132,6 +133,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     ctrl = core.ctrl
     if cfg.controller == "adaptive":
         ctrl.K = controller_camera  # the measured line through the controller's camera model
+        if cfg.adapt_intrinsics:
+            ctrl.adapt_intrinsics()  # starting at controller_camera, default bounds
     if cfg.keep_series and cfg.controller == "adaptive":
         ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
     sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera)
@@ -172,6 +175,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "true_focal_error": cfg.true_focal_error,
         "true_k1": cfg.true_k1,
         "controller_intrinsics": cfg.controller_intrinsics,
+        "adapt_intrinsics": cfg.adapt_intrinsics,
         "duration_s": cfg.duration,
         "rate_hz": cfg.rate,
         **metrics.summary(),
@@ -181,7 +185,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
                      "not_visible": pipeline.not_visible},
     }
     if cfg.controller == "adaptive":
-        out.update(ctrl.report(a_true))
+        out.update(ctrl.report(a_true, true_camera))
     if recorder is not None:
         summary = {k: v for k, v in out.items() if k not in ("pipeline", "parameter_error")}
         out["run_id"] = recorder.run_id

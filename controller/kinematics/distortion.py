@@ -19,8 +19,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["UNDISTORT_CRITERIA", "distort_image", "distort_pixels", "distortion_maps", "is_distorted",
-           "undistort_pixels"]
+__all__ = ["UNDISTORT_CRITERIA", "distort_image", "distort_normalised_jacobian", "distort_pixels", "distortion_maps",
+           "is_distorted", "undistort_pixels"]
 
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 
@@ -42,6 +42,18 @@ def distort_pixels(pixels, K, D) -> np.ndarray:
     xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
     yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
     return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1)
+
+
+def distort_normalised_jacobian(x: float, y: float, D) -> np.ndarray:
+    """``∂(x_d, y_d)/∂(x, y)`` (2, 2) of the lens at the undistorted normalised point ``(x, y)`` (module
+    docstring's formula); its inverse is the Jacobian of undistortion at the distorted point."""
+    k1, k2, p1, p2, k3 = np.asarray(D, dtype=np.float64).ravel()[:5]
+    r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    d_radial = 2 * (k1 + r2 * (2 * k2 + 3 * k3 * r2))  # ∂radial/∂(r²) × 2
+    cross = x * y * d_radial + 2 * p1 * x + 2 * p2 * y  # ∂x_d/∂y = ∂y_d/∂x
+    return np.array([[radial + x * x * d_radial + 2 * p1 * y + 6 * p2 * x, cross],
+                     [cross, radial + y * y * d_radial + 6 * p1 * y + 2 * p2 * x]])
 
 
 def undistort_pixels(pixels, K, D) -> np.ndarray:
