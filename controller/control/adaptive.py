@@ -177,7 +177,7 @@ class AdaptiveController(KinematicController):
     def adapt_intrinsics(self, bounds: IntrinsicsBounds = IntrinsicsBounds()) -> None:
         """From now on also estimate the focal scale and principal point of ``self.K`` (starting at it)."""
         est = self.intrinsics_estimate = IntrinsicsEstimate(self.K, bounds)
-        self._H_damping = 2 * np.diag(np.concatenate([self.Lambda2, (self.gains.damping / est.sigma) ** 2]))
+        self._H_damping = 2 * np.diag(np.concatenate([self.Lambda2, (self.gains.damping / est.sigma_w) ** 2]))
         self.qp = DenseQP(88 + est.n, 4, self.qp.n_in, eps_primal_inf=1e-9)
 
     def reset_estimate(self) -> None:
@@ -234,7 +234,7 @@ class AdaptiveController(KinematicController):
         if err > G.max_error_rad:
             self.rejected["outlier"] += 1
             return None
-        J_y = np.hstack([measurement_jacobian(model_f), -J_c])  # ỹ̇ = J_ŷ,â ȧ − (∂y/∂ĉ) ċ
+        J_y = np.hstack([measurement_jacobian(model_f), -J_c])  # ỹ̇ = J_ŷ,â ȧ − (∂y/∂ĉ) ċ (ċ as w)
         if est is not None:  # fit ỹ in the tangent plane at ŷ (see IntrinsicsEstimate.tangent)
             J_y, y_err = est.tangent(y_hat, J_y, y_err)
         H = 2 * (J_y.T @ J_y) + self._H_damping

@@ -81,6 +81,12 @@ def measured_line_jacobian(u: float, v: float, K: camera.Intrinsics, c) -> np.nd
 class IntrinsicsEstimate:
     """The estimate ĉ (3,), its bounds and damping σ, for :class:`~controller.control.adaptive.AdaptiveController`.
 
+    The adaptation QP's variables for ĉ are ``w = ċ / units``, ``units = (1 / t, fx, fy)`` with ``t`` the
+    real FoV's half-height in normalised coordinates (``tan θ_safe`` for the paper's camera): a focal
+    change as the shift it makes at the FoV's edge, the principal point in normalised coordinates. Both
+    are then angles, like the camera's rotation parameters; in [1, px] their Jacobian columns are
+    ~1e-2 and ~1e-5 and the QP's absolute tolerance (1e-6) would not resolve them. The cost is the same.
+
     Args:
         K: the configured camera (the tracker's centre-adjusted pixels are relative to its principal
             point); the estimate starts at it: ``ĉ = (1, cx, cy)``.
@@ -95,7 +101,13 @@ class IntrinsicsEstimate:
         half = np.array([bounds.focal_fraction, bounds.principal_point_px, bounds.principal_point_px])
         self.c_min, self.c_max = self.c_nominal - half, self.c_nominal + half
         self.sigma = half / 2
+        self.units = np.array([2 * K.fy / K.fov_height, K.fx, K.fy])
         self.c_hat = self.c_nominal.copy()
+
+    @property
+    def sigma_w(self) -> np.ndarray:
+        """The damping's σ (3,) in the QP's units (``w = ċ / units``)."""
+        return self.sigma / self.units
 
     @property
     def intrinsics(self) -> camera.Intrinsics:
@@ -103,8 +115,10 @@ class IntrinsicsEstimate:
         return estimated_intrinsics(self.K, self.c_hat)
 
     def line(self, u: float, v: float) -> tuple[np.ndarray, np.ndarray]:
-        """The measured line (4,) of pixel ``(u, v)`` through the estimate and its Jacobian ∂y/∂ĉ (4, 3)."""
-        return measured_line(u, v, self.K, self.c_hat), measured_line_jacobian(u, v, self.K, self.c_hat)
+        """The measured line (4,) of pixel ``(u, v)`` through the estimate and its Jacobian w.r.t. the QP's
+        variables, ``∂y/∂ĉ · diag(units)`` (4, 3)."""
+        return (measured_line(u, v, self.K, self.c_hat),
+                measured_line_jacobian(u, v, self.K, self.c_hat) * self.units)
 
     @staticmethod
     def tangent(y_hat, J, y_err) -> tuple[np.ndarray, np.ndarray]:
@@ -115,12 +129,13 @@ class IntrinsicsEstimate:
         return P @ J, P @ y_err
 
     def box(self, T: float) -> tuple[np.ndarray, np.ndarray]:
-        """Rate bounds (3,) each on ċ so that ``ĉ + T ċ`` stays within the bounds (0 always inside)."""
-        return np.minimum((self.c_min - self.c_hat) / T, 0), np.maximum((self.c_max - self.c_hat) / T, 0)
+        """Bounds (3,) each on w so that ``ĉ + T units w`` stays within the bounds (0 always inside)."""
+        lo, hi = (self.c_min - self.c_hat) / (T * self.units), (self.c_max - self.c_hat) / (T * self.units)
+        return np.minimum(lo, 0), np.maximum(hi, 0)
 
-    def step(self, c_dot, T: float) -> None:
-        """``ĉ ← ĉ + T ċ``, clipped to the bounds."""
-        self.c_hat = np.clip(self.c_hat + T * np.asarray(c_dot), self.c_min, self.c_max)
+    def step(self, w, T: float) -> None:
+        """``ĉ ← ĉ + T units w``, clipped to the bounds."""
+        self.c_hat = np.clip(self.c_hat + T * self.units * np.asarray(w), self.c_min, self.c_max)
 
     def reset(self) -> None:
         self.c_hat = self.c_nominal.copy()
