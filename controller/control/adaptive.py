@@ -14,13 +14,10 @@ On each new camera measurement (pixel (u, v) of the drill tip, 32 Hz):
            N_â ȧ = 0                                     (eq. complementary_jacobian)
            x̃ᵀ J_x,â ȧ ≤ 0                               (Lyapunov: adaptation never increases the task error)
 
-  and ``â ← â + T ȧ`` with T the measurement period. With :meth:`AdaptiveController.adapt_intrinsics`
-  the decision variable is ``[ȧ; ċ]``, ĉ the camera's focal scale and principal point
-  (``controller/control/intrinsics_adaptation.py``): ``J_ŷ,â`` gains the columns ``−∂y/∂ĉ`` (the
-  measured line depends on ĉ), the other rows zeros in them (neither the task error nor the
-  unmeasured quantities depend on ĉ), and ĉ its own bounds. B_a uses ``max(h, 0)``: adaptation must not
+  and ``â ← â + T ȧ`` with T the measurement period. B_a uses ``max(h, 0)``: adaptation must not
   push an estimated constraint further into violation, but safety rows never drive the estimate
-  away from what the camera sees.
+  away from what the camera sees. :meth:`AdaptiveController.adapt_intrinsics` adds ĉ, the focal
+  scale and principal point (``intrinsics_adaptation.py``; docs/calibration.md).
 
 Quaternion Jacobians here have 4 rows (vec4); translation Jacobians come from DQ Robotics'
 ``translation_jacobian`` applied to the parameter pose Jacobian.
@@ -174,9 +171,11 @@ class AdaptiveController(KinematicController):
         self._a_true_for_series = None
         self.intrinsics_estimate: IntrinsicsEstimate | None = None  # set by adapt_intrinsics
 
-    def adapt_intrinsics(self, bounds: IntrinsicsBounds = IntrinsicsBounds()) -> None:
-        """From now on also estimate the focal scale and principal point of ``self.K`` (starting at it)."""
-        est = self.intrinsics_estimate = IntrinsicsEstimate(self.K, bounds)
+    def adapt_intrinsics(self, bounds: IntrinsicsBounds | None = None) -> None:
+        """From now on also estimate the focal scale and principal point of ``self.K`` (starting at it),
+        within ``bounds`` (default ``IntrinsicsBounds()``: ±10 %, ±50 px). An update prepared before is dropped."""
+        est = self.intrinsics_estimate = IntrinsicsEstimate(self.K, bounds or IntrinsicsBounds())
+        self.a_hat = self.a_hat.copy()  # a PreparedUpdate of the 88-variable QP no longer matches
         self._H_damping = 2 * np.diag(np.concatenate([self.Lambda2, (self.gains.damping / est.sigma_w) ** 2]))
         self.qp = DenseQP(88 + est.n, 4, self.qp.n_in, eps_primal_inf=1e-9)
 
@@ -268,7 +267,7 @@ class AdaptiveController(KinematicController):
         ub = np.maximum((self.a_max - self.a_hat) / T, 0)
         est = self.intrinsics_estimate
         if est is not None:
-            lb, ub = (np.concatenate(b) for b in zip((lb, ub), est.box(T)))
+            lb, ub = (np.concatenate(b) for b in zip((lb, ub), est.box(T), strict=True))
         res = self.qp.solve(p.H, p.g, A=N_a, b=np.zeros(4), C=C, u=u, lb=lb, ub=ub)
         if res.status != "solved":
             self.rejected["qp_failed"] += 1

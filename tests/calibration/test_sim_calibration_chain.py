@@ -12,7 +12,7 @@ from controller.calibration.handeye import board_in_camera, calibrate_hand_eye
 from controller.calibration.sim_board import calibration_poses, render_board_views
 from controller.cli import main
 from controller.rig.camera_info import load_camera_info
-from tests.calibration.test_handeye import BOARD, D, K, SIZE, _scene
+from tests.calibration.test_handeye import BOARD, SIZE, D, K, _scene
 
 
 def test_calibrated_intrinsics_then_hand_eye_recover_the_camera_and_its_mount(tmp_path, capsys):

@@ -55,7 +55,7 @@ def test_measured_line_jacobian_matches_finite_differences(name, uv):
     assert (Kc.fx, Kc.fy, Kc.cx, Kc.cy, Kc.distortion) == (1.02 * K.fx, 1.02 * K.fy, K.cx + 7, K.cy - 4, K.distortion)
 
 
-def _controller(a_hat=None, prior=None, K=MICROSCOPE, bounds=IntrinsicsBounds()):
+def _controller(a_hat=None, prior=None, K=MICROSCOPE, bounds=None):
     a_true = mismatch(2, "typical", P)
     q = initial_configuration(P, a_true, [0.04, 0.0, 0.12])
     m = evaluate_model(P, q, P.a_nominal)
@@ -170,3 +170,16 @@ def test_experiment_cli_adapt_intrinsics_needs_the_adaptive_controller(tmp_path,
     rc = main(["experiment", "--controller", "adaptive", "--adapt-intrinsics", "--duration", "1", "--json", str(out)])
     text = capsys.readouterr().out
     assert rc == 0 and "intrinsics seed   0: fx 39064.1 -> " in text and "(true 39064.1)" in text
+
+
+def test_switching_on_drops_an_update_prepared_without_the_intrinsics():
+    a_true = mismatch(2, "typical", P)
+    q = initial_configuration(P, a_true, [0.04, 0.0, 0.12])
+    m = evaluate_model(P, q, P.a_nominal)
+    ctrl = AdaptiveController(P, P.a_nominal, Scenario(circle(duration=10), m.pose(0)[:4].copy(), m.translation(1).copy()))
+    u, v = _pixel(q, a_true, MICROSCOPE)
+    p = ctrl.prepare(0.0, Measurement(u, v, 1.0, 0.0, q))
+    assert p is not None and p.H.shape == (88, 88)
+    ctrl.adapt_intrinsics()
+    assert not ctrl.complete(0.0, q, p) and np.array_equal(ctrl.a_hat, P.a_nominal)
+    assert ctrl.adapt(0.004, q, Measurement(u, v, 1.0, 0.004, q))  # the next one, with the 91 variables
