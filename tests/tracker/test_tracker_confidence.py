@@ -3,8 +3,13 @@
 import numpy as np
 import pytest
 
-from controller.tracker.confidence import (apply_platt, expected_calibration_error, fit_platt, plot_reliability,
-                                           reliability_bins)
+from controller.tracker.confidence import (
+    apply_platt,
+    expected_calibration_error,
+    fit_platt,
+    plot_reliability,
+    reliability_bins,
+)
 
 
 def test_platt_fit_recovers_the_generating_map():

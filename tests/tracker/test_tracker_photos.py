@@ -27,7 +27,7 @@ def test_a_bank_holds_only_its_split_and_is_deterministic():
     assert len(bank.textures) == 12 and not held & set(bank.sources)
     assert bank.periodic == [False] * 12 and all(t.shape == (256, 256, 3) for t in bank.textures)
     again = PhotoBank("train", 3, n=12, size=256)
-    assert bank.sources == again.sources and all(np.array_equal(a, b) for a, b in zip(bank.textures, again.textures))
+    assert bank.sources == again.sources and all(np.array_equal(a, b) for a, b in zip(bank.textures, again.textures, strict=True))
     with pytest.raises(ValueError, match="split"):
         split_photos("test")
 
