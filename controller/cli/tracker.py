@@ -1,4 +1,8 @@
-"""``fovcam tracker train|eval`` sub-commands (torch is imported only inside the handlers)."""
+"""``fovcam tracker train|eval|finetune`` sub-commands (torch is imported only inside the handlers).
+
+``eval --data DIR`` scores a labelled folder of the lab's own images instead of rendered frames;
+``finetune --data DIR --out W.pt`` fine-tunes weights on such folders (:mod:`controller.tracker.finetune`).
+"""
 
 from __future__ import annotations
 
@@ -18,9 +22,75 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
+def _fail(action: str, message: str) -> int:
+    import sys
+
+    print(f"fovcam tracker {action}: {message}", file=sys.stderr)
+    return 2
+
+
+def _check_files(action: str, args: argparse.Namespace) -> str | None:
+    """One line naming the bad --data / --weights, or None."""
+    import os
+
+    for d in args.data or []:
+        if not os.path.isdir(d):
+            return f"--data {d}: not a folder"
+    if args.weights is not None and not os.path.isfile(args.weights):
+        return f"--weights {args.weights}: no such file"
+    return None
+
+
+def _eval_data(args: argparse.Namespace) -> int:
+    from controller.tracker.coco import LabelFileError
+    from controller.tracker.labelled import evaluate_folders
+
+    if (msg := _check_files("eval", args)) is not None:
+        return _fail("eval", msg)
+    try:
+        res = evaluate_folders(args.data, args.weights, threads=args.threads,
+                               bf16={"auto": None, "on": True, "off": False}[args.bf16], per_image=args.per_image)
+    except LabelFileError as e:
+        return _fail("eval", str(e))
+    print(json.dumps(res, indent=2))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(res, f, indent=2)
+    return 0
+
+
+def _finetune(args: argparse.Namespace) -> int:
+    import math
+
+    from controller.tracker.coco import LabelFileError
+    from controller.tracker.finetune import finetune
+
+    if (msg := _check_files("finetune", args)) is not None:
+        return _fail("finetune", msg)
+    if args.epochs < 1:
+        return _fail("finetune", f"--epochs must be >= 1, got {args.epochs}")
+    if args.minutes is not None and not (math.isfinite(args.minutes) and args.minutes > 0):
+        return _fail("finetune", f"--minutes must be > 0, got {args.minutes:g}")
+    if not args.out.endswith(".pt"):
+        return _fail("finetune", f"--out must be a .pt file (the card goes beside it as .json), got {args.out!r}")
+    try:
+        card = finetune(args.data, args.out, weights=args.weights, epochs=args.epochs, minutes=args.minutes,
+                        batch=args.batch, seed=args.seed, threads=args.threads,
+                        bf16={"auto": None, "on": True, "off": False}[args.bf16])
+    except LabelFileError as e:
+        return _fail("finetune", str(e))
+    print(json.dumps({"validation_start": card["validation_start"], "validation": card["validation"],
+                      "threshold_rule": card["threshold_rule"]}, indent=2))
+    print(f"wrote {args.out} ({card['wall_s']:.0f} s)")
+    return 0
+
+
 def _eval(args: argparse.Namespace) -> int:
     import os
     import sys
+
+    if args.data:
+        return _eval_data(args)
 
     from controller.tracker.evaluate import evaluate
     from controller.tracker.infer import DEFAULT_WEIGHTS
@@ -60,7 +130,8 @@ def add_parser(subparsers) -> None:
     t.add_argument("--workers", type=int, default=2, help="rendering processes")
     t.add_argument("--bf16", choices=["auto", "on", "off"], default="auto", help="bf16 autocast (auto: AMX only)")
     t.set_defaults(func=_train)
-    e = sub.add_parser("eval", help="full-resolution evaluation on held-out synthetic frames")
+    e = sub.add_parser("eval", help="full-resolution evaluation on held-out synthetic frames, or on labelled "
+                                    "folders (--data)")
     e.add_argument("--frames", type=int, default=500, help="frames with a visible tip")
     e.add_argument("--negatives", type=int, default=200, help="extra frames without a visible tip")
     e.add_argument("--seed", type=int, default=1000, help="data seed (must differ from the training seed)")
@@ -68,7 +139,27 @@ def add_parser(subparsers) -> None:
     e.add_argument("--threads", type=int, default=1, help="torch threads for inference")
     e.add_argument("--bf16", choices=["auto", "on", "off"], default="auto")
     e.add_argument("--json", default=None, help="write the metrics JSON here")
+    e.add_argument("--data", action="append", default=None, metavar="DIR",
+                   help="a labelled folder (images + labels.coco.json; repeatable): score its labelled images "
+                        "instead of rendered frames (--frames/--negatives/--seed unused)")
+    e.add_argument("--per-image", action="store_true", help="with --data: each image's prediction in the JSON")
     e.set_defaults(func=_eval)
+    f = sub.add_parser("finetune", help="fine-tune weights on labelled folders of your own camera's images",
+                       description="Start from --weights (default the shipped lite.pt), train on the labelled "
+                                   "images of every --data folder (every 5th held out for validation), "
+                                   "recalibrate the threshold on the held-out tip-absent images when there are "
+                                   ">= 20 of them, and write --out (.pt) and its model card (.json beside).")
+    f.add_argument("--data", action="append", required=True, metavar="DIR",
+                   help="a labelled folder (images + labels.coco.json); repeatable")
+    f.add_argument("--out", required=True, help="weights file to write (.pt); card .json beside")
+    f.add_argument("--weights", default=None, help="start weights .pt (default: shipped lite.pt)")
+    f.add_argument("--epochs", type=int, default=30, help="passes over the training images (default 30)")
+    f.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training steps")
+    f.add_argument("--batch", type=int, default=16)
+    f.add_argument("--seed", type=int, default=0)
+    f.add_argument("--threads", type=int, default=2, help="torch threads")
+    f.add_argument("--bf16", choices=["auto", "on", "off"], default="auto", help="bf16 autocast (auto: AMX only)")
+    f.set_defaults(func=_finetune)
     p.set_defaults(func=lambda a: (p.print_help(), 2)[1])
 
 

@@ -1,0 +1,187 @@
+r"""Fine-tune tracker weights on a lab's own labelled camera images (``fovcam tracker finetune``).
+
+Data: the labelled images of one or more folders (:mod:`.labelled`, labels from :mod:`.coco`),
+resized to 576×576 as ``TipTracker`` does. Split *by image*: every 5th labelled image (4, 9, 14, …
+in folder then file order) is held out for validation, the rest train.
+
+Training starts from ``weights`` (default the shipped ``weights/lite.pt``) and reuses
+:mod:`.train`'s recipe: 224×224 crops with the paper's augmentations (:func:`.crops.augment_crop`:
+80 % of a visible-tip image's crops contain the tip, the rest random; crops of tip-absent images
+random), Gaussian targets with the null "no tip" bin, spatial-softmax cross-entropy
+(:func:`.train.spatial_ce`), ``mined`` crops per batch from tip-absent images drawn by their last
+loss, AdamW. The learning rate warms up over the first 5 % and then follows a cosine to 0 over the
+run's *progress* = max(step / steps, elapsed / budget), so ``minutes`` ends the run early with the
+schedule complete.
+
+Threshold: recalibrated on the validation split (:func:`.train.calibrate_threshold`, ≤ 0.5 % false
+detections) when it holds at least :data:`MIN_CALIBRATION_NEGATIVES` tip-absent images; otherwise
+the start weights' threshold is kept, and the model card says so. Weights + model card (``.json``
+beside) are written the way :func:`.train.train` writes them, so ``TipTracker`` loads them unchanged.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+
+import numpy as np
+
+from controller.tracker import heatmaps
+from controller.tracker.crops import CROP, augment_crop
+from controller.tracker.dataset import NET_SIZE
+from controller.tracker.labelled import LabelledSet, from_net, load_set, score
+
+VAL_EVERY = 5  # every 5th labelled image is held out
+MIN_CALIBRATION_NEGATIVES = 20  # tip-absent validation images needed to recalibrate the threshold
+
+
+def split(n: int, every: int = VAL_EVERY) -> tuple[np.ndarray, np.ndarray]:
+    """(train, validation) indices of n images: every ``every``-th (index ≡ every − 1) is validation."""
+    idx = np.arange(n)
+    val = idx % every == every - 1
+    return idx[~val], idx[val]
+
+
+MIN_IMAGES = 10
+
+
+def check_counts(data: LabelledSet) -> None:
+    """LabelFileError unless there are ≥ :data:`MIN_IMAGES` labelled images and a visible tip to train on."""
+    from controller.tracker.coco import LabelFileError
+
+    c = data.counts()
+    if c["images"] < MIN_IMAGES:
+        raise LabelFileError(f"--data: {c['images']} labelled images, at least {MIN_IMAGES} needed "
+                             f"(every {VAL_EVERY}th is held out for validation)")
+    if not (data.status[split(len(data.paths))[0]] == 0).any():
+        raise LabelFileError("--data: no visible-tip image in the training split: label some tips")
+
+
+def lr_at(progress: float, max_lr: float, warmup: float = 0.05) -> float:
+    """Learning rate at ``progress`` ∈ [0, 1]: linear warm-up, then cosine to 0."""
+    if progress < warmup:
+        return max_lr * (0.1 + 0.9 * progress / warmup)
+    return 0.5 * max_lr * (1.0 + math.cos(math.pi * min((progress - warmup) / (1.0 - warmup), 1.0)))
+
+
+def validate(model, data: LabelledSet, threshold: float, bf16: bool) -> tuple[dict, np.ndarray]:
+    """Score ``model`` on the full 576×576 images of ``data`` (errors in each image's full-res px);
+    returns (metrics at ``threshold``, confidences)."""
+    from controller.tracker.train import confidences
+
+    pts, conf = confidences(model, data.images, bf16)
+    cols, rows = from_net(pts[:, 0], pts[:, 1], data.sizes[:, 0], data.sizes[:, 1])
+    return score(data, cols, rows, conf, threshold), conf
+
+
+def _batch(model, data: LabelledSet, rng, batch: int, mined: int, neg_idx, neg_loss):
+    g = CROP // model.stride
+    mi = rng.choice(len(neg_idx), mined, p=(neg_loss + 0.02) / (neg_loss + 0.02).sum()) if mined else []
+    idx = np.concatenate([rng.integers(0, len(data.paths), batch - mined), neg_idx[mi]]).astype(int)
+    crops, tgts, wts = [], [], []
+    for k in idx:
+        c, p, cst = augment_crop(data.images[k], data.xy[k], rng, status=int(data.status[k]))
+        crops.append(c)
+        pg = None if p is None else (heatmaps.input_to_grid(p[0], model.stride),
+                                     heatmaps.input_to_grid(p[1], model.stride))
+        tgts.append(heatmaps.gaussian_target(g, g, pg, 1.0))
+        wts.append(0.0 if cst == 1 else 1.0)
+    return np.stack(crops), np.stack(tgts), np.asarray(wts, np.float32), mi
+
+
+def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, minutes: float | None = None,
+             batch: int = 16, lr: float = 1e-3, mined: int = 3, seed: int = 0, threads: int = 2,
+             bf16: bool | None = None, max_fdr: float = 0.005, log=print) -> dict:
+    """Fine-tune ``weights`` on the labelled images of ``data_dirs``; write ``out`` (.pt) and its card.
+
+    ``epochs``: passes of ``len(train) / batch`` steps; ``minutes``: wall-clock budget of the
+    training steps (the schedule is compressed to fit, see the module doc). Returns the model card.
+    """
+    import torch
+
+    from controller.tracker import models
+    from controller.tracker.infer import DEFAULT_WEIGHTS, has_amx
+    from controller.tracker.train import MEAN, STD, calibrate_threshold, spatial_ce, to_tensor
+
+    t_start = time.time()
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    bf16 = has_amx() if bf16 is None else bf16
+    start = weights or DEFAULT_WEIGHTS
+    ck = torch.load(start, map_location="cpu", weights_only=True)
+    model = models.build(ck["model"])
+    model.load_state_dict(ck["state_dict"])
+    model = model.to(memory_format=torch.channels_last)
+    data = load_set(data_dirs)
+    check_counts(data)
+    tr_i, va_i = split(len(data.paths))
+    tr, va = data.subset(tr_i), data.subset(va_i)
+    log(f"{data.counts()} labelled images: train {tr.counts()}, validation {va.counts()}")
+    start_val, _ = validate(model, va, float(ck["threshold"]), has_amx())
+    steps = max(int(round(epochs * len(tr.paths) / batch)), 1)
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
+    rng = np.random.default_rng(seed + 1)
+    neg_idx = np.nonzero(tr.status == 2)[0]
+    neg_loss = np.ones(len(neg_idx))
+    mined = min(mined, batch - 1) if len(neg_idx) else 0
+    losses, t_train, step, progress = [], time.time(), 0, 0.0
+    budget_s = None if minutes is None else 60.0 * minutes
+    while progress < 1.0:
+        for group in opt.param_groups:
+            group["lr"] = lr_at(progress, lr)
+        crops, tgts, w, mi = _batch(model, tr, rng, batch, mined, neg_idx, neg_loss)
+        model.train()
+        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+            logits = model(to_tensor(crops))
+        per = spatial_ce(logits, torch.from_numpy(tgts), reduce=False)
+        wt = torch.from_numpy(w)
+        loss = (per * wt).sum() / wt.sum().clamp_min(1.0)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        if mined:
+            neg_loss[mi] = per.detach().numpy()[batch - mined:]
+        losses.append(float(loss.detach()))
+        step += 1
+        elapsed = time.time() - t_train
+        progress = max(step / steps, elapsed / budget_s if budget_s else 0.0)
+        if step % 50 == 0 or progress >= 1.0:
+            log(f"step {step}/{steps} loss {np.mean(losses[-50:]):.3f} ({elapsed:.0f} s)")
+    model.eval()
+    n_neg = int((va.status == 2).sum())
+    _, va_conf = validate(model, va, 0.5, has_amx())
+    if n_neg >= MIN_CALIBRATION_NEGATIVES:
+        thr = calibrate_threshold(va_conf[va.status == 2], max_fdr)
+        rule = f"recalibrated: lowest with <= {max_fdr:.1%} false detections on the {n_neg} validation tip-absent images (floor 0.1)"
+    else:
+        thr = float(ck["threshold"])
+        rule = (f"kept from the start weights: only {n_neg} tip-absent validation images "
+                f"(< {MIN_CALIBRATION_NEGATIVES} needed to recalibrate); label more absent frames")
+    log(f"threshold {thr:.3f}: {rule}")
+    val, _ = validate(model, va, thr, has_amx())
+    wall = time.time() - t_start
+    card = {"model": ck["model"], "params": models.n_params(model), "stride": model.stride,
+            "input": [NET_SIZE, NET_SIZE], "crop": CROP, "finetuned_from": os.path.abspath(start),
+            "data": [os.path.abspath(d) for d in data_dirs], "counts": data.counts(),
+            "train_images": len(tr.paths), "train_counts": tr.counts(), "val_images": len(va.paths),
+            "val_counts": va.counts(), "val_split": f"every {VAL_EVERY}th labelled image (by image, folder then file order)",
+            "crops": f"visible-tip images: 80% tip, 20% random; tip-absent images random; {mined}/{batch} per batch "
+                     "mined from tip-absent images by loss",
+            "seed": seed, "epochs": epochs, "minutes": minutes, "steps_planned": steps, "steps": step,
+            "batch": batch, "max_lr": lr, "schedule": "5% linear warm-up, cosine to 0 over max(step/steps, time/budget)",
+            "train_bf16_autocast": bool(bf16), "threads": threads, "threshold": thr, "threshold_rule": rule,
+            "threshold_start": float(ck["threshold"]), "train_wall_s": round(time.time() - t_train, 1),
+            "wall_s": round(wall, 1), "final_loss": float(np.mean(losses[-50:])),
+            "validation_start": start_val, "validation": val,
+            "normalisation": {"mean": MEAN, "std": STD, "order": "BGR"},
+            "loss": "spatial-softmax cross-entropy with null bin, Gaussian sigma 1 cell; partial crops ignored",
+            "optimizer": "AdamW(wd=1e-4)", "torch": torch.__version__}
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    torch.save({"model": ck["model"], "state_dict": state, "threshold": thr, "stride": model.stride,
+                "mean": float(ck["mean"]), "std": float(ck["std"])}, out)
+    with open(os.path.splitext(out)[0] + ".json", "w") as f:
+        json.dump(card, f, indent=2)
+    return card
