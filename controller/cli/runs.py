@@ -1,5 +1,6 @@
-"""``fovcam runs list | show ID | export ID --csv | replay ID``: inspect recorded MCAP runs
-(``$FOVCAM_RUNS_DIR``) and play one back on the bus as its controller published it."""
+"""``fovcam runs list | show ID | export ID --csv | frames ID | replay ID``: inspect recorded MCAP runs
+(``$FOVCAM_RUNS_DIR``), write a run's camera images out for labelling, and play one back on the bus
+as its controller published it."""
 
 from __future__ import annotations
 
@@ -24,6 +25,14 @@ def add_parser(subparsers) -> None:
     e.add_argument("--channel", default="/fov_metrics", help="topic to export (default /fov_metrics)")
     e.add_argument("--out", default=None, help="output file (default stdout)")
     e.set_defaults(func=cmd_export)
+    fr = sub.add_parser("frames", help="write a run's camera images as files (to label them: the console's Label page)",
+                        description="Write the run's camera frames (/camera/compressed) byte for byte as "
+                                    "t<log time s>.jpg (t000012.345678.jpg) into --out (names sort by time). The default folder, "
+                                    "<runs dir>/frames/<ID>, is one the console's Label page lists.")
+    fr.add_argument("run_id", help="run id in the runs directory, or an .mcap path")
+    fr.add_argument("--out", default=None, metavar="DIR", help="output folder (default <runs dir>/frames/<ID>)")
+    fr.add_argument("--every", type=int, default=1, metavar="N", help="keep every N-th frame (default 1: all)")
+    fr.set_defaults(func=cmd_frames)
     r = sub.add_parser("replay", help="publish a run on the bus as a live controller would (commands are refused)",
                        description="Publish a recorded run on fovcam/<system>/... exactly as the controller that "
                                    "recorded it did (state, frames, camera, tip, params, events, setup, alive), so "
@@ -135,6 +144,25 @@ def cmd_export(args) -> int:
     finally:
         if args.out:
             f.close()
+    return 0
+
+
+def cmd_frames(args) -> int:
+    from controller.runtime.run_images import write_frames
+
+    if args.every < 1:
+        return _fail("frames", f"--every must be >= 1, got {args.every}")
+    try:
+        path = _path(args)
+    except SystemExit as e:
+        return _fail("frames", str(e))
+    out = Path(args.out) if args.out else _dir(args) / "frames" / path.stem
+    if out.exists() and not out.is_dir():
+        return _fail("frames", f"--out {out}: exists and is not a folder")
+    written = write_frames(path, out, args.every)
+    if not written:
+        return _fail("frames", f"run {args.run_id!r} has no JPEG/PNG camera frames (a headless run?)")
+    print(f"wrote {len(written)} frames to {out}")
     return 0
 
 

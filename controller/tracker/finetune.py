@@ -93,11 +93,13 @@ def _batch(model, data: LabelledSet, rng, batch: int, mined: int, neg_idx, neg_l
 
 def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, minutes: float | None = None,
              batch: int = 16, lr: float = 1e-3, mined: int = 3, seed: int = 0, threads: int = 2,
-             bf16: bool | None = None, max_fdr: float = 0.005, log=print) -> dict:
+             bf16: bool | None = None, max_fdr: float = 0.005, min_negatives: int = MIN_CALIBRATION_NEGATIVES,
+             log=print) -> dict:
     """Fine-tune ``weights`` on the labelled images of ``data_dirs``; write ``out`` (.pt) and its card.
 
     ``epochs``: passes of ``len(train) / batch`` steps; ``minutes``: wall-clock budget of the
-    training steps (the schedule is compressed to fit, see the module doc). Returns the model card.
+    training steps (the schedule is compressed to fit, see the module doc); ``min_negatives``: tip-absent
+    validation images needed to recalibrate the threshold. Returns the model card.
     """
     import torch
 
@@ -152,13 +154,13 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
     model.eval()
     n_neg = int((va.status == 2).sum())
     _, va_conf = validate(model, va, 0.5, has_amx())
-    if n_neg >= MIN_CALIBRATION_NEGATIVES:
+    if n_neg >= min_negatives:
         thr = calibrate_threshold(va_conf[va.status == 2], max_fdr)
         rule = f"recalibrated: lowest with <= {max_fdr:.1%} false detections on the {n_neg} validation tip-absent images (floor 0.1)"
     else:
         thr = float(ck["threshold"])
         rule = (f"kept from the start weights: only {n_neg} tip-absent validation images "
-                f"(< {MIN_CALIBRATION_NEGATIVES} needed to recalibrate); label more absent frames")
+                f"(< {min_negatives} needed to recalibrate); label more absent frames")
     log(f"threshold {thr:.3f}: {rule}")
     val, _ = validate(model, va, thr, has_amx())
     wall = time.time() - t_start

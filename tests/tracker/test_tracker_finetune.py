@@ -1,0 +1,113 @@
+"""Label → fine-tune → eval round trip on a small labelled folder the test renders: JPEG frames (full
+and half resolution) + a COCO file through controller.tracker.coco, ``fovcam tracker finetune`` for
+one epoch, then ``fovcam tracker eval --data`` with the start and the fine-tuned weights."""
+
+import json
+import os
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from controller.cli import main as fovcam
+from controller.kinematics.camera import DEFAULT_INTRINSICS
+from controller.sim.camera import scaled_intrinsics
+from controller.tracker.coco import Label, from_pixel, load_labels, save_labels
+from controller.tracker.dataset import sample_frame
+from controller.tracker.finetune import finetune, split
+from controller.tracker.infer import DEFAULT_WEIGHTS, TipTracker
+from controller.tracker.render import ABSENT, VISIBLE, TextureBank
+
+FRAMES = 40
+SEED = 4100  # a data seed of its own (texture bank 4100 + 7919), not the shipped weights' 0
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory):
+    """40 rendered frames, every 4th at 960×540; 2 of 3 with a visible tip, the rest tip-absent
+    (shaft just outside, no drill, apex just outside an edge); partial tips are left unlabelled."""
+    d = tmp_path_factory.mktemp("frames")
+    bank, labels = TextureBank.get(SEED + 7919, 4), {}
+    for i in range(FRAMES):
+        K = scaled_intrinsics(DEFAULT_INTRINSICS, 0.5) if i % 4 == 3 else DEFAULT_INTRINSICS
+        kind = "visible" if i % 3 else ("shaft", "far", "edge")[i // 3 % 3]
+        frame, uv, status = sample_frame(np.random.default_rng([SEED, i]), bank, kind, K=K, with_status=True)
+        name = f"t{i:06d}.000000.jpg"
+        cv2.imwrite(str(d / name), frame, [cv2.IMWRITE_JPEG_QUALITY, 95])
+        if status == VISIBLE:
+            labels[name] = Label(K.width, K.height, from_pixel(uv[0] + K.cx, uv[1] + K.cy))
+        elif status == ABSENT:
+            labels[name] = Label(K.width, K.height, None)
+    save_labels(d, labels)
+    return d
+
+
+def _eval(folder, tmp_path, weights=None):
+    out = tmp_path / f"eval_{'start' if weights is None else 'tuned'}.json"
+    argv = ["tracker", "eval", "--data", str(folder), "--json", str(out), "--per-image"]
+    assert fovcam(argv + ([] if weights is None else ["--weights", str(weights)])) == 0
+    return json.loads(out.read_text())
+
+
+def test_round_trip(folder, tmp_path, capsys):
+    labels = load_labels(folder)
+    n_vis = sum(lab.tip is not None for lab in labels.values())
+    n_abs = len(labels) - n_vis
+    assert n_vis >= 20 and n_abs >= 10
+    start = _eval(folder, tmp_path)
+    assert (start["n_visible"], start["n_absent"]) == (n_vis, n_abs)
+    # the start weights find these procedural tips (full and half resolution): the pixel mapping is right
+    assert start["within_20px_rate"] >= 0.85 and start["median_px"] < 6.0 and start["false_detections"] <= 1
+    half = [r for r in start["images"] if r["status"] == "visible" and int(os.path.basename(r["image"])[1:7]) % 4 == 3]
+    assert half and all(r["col"] < 960 and r["row"] < 540 for r in half)  # half-res images in their own pixels
+
+    out = tmp_path / "lab.pt"
+    assert fovcam(["tracker", "finetune", "--data", str(folder), "--out", str(out), "--epochs", "1",
+                   "--batch", "8", "--weights", DEFAULT_WEIGHTS]) == 0
+    card = json.loads(out.with_suffix(".json").read_text())
+    tr, va = split(len(labels))
+    assert card["counts"] == {"images": len(labels), "visible": n_vis, "absent": n_abs}
+    assert (card["train_images"], card["val_images"]) == (len(tr), len(va)) and card["steps"] == round(len(tr) / 8)
+    assert card["val_counts"]["absent"] < 20 and card["threshold_rule"].startswith("kept from the start weights")
+    start_thr = torch.load(DEFAULT_WEIGHTS, weights_only=True)["threshold"]
+    assert card["threshold"] == start_thr == torch.load(out, weights_only=True)["threshold"]
+    trk = TipTracker(str(out))  # loads unchanged, like the shipped weights
+    assert trk.threshold == start_thr and trk.predict(cv2.imread(str(next(iter(folder.glob("*.jpg")))))) is not None
+
+    tuned = _eval(folder, tmp_path, out)
+    assert (tuned["n_visible"], tuned["n_absent"]) == (n_vis, n_abs)
+    assert tuned["within_20px_rate"] >= start["within_20px_rate"] - 0.15  # one epoch at a small lr: no collapse
+    assert tuned["median_px"] <= start["median_px"] + 3.0 and tuned["false_detections"] <= start["false_detections"] + 2
+
+
+def test_threshold_recalibrated_with_enough_absent_frames(folder, tmp_path):
+    card = finetune([folder], str(tmp_path / "r.pt"), epochs=1, batch=8, min_negatives=2, log=lambda *_: None)
+    n_neg = card["val_counts"]["absent"]
+    assert n_neg >= 2 and card["threshold_rule"].startswith(f"recalibrated: lowest with <= 0.5% false detections "
+                                                            f"on the {n_neg} validation")
+    assert card["validation"]["false_detections"] == 0 and 0.1 <= card["threshold"] <= 0.95  # k = 0 allowed
+    assert card["threshold"] > card["validation"]["max_absent_confidence"]
+    assert torch.load(tmp_path / "r.pt", weights_only=True)["threshold"] == card["threshold"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--data", "/nonexistent"], "--data /nonexistent: not a folder"),
+    (["--epochs", "0"], "--epochs must be >= 1, got 0"),
+    (["--minutes", "-1"], "--minutes must be > 0, got -1"),
+    (["--weights", "/nonexistent.pt"], "--weights /nonexistent.pt: no such file"),
+])
+def test_finetune_bad_options(folder, tmp_path, capsys, argv, message):
+    out = tmp_path / "x.pt"
+    base = ["tracker", "finetune", "--out", str(out)] + ([] if "--data" in argv else ["--data", str(folder)])
+    assert fovcam(base + argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"fovcam tracker finetune: {message}" and not out.exists()
+
+
+def test_unlabelled_folder_is_refused(tmp_path, capsys):
+    cv2.imwrite(str(tmp_path / "a.jpg"), np.zeros((8, 8, 3), np.uint8))
+    assert fovcam(["tracker", "eval", "--data", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fovcam tracker eval: ") and "labels.coco.json: no labels file" in err
+    assert os.listdir(tmp_path) == ["a.jpg"]
