@@ -36,7 +36,9 @@ def sim_sources(w: SimWorld, driver: SimDriver, camera: str = "synthetic", fault
         return OracleTrackerSource(driver, fault_file=fault_file), SyntheticCamera()
     from controller.sim.vision import VisionProcess
 
-    vision = VisionProcess(driver, w.platform, w.a_true, tracker=camera == "unet")
+    rig = w.setup.rig  # its [camera] tracker_weights, as in the hardware mode (None: the shipped weights)
+    vision = VisionProcess(driver, w.platform, w.a_true, tracker=camera == "unet",
+                           weights=rig.camera.tracker_weights if rig is not None else None)
     return (vision.tracker() if camera == "unet" else OracleTrackerSource(driver, fault_file=fault_file)), vision
 
 

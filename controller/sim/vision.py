@@ -48,7 +48,7 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
     if opts["tracker"]:
         from controller.tracker import load_tracker
 
-        net = load_tracker(threads=1, roi=True)  # 192² window around the last tip (tracker/roi.py)
+        net = load_tracker(opts["weights"], threads=1, roi=True)  # 192² window around the last tip (tracker/roi.py)
     replay, period = None, 1.0 / opts["rate_hz"]
     if opts["source"] == "replay":
         x_cam, x_tip = opts["poses"]
@@ -96,7 +96,8 @@ class VisionProcess(ResultsFeed):
         platform, a_true: the true model (to compute the true camera and tip poses).
         rate_hz: frames per second (sim time for ``render``, wall time for ``replay``).
         scale: render resolution relative to 1920×1080 (``render``).
-        tracker: run the U-Net on each frame (False: camera feed only).
+        tracker: run the U-Net on each frame (False: camera feed only); ``weights``: its weights file
+            (None: the shipped ones; the rig file's ``[camera] tracker_weights`` in ``fovcam controller --sim``).
         source: ``"render"`` or ``"replay"`` (see the module doc); ``replay_frames``: frames rendered
             at the driver's current pose for ``replay``.
         nice: the child's CPU priority: ``"idle"`` (SCHED_IDLE) or a niceness (0: the parent's);
@@ -105,7 +106,7 @@ class VisionProcess(ResultsFeed):
 
     def __init__(self, driver, platform, a_true, rate_hz: float = 32.0, scale: float = 0.5, seed: int = 0,
                  tracker: bool = True, source: str = "render", replay_frames: int = 32, nice: int | str = "idle",
-                 jpeg_width: int = 960):
+                 jpeg_width: int = 960, weights=None):
         if nice != "idle" and not isinstance(nice, int):
             raise ValueError(f"nice must be 'idle' or an int, got {nice!r}")
         if source not in ("render", "replay"):
@@ -113,7 +114,8 @@ class VisionProcess(ResultsFeed):
         self.driver, self.platform, self.a_true = driver, platform, np.asarray(a_true, float)
         self.period = 1.0 / rate_hz
         opts = {"rate_hz": rate_hz, "scale": scale, "seed": seed, "tracker": tracker, "source": source,
-                "replay_frames": replay_frames, "nice": nice, "jpeg_width": jpeg_width}
+                "replay_frames": replay_frames, "nice": nice, "jpeg_width": jpeg_width,
+                "weights": None if weights is None else str(weights)}
         if source == "replay":
             m = self._true_model()
             opts["poses"] = (m.pose(1).copy(), m.pose(0).copy())
