@@ -62,6 +62,7 @@ class Settings:
     enable_viser: bool = True
     viser_port: int = 0  # 0 = any free loopback port (the browser only sees /viser/)
     runs_dir: Path = field(default_factory=lambda: Path(os.environ.get("FOVCAM_RUNS_DIR") or "runs"))
+    labels_dir: Path | None = None  # the Label page's frame folders (None: <runs_dir>/frames)
     static_dir: Path = STATIC_DIR
 
     def __post_init__(self) -> None:
