@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
@@ -90,7 +91,7 @@ def get_image(folder: str, file: str, request: Request, _: Viewer) -> Response:
 
 
 @router.put("/label/folders/{folder}/images/{file}", response_model=FolderSummary,
-            responses=errors(401, 403, 404), summary="Label an image: the tip [x, y] (COCO px) or \"absent\"")
+            responses=errors(400, 401, 403, 404), summary="Label an image: the tip [x, y] (COCO px) or \"absent\"")
 def put_label(folder: str, file: str, body: LabelBody, request: Request, _: Operator) -> dict:
     f = _folder(request, folder)
     w, h = _image(f, file)
@@ -98,7 +99,8 @@ def put_label(folder: str, file: str, body: LabelBody, request: Request, _: Oper
     if body.label != "absent":
         x, y = body.label
         if not (0 <= x <= w and 0 <= y <= h):
-            raise HTTPException(422, f"label: tip ({x:g}, {y:g}) is outside the {w}×{h} image")
+            raise RequestValidationError([{"type": "value_error", "loc": ("body", "label"),  # FastAPI's 422 shape
+                                           "msg": f"tip ({x:g}, {y:g}) is outside the {w}×{h} image"}])
         tip = (x, y)
     return store.set_label(f, file, tip, (w, h))
 

@@ -57,7 +57,7 @@ def test_api(labels_dir):
                      headers=auth(OP1)).json()["absent"] == 1
         assert load_labels(folder) == {"t000001.000000.jpg": Label(W, H, (10.5, 20.25)),
                                        "t000002.000000.jpg": Label(W, H, None)}
-        for bad, text in (([1.0], "label"), ([W + 1.0, 5.0], f"outside the {W}×{H} image"), ("gone", "label"),
+        for bad, text in (([1.0], "label"), ([W + 1.0, 5.0], f"body.label: tip (1921, 5) is outside the {W}×{H} image"), ("gone", "label"),
                           ([float("nan"), 1], "label")):
             r = h.put(url, content=json.dumps({"label": bad}), headers={**auth(OP1), "Content-Type": "application/json"})
             assert r.status_code == 422 and text in r.text, (bad, r.text)
