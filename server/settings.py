@@ -31,7 +31,8 @@ class Settings:
     time for a whole body to arrive (else 408); ``header_timeout_s`` time for a request's headers,
     ``keep_alive_s`` idle keep-alive, ``max_header_bytes`` request line + headers (:mod:`server.serve`);
     ``session_ttl_s`` lifetime of a browser session, ``max_sessions`` sessions kept (oldest dropped);
-    ``allowed_origins`` extra origins besides the server's own; ``enable_viser`` off for light API tests.
+    ``allowed_origins`` extra origins besides the server's own; ``enable_viser`` off for light API tests;
+    ``labels_dir`` the Label page's frame folders (its sub-folders; None: ``runs_dir / "frames"``).
     """
 
     host: str = "127.0.0.1"
