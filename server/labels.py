@@ -16,7 +16,15 @@ import stat
 import threading
 from pathlib import Path
 
-from controller.tracker.coco import IMAGE_EXTENSIONS, Label, LabelFileError, list_images, load_labels, save_labels
+from controller.tracker.coco import (
+    IMAGE_EXTENSIONS,
+    Label,
+    LabelFileError,
+    list_images,
+    load_labels,
+    save_labels,
+)
+from server.runs import open_regular
 
 NAME = re.compile(r"^[A-Za-z0-9_.\-]{1,128}$")
 _LOCK = threading.Lock()
@@ -90,15 +98,8 @@ def open_image(folder: Path, name: str):
     """(open binary file, media type) of image ``name`` of the folder, or None."""
     if not _plain(name) or Path(name).suffix.lower() not in IMAGE_EXTENSIONS:
         return None
-    try:
-        fd = os.open(folder / name, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
-    except OSError:
-        return None
-    if not stat.S_ISREG(os.fstat(fd).st_mode):
-        os.close(fd)
-        return None
-    os.set_blocking(fd, True)
-    return os.fdopen(fd, "rb"), "image/png" if name.lower().endswith(".png") else "image/jpeg"
+    f = open_regular(folder / name)
+    return None if f is None else (f, "image/png" if name.lower().endswith(".png") else "image/jpeg")
 
 
 def image_size(folder: Path, name: str) -> tuple[int, int] | None:

@@ -20,12 +20,11 @@ from typing import BinaryIO
 RUN_ID = re.compile(r"^[A-Za-z0-9_.\-]{1,128}$")
 
 
-def open_run(runs_dir: Path, run_id: str) -> BinaryIO | None:
-    """The open MCAP file of ``run_id`` (binary, caller closes) or None (see the module's rule)."""
-    if not RUN_ID.match(run_id) or run_id.startswith("."):
-        return None
+def open_regular(path: Path) -> BinaryIO | None:
+    """``path`` opened for reading (binary, caller closes) if it is a regular file and not a symlink
+    (``O_NOFOLLOW``; ``O_NONBLOCK`` so that a FIFO cannot hang the open), else None."""
     try:
-        fd = os.open(Path(runs_dir) / f"{run_id}.mcap", os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
+        fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK)
     except OSError:
         return None
     if not stat.S_ISREG(os.fstat(fd).st_mode):
@@ -33,6 +32,13 @@ def open_run(runs_dir: Path, run_id: str) -> BinaryIO | None:
         return None
     os.set_blocking(fd, True)
     return os.fdopen(fd, "rb")
+
+
+def open_run(runs_dir: Path, run_id: str) -> BinaryIO | None:
+    """The open MCAP file of ``run_id`` (binary, caller closes) or None (see the module's rule)."""
+    if not RUN_ID.match(run_id) or run_id.startswith("."):
+        return None
+    return open_regular(Path(runs_dir) / f"{run_id}.mcap")
 
 
 def read_metadata(f: BinaryIO) -> dict:

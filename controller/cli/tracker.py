@@ -71,12 +71,15 @@ def _finetune(args: argparse.Namespace) -> int:
         return _fail("finetune", f"--epochs must be >= 1, got {args.epochs}")
     if args.minutes is not None and not (math.isfinite(args.minutes) and args.minutes > 0):
         return _fail("finetune", f"--minutes must be > 0, got {args.minutes:g}")
+    if args.batch < 2:
+        return _fail("finetune", f"--batch must be >= 2, got {args.batch}")
     if not args.out.endswith(".pt"):
         return _fail("finetune", f"--out must be a .pt file (the card goes beside it as .json), got {args.out!r}")
     try:
         card = finetune(args.data, args.out, weights=args.weights, epochs=args.epochs, minutes=args.minutes,
                         batch=args.batch, seed=args.seed, threads=args.threads,
-                        bf16={"auto": None, "on": True, "off": False}[args.bf16])
+                        bf16={"auto": None, "on": True, "off": False}[args.bf16],
+                        log=lambda m: print(m, flush=True))
     except LabelFileError as e:
         return _fail("finetune", str(e))
     print(json.dumps({"validation_start": card["validation_start"], "validation": card["validation"],

@@ -136,7 +136,7 @@ def evaluate_folders(folders, weights: str | None = None, threads: int | None = 
     data = load_set(folders)
     trk = TipTracker(weights, threads=threads, bf16=bf16)
     cols, rows, conf = [], [], []
-    for path, (w, h) in zip(data.paths, data.sizes):
+    for path, (w, h) in zip(data.paths, data.sizes, strict=True):
         trk.K = dataclasses.replace(DEFAULT_INTRINSICS, width=int(w), height=int(h))  # decode to this image's size
         res = trk.predict(cv2.imread(str(path), cv2.IMREAD_COLOR))
         cols.append(res.u + trk.K.cx)
@@ -146,5 +146,5 @@ def evaluate_folders(folders, weights: str | None = None, threads: int | None = 
            **score(data, cols, rows, conf, trk.threshold)}
     if per_image:
         out["images"] = [{"image": str(n), "status": "visible" if s == 0 else "absent", "col": c, "row": r,
-                          "confidence": k} for n, s, c, r, k in zip(data.paths, data.status, cols, rows, conf)]
+                          "confidence": k} for n, s, c, r, k in zip(data.paths, data.status, cols, rows, conf, strict=True)]
     return out

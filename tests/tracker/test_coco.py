@@ -6,8 +6,17 @@ import cv2
 import numpy as np
 import pytest
 
-from controller.tracker.coco import (LABELS_FILE, Label, LabelFileError, from_coco, from_pixel, load_labels,
-                                     save_labels, to_coco, to_pixel)
+from controller.tracker.coco import (
+    LABELS_FILE,
+    Label,
+    LabelFileError,
+    from_coco,
+    from_pixel,
+    load_labels,
+    save_labels,
+    to_coco,
+    to_pixel,
+)
 from controller.tracker.labelled import load_set, to_net
 
 
