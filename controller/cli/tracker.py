@@ -29,7 +29,7 @@ def _fail(action: str, message: str) -> int:
     return 2
 
 
-def _check_files(action: str, args: argparse.Namespace) -> str | None:
+def _check_files(args: argparse.Namespace) -> str | None:
     """One line naming the bad --data / --weights, or None."""
     import os
 
@@ -45,7 +45,7 @@ def _eval_data(args: argparse.Namespace) -> int:
     from controller.tracker.coco import LabelFileError
     from controller.tracker.labelled import evaluate_folders
 
-    if (msg := _check_files("eval", args)) is not None:
+    if (msg := _check_files(args)) is not None:
         return _fail("eval", msg)
     try:
         res = evaluate_folders(args.data, args.weights, threads=args.threads,
@@ -65,7 +65,7 @@ def _finetune(args: argparse.Namespace) -> int:
     from controller.tracker.coco import LabelFileError
     from controller.tracker.finetune import finetune
 
-    if (msg := _check_files("finetune", args)) is not None:
+    if (msg := _check_files(args)) is not None:
         return _fail("finetune", msg)
     if args.epochs < 1:
         return _fail("finetune", f"--epochs must be >= 1, got {args.epochs}")
@@ -157,7 +157,9 @@ def add_parser(subparsers) -> None:
     f.add_argument("--out", required=True, help="weights file to write (.pt); card .json beside")
     f.add_argument("--weights", default=None, help="start weights .pt (default: shipped lite.pt)")
     f.add_argument("--epochs", type=int, default=30, help="passes over the training images (default 30)")
-    f.add_argument("--minutes", type=float, default=None, help="wall-clock budget of the training steps")
+    f.add_argument("--minutes", type=float, default=10.0,
+                   help="wall-clock budget of the training steps: the run ends at --epochs or here, whichever "
+                        "comes first, its learning-rate schedule complete (default 10)")
     f.add_argument("--batch", type=int, default=16)
     f.add_argument("--seed", type=int, default=0)
     f.add_argument("--threads", type=int, default=2, help="torch threads")

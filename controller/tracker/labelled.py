@@ -5,7 +5,7 @@ Each labelled image is read in full (any size W × H), resized to 576×576 with 
 ``TipTracker.preprocess`` does, and its tip mapped with the README's pixel-centre formulas:
 ``col = x − ½`` (COCO → pixel), ``x_576 = (col + ½)·576/W − ½`` (and the same in y with H).
 
-Metrics follow :mod:`.evaluate`'s conventions: errors are Euclidean in full-resolution pixels over
+Metrics follow :mod:`.evaluate`'s conventions: errors are Euclidean in the labelled image's own pixels over
 *all* visible-tip images (whether or not the tracker flagged them visible); detection rate =
 flagged visible (confidence ≥ threshold) over visible-tip images; false-detection rate = flagged
 visible over tip-absent images; plus ``within_20px_rate`` = flagged visible *and* within 20 px.
