@@ -13,23 +13,23 @@ loss, AdamW. The learning rate warms up over the first 5 % and then follows a co
 run's *progress* = max(step / steps, elapsed / budget), so ``minutes`` ends the run early with the
 schedule complete.
 
-Threshold: recalibrated on the validation split (:func:`.train.calibrate_threshold`, ≤ 0.5 % false
-detections) when it holds at least :data:`MIN_CALIBRATION_NEGATIVES` tip-absent images; otherwise
-the start weights' threshold is kept, and the model card says so. Weights + model card (``.json``
+Confidence and threshold: recalibrated on the validation split (the Platt map of :mod:`.confidence`
+refitted, then :func:`.train.calibrate_threshold`, ≤ 0.5 % false detections) when it holds at least
+:data:`MIN_CALIBRATION_NEGATIVES` tip-absent images; otherwise the start weights' map and threshold
+are kept, and the model card says so. Weights + model card (``.json``
 beside) are written the way :func:`.train.train` writes them, so ``TipTracker`` loads them unchanged.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import time
 
 import numpy as np
 
-from controller.tracker import heatmaps
-from controller.tracker.crops import CROP, augment_crop
+from controller.tracker.confidence import CORRECT_PX, apply_platt, fit_platt
+from controller.tracker.crops import CROP
 from controller.tracker.dataset import NET_SIZE
 from controller.tracker.labelled import LabelledSet, from_net, load_set, score
 
@@ -66,29 +66,17 @@ def lr_at(progress: float, max_lr: float, warmup: float = 0.05) -> float:
     return 0.5 * max_lr * (1.0 + math.cos(math.pi * min((progress - warmup) / (1.0 - warmup), 1.0)))
 
 
-def validate(model, data: LabelledSet, threshold: float, bf16: bool) -> tuple[dict, np.ndarray]:
-    """Score ``model`` on the full 576×576 images of ``data`` (errors in each image's full-res px);
-    returns (metrics at ``threshold``, confidences)."""
+def validate(model, data: LabelledSet, threshold: float, bf16: bool, platt=None) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Score ``model`` on the full 576×576 images of ``data`` (errors in each image's full-res px,
+    confidences through ``platt``, :mod:`.confidence`); returns (metrics at ``threshold``, raw
+    confidences, whether each pixel is within 20 px of a visible tip)."""
     from controller.tracker.train import confidences
 
-    pts, conf = confidences(model, data.images, bf16)
+    pts, raw = confidences(model, data.images, bf16)
     cols, rows = from_net(pts[:, 0], pts[:, 1], data.sizes[:, 0], data.sizes[:, 1])
-    return score(data, cols, rows, conf, threshold), conf
-
-
-def _batch(model, data: LabelledSet, rng, batch: int, mined: int, neg_idx, neg_loss):
-    g = CROP // model.stride
-    mi = rng.choice(len(neg_idx), mined, p=(neg_loss + 0.02) / (neg_loss + 0.02).sum()) if mined else []
-    idx = np.concatenate([rng.integers(0, len(data.paths), batch - mined), neg_idx[mi]]).astype(int)
-    crops, tgts, wts = [], [], []
-    for k in idx:
-        c, p, cst = augment_crop(data.images[k], data.xy[k], rng, status=int(data.status[k]))
-        crops.append(c)
-        pg = None if p is None else (heatmaps.input_to_grid(p[0], model.stride),
-                                     heatmaps.input_to_grid(p[1], model.stride))
-        tgts.append(heatmaps.gaussian_target(g, g, pg, 1.0))
-        wts.append(0.0 if cst == 1 else 1.0)
-    return np.stack(crops), np.stack(tgts), np.asarray(wts, np.float32), mi
+    err = np.hypot(cols - data.tips[:, 0], rows - data.tips[:, 1])
+    correct = (data.status == 0) & (np.nan_to_num(err, nan=np.inf) <= CORRECT_PX)
+    return score(data, cols, rows, apply_platt(raw, platt), threshold), raw, correct
 
 
 def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, minutes: float | None = None,
@@ -105,7 +93,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
 
     from controller.tracker import models
     from controller.tracker.infer import DEFAULT_WEIGHTS, has_amx
-    from controller.tracker.train import MEAN, STD, calibrate_threshold, spatial_ce, to_tensor
+    from controller.tracker.train import MEAN, STD, calibrate_threshold, crop_batch, save_weights, train_step
 
     t_start = time.time()
     torch.manual_seed(seed)
@@ -121,7 +109,8 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
     tr_i, va_i = split(len(data.paths))
     tr, va = data.subset(tr_i), data.subset(va_i)
     log(f"{data.counts()} labelled images: train {tr.counts()}, validation {va.counts()}")
-    start_val, _ = validate(model, va, float(ck["threshold"]), has_amx())
+    platt0 = ck.get("platt")
+    start_val, _, _ = validate(model, va, float(ck["threshold"]), has_amx(), platt0)
     steps = max(int(round(epochs * len(tr.paths) / batch)), 1)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     rng = np.random.default_rng(seed + 1)
@@ -133,19 +122,13 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
     while progress < 1.0:
         for group in opt.param_groups:
             group["lr"] = lr_at(progress, lr)
-        crops, tgts, w, mi = _batch(model, tr, rng, batch, mined, neg_idx, neg_loss)
-        model.train()
-        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
-            logits = model(to_tensor(crops))
-        per = spatial_ce(logits, torch.from_numpy(tgts), reduce=False)
-        wt = torch.from_numpy(w)
-        loss = (per * wt).sum() / wt.sum().clamp_min(1.0)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        mi = rng.choice(len(neg_idx), mined, p=(neg_loss + 0.02) / (neg_loss + 0.02).sum()) if mined else []
+        idx = np.concatenate([rng.integers(0, len(tr.paths), batch - mined), neg_idx[mi]]).astype(int)
+        crops, tgts, w = crop_batch(tr.images, tr.xy, tr.status, idx, rng, model.stride)
+        per, loss = train_step(model, opt, crops, tgts, w, bf16)
         if mined:
-            neg_loss[mi] = per.detach().numpy()[batch - mined:]
-        losses.append(float(loss.detach()))
+            neg_loss[mi] = per[batch - mined:]
+        losses.append(loss)
         step += 1
         elapsed = time.time() - t_train
         progress = max(step / steps, elapsed / budget_s if budget_s else 0.0)
@@ -153,16 +136,19 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
             log(f"step {step}/{steps} loss {np.mean(losses[-50:]):.3f} ({elapsed:.0f} s)")
     model.eval()
     n_neg = int((va.status == 2).sum())
-    _, va_conf = validate(model, va, 0.5, has_amx())
+    _, va_raw, va_correct = validate(model, va, 0.5, has_amx())
     if n_neg >= min_negatives:
-        thr = calibrate_threshold(va_conf[va.status == 2], max_fdr)
-        rule = f"recalibrated: lowest with <= {max_fdr:.1%} false detections on the {n_neg} validation tip-absent images (floor 0.1)"
+        platt = fit_platt(va_raw, va_correct)
+        thr = calibrate_threshold(apply_platt(va_raw[va.status == 2], platt), max_fdr)
+        rule = (f"recalibrated: Platt map refitted on the {len(va.paths)} validation images, then the lowest threshold "
+                f"with <= {max_fdr:.1%} false detections on the {n_neg} validation tip-absent images (floor 0.1)")
     else:
+        platt = platt0
         thr = float(ck["threshold"])
         rule = (f"kept from the start weights: only {n_neg} tip-absent validation images "
                 f"(< {min_negatives} needed to recalibrate); label more absent frames")
     log(f"threshold {thr:.3f}: {rule}")
-    val, _ = validate(model, va, thr, has_amx())
+    val, _, _ = validate(model, va, thr, has_amx(), platt)
     wall = time.time() - t_start
     card = {"model": ck["model"], "params": models.n_params(model), "stride": model.stride,
             "input": [NET_SIZE, NET_SIZE], "crop": CROP, "finetuned_from": os.path.abspath(start),
@@ -174,16 +160,11 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
             "seed": seed, "epochs": epochs, "minutes": minutes, "steps_planned": steps, "steps": step,
             "batch": batch, "max_lr": lr, "schedule": "5% linear warm-up, cosine to 0 over max(step/steps, time/budget)",
             "train_bf16_autocast": bool(bf16), "threads": threads, "threshold": thr, "threshold_rule": rule,
-            "threshold_start": float(ck["threshold"]), "train_wall_s": round(time.time() - t_train, 1),
+            "threshold_start": float(ck["threshold"]), "platt": platt, "platt_start": platt0, "train_wall_s": round(time.time() - t_train, 1),
             "wall_s": round(wall, 1), "final_loss": float(np.mean(losses[-50:])),
             "validation_start": start_val, "validation": val,
             "normalisation": {"mean": MEAN, "std": STD, "order": "BGR"},
             "loss": "spatial-softmax cross-entropy with null bin, Gaussian sigma 1 cell; partial crops ignored",
             "optimizer": "AdamW(wd=1e-4)", "torch": torch.__version__}
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-    torch.save({"model": ck["model"], "state_dict": state, "threshold": thr, "stride": model.stride,
-                "mean": float(ck["mean"]), "std": float(ck["std"])}, out)
-    with open(os.path.splitext(out)[0] + ".json", "w") as f:
-        json.dump(card, f, indent=2)
+    save_weights(out, model, ck["model"], thr, platt, card, float(ck["mean"]), float(ck["std"]))
     return card

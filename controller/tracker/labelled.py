@@ -21,9 +21,10 @@ import cv2
 import numpy as np
 
 from controller.tracker.coco import LabelFileError, load_labels, to_pixel
+from controller.tracker.confidence import (
+    CORRECT_PX as WITHIN_PX,  # "tip found": flagged visible and this close [px]
+)
 from controller.tracker.dataset import NET_SIZE
-
-WITHIN_PX = 20.0  # "tip found": flagged visible and this close [full-res px]
 
 
 @dataclass
@@ -98,21 +99,18 @@ def load_set(folders, size: int = NET_SIZE) -> LabelledSet:
 def metrics(errors_px, visible_flag, pos_conf, neg_flag, threshold: float) -> dict:
     """Report of one labelled set: ``errors_px`` (visible-tip images, full-res px), ``visible_flag``
     their "tracker says visible", ``pos_conf`` their confidences, ``neg_flag`` "says visible" on the
-    tip-absent images; keys as :func:`controller.tracker.evaluate.evaluate` plus counts."""
+    tip-absent images: :func:`controller.tracker.evaluate.summarise` plus counts and extremes."""
+    from controller.tracker.evaluate import summarise
+
     e = np.asarray(errors_px, float)
-    vf, nf = np.asarray(visible_flag, bool), np.asarray(neg_flag, bool)
+    nf = np.asarray(neg_flag, bool)
     have = len(e) > 0
-    return {"n_visible": int(len(e)), "n_absent": int(len(nf)),
-            "within_20px_rate": float(np.mean(vf & (e <= WITHIN_PX))) if have else None,
-            "median_px": float(np.median(e)) if have else None,
-            "p95_px": float(np.percentile(e, 95)) if have else None,
-            "max_px": float(e.max()) if have else None,
-            "frac_gt_20px": float(np.mean(e > WITHIN_PX)) if have else None,
-            "detection_rate": float(vf.mean()) if have else None,
-            "false_detection_rate": float(nf.mean()) if len(nf) else None,
-            "false_detections": int(nf.sum()),
-            "min_visible_confidence": float(np.min(pos_conf)) if have else None,
-            "threshold": float(threshold)}
+    out = {"within_20px_rate": None, "median_px": None, "p95_px": None, "detection_rate": None,
+           "false_detection_rate": None, **summarise(e, visible_flag, nf)}
+    out.update(max_px=float(e.max()) if have else None, frac_gt_20px=float(np.mean(e > WITHIN_PX)) if have else None,
+               false_detections=int(nf.sum()), min_visible_confidence=float(np.min(pos_conf)) if have else None,
+               threshold=float(threshold))
+    return out
 
 
 def score(data: LabelledSet, cols, rows, conf, threshold: float) -> dict:

@@ -121,6 +121,49 @@ def evaluate_images(model, imgs: np.ndarray, xy: np.ndarray, threshold: float, b
     return metrics_at(pts, conf, xy, status, threshold)
 
 
+def crop_batch(images, xy, status, idx, rng: np.random.Generator, stride: int, axis=None):
+    """Augmented 224×224 crops of the frames ``idx`` (:func:`~controller.tracker.crops.augment_crop`),
+    their heatmap targets with the null bin, and their loss weights (0: a partial tip, ignored)."""
+    g = CROP // stride
+    crops, tgts, wts = [], [], []
+    for k in idx:
+        c, p, cst = augment_crop(images[k], xy[k], rng, axis=None if axis is None else axis[k], status=int(status[k]))
+        crops.append(c)
+        pg = None if p is None else (heatmaps.input_to_grid(p[0], stride), heatmaps.input_to_grid(p[1], stride))
+        tgts.append(heatmaps.gaussian_target(g, g, pg, 1.0))
+        wts.append(0.0 if cst == 1 else 1.0)
+    return np.stack(crops), np.stack(tgts), np.asarray(wts, np.float32)
+
+
+def train_step(model, opt, crops: np.ndarray, tgts: np.ndarray, wts: np.ndarray, bf16: bool) -> tuple[np.ndarray, float]:
+    """One optimiser step on a crop batch; returns (per-crop losses, the weighted mean loss)."""
+    import torch
+
+    model.train()
+    with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
+        logits = model(to_tensor(crops))
+    per = spatial_ce(logits, torch.from_numpy(tgts), reduce=False)
+    w = torch.from_numpy(wts)
+    loss = (per * w).sum() / w.sum().clamp_min(1.0)
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    return per.detach().numpy(), float(loss.detach())
+
+
+def save_weights(out: str, model, model_name: str, threshold: float, platt, card: dict,
+                 mean: float = MEAN, std: float = STD) -> None:
+    """Write the checkpoint ``out`` (.pt: what :class:`~controller.tracker.infer.TipTracker` loads) and its model card (.json beside)."""
+    import torch
+
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+    torch.save({"model": model_name, "state_dict": state, "threshold": float(threshold), "stride": model.stride,
+                "mean": mean, "std": std, "platt": None if platt is None else [float(v) for v in platt]}, out)
+    with open(os.path.splitext(out)[0] + ".json", "w") as f:
+        json.dump(card, f, indent=2)
+
+
 def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 55, seed: int = 0,
           batch: int = 16, lr: float = 3e-3, bf16: bool | None = None, threads: int = 2,
           threshold: float | None = None, workers: int = 2, neg_fraction: float = 0.35,
@@ -174,7 +217,6 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.15)
     rng = np.random.default_rng(seed + 1)
-    g = CROP // model.stride
     neg_idx = np.nonzero(tr_st == 2)[0]
     neg_loss = np.ones(len(neg_idx))  # last loss of each tip-absent frame's crop (mining weights)
     mined = min(mined, batch) if len(neg_idx) else 0
@@ -182,28 +224,13 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
     for step in range(steps):
         mi = rng.choice(len(neg_idx), mined, p=(neg_loss + 0.02) / (neg_loss + 0.02).sum()) if mined else []
         idx = np.concatenate([rng.integers(0, len(tr_i), batch - mined), neg_idx[mi]]).astype(int)
-        crops, tgts, wts = [], [], []
-        for k in idx:
-            c, p, cst = augment_crop(tr_i[k], tr_xy[k], rng, axis=tr_ax[k], status=int(tr_st[k]))
-            crops.append(c)
-            pg = None if p is None else (heatmaps.input_to_grid(p[0], model.stride),
-                                         heatmaps.input_to_grid(p[1], model.stride))
-            tgts.append(heatmaps.gaussian_target(g, g, pg, 1.0))
-            wts.append(0.0 if cst == 1 else 1.0)
-        n_ignored += int(len(wts) - sum(wts))
-        model.train()
-        with torch.autocast("cpu", torch.bfloat16, enabled=bf16):
-            logits = model(to_tensor(np.stack(crops)))
-        per = spatial_ce(logits, torch.from_numpy(np.stack(tgts)), reduce=False)
-        w = torch.tensor(wts)
-        loss = (per * w).sum() / w.sum().clamp_min(1.0)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
+        crops, tgts, wts = crop_batch(tr_i, tr_xy, tr_st, idx, rng, model.stride, tr_ax)
+        n_ignored += int(len(wts) - wts.sum())
+        per, loss = train_step(model, opt, crops, tgts, wts, bf16)
         sched.step()
         if mined:
-            neg_loss[mi] = per.detach().numpy()[batch - mined:]
-        losses.append(float(loss.detach()))
+            neg_loss[mi] = per[batch - mined:]
+        losses.append(loss)
         if (step + 1) % 100 == 0 or step == steps - 1:
             log(f"step {step + 1}/{steps} loss {np.mean(losses[-100:]):.3f} ({time.time() - t_start:.0f} s)")
     model.eval()
@@ -246,10 +273,5 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
             "normalisation": {"mean": MEAN, "std": STD, "order": "BGR"},
             "loss": "spatial-softmax cross-entropy with null bin, Gaussian sigma 1 cell; partial crops ignored",
             "optimizer": "AdamW(wd=1e-4) + OneCycle(pct_start=0.15)", "torch": torch.__version__}
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    state = {k: v.detach().clone() for k, v in model.state_dict().items()}
-    torch.save({"model": model_name, "state_dict": state, "threshold": thr, "stride": model.stride,
-                "mean": MEAN, "std": STD, "platt": list(platt)}, out)
-    with open(os.path.splitext(out)[0] + ".json", "w") as f:
-        json.dump(card, f, indent=2)
+    save_weights(out, model, model_name, thr, platt, card)
     return card

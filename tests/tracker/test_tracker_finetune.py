@@ -84,8 +84,10 @@ def test_round_trip(folder, tmp_path, capsys):
 def test_threshold_recalibrated_with_enough_absent_frames(folder, tmp_path):
     card = finetune([folder], str(tmp_path / "r.pt"), epochs=1, batch=8, min_negatives=2, log=lambda *_: None)
     n_neg = card["val_counts"]["absent"]
-    assert n_neg >= 2 and card["threshold_rule"].startswith(f"recalibrated: lowest with <= 0.5% false detections "
-                                                            f"on the {n_neg} validation")
+    assert n_neg >= 2 and card["threshold_rule"].startswith("recalibrated: Platt map refitted")
+    assert f"false detections on the {n_neg} validation" in card["threshold_rule"]
+    a, b = card["platt"]
+    assert a > 0 and torch.load(tmp_path / "r.pt", weights_only=True)["platt"] == [a, b]
     assert card["validation"]["false_detections"] == 0 and 0.1 <= card["threshold"] <= 0.95  # k = 0 allowed
     assert card["threshold"] > card["validation"]["max_absent_confidence"]
     assert torch.load(tmp_path / "r.pt", weights_only=True)["threshold"] == card["threshold"]
