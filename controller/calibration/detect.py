@@ -32,11 +32,19 @@ SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001
 
 @dataclass(frozen=True)
 class View:
-    """A frame calibration uses: its name and the board's corners (cols·rows, 2) [px] (column, row)."""
+    """A frame calibration uses: its name and the board's corners (N, 2) [px] (column, row).
+
+    A chessboard view has all cols·rows corners in detection order and ``object_points`` None (the
+    board's :meth:`~controller.calibration.board.Chessboard.object_points`); a ChArUco view
+    (:mod:`.charuco`) the corners found, their ``ids`` (N,) and board coordinates ``object_points``
+    (N, 3) [m], and no edge width (NaN).
+    """
 
     name: str
     corners: np.ndarray
     edge_width_px: float
+    object_points: np.ndarray | None = None
+    ids: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

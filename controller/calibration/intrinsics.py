@@ -1,4 +1,4 @@
-r"""Intrinsic calibration from chessboard views: ``cv2.calibrateCameraExtended`` and its figures.
+r"""Intrinsic calibration from board views (chessboard or ChArUco): ``cv2.calibrateCameraExtended`` and its figures.
 
 The model is OpenCV's pinhole with plumb-bob distortion (``k1, k2, p1, p2, k3``). For a narrow field
 (a microscope) some terms are not observable and are held instead: ``radial`` < 3 holds ``k3`` (and
@@ -68,13 +68,14 @@ def calibration_flags(radial: int = 3, zero_tangent: bool = False, fix_principal
     return flags
 
 
-def calibrate_intrinsics(views: list[View], board: Chessboard, image_size: tuple[int, int],
+def calibrate_intrinsics(views: list[View], board: Chessboard | None, image_size: tuple[int, int],
                          flags: int = 0) -> IntrinsicCalibration:
     """Calibrate the camera from the kept views (at least :data:`MIN_VIEWS`).
 
     Args:
         views: detected boards (:func:`~controller.calibration.detect.select_views`).
-        board: the target (its square size sets the unit of ``tvecs``).
+        board: the chessboard (its square size sets the unit of ``tvecs``); None when every view
+            carries its ``object_points`` (ChArUco).
         image_size: (width, height) [px].
         flags: ``cv2.calibrateCamera`` flags (:func:`calibration_flags`); 0: all of K and D free.
     Raises:
@@ -82,7 +83,7 @@ def calibrate_intrinsics(views: list[View], board: Chessboard, image_size: tuple
     """
     if len(views) < MIN_VIEWS:
         raise CalibrationError(f"{len(views)} usable board view(s), calibration needs at least {MIN_VIEWS}")
-    obj = [board.object_points()] * len(views)
+    obj = [board.object_points() if v.object_points is None else v.object_points.astype(np.float32) for v in views]
     img = [v.corners.reshape(-1, 1, 2).astype(np.float32) for v in views]
     rms, K, D, rvecs, tvecs, std_in, _, per_view = cv2.calibrateCameraExtended(
         obj, img, tuple(image_size), None, None, flags=flags)

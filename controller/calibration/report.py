@@ -17,7 +17,8 @@ def intrinsics_report(n_frames: int, views: list[View], rejected: list[Rejection
     the RMS error, the intrinsics with OpenCV's standard deviations, and the coverage grid."""
     w, h = cal.image_size
     lines = [f"frames: {n_frames} read, {len(views)} used, {len(rejected)} rejected; image {w}x{h} px"]
-    lines += [f"  {v.name}: RMS {e:.3f} px, edge width {v.edge_width_px:.2f} px"
+    lines += [f"  {v.name}: RMS {e:.3f} px, " + (f"edge width {v.edge_width_px:.2f} px" if v.ids is None
+                                                  else f"{len(v.ids)} ChArUco corners")
               for v, e in zip(views, cal.view_errors_px, strict=True)]
     lines += [f"  rejected {r.name}: {r.reason}" for r in rejected]
     n_corners = sum(len(v.corners) for v in views)

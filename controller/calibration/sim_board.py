@@ -1,9 +1,10 @@
-r"""Rendered chessboard views through a known lens: the calibration's ground truth in simulation.
+r"""Rendered board views through a known lens: the calibration's ground truth in simulation.
 
 Pure functions. Each output pixel is ``s × s`` samples; each sample is put back through the lens
 (:func:`~controller.kinematics.distortion.distortion_maps`: ``cv2.undistortPoints`` with ``P = K``), its
 ray from the pinhole camera ``K`` cut with the board plane, and coloured by the board square it hits
-(black, white, a one-square white margin around the board, grey beyond). The block mean is the pixel.
+(black, white, a one-square white margin around the board, grey beyond) or, for a printed target
+such as a ChArUco board, by the texture's pixel there. The block mean is the pixel.
 Board poses are OpenCV's (board frame → camera frame, camera looking along +z): ``x_c = R(rvec) x_b + t``.
 """
 
@@ -15,7 +16,7 @@ import numpy as np
 from controller.calibration.board import Chessboard
 from controller.kinematics.distortion import distortion_maps
 
-__all__ = ["BLACK", "BACKGROUND", "WHITE", "calibration_poses", "render_board_views"]
+__all__ = ["BLACK", "BACKGROUND", "WHITE", "calibration_poses", "render_board_views", "render_texture_views"]
 
 BLACK, WHITE, BACKGROUND = 30.0, 225.0, 110.0  # grey levels
 
@@ -30,6 +31,30 @@ def _shade(board: Chessboard, xb: np.ndarray, yb: np.ndarray, hit: np.ndarray) -
     return np.where(hit, out, BACKGROUND)
 
 
+def _board_plane_points(K, D, size: tuple[int, int], poses, s: int):
+    """Per pose: the board-plane point ``(x_b, y_b)`` [m] (H·s·W·s,) each lens sample sees, and whether
+    its ray hits the plane in front of the camera."""
+    mx, my = distortion_maps(K, D, size, s)
+    K = np.asarray(K, dtype=np.float64)
+    rays = np.stack([(mx - K[0, 2]) / K[0, 0], (my - K[1, 2]) / K[1, 1], np.ones(mx.shape)], axis=-1)
+    rays = rays.reshape(-1, 3).astype(np.float32)  # float32 (relative 6e-8): half the time
+    for rvec, tvec in poses:
+        R = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))[0].astype(np.float32)
+        t = np.asarray(tvec, dtype=np.float32).ravel()
+        n = R[:, 2]
+        denom = rays @ n
+        with np.errstate(divide="ignore", invalid="ignore"):
+            depth = (n @ t) / denom
+        hit = np.isfinite(depth) & (depth > 0)
+        pb = (rays * np.where(hit, depth, np.float32(0))[:, None] - t) @ R  # R^T (x_c - t), row-wise
+        yield pb[:, 0], pb[:, 1], hit
+
+
+def _pixels(shade: np.ndarray, size: tuple[int, int], s: int) -> np.ndarray:
+    w, h = size
+    return np.clip(np.rint(shade.reshape(h, s, w, s).mean(axis=(1, 3))), 0, 255).astype(np.uint8)
+
+
 def render_board_views(board: Chessboard, K, D, size: tuple[int, int], poses, supersample: int = 2) -> list[np.ndarray]:
     """Grey images (H, W) uint8 of ``board`` at each pose, seen by camera ``K`` (3, 3) [px] through the
     plumb-bob lens ``D`` (``k1, k2, p1, p2, k3``).
@@ -41,24 +66,28 @@ def render_board_views(board: Chessboard, K, D, size: tuple[int, int], poses, su
         poses: ``(rvec (3,) [rad, Rodrigues], tvec (3,) [m])`` pairs, board → camera.
         supersample: samples per pixel and axis.
     """
-    w, h = size
     s = int(supersample)
-    mx, my = distortion_maps(K, D, size, s)
-    K = np.asarray(K, dtype=np.float64)
-    rays = np.stack([(mx - K[0, 2]) / K[0, 0], (my - K[1, 2]) / K[1, 1], np.ones(mx.shape)], axis=-1)
-    rays = rays.reshape(-1, 3).astype(np.float32)  # float32 (relative 6e-8): half the time
+    return [_pixels(_shade(board, xb, yb, hit), size, s) for xb, yb, hit in _board_plane_points(K, D, size, poses, s)]
+
+
+def render_texture_views(texture: np.ndarray, px_per_m: float, origin_px: tuple[float, float], K, D,
+                         size: tuple[int, int], poses, supersample: int = 2) -> list[np.ndarray]:
+    """Grey images (H, W) uint8 of a printed target, ``texture`` (a grey image, e.g. OpenCV's
+    ``CharucoBoard.generateImage``), at each pose through camera ``K`` and lens ``D``.
+
+    The board frame's point ``(x_b, y_b)`` [m] is the texture's pixel centre ``origin_px + px_per_m ·
+    (x_b, y_b)`` (column, row), sampled bilinearly; beyond the texture the background grey.
+    """
+    s = int(supersample)
+    tex = np.asarray(texture, dtype=np.float32)
     images = []
-    for rvec, tvec in poses:
-        R = cv2.Rodrigues(np.asarray(rvec, dtype=np.float64))[0].astype(np.float32)
-        t = np.asarray(tvec, dtype=np.float32).ravel()
-        n = R[:, 2]
-        denom = rays @ n
-        with np.errstate(divide="ignore", invalid="ignore"):
-            depth = (n @ t) / denom
-        hit = np.isfinite(depth) & (depth > 0)
-        pb = (rays * np.where(hit, depth, np.float32(0))[:, None] - t) @ R  # R^T (x_c - t), row-wise
-        shade = _shade(board, pb[:, 0], pb[:, 1], hit).reshape(h, s, w, s).mean(axis=(1, 3))
-        images.append(np.clip(np.rint(shade), 0, 255).astype(np.uint8))
+    for xb, yb, hit in _board_plane_points(K, D, size, poses, s):
+        u = np.where(hit, origin_px[0] + px_per_m * xb, -1e6).astype(np.float32)
+        v = np.where(hit, origin_px[1] + px_per_m * yb, -1e6).astype(np.float32)
+        shape = (size[1] * s, size[0] * s)
+        shade = cv2.remap(tex, u.reshape(shape), v.reshape(shape), cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=BACKGROUND)
+        images.append(_pixels(shade, size, s))
     return images
 
 

@@ -2,7 +2,8 @@
 
 - ``fovcam calibrate intrinsics --images DIR|VIDEO --board COLSxROWS --square METRES [--out FILE]``:
   chessboard intrinsics (``controller.calibration``), the report on stdout, the ROS camera_info YAML
-  to ``--out`` (without ``--out`` the YAML goes to stdout and the report to stderr).
+  to ``--out`` (without ``--out`` the YAML goes to stdout and the report to stderr); with
+  ``--charuco --marker METRES [--dictionary DICT]`` a ChArUco board (``controller.calibration.charuco``).
 - ``fovcam calibrate check FILE``: read a camera_info YAML and print its intrinsics.
 - ``fovcam calibrate handeye --poses CSV --intrinsics FILE --board COLSxROWS --square METRES``: the camera
   → flange transform from board images at robot poses (``controller.calibration.handeye``): Tsai, Park
@@ -21,16 +22,26 @@ import sys
 
 
 def add_parser(subparsers) -> None:
+    from controller.calibration.charuco import DEFAULT_DICTIONARY
     from controller.calibration.detect import DEFAULT_MAX_EDGE_WIDTH_PX, DEFAULT_MIN_MOVE
 
-    p = subparsers.add_parser("calibrate", help="camera calibration: intrinsics from a chessboard, check a file")
+    p = subparsers.add_parser("calibrate", help="camera calibration: intrinsics from a chessboard or ChArUco board, "
+                                                 "hand-eye, check a file")
     sub = p.add_subparsers(dest="calibrate_command", metavar="ACTION", required=True)
     i = sub.add_parser("intrinsics", help="calibrate intrinsics + plumb-bob distortion from chessboard views; "
                                           "write ROS camera_info YAML")
     i.add_argument("--images", required=True, metavar="DIR|VIDEO",
                    help="a folder of images (sorted by name) or a video file")
-    i.add_argument("--board", required=True, metavar="COLSxROWS", help="inner corners per row x per column, e.g. 9x6")
+    i.add_argument("--board", required=True, metavar="COLSxROWS",
+                   help="inner corners per row x per column, e.g. 9x6 (with --charuco: squares, e.g. 8x6)")
     i.add_argument("--square", required=True, type=float, metavar="METRES", help="square side [m], > 0")
+    i.add_argument("--charuco", action="store_true", help="a ChArUco board (cv2.aruco.CharucoDetector)")
+    i.add_argument("--marker", type=float, metavar="METRES",
+                   help="with --charuco: the ArUco marker's side [m], > 0 and < --square")
+    i.add_argument("--dictionary", default=DEFAULT_DICTIONARY,
+                   help=f"with --charuco: the OpenCV ArUco dictionary (default {DEFAULT_DICTIONARY})")
+    i.add_argument("--legacy-pattern", action="store_true",
+                   help="with --charuco: the pre-4.6 OpenCV layout of boards with an even row count (calib.io's)")
     i.add_argument("--out", metavar="FILE", help="camera_info YAML to write (default: YAML to stdout, report to "
                                                  "stderr)")
     i.add_argument("--camera-name", default="camera", help="the file's camera_name (default: camera)")
@@ -84,10 +95,13 @@ def _options(args) -> None:
         raise CalibrationError(f"--min-move: must be >= 0, got {args.min_move!r}")
     if not args.camera_name.strip():
         raise CalibrationError("--camera-name: must not be empty")
+    if not args.charuco and (args.marker is not None or args.legacy_pattern):
+        raise CalibrationError("--marker, --legacy-pattern: only with --charuco")
 
 
 def intrinsics_main(args) -> int:
     from controller.calibration import CalibrationError, parse_board
+    from controller.calibration.charuco import parse_charuco, select_charuco_views
     from controller.calibration.coverage import coverage
     from controller.calibration.detect import select_views
     from controller.calibration.frames import read_frames
@@ -96,17 +110,24 @@ def intrinsics_main(args) -> int:
     from controller.rig.camera_info import CameraInfoError, dump_camera_info, write_camera_info
 
     try:
-        board = parse_board(args.board, args.square)
+        if args.charuco:
+            board = parse_charuco(args.board, args.square, args.marker, args.dictionary, args.legacy_pattern)
+        else:
+            board = parse_board(args.board, args.square)
         _options(args)
         frames = read_frames(args.images, args.step)
-        views, rejected = select_views(frames, board, args.max_edge_width, args.min_move)
+        if args.charuco:
+            views, rejected = select_charuco_views(frames, board, args.min_move)
+        else:
+            views, rejected = select_views(frames, board, args.max_edge_width, args.min_move)
         if not views:
             reasons = sorted({r.reason.split(" (")[0] for r in rejected})
-            raise CalibrationError(f"--images: no usable {board.cols}x{board.rows} board in {len(frames)} frame(s) "
-                                   f"of {args.images} ({', '.join(reasons)})")
+            kind = f"ChArUco {board.dictionary}" if args.charuco else ""
+            raise CalibrationError(f"--images: no usable {board.cols}x{board.rows} {kind + ' ' if kind else ''}board "
+                                   f"in {len(frames)} frame(s) of {args.images} ({', '.join(reasons)})")
         h, w = frames[0][1].shape[:2]
         flags = calibration_flags(args.radial, args.zero_tangent, args.fix_principal_point)
-        cal = calibrate_intrinsics(views, board, (w, h), flags)
+        cal = calibrate_intrinsics(views, None if args.charuco else board, (w, h), flags)
         info = cal.camera_info(args.camera_name)
         report = intrinsics_report(len(frames), views, rejected, cal, coverage([v.corners for v in views], (w, h)))
         if args.out:
