@@ -5,9 +5,8 @@
   to ``--out`` (without ``--out`` the YAML goes to stdout and the report to stderr); with
   ``--charuco --marker METRES [--dictionary DICT]`` a ChArUco board (``controller.calibration.charuco``).
 - ``fovcam calibrate check FILE``: read a camera_info YAML and print its intrinsics.
-- ``fovcam calibrate handeye --poses CSV --intrinsics FILE --board COLSxROWS --square METRES``: the camera
-  → flange transform from board images at robot poses (``controller.calibration.handeye``): Tsai, Park
-  and Daniilidis side by side, and the rig file's camera ``effector`` line.
+- ``fovcam calibrate handeye --poses CSV | --run ID ...``: the camera → flange transform from board
+  images at robot poses (:mod:`controller.cli.calibrate_handeye`).
 - ``fovcam calibrate render --camera FILE --board COLSxROWS --square METRES --out DIR``: chessboard views
   rendered through a known camera (``controller.calibration.sim_board``), optionally that camera with
   a focal error and a k1 (``--focal-error``, ``--k1``, as ``fovcam experiment --true-focal-error``,
@@ -22,6 +21,7 @@ import sys
 
 
 def add_parser(subparsers) -> None:
+    from controller.cli.calibrate_handeye import add_handeye_parser
     from controller.calibration.charuco import DEFAULT_DICTIONARY
     from controller.calibration.detect import DEFAULT_MAX_EDGE_WIDTH_PX, DEFAULT_MIN_MOVE
 
@@ -71,16 +71,7 @@ def add_parser(subparsers) -> None:
     r.add_argument("--supersample", type=int, default=4, help="samples per pixel and axis (default 4), 1..8")
     r.add_argument("--truth", metavar="FILE", help="also write the rendering camera's camera_info YAML")
     r.set_defaults(func=render_main)
-    h = sub.add_parser("handeye", help="camera -> flange transform from board images at robot poses "
-                                       "(cv2.calibrateHandEye: Tsai, Park, Daniilidis); print the rig's effector")
-    h.add_argument("--poses", required=True, metavar="CSV",
-                   help="image,x_m,y_m,z_m,qw,qx,qy,qz per row: each image and the flange pose in the base frame")
-    h.add_argument("--intrinsics", required=True, metavar="FILE", help="the camera's camera_info YAML (plumb_bob)")
-    h.add_argument("--board", required=True, metavar="COLSxROWS", help="inner corners, e.g. 9x6")
-    h.add_argument("--square", required=True, type=float, metavar="METRES", help="square side [m], > 0")
-    h.add_argument("--method", choices=("Tsai", "Park", "Daniilidis"), default="Park",
-                   help="the solution written as the rig's effector (default Park)")
-    h.set_defaults(func=handeye_main)
+    add_handeye_parser(sub)
     c = sub.add_parser("check", help="read a camera_info YAML; exit 0 with its intrinsics or 2 with why not")
     c.add_argument("file", help="the camera_info YAML file")
     c.set_defaults(func=check_main)
@@ -208,53 +199,4 @@ def render_main(args) -> int:
     print(f"rendered {len(images)} views of a {board.cols}x{board.rows} board ({board.square_m:g} m squares) "
           f"through fx {K.fx:.6g}, fy {K.fy:.6g}, cx {K.cx:.6g}, cy {K.cy:.6g} px, plumb_bob [{d}] into {out}"
           + (f"; camera in {args.truth}" if args.truth else ""))
-    return 0
-
-
-def handeye_main(args) -> int:
-    import cv2
-    import numpy as np
-
-    from controller.calibration import CalibrationError, parse_board
-    from controller.calibration.detect import View, detect_chessboard, edge_width
-    from controller.calibration.handeye import board_in_camera, board_spread, calibrate_hand_eye, rig_effector
-    from controller.calibration.poses import read_poses
-    from controller.rig.camera_info import CameraInfoError, intrinsics_from_camera_info, load_camera_info
-
-    try:
-        board = parse_board(args.board, args.square)
-        info = load_camera_info(args.intrinsics)
-        intrinsics_from_camera_info(info, info.width, info.height)  # plumb_bob, no skew
-        views, flange, rejected = [], [], []
-        for image, R, t in read_poses(args.poses):
-            gray = cv2.imread(str(image), cv2.IMREAD_GRAYSCALE)
-            if gray is None:
-                raise CalibrationError(f"--poses: {image}: cannot read as an image")
-            if gray.shape[:2] != (info.height, info.width):
-                raise CalibrationError(f"--poses: {image} is {gray.shape[1]}x{gray.shape[0]} px, --intrinsics "
-                                       f"{info.width}x{info.height}")
-            corners = detect_chessboard(gray, board)
-            if corners is None:
-                rejected.append(image.name)
-                continue
-            views.append(View(image.name, corners, edge_width(gray, board, corners)))
-            flange.append((R, t))
-        board_cam = board_in_camera(views, board, info.K, info.D)
-        results = calibrate_hand_eye(flange, board_cam)
-        spreads = {n: board_spread(flange, board_cam, X) for n, X in results.items()}
-    except (CalibrationError, CameraInfoError) as e:
-        print(str(e), file=sys.stderr)
-        return 2
-    print(f"views: {len(views)} used" + (f", {len(rejected)} without a board: {', '.join(rejected)}" if rejected else ""))
-    print(f"{'method':<11} {'x mm':>9} {'y mm':>9} {'z mm':>9} {'rx°':>9} {'ry°':>9} {'rz°':>9}   board spread")
-    for name, X in results.items():
-        trans, euler = rig_effector(X)
-        d, a = spreads[name]
-        print(f"{name:<11} " + " ".join(f"{1e3 * v:9.3f}" for v in trans) + " " + " ".join(f"{v:9.3f}" for v in euler)
-              + f"   {1e3 * d:.3f} mm, {np.rad2deg(a):.3f}°")
-    print("(camera optical frame, -k = optical axis, in the flange frame; rotation t · r_x r_y r_z as rig files)")
-    trans, euler = rig_effector(results[args.method])
-    print(f"# [branches.camera] of the rig file, from fovcam calibrate handeye ({args.method}):")
-    print(f"effector = {{ translation_m = [{', '.join(repr(float(v)) for v in trans)}], "
-          f"euler_xyz_deg = [{', '.join(repr(float(v)) for v in euler)}] }}")
     return 0
