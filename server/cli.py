@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
+from pathlib import Path
 
 
 def add_parser(subparsers) -> None:
@@ -19,6 +20,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--host", default="127.0.0.1", help="HTTP bind address (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
     p.add_argument("--no-viser", action="store_true", help="no 3D view")
+    p.add_argument("--calibration-out", metavar="FILE", default=None,
+                   help="camera_info YAML the Calibrate page's Save writes (default: none, download only)")
     p.add_argument("-v", "--verbose", action="store_true")
     p.set_defaults(func=main)
 
@@ -42,6 +45,7 @@ def main(args) -> int:
         system=args.system,
         zenoh_config=args.zenoh_config,
         enable_viser=not args.no_viser,
+        calibration_out=Path(args.calibration_out) if args.calibration_out else None,
         **kw,
     )
     if not settings.auth_configured():

@@ -31,7 +31,8 @@ class Settings:
     time for a whole body to arrive (else 408); ``header_timeout_s`` time for a request's headers,
     ``keep_alive_s`` idle keep-alive, ``max_header_bytes`` request line + headers (:mod:`server.serve`);
     ``session_ttl_s`` lifetime of a browser session, ``max_sessions`` sessions kept (oldest dropped);
-    ``allowed_origins`` extra origins besides the server's own; ``enable_viser`` off for light API tests.
+    ``allowed_origins`` extra origins besides the server's own; ``enable_viser`` off for light API tests;
+    ``calibration_out`` the camera_info YAML the Calibrate page's Save writes (None: download only).
     """
 
     host: str = "127.0.0.1"
@@ -62,6 +63,7 @@ class Settings:
     enable_viser: bool = True
     viser_port: int = 0  # 0 = any free loopback port (the browser only sees /viser/)
     runs_dir: Path = field(default_factory=lambda: Path(os.environ.get("FOVCAM_RUNS_DIR") or "runs"))
+    calibration_out: Path | None = None  # the Calibrate page's Save writes camera_info YAML here (None: download only)
     static_dir: Path = STATIC_DIR
 
     def __post_init__(self) -> None:

@@ -28,7 +28,7 @@ import cv2
 import numpy as np
 
 from controller.calibration.board import CalibrationError
-from controller.calibration.detect import DEFAULT_MIN_MOVE, Rejection, View
+from controller.calibration.detect import DEFAULT_MIN_MOVE, Rejection, View, duplicate_of
 
 __all__ = ["DEFAULT_DICTIONARY", "MIN_CORNERS", "CharucoTarget", "detect_charuco", "parse_charuco",
            "select_charuco_views"]
@@ -113,14 +113,6 @@ def detect_charuco(gray: np.ndarray, target: CharucoTarget, detector=None) -> tu
     return ids.ravel().astype(np.int64), corners.reshape(-1, 2).astype(np.float32)
 
 
-def _shared_move(a: View, b: View) -> float | None:
-    """Mean distance [px] of the corners two views share, None if they share fewer than half of ``a``'s."""
-    common, ia, ib = np.intersect1d(a.ids, b.ids, return_indices=True)
-    if len(common) * 2 < len(a.ids) or len(a.ids) > 1.5 * len(b.ids):
-        return None
-    return float(np.linalg.norm(a.corners[ia] - b.corners[ib], axis=1).mean())
-
-
 def select_charuco_views(frames, target: CharucoTarget,
                          min_move: float = DEFAULT_MIN_MOVE) -> tuple[list[View], list[Rejection]]:
     """Detect the board in every ``(name, grey image)`` frame; the views kept (each with its corners'
@@ -136,12 +128,9 @@ def select_charuco_views(frames, target: CharucoTarget,
             continue
         ids, corners = found
         view = View(name, corners, float("nan"), object_points=board_points[ids], ids=ids)
-        limit = min_move * float(np.hypot(*gray.shape[:2]))
-        moves = [(m, v.name) for v in views if (m := _shared_move(view, v)) is not None]
-        closest = min(moves, default=None)
-        if closest is not None and closest[0] < limit:
-            rejected.append(Rejection(name, f"duplicate view (mean corner move {closest[0]:.2f} px from "
-                                            f"{closest[1]} < {limit:.2f} px)"))
+        duplicate = duplicate_of(view, views, float(np.hypot(*gray.shape[:2])), min_move)
+        if duplicate:
+            rejected.append(Rejection(name, duplicate))
             continue
         views.append(view)
     return views, rejected

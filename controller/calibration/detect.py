@@ -20,7 +20,7 @@ import numpy as np
 
 from controller.calibration.board import Chessboard
 
-__all__ = ["DEFAULT_MAX_EDGE_WIDTH_PX", "DEFAULT_MIN_MOVE", "Rejection", "View", "detect_chessboard",
+__all__ = ["DEFAULT_MAX_EDGE_WIDTH_PX", "DEFAULT_MIN_MOVE", "Rejection", "View", "corner_move", "detect_chessboard", "duplicate_of",
            "edge_width", "select_views"]
 
 DEFAULT_MAX_EDGE_WIDTH_PX = 5.0
@@ -53,6 +53,30 @@ class Rejection:
 
     name: str
     reason: str
+
+
+def corner_move(a: View, b: View) -> float | None:
+    """Mean distance [px] from ``a``'s corners to ``b``'s: all of them (chessboard views), or the ones the
+    two share by id (ChArUco views; None when they share fewer than half of ``a``'s or ``a`` has more than
+    half again as many corners as ``b``: a wider view of the board is not a duplicate)."""
+    if a.ids is None:
+        return float(np.linalg.norm(a.corners - b.corners, axis=1).mean())
+    common, ia, ib = np.intersect1d(a.ids, b.ids, return_indices=True)
+    if len(common) * 2 < len(a.ids) or len(a.ids) > 1.5 * len(b.ids):
+        return None
+    return float(np.linalg.norm(a.corners[ia] - b.corners[ib], axis=1).mean())
+
+
+def duplicate_of(view: View, kept: list[View], image_diagonal_px: float,
+                 min_move: float = DEFAULT_MIN_MOVE) -> str | None:
+    """The reason ``view`` is a duplicate of one of ``kept`` (its corners moved less than ``min_move`` ×
+    the image diagonal from that view's), or None."""
+    limit = min_move * image_diagonal_px
+    moves = [(m, v.name) for v in kept if (m := corner_move(view, v)) is not None]
+    closest = min(moves, default=None)
+    if closest is not None and closest[0] < limit:
+        return f"duplicate view (mean corner move {closest[0]:.2f} px from {closest[1]} < {limit:.2f} px)"
+    return None
 
 
 def detect_chessboard(gray: np.ndarray, board: Chessboard) -> np.ndarray | None:
@@ -91,12 +115,10 @@ def select_views(frames, board: Chessboard, max_edge_width: float = DEFAULT_MAX_
         if width > max_edge_width:
             rejected.append(Rejection(name, f"blurred (edge width {width:.2f} px > {max_edge_width:g} px)"))
             continue
-        limit = min_move * float(np.hypot(*gray.shape[:2]))
-        moves = [(float(np.linalg.norm(corners - v.corners, axis=1).mean()), v.name) for v in views]
-        closest = min(moves, default=None)
-        if closest is not None and closest[0] < limit:
-            rejected.append(Rejection(name, f"duplicate view (mean corner move {closest[0]:.2f} px from "
-                                            f"{closest[1]} < {limit:.2f} px)"))
+        view = View(name, corners, width)
+        duplicate = duplicate_of(view, views, float(np.hypot(*gray.shape[:2])), min_move)
+        if duplicate:
+            rejected.append(Rejection(name, duplicate))
             continue
-        views.append(View(name, corners, width))
+        views.append(view)
     return views, rejected

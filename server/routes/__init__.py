@@ -2,10 +2,10 @@
 
 from fastapi import APIRouter
 
-from server.routes import commands, monitor, runs, stream
+from server.routes import calibrate, commands, monitor, runs, stream
 
 api_router = APIRouter(prefix="/api/v1")
-for _m in (monitor, commands, stream, runs):
+for _m in (monitor, commands, stream, runs, calibrate):
     api_router.include_router(_m.router)
 
 __all__ = ["api_router"]
