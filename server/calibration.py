@@ -10,6 +10,7 @@ same as ``fovcam calibrate intrinsics``. The images are the frames as the consol
 from __future__ import annotations
 
 import threading
+from collections import deque
 from dataclasses import dataclass
 
 import cv2
@@ -29,6 +30,7 @@ from controller.calibration.intrinsics import MIN_VIEWS, IntrinsicCalibration, c
 
 __all__ = ["BoardSpec", "CalibrationSession", "decode_gray"]
 
+SHOWN_FRAMES = 8  # frames shown by the latest detections, for a capture naming one of them
 _PREVIEW_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_FAST_CHECK
 
 
@@ -74,7 +76,7 @@ class CalibrationSession:
         self.size: tuple[int, int] | None = None
         self.result: IntrinsicCalibration | None = None
         self.camera_name = "camera"
-        self.shown: tuple[int, bytes] | None = None  # (seq, JPEG) of the frame the last detection looked at
+        self._shown: deque[tuple[int, bytes]] = deque(maxlen=SHOWN_FRAMES)  # (seq, JPEG) the detections looked at
 
     def set_board(self, spec: BoardSpec) -> None:
         """Use ``spec`` (raises CalibrationError if it is not a board); a new board drops the captures."""
@@ -106,9 +108,18 @@ class CalibrationSession:
         found = self._detect(gray, preview=True)
         h, w = gray.shape[:2]
         with self._lock:
-            self.shown = (seq, jpeg)
+            if not self._shown or self._shown[-1][0] != seq:
+                self._shown.append((seq, jpeg))
         return {"width": w, "height": h, "found": found is not None,
                 "corners": [] if found is None else np.round(found[0], 2).tolist()}
+
+    def shown(self, seq: int | None = None) -> tuple[int, bytes] | None:
+        """``(seq, JPEG)`` of the frame detection ``seq`` looked at (one of the last :data:`SHOWN_FRAMES`:
+        pages polling side by side), or of the last one; None if there is none."""
+        with self._lock:
+            if seq is None:
+                return self._shown[-1] if self._shown else None
+            return next((f for f in self._shown if f[0] == seq), None)
 
     def capture(self, name: str, gray: np.ndarray) -> View:
         """Add the view of ``gray``.

@@ -118,7 +118,7 @@ def get_board(request: Request, _: Operator) -> dict:
     return _coverage(session(request))
 
 
-@router.put("/board", response_model=CoverageOut, responses=errors(401, 403, 409),
+@router.put("/board", response_model=CoverageOut, responses=errors(400, 401, 403, 409),
             summary="Set the board (a different board drops the captured views)")
 def put_board(body: BoardBody, request: Request, _: Operator) -> dict:
     s = session(request)
@@ -137,11 +137,11 @@ def detect(request: Request, _: Operator) -> dict:
 
 
 @router.get("/frame.jpg", response_class=Response, responses={**body_200("image/jpeg"), **errors(401, 403, 409)},
-            summary="The shown frame: the one the last detection looked at (its corners are that detection's)")
-def shown_frame(request: Request, _: Operator) -> Response:
-    shown = session(request).shown
+            summary="The shown frame: the one detection ``seq`` (default the last) looked at")
+def shown_frame(request: Request, _: Operator, seq: Annotated[int | None, Query(ge=0)] = None) -> Response:
+    shown = session(request).shown(seq)
     if shown is None:
-        raise HTTPException(409, "no frame shown yet (GET /calibrate/detect first)")
+        raise HTTPException(409, "no such frame shown lately (GET /calibrate/detect first)")
     return Response(shown[1], media_type="image/jpeg", headers={"Cache-Control": "no-store",
                                                                 "X-Frame-Seq": str(shown[0])})
 
@@ -151,13 +151,12 @@ def shown_frame(request: Request, _: Operator) -> Response:
                      "(refused: no board, blurred, duplicate)")
 def capture(request: Request, _: Operator, seq: Annotated[int | None, Query(ge=0)] = None) -> dict:
     s = session(request)
-    shown = s.shown
     if seq is None:
         seq, _, gray = _newest(request)
-    elif shown is not None and shown[0] == seq:
+    elif (shown := s.shown(seq)) is not None:
         gray = decode_gray(shown[1])
     else:
-        raise HTTPException(409, f"frame {seq} is not the shown frame any more; capture again")
+        raise HTTPException(409, f"frame {seq} is not among the frames shown lately; capture again")
     try:
         s.capture(f"frame{seq}", gray)
     except CalibrationError as e:
@@ -172,7 +171,7 @@ def clear(request: Request, _: Operator) -> dict:
     return _coverage(s)
 
 
-@router.post("/solve", response_model=Result, responses=errors(401, 403, 409),
+@router.post("/solve", response_model=Result, responses=errors(400, 401, 403, 409),
              summary="Calibrate from the captured views (cv2.calibrateCameraExtended)")
 def solve(body: SolveBody, request: Request, _: Operator) -> dict:
     try:

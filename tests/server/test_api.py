@@ -16,6 +16,8 @@ MUTATING = {"POST", "PUT", "PATCH", "DELETE"}
 # login exchanges a token for the cookie and logout clears it: they are how auth starts and ends
 AUTH_EXEMPT = {"/api/v1/login", "/api/v1/logout"}
 PUBLIC_GET = {"/api/v1/health"}
+OPERATOR_GET = {"/api/v1/calibrate/board", "/api/v1/calibrate/detect", "/api/v1/calibrate/frame.jpg",
+                "/api/v1/calibrate/camera_info.yaml"}  # the Calibrate page is the operator's
 
 
 def _fill(path: str) -> str:
@@ -61,7 +63,8 @@ def test_reads_need_a_token_and_openapi_lists_them(live):
                 if p.endswith(".mjpeg"):
                     continue  # streaming: checked below with a short read
                 assert c.get(p).status_code == 401, p
-                assert c.get(p, headers=auth(VIEWER)).status_code in (200, 404), p
+                want = (403,) if p in OPERATOR_GET else (200, 404)
+                assert c.get(p, headers=auth(VIEWER)).status_code in want, p
         assert c.get("/api/v1/camera.mjpeg").status_code == 401
         assert c.get("/viser/").status_code == 401
         assert c.get("/viser/", headers=auth(VIEWER)).status_code == 200

@@ -64,10 +64,14 @@ def test_calibrate_api(tmp_path, frames):
         assert h.post("/calibrate/save").status_code == 409 and not out.exists()
         shown = h.get("/calibrate/frame.jpg")
         assert shown.content == frames[0] and shown.headers["x-frame-seq"] == "2"
-        _show(c, frames[1])  # a newer frame arrives and is shown: the page's capture of frame 2 comes too late
-        assert h.get("/calibrate/detect").json()["seq"] == 3
+        for _ in range(8):  # newer frames arrive and are shown: a capture of frame 2 now comes too late
+            _show(c, frames[-1])
+            h.get("/calibrate/detect")
+        assert h.get("/calibrate/frame.jpg", params={"seq": 3}).content == frames[-1]
+        assert h.get("/calibrate/frame.jpg", params={"seq": 2}).status_code == 409
         r = h.post("/calibrate/capture", params={"seq": 2})
-        assert r.status_code == 409 and r.json()["detail"] == "frame 2 is not the shown frame any more; capture again"
+        assert r.status_code == 409 and r.json()["detail"] == "frame 2 is not among the frames shown lately; capture again"
+        _show(c, frames[1])
         for jpeg in frames[1:-1]:
             _show(c, jpeg)
             assert h.post("/calibrate/capture").status_code == 200
