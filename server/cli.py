@@ -20,6 +20,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--host", default="127.0.0.1", help="HTTP bind address (default 127.0.0.1)")
     p.add_argument("--port", type=int, default=8000, help="HTTP port (default 8000)")
     p.add_argument("--no-viser", action="store_true", help="no 3D view")
+    p.add_argument("--rig", metavar="FILE", default=None,
+                   help="the controller's rig file: the camera overlays are drawn with its [camera] (K, lens, real "
+                        "FoV, θ_safe; default the paper's pinhole camera)")
     p.add_argument("--calibration-out", metavar="FILE", default=None,
                    help="camera_info YAML the Calibrate page's Save writes (default: none, download only)")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -38,6 +41,15 @@ def main(args) -> int:
     from server.main import create_app
     from server.settings import Settings
 
+    if args.rig:  # a rig the overlays cannot use is refused before anything starts
+        from controller.rig.rig_file import RigFileError
+        from server.config import console_camera
+
+        try:
+            console_camera(args.rig)
+        except RigFileError as e:
+            print(f"fovcam server: --rig: {e}", file=sys.stderr)
+            return 2
     kw = {"zenoh_endpoint": args.endpoint} if args.endpoint else {}
     settings = Settings(
         host=args.host,
@@ -46,6 +58,7 @@ def main(args) -> int:
         zenoh_config=args.zenoh_config,
         enable_viser=not args.no_viser,
         calibration_out=Path(args.calibration_out) if args.calibration_out else None,
+        rig=Path(args.rig) if args.rig else None,
         **kw,
     )
     if not settings.auth_configured():

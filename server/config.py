@@ -4,20 +4,47 @@ controller packages (camera facts in :mod:`controller.kinematics.camera`, caps a
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict
 
 from controller.bus.messages import FRAMES_HZ
 from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_ANGULAR_SPEED, MAX_TIP_SPEED, Workspace
-from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_BAND_M, FOCUS_DISTANCE_M, THETA_SAFE_DEG
+from controller.kinematics.camera import (
+    DEFAULT_INTRINSICS,
+    FOCUS_BAND_M,
+    FOCUS_DISTANCE_M,
+    THETA_SAFE_DEG,
+    THETA_SAFE_RAD,
+)
 from controller.runtime.commands import MAX_DRILL_TILT_DEG, MAX_TELEOP_ANGULAR, MAX_TELEOP_SPEED
 
 
-def wire_config(rate_hz: float | None = None) -> dict:
+def console_camera(rig=None):
+    """The camera the console draws over, ``(Intrinsics, θ_safe [rad])``: the ``[camera]`` of the rig file
+    ``rig`` (its camera_info's K, size and lens, its real FoV and θ_safe) or the paper's
+    (:data:`~controller.kinematics.camera.DEFAULT_INTRINSICS`, :data:`~controller.kinematics.camera.THETA_SAFE_RAD`).
+
+    Raises:
+        RigFileError: the rig file does not load (one line naming the file and key).
+    """
+    if rig is None:
+        return DEFAULT_INTRINSICS, THETA_SAFE_RAD
+    from controller.rig.build import intrinsics_from_rig
+    from controller.rig.rig_file import load_rig
+
+    r = load_rig(rig)
+    return intrinsics_from_rig(r), r.camera.theta_safe_rad
+
+
+def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, THETA_SAFE_RAD)) -> dict:
     """The page's constants (see :class:`server.schemas.ConfigOut`); ``rate_hz`` the controller's loop
-    rate when known (measured from its ``state`` period), else None."""
-    K = DEFAULT_INTRINSICS
+    rate when known (measured from its ``state`` period), else None; ``camera`` ``(Intrinsics, θ_safe
+    [rad])`` (:func:`console_camera`)."""
+    from server.overlays import lens_overlay
+
+    K, theta_safe = camera
     return {
-        "theta_safe_deg": THETA_SAFE_DEG,
+        "theta_safe_deg": THETA_SAFE_DEG if theta_safe == THETA_SAFE_RAD else math.degrees(theta_safe),
         "image": {"width": K.width, "height": K.height},
         "focal_length_px": {"fx": float(K.fx), "fy": float(K.fy)},
         "real_fov": {"width": K.fov_width, "height": K.fov_height},
@@ -31,6 +58,7 @@ def wire_config(rate_hz: float | None = None) -> dict:
         "workspace": {**asdict(Workspace()), "frame": "world"},
         "frames_hz": FRAMES_HZ,
         "rate_hz": rate_hz,
+        "lens_overlay": lens_overlay(K, theta_safe),
     }
 
 

@@ -231,6 +231,14 @@ class WorkspaceInfo(WorkspaceOut):
     tip_inside: bool | None = Field(description="whether the current tip is inside the workspace")
 
 
+class LensOverlay(BaseModel):
+    """The real-FoV rectangle and the θ_safe cone through the camera's lens, as closed polylines of
+    full-resolution image pixels [px] (column, row)."""
+
+    fov: list[list[float]]
+    cone: list[list[float]]
+
+
 class ConfigOut(BaseModel):
     """The controller's wire facts the page uses (built from the Python constants, never copied).
 
@@ -251,6 +259,8 @@ class ConfigOut(BaseModel):
     workspace: WorkspaceOut
     frames_hz: float = Field(description="most frame-pose messages per second (3D view)")
     rate_hz: float | None = Field(description="controller loop rate [Hz] measured from its state, null if unseen")
+    lens_overlay: LensOverlay | None = Field(
+        default=None, description="with a lens (fovcam server --rig): the overlays in the distorted image")
 
 
 class RunRatioOut(BaseModel):

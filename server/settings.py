@@ -32,7 +32,8 @@ class Settings:
     ``keep_alive_s`` idle keep-alive, ``max_header_bytes`` request line + headers (:mod:`server.serve`);
     ``session_ttl_s`` lifetime of a browser session, ``max_sessions`` sessions kept (oldest dropped);
     ``allowed_origins`` extra origins besides the server's own; ``enable_viser`` off for light API tests;
-    ``calibration_out`` the camera_info YAML the Calibrate page's Save writes (None: download only).
+    ``calibration_out`` the camera_info YAML the Calibrate page's Save writes (None: download only);
+    ``rig`` the rig file whose ``[camera]`` (K, lens, real FoV, θ_safe) the camera overlays are drawn with.
     """
 
     host: str = "127.0.0.1"
@@ -63,6 +64,7 @@ class Settings:
     enable_viser: bool = True
     viser_port: int = 0  # 0 = any free loopback port (the browser only sees /viser/)
     runs_dir: Path = field(default_factory=lambda: Path(os.environ.get("FOVCAM_RUNS_DIR") or "runs"))
+    rig: Path | None = None  # the rig file whose [camera] the overlays are drawn with (None: the paper's camera)
     calibration_out: Path | None = None  # the Calibrate page's Save writes camera_info YAML here (None: download only)
     static_dir: Path = STATIC_DIR
 

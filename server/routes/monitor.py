@@ -8,7 +8,7 @@ from fastapi import APIRouter, Depends, HTTPException, Request
 from fastapi.responses import JSONResponse
 
 from server.auth import Principal, principal
-from server.config import wire_config, workspace_info
+from server.config import console_camera, wire_config, workspace_info
 from server.schemas import (
     ConfigOut,
     EventOut,
@@ -72,7 +72,7 @@ def get_events(request: Request, _: Viewer, n: int = 100) -> list[dict]:
 def get_config(request: Request, _: Viewer) -> dict:
     s = request.app.state.store.get("state")
     rate = round(1.0 / s.period_s, 1) if s is not None and s.period_s > 0 else None
-    return wire_config(rate)
+    return wire_config(rate, console_camera(request.app.state.settings.rig))
 
 
 @router.get(

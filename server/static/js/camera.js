@@ -2,11 +2,13 @@
 // (cfg.image, from GET /api/v1/config): the centred real FoV rectangle (cfg.real_fov), the θ_safe
 // cone's image (an ellipse of radii f·tan θ_safe), tracked tip (+ confidence), tip predicted by the
 // estimated model, recent tip path, the planned trajectory (dashed). Pixels arrive centre-adjusted
-// (u right, v down from the centre).
+// (u right, v down from the centre). With a lens (cfg.lens_overlay, fovcam server --rig) the
+// rectangle and the cone are the server's polylines through it (server/overlays.py), in image pixels.
 export function startCamera(img, canvas, getTelemetry, cfg) {
   const W = cfg.image.width, H = cfg.image.height, FOV_W = cfg.real_fov.width, FOV_H = cfg.real_fov.height;
   const tanSafe = Math.tan((cfg.theta_safe_deg * Math.PI) / 180);
   const CONE_RX = cfg.focal_length_px.fx * tanSafe, CONE_RY = cfg.focal_length_px.fy * tanSafe;
+  const LENS = cfg.lens_overlay;  // with a lens: the FoV rectangle and cone as the distorted image shows them
   img.src = "/api/v1/camera.mjpeg";
   img.onerror = () => setTimeout(() => { img.src = "/api/v1/camera.mjpeg?r=" + Date.now(); }, 1000);
   const ctx = canvas.getContext("2d");
@@ -16,10 +18,18 @@ export function startCamera(img, canvas, getTelemetry, cfg) {
     ctx.clearRect(0, 0, cw, ch);
     const sx = cw / W, sy = ch / H, px = (u) => (W / 2 + u) * sx, py = (v) => (H / 2 + v) * sy;
     ctx.lineWidth = 2;
-    ctx.strokeStyle = "#3fb950";
-    ctx.strokeRect(px(-FOV_W / 2), py(-FOV_H / 2), FOV_W * sx, FOV_H * sy);
-    ctx.strokeStyle = "#d29922";
-    ctx.beginPath(); ctx.ellipse(px(0), py(0), CONE_RX * sx, CONE_RY * sy, 0, 0, 2 * Math.PI); ctx.stroke();
+    if (LENS) {  // through the lens: closed polylines of image pixels (server/overlays.py)
+      for (const [pts, colour] of [[LENS.fov, "#3fb950"], [LENS.cone, "#d29922"]]) {
+        ctx.strokeStyle = colour; ctx.beginPath();
+        pts.forEach(([x, y], i) => (i ? ctx.lineTo(x * sx, y * sy) : ctx.moveTo(x * sx, y * sy)));
+        ctx.closePath(); ctx.stroke();
+      }
+    } else {
+      ctx.strokeStyle = "#3fb950";
+      ctx.strokeRect(px(-FOV_W / 2), py(-FOV_H / 2), FOV_W * sx, FOV_H * sy);
+      ctx.strokeStyle = "#d29922";
+      ctx.beginPath(); ctx.ellipse(px(0), py(0), CONE_RX * sx, CONE_RY * sy, 0, 0, 2 * Math.PI); ctx.stroke();
+    }
     ctx.strokeStyle = "rgba(255,255,255,.3)"; ctx.lineWidth = 1;
     ctx.beginPath(); ctx.moveTo(px(-20), py(0)); ctx.lineTo(px(20), py(0));
     ctx.moveTo(px(0), py(-20)); ctx.lineTo(px(0), py(20)); ctx.stroke();
