@@ -42,7 +42,7 @@ def main(args) -> int:
     from server.settings import Settings
 
     if args.rig:  # a rig the overlays cannot use is refused before anything starts
-        from controller.rig.rig_file import RigFileError
+        from controller.rig.tables import RigFileError
         from server.config import console_camera
 
         try:

@@ -20,20 +20,33 @@ from controller.runtime.commands import MAX_DRILL_TILT_DEG, MAX_TELEOP_ANGULAR, 
 
 
 def console_camera(rig=None):
-    """The camera the console draws over, ``(Intrinsics, θ_safe [rad])``: the ``[camera]`` of the rig file
-    ``rig`` (its camera_info's K, size and lens, its real FoV and θ_safe) or the paper's
+    """The camera the console draws over, ``(Intrinsics, θ_safe [rad])``: the ``[camera]`` table of the
+    rig file ``rig`` (its camera_info's K, size and lens, its real FoV and θ_safe) or the paper's
     (:data:`~controller.kinematics.camera.DEFAULT_INTRINSICS`, :data:`~controller.kinematics.camera.THETA_SAFE_RAD`).
 
+    Only that table is read, with the rig loader's own readers: the whole rig (robots, chains) is the
+    controller's, and loading it would bring the kinematics (numba) into the console.
+
     Raises:
-        RigFileError: the rig file does not load (one line naming the file and key).
+        RigFileError: the file, its ``[camera]`` keys or its camera_info do not read (one line).
     """
     if rig is None:
         return DEFAULT_INTRINSICS, THETA_SAFE_RAD
-    from controller.rig.build import intrinsics_from_rig
-    from controller.rig.rig_file import load_rig
+    from pathlib import Path
 
-    r = load_rig(rig)
-    return intrinsics_from_rig(r), r.camera.theta_safe_rad
+    from controller.rig.camera_info import CameraInfoError, intrinsics_from_camera_info, load_camera_info
+    from controller.rig.tables import read_table
+
+    cam = read_table(Path(rig), str(rig)).table("camera")
+    w, h = cam.integer("fov_width_px", positive=True), cam.integer("fov_height_px", positive=True)
+    try:
+        K = intrinsics_from_camera_info(load_camera_info(cam.file("intrinsics", must_exist=False)), w, h)
+    except CameraInfoError as e:
+        raise cam.error("intrinsics", str(e)) from None
+    theta = cam.angle("theta_safe")
+    if not 0 < theta < math.pi / 2:
+        raise cam.error(cam.unit_key("theta_safe", ("rad", "deg")), "must lie in (0, 90°)")
+    return K, theta
 
 
 def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, THETA_SAFE_RAD)) -> dict:

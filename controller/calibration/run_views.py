@@ -13,13 +13,13 @@ frame is left out, with the reason, when
 - ``same pose as NAME``: the robot has not moved (joints within ``min_joint_move`` [rad | m]) since a
   frame already kept, e.g. a still robot filmed at 30 Hz (hand-eye needs distinct motions).
 
-Frames are named ``t=SECONDS``.
+Frames are named ``t=SECONDS``. Pure: the run is read by the caller (``fovcam calibrate handeye``,
+:func:`controller.runtime.recording.read_run`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import cv2
 import numpy as np
@@ -57,34 +57,22 @@ def flange_pose(branch, q) -> tuple[np.ndarray, np.ndarray]:
     return dq.rotation_matrix(dq.rotation(x)), dq.vec3(dq.translation(x))
 
 
-def _stamp(m: dict) -> float:
-    return m["timestamp"]["sec"] + m["timestamp"]["nsec"] * 1e-9
-
-
-def run_frames(path, branch, max_dt: float = DEFAULT_MAX_DT_S, max_speed: float = DEFAULT_MAX_SPEED,
+def run_frames(images, states, branch, max_dt: float = DEFAULT_MAX_DT_S, max_speed: float = DEFAULT_MAX_SPEED,
                min_joint_move: float = DEFAULT_MIN_JOINT_MOVE) -> tuple[list[RunFrame], list[Rejection]]:
-    """The frames of the run at ``path`` a hand-eye calibration can use and those it cannot (module docstring).
+    """The frames of a run a hand-eye calibration can use and those it cannot (module docstring).
 
+    Args:
+        images: ``(t [s], JPEG bytes)`` of each camera frame (``/camera/compressed``).
+        states: ``(t [s], q (16,), q̇ (16,))`` of each joint state (``/joint_states``).
+        branch: the camera branch (its nominal chain gives the flange).
     Raises:
-        CalibrationError: the file does not read as a run, has no camera frames or no joint states, or a
-            frame does not decode.
+        CalibrationError: no camera frames or no joint states, or a frame that does not decode.
     """
-    from controller.runtime.recording import read_run
-
-    path = Path(path)
-    try:
-        run = read_run(path, topics={"/joint_states", "/camera/compressed"})
-    except OSError as e:
-        raise CalibrationError(f"--run: {path}: cannot read ({e.strerror or type(e).__name__})") from None
-    if not run.channels and run.error:
-        raise CalibrationError(f"--run: {path}: not an MCAP run ({run.error})")
-    images = [(_stamp(m), m["data"]) for topic, _, m in run.messages if topic == "/camera/compressed"]
-    states = [(_stamp(m), m["joints"]) for topic, _, m in run.messages if topic == "/joint_states"]
     if not images or not states:
-        raise CalibrationError(f"--run: {path}: {len(images)} camera frame(s) and {len(states)} joint state(s); "
+        raise CalibrationError(f"--run: {len(images)} camera frame(s) and {len(states)} joint state(s); "
                                "hand-eye calibration needs both")
-    states.sort(key=lambda s: s[0])
-    times = np.array([t for t, _ in states])
+    states = sorted(states, key=lambda s: s[0])
+    times = np.array([t for t, _, _ in states])
     kept: list[RunFrame] = []
     rejected: list[Rejection] = []
     for t, jpeg in sorted(images, key=lambda f: f[0]):
@@ -94,9 +82,8 @@ def run_frames(path, branch, max_dt: float = DEFAULT_MAX_DT_S, max_speed: float 
         if abs(times[k] - t) > max_dt:
             rejected.append(Rejection(name, f"no joint state within {max_dt:g} s"))
             continue
-        joints = states[k][1][CAMERA_JOINTS]
-        q = np.array([j["position"] for j in joints])
-        speed = float(np.max(np.abs([j["velocity"] for j in joints])))
+        q = np.asarray(states[k][1], dtype=np.float64)[CAMERA_JOINTS]
+        speed = float(np.max(np.abs(np.asarray(states[k][2], dtype=np.float64)[CAMERA_JOINTS])))
         if speed > max_speed:
             rejected.append(Rejection(name, f"moving (joint speed {speed:.3g} > {max_speed:g})"))
             continue
@@ -106,6 +93,6 @@ def run_frames(path, branch, max_dt: float = DEFAULT_MAX_DT_S, max_speed: float 
             continue
         gray = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_GRAYSCALE)
         if gray is None:
-            raise CalibrationError(f"--run: {path}: the camera frame at {name} does not decode")
+            raise CalibrationError(f"--run: the camera frame at {name} does not decode")
         kept.append(RunFrame(name, gray, q, flange_pose(branch, q)))
     return kept, rejected

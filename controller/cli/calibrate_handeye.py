@@ -62,6 +62,27 @@ def _run_path(args) -> Path:
     return f
 
 
+def _read_run(path: Path):
+    """``(images [(t, JPEG)], joint states [(t, q, q̇)])`` of the run at ``path``."""
+    from controller.calibration import CalibrationError
+    from controller.runtime.recording import read_run
+
+    try:
+        run = read_run(path, topics={"/joint_states", "/camera/compressed"})
+    except OSError as e:
+        raise CalibrationError(f"--run: {path}: cannot read ({e.strerror or type(e).__name__})") from None
+    if not run.channels and run.error:
+        raise CalibrationError(f"--run: {path}: not an MCAP run ({run.error})")
+
+    def stamp(m: dict) -> float:
+        return m["timestamp"]["sec"] + m["timestamp"]["nsec"] * 1e-9
+
+    images = [(stamp(m), m["data"]) for topic, _, m in run.messages if topic == "/camera/compressed"]
+    states = [(stamp(m), [j["position"] for j in m["joints"]], [j["velocity"] for j in m["joints"]])
+              for topic, _, m in run.messages if topic == "/joint_states"]
+    return images, states
+
+
 def _rig(args):
     from controller.calibration import CalibrationError
     from controller.rig.rig_file import RigFileError, load_rig
@@ -114,7 +135,12 @@ def _observations(args, rig, info, board):
         if not args.max_dt > 0 or not args.max_joint_speed >= 0:
             raise CalibrationError("--max-dt: must be > 0 s and --max-joint-speed >= 0")
         branch = (make_platform_from_rig(rig) if rig is not None else make_platform()).r2
-        frames, other = run_frames(_run_path(args), branch, args.max_dt, args.max_joint_speed)
+        path = _run_path(args)
+        images, states = _read_run(path)
+        try:
+            frames, other = run_frames(images, states, branch, args.max_dt, args.max_joint_speed)
+        except CalibrationError as e:
+            raise CalibrationError(str(e).replace("--run: ", f"--run: {path}: ", 1)) from None
         items, option = [(f.name, f.gray, f.flange) for f in frames], "--run"
     views, flange, no_board = [], [], []
     for name, gray, pose in items:

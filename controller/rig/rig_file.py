@@ -31,7 +31,6 @@ distortion and no skew, so the camera_info must be ``plumb_bob`` with ``K[0,1] =
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,7 +45,7 @@ from controller.rig.camera_info import (
 )
 from controller.rig.camera_source import CAMERA_SOURCE_KINDS, CameraSourceSpec, read_camera_source
 from controller.rig.driver import DRIVER_KINDS, DriverSpec, read_driver
-from controller.rig.tables import RigFileError, Table
+from controller.rig.tables import RigFileError, Table, read_table
 
 __all__ = ["CAMERA_SOURCE_KINDS", "DRIVER_KINDS", "BRANCH_KEYS", "CameraSpec", "DriverSpec", "Rig", "RigFileError",
            "StageSpec", "WorkspaceSpec", "load_rig"]
@@ -136,20 +135,6 @@ class Rig:
         return (self.r1, self.r2)
 
 
-def _read(path: Path, src: str) -> Table:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise RigFileError(f"{src}: no such file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise RigFileError(f"{src}: cannot read ({getattr(e, 'strerror', None) or type(e).__name__})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise RigFileError(f"{src}: not TOML: {e}") from None
-    return Table(data, src, "", path.parent)
-
-
 def _camera_info(t: Table) -> CameraInfo:
     path = t.file("intrinsics", must_exist=False)
     try:
@@ -213,7 +198,7 @@ def load_rig(path) -> Rig:
         RigFileError: one line naming the file, the key path and the problem.
     """
     path = Path(path)
-    top = _read(path, str(path))
+    top = read_table(path, str(path))
     rig = top.table("rig")
     name, description = rig.string("name"), rig.string("description", optional=True, default="")
     rig.done()

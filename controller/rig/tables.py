@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RigFileError", "Table", "kind_of"]
+__all__ = ["RigFileError", "Table", "kind_of", "read_table"]
 
 
 class RigFileError(ValueError):
@@ -210,3 +210,24 @@ class Table:
         if must_exist and not p.is_file():
             raise self.error(key, f"no such file {str(p)!r}")
         return p
+
+
+def read_table(path: Path, src: str) -> Table:
+    """The top-level :class:`Table` of the TOML file ``path`` (``src``: its name in messages).
+
+    Raises:
+        RigFileError: a missing or unreadable file, or not TOML.
+    """
+    import tomllib
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise RigFileError(f"{src}: no such file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise RigFileError(f"{src}: cannot read ({getattr(e, 'strerror', None) or type(e).__name__})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise RigFileError(f"{src}: not TOML: {e}") from None
+    return Table(data, src, "", path.parent)
