@@ -26,7 +26,12 @@ from controller.calibration.detect import (
     duplicate_of,
     edge_width,
 )
-from controller.calibration.intrinsics import MIN_VIEWS, IntrinsicCalibration, calibrate_intrinsics, calibration_flags
+from controller.calibration.intrinsics import (
+    MIN_VIEWS,
+    IntrinsicCalibration,
+    calibrate_intrinsics,
+    calibration_flags,
+)
 
 __all__ = ["BoardSpec", "CalibrationSession", "decode_gray"]
 

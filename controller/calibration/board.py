@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["CalibrationError", "Chessboard", "parse_board"]
+__all__ = ["CalibrationError", "Chessboard", "parse_board", "parse_grid"]
 
 MIN_CORNERS = 3  # per side: cv2.findChessboardCorners needs at least a 3x3 inner-corner grid
 
@@ -50,12 +50,23 @@ def parse_board(text: str, square_m: float) -> Chessboard:
     Raises:
         CalibrationError: not ``COLSxROWS``, a side below 3 corners, or ``square_m`` not > 0.
     """
+    cols, rows = parse_grid(text, square_m, MIN_CORNERS, "inner corners", "9x6")
+    return Chessboard(cols, rows, float(square_m))
+
+
+def parse_grid(text: str, square_m: float, minimum: int, unit: str, example: str) -> tuple[int, int]:
+    """``(cols, rows)`` of ``"COLSxROWS"``, each side at least ``minimum`` ``unit`` (the messages' word),
+    and ``square_m`` > 0 [m].
+
+    Raises:
+        CalibrationError: not ``COLSxROWS``, a side below ``minimum``, or ``square_m`` not > 0.
+    """
     m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text or "")
     if not m:
-        raise CalibrationError(f"--board: {text!r} is not COLSxROWS (inner corners, e.g. 9x6)")
+        raise CalibrationError(f"--board: {text!r} is not COLSxROWS ({unit}, e.g. {example})")
     cols, rows = int(m.group(1)), int(m.group(2))
-    if min(cols, rows) < MIN_CORNERS:
-        raise CalibrationError(f"--board: {cols}x{rows} has a side below {MIN_CORNERS} inner corners")
+    if min(cols, rows) < minimum:
+        raise CalibrationError(f"--board: {cols}x{rows} has a side below {minimum} {unit}")
     if not (np.isfinite(square_m) and square_m > 0):
         raise CalibrationError(f"--square: must be > 0 m, got {square_m!r}")
-    return Chessboard(cols, rows, float(square_m))
+    return cols, rows

@@ -21,14 +21,13 @@ whole grid; a blurred ChArUco board loses its markers' bits and gives ``no board
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from controller.calibration.board import CalibrationError
-from controller.calibration.detect import DEFAULT_MIN_MOVE, Rejection, View, duplicate_of
+from controller.calibration.board import CalibrationError, parse_grid
+from controller.calibration.detect import DEFAULT_MIN_MOVE, Rejection, View, keep_unless_duplicate
 
 __all__ = ["DEFAULT_DICTIONARY", "MIN_CORNERS", "CharucoTarget", "detect_charuco", "parse_charuco",
            "select_charuco_views"]
@@ -78,14 +77,7 @@ def parse_charuco(text: str, square_m: float, marker_m, dictionary: str = DEFAUL
         CalibrationError: not ``COLSxROWS``, a side below 3 squares, a side not > 0, markers not smaller
             than the squares, an unknown dictionary, or a board with more markers than the dictionary.
     """
-    m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", text or "")
-    if not m:
-        raise CalibrationError(f"--board: {text!r} is not COLSxROWS (ChArUco: squares, e.g. 8x6)")
-    cols, rows = int(m.group(1)), int(m.group(2))
-    if min(cols, rows) < MIN_SQUARES:
-        raise CalibrationError(f"--board: {cols}x{rows} has a side below {MIN_SQUARES} squares")
-    if not (np.isfinite(square_m) and square_m > 0):
-        raise CalibrationError(f"--square: must be > 0 m, got {square_m!r}")
+    cols, rows = parse_grid(text, square_m, MIN_SQUARES, "squares", "8x6")
     if marker_m is None:
         raise CalibrationError("--marker: required with --charuco (the marker's side [m])")
     if not (np.isfinite(marker_m) and 0 < marker_m < square_m):
@@ -127,10 +119,6 @@ def select_charuco_views(frames, target: CharucoTarget,
             rejected.append(Rejection(name, "no board"))
             continue
         ids, corners = found
-        view = View(name, corners, float("nan"), object_points=board_points[ids], ids=ids)
-        duplicate = duplicate_of(view, views, float(np.hypot(*gray.shape[:2])), min_move)
-        if duplicate:
-            rejected.append(Rejection(name, duplicate))
-            continue
-        views.append(view)
+        keep_unless_duplicate(View(name, corners, float("nan"), object_points=board_points[ids], ids=ids), views,
+                              rejected, float(np.hypot(*gray.shape[:2])), min_move)
     return views, rejected

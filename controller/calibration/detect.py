@@ -20,7 +20,7 @@ import numpy as np
 
 from controller.calibration.board import Chessboard
 
-__all__ = ["DEFAULT_MAX_EDGE_WIDTH_PX", "DEFAULT_MIN_MOVE", "Rejection", "View", "corner_move", "detect_chessboard", "duplicate_of",
+__all__ = ["DEFAULT_MAX_EDGE_WIDTH_PX", "DEFAULT_MIN_MOVE", "Rejection", "View", "corner_move", "detect_chessboard", "duplicate_of", "keep_unless_duplicate",
            "edge_width", "select_views"]
 
 DEFAULT_MAX_EDGE_WIDTH_PX = 5.0
@@ -79,6 +79,16 @@ def duplicate_of(view: View, kept: list[View], image_diagonal_px: float,
     return None
 
 
+def keep_unless_duplicate(view: View, views: list[View], rejected: list[Rejection], image_diagonal_px: float,
+                          min_move: float = DEFAULT_MIN_MOVE) -> None:
+    """Append ``view`` to ``views``, or to ``rejected`` with the reason when it duplicates one of them."""
+    duplicate = duplicate_of(view, views, image_diagonal_px, min_move)
+    if duplicate:
+        rejected.append(Rejection(view.name, duplicate))
+    else:
+        views.append(view)
+
+
 def detect_chessboard(gray: np.ndarray, board: Chessboard) -> np.ndarray | None:
     """The board's inner corners (cols·rows, 2) float32 [px] refined to sub-pixel, or None if not found."""
     ok, corners = cv2.findChessboardCorners(gray, board.pattern_size, flags=_FIND_FLAGS)
@@ -115,10 +125,5 @@ def select_views(frames, board: Chessboard, max_edge_width: float = DEFAULT_MAX_
         if width > max_edge_width:
             rejected.append(Rejection(name, f"blurred (edge width {width:.2f} px > {max_edge_width:g} px)"))
             continue
-        view = View(name, corners, width)
-        duplicate = duplicate_of(view, views, float(np.hypot(*gray.shape[:2])), min_move)
-        if duplicate:
-            rejected.append(Rejection(name, duplicate))
-            continue
-        views.append(view)
+        keep_unless_duplicate(View(name, corners, width), views, rejected, float(np.hypot(*gray.shape[:2])), min_move)
     return views, rejected

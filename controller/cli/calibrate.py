@@ -21,9 +21,9 @@ import sys
 
 
 def add_parser(subparsers) -> None:
-    from controller.cli.calibrate_handeye import add_handeye_parser
     from controller.calibration.charuco import DEFAULT_DICTIONARY
     from controller.calibration.detect import DEFAULT_MAX_EDGE_WIDTH_PX, DEFAULT_MIN_MOVE
+    from controller.cli.calibrate_handeye import add_handeye_parser
 
     p = subparsers.add_parser("calibrate", help="camera calibration: intrinsics from a chessboard or ChArUco board, "
                                                  "hand-eye, check a file")
