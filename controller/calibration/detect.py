@@ -20,8 +20,8 @@ import numpy as np
 
 from controller.calibration.board import Chessboard
 
-__all__ = ["DEFAULT_MAX_EDGE_WIDTH_PX", "DEFAULT_MIN_MOVE", "Rejection", "View", "corner_move", "detect_chessboard", "duplicate_of", "keep_unless_duplicate",
-           "edge_width", "select_views"]
+__all__ = ["DEFAULT_MAX_EDGE_WIDTH_PX", "DEFAULT_MIN_MOVE", "Rejection", "View", "corner_move", "detect_chessboard",
+           "duplicate_of", "edge_width", "keep_unless_duplicate", "select_views"]
 
 DEFAULT_MAX_EDGE_WIDTH_PX = 5.0
 DEFAULT_MIN_MOVE = 0.005  # fraction of the image diagonal

@@ -76,7 +76,8 @@ def write_camera_effector(path, X, note: str = "") -> tuple[np.ndarray, np.ndarr
     lines = text.splitlines(keepends=True)
     i = _camera_effector_index(lines, path)
     m = _EFFECTOR.match(lines[i].rstrip("\r\n"))
-    old_comment = (m.group(2) or "").lstrip("# ").strip()
+    old_comment = re.sub(r"^fovcam calibrate handeye \([^)]*\) from [^;]*(; )?", "",  # an earlier result's note
+                         (m.group(2) or "").lstrip("# ").strip())
     end = lines[i][len(lines[i].rstrip("\r\n")):]
     lines[i] = m.group(1) + effector_line(trans, euler, "; ".join(s for s in (note, old_comment) if s)) + end
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".toml", dir=path.parent)
