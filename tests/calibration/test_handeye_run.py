@@ -148,6 +148,11 @@ def test_handeye_from_a_recording_recovers_the_mount_and_writes_the_rig(tmp_path
     assert len(changed) == 1 and after[changed[0]].startswith("effector = { translation_m = [")
     assert "fovcam calibrate handeye (Park) from handeye" in after[changed[0]]
     _assert_close(pose_from_xyz_rpy(load_rig(rig).r2.effector), truth, 1e-3, 0.2)
+    assert main(["calibrate", "handeye", "--run", str(runs / "handeye.mcap"), "--intrinsics", str(cam), "--board",
+                 "9x6", "--square", "0.015", "--method", "Tsai", "--write-rig", str(rig)]) == 0
+    capsys.readouterr()
+    line = rig.read_text().splitlines()[changed[0]]  # the new note replaces the first, the rig's own comment stays
+    assert line.count("fovcam calibrate handeye") == 1 and "(Tsai) from" in line and "-k = flange +k" in line
 
 
 def _assert_close(x, truth, t_tol_m, r_tol_deg):

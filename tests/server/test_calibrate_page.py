@@ -1,6 +1,6 @@
 """The console's Calibrate page: the API (operator role, capture refusals, calibrate, save) and in
 Chromium: board views injected as the newest camera frame are detected, captured, calibrated, the
-RMS shown and the saved camera_info read back. The screenshot is docs/console-calibrate.png."""
+RMS shown and the saved camera_info read back. Its screenshot (test-artifacts/) is docs/console-calibrate.png."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import pytest
 from controller.calibration.board import Chessboard
 from controller.calibration.sim_board import calibration_poses, render_board_views
 from controller.rig.camera_info import load_camera_info
-from tests.server.harness import OP1, REPO, VIEWER, auth, light_console
-from tests.server.test_browser import BROWSER_ARGS, CHROMIUM
+from tests.server.harness import OP1, VIEWER, auth, light_console
+from tests.server.test_browser import ART, BROWSER_ARGS, CHROMIUM
 
 K = np.array([[800.0, 0.0, 322.0], [0.0, 806.0, 238.0], [0.0, 0.0, 1.0]])
 D = np.array([-0.2, 0.05, 0.001, -0.0005, 0.0])
@@ -137,7 +137,8 @@ def test_calibrate_page_in_chromium(tmp_path, frames):
             _show(c, frames[3])  # a board in view for the picture
             expect(page.get_by_test_id("cal-detect")).to_have_attribute("data-seq", str(c.app.state.frames.seq))
             expect(page.get_by_test_id("cal-detect")).to_have_text("board found: 54 corners")
-            page.screenshot(path=str(REPO / "docs" / "console-calibrate.png"))
+            ART.mkdir(exist_ok=True)
+            page.screenshot(path=str(ART / "console-calibrate.png"))  # docs/console-calibrate.png is a copy
             assert errors == []
         finally:
             browser.close()
