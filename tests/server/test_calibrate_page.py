@@ -142,3 +142,20 @@ def test_calibrate_page_in_chromium(tmp_path, frames):
             assert errors == []
         finally:
             browser.close()
+
+
+def test_calibrate_api_with_a_charuco_board():
+    from tests.calibration.test_charuco import TARGET, charuco_views
+
+    views = [cv2.imencode(".jpg", im, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes() for im in charuco_views()[:8]]
+    with light_console() as c, httpx.Client(base_url=c.url + "/api/v1", headers=auth(OP1)) as h:
+        board = {"kind": "charuco", "cols": TARGET.cols, "rows": TARGET.rows, "square_m": TARGET.square_m,
+                 "marker_m": TARGET.marker_m, "dictionary": TARGET.dictionary}
+        assert h.put("/calibrate/board", json=board).json()["board"] == board
+        for k, img in enumerate(views, start=1):
+            _show(c, img)
+            det = h.get("/calibrate/detect").json()
+            assert det["found"] and 24 <= len(det["corners"]) <= 35
+            assert h.post("/calibrate/capture", params={"seq": det["seq"]}).json()["views"] == k
+        res = h.post("/calibrate/solve", json={"radial": 2}).json()
+        assert abs(res["fx"] / 800 - 1) < 0.01 and abs(res["fy"] / 806 - 1) < 0.01 and res["rms_px"] < 0.3
