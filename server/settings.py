@@ -33,6 +33,8 @@ class Settings:
     ``session_ttl_s`` lifetime of a browser session, ``max_sessions`` sessions kept (oldest dropped);
     ``allowed_origins`` extra origins besides the server's own; ``enable_viser`` off for light API tests;
     ``labels_dir`` the Label page's frame folders (its sub-folders; None: ``runs_dir / "frames"``).
+    ``calibration_out`` the camera_info YAML the Calibrate page's Save writes (None: download only);
+    ``rig`` the rig file whose ``[camera]`` (K, lens, real FoV, θ_safe) the camera overlays are drawn with.
     """
 
     host: str = "127.0.0.1"
@@ -64,6 +66,8 @@ class Settings:
     viser_port: int = 0  # 0 = any free loopback port (the browser only sees /viser/)
     runs_dir: Path = field(default_factory=lambda: Path(os.environ.get("FOVCAM_RUNS_DIR") or "runs"))
     labels_dir: Path | None = None  # the Label page's frame folders (None: <runs_dir>/frames)
+    rig: Path | None = None  # the rig file whose [camera] the overlays are drawn with (None: the paper's camera)
+    calibration_out: Path | None = None  # the Calibrate page's Save writes camera_info YAML here (None: download only)
     static_dir: Path = STATIC_DIR
 
     def __post_init__(self) -> None:

@@ -2,11 +2,11 @@
 
 - ``fovcam calibrate intrinsics --images DIR|VIDEO --board COLSxROWS --square METRES [--out FILE]``:
   chessboard intrinsics (``controller.calibration``), the report on stdout, the ROS camera_info YAML
-  to ``--out`` (without ``--out`` the YAML goes to stdout and the report to stderr).
+  to ``--out`` (without ``--out`` the YAML goes to stdout and the report to stderr); with
+  ``--charuco --marker METRES [--dictionary DICT]`` a ChArUco board (``controller.calibration.charuco``).
 - ``fovcam calibrate check FILE``: read a camera_info YAML and print its intrinsics.
-- ``fovcam calibrate handeye --poses CSV --intrinsics FILE --board COLSxROWS --square METRES``: the camera
-  → flange transform from board images at robot poses (``controller.calibration.handeye``): Tsai, Park
-  and Daniilidis side by side, and the rig file's camera ``effector`` line.
+- ``fovcam calibrate handeye --poses CSV | --run ID ...``: the camera → flange transform from board
+  images at robot poses (:mod:`controller.cli.calibrate_handeye`).
 - ``fovcam calibrate render --camera FILE --board COLSxROWS --square METRES --out DIR``: chessboard views
   rendered through a known camera (``controller.calibration.sim_board``), optionally that camera with
   a focal error and a k1 (``--focal-error``, ``--k1``, as ``fovcam experiment --true-focal-error``,
@@ -21,16 +21,27 @@ import sys
 
 
 def add_parser(subparsers) -> None:
+    from controller.calibration.charuco import DEFAULT_DICTIONARY
     from controller.calibration.detect import DEFAULT_MAX_EDGE_WIDTH_PX, DEFAULT_MIN_MOVE
+    from controller.cli.calibrate_handeye import add_handeye_parser
 
-    p = subparsers.add_parser("calibrate", help="camera calibration: intrinsics from a chessboard, check a file")
+    p = subparsers.add_parser("calibrate", help="camera calibration: intrinsics from a chessboard or ChArUco board, "
+                                                 "hand-eye, check a file")
     sub = p.add_subparsers(dest="calibrate_command", metavar="ACTION", required=True)
     i = sub.add_parser("intrinsics", help="calibrate intrinsics + plumb-bob distortion from chessboard views; "
                                           "write ROS camera_info YAML")
     i.add_argument("--images", required=True, metavar="DIR|VIDEO",
                    help="a folder of images (sorted by name) or a video file")
-    i.add_argument("--board", required=True, metavar="COLSxROWS", help="inner corners per row x per column, e.g. 9x6")
+    i.add_argument("--board", required=True, metavar="COLSxROWS",
+                   help="inner corners per row x per column, e.g. 9x6 (with --charuco: squares, e.g. 8x6)")
     i.add_argument("--square", required=True, type=float, metavar="METRES", help="square side [m], > 0")
+    i.add_argument("--charuco", action="store_true", help="a ChArUco board (cv2.aruco.CharucoDetector)")
+    i.add_argument("--marker", type=float, metavar="METRES",
+                   help="with --charuco: the ArUco marker's side [m], > 0 and < --square")
+    i.add_argument("--dictionary", default=DEFAULT_DICTIONARY,
+                   help=f"with --charuco: the OpenCV ArUco dictionary (default {DEFAULT_DICTIONARY})")
+    i.add_argument("--legacy-pattern", action="store_true",
+                   help="with --charuco: the pre-4.6 OpenCV layout of boards with an even row count (calib.io's)")
     i.add_argument("--out", metavar="FILE", help="camera_info YAML to write (default: YAML to stdout, report to "
                                                  "stderr)")
     i.add_argument("--camera-name", default="camera", help="the file's camera_name (default: camera)")
@@ -60,16 +71,7 @@ def add_parser(subparsers) -> None:
     r.add_argument("--supersample", type=int, default=4, help="samples per pixel and axis (default 4), 1..8")
     r.add_argument("--truth", metavar="FILE", help="also write the rendering camera's camera_info YAML")
     r.set_defaults(func=render_main)
-    h = sub.add_parser("handeye", help="camera -> flange transform from board images at robot poses "
-                                       "(cv2.calibrateHandEye: Tsai, Park, Daniilidis); print the rig's effector")
-    h.add_argument("--poses", required=True, metavar="CSV",
-                   help="image,x_m,y_m,z_m,qw,qx,qy,qz per row: each image and the flange pose in the base frame")
-    h.add_argument("--intrinsics", required=True, metavar="FILE", help="the camera's camera_info YAML (plumb_bob)")
-    h.add_argument("--board", required=True, metavar="COLSxROWS", help="inner corners, e.g. 9x6")
-    h.add_argument("--square", required=True, type=float, metavar="METRES", help="square side [m], > 0")
-    h.add_argument("--method", choices=("Tsai", "Park", "Daniilidis"), default="Park",
-                   help="the solution written as the rig's effector (default Park)")
-    h.set_defaults(func=handeye_main)
+    add_handeye_parser(sub)
     c = sub.add_parser("check", help="read a camera_info YAML; exit 0 with its intrinsics or 2 with why not")
     c.add_argument("file", help="the camera_info YAML file")
     c.set_defaults(func=check_main)
@@ -84,10 +86,13 @@ def _options(args) -> None:
         raise CalibrationError(f"--min-move: must be >= 0, got {args.min_move!r}")
     if not args.camera_name.strip():
         raise CalibrationError("--camera-name: must not be empty")
+    if not args.charuco and (args.marker is not None or args.legacy_pattern):
+        raise CalibrationError("--marker, --legacy-pattern: only with --charuco")
 
 
 def intrinsics_main(args) -> int:
     from controller.calibration import CalibrationError, parse_board
+    from controller.calibration.charuco import parse_charuco, select_charuco_views
     from controller.calibration.coverage import coverage
     from controller.calibration.detect import select_views
     from controller.calibration.frames import read_frames
@@ -96,17 +101,24 @@ def intrinsics_main(args) -> int:
     from controller.rig.camera_info import CameraInfoError, dump_camera_info, write_camera_info
 
     try:
-        board = parse_board(args.board, args.square)
+        if args.charuco:
+            board = parse_charuco(args.board, args.square, args.marker, args.dictionary, args.legacy_pattern)
+        else:
+            board = parse_board(args.board, args.square)
         _options(args)
         frames = read_frames(args.images, args.step)
-        views, rejected = select_views(frames, board, args.max_edge_width, args.min_move)
+        if args.charuco:
+            views, rejected = select_charuco_views(frames, board, args.min_move)
+        else:
+            views, rejected = select_views(frames, board, args.max_edge_width, args.min_move)
         if not views:
             reasons = sorted({r.reason.split(" (")[0] for r in rejected})
-            raise CalibrationError(f"--images: no usable {board.cols}x{board.rows} board in {len(frames)} frame(s) "
-                                   f"of {args.images} ({', '.join(reasons)})")
+            kind = f"ChArUco {board.dictionary}" if args.charuco else ""
+            raise CalibrationError(f"--images: no usable {board.cols}x{board.rows} {kind + ' ' if kind else ''}board "
+                                   f"in {len(frames)} frame(s) of {args.images} ({', '.join(reasons)})")
         h, w = frames[0][1].shape[:2]
         flags = calibration_flags(args.radial, args.zero_tangent, args.fix_principal_point)
-        cal = calibrate_intrinsics(views, board, (w, h), flags)
+        cal = calibrate_intrinsics(views, None if args.charuco else board, (w, h), flags)
         info = cal.camera_info(args.camera_name)
         report = intrinsics_report(len(frames), views, rejected, cal, coverage([v.corners for v in views], (w, h)))
         if args.out:
@@ -187,53 +199,4 @@ def render_main(args) -> int:
     print(f"rendered {len(images)} views of a {board.cols}x{board.rows} board ({board.square_m:g} m squares) "
           f"through fx {K.fx:.6g}, fy {K.fy:.6g}, cx {K.cx:.6g}, cy {K.cy:.6g} px, plumb_bob [{d}] into {out}"
           + (f"; camera in {args.truth}" if args.truth else ""))
-    return 0
-
-
-def handeye_main(args) -> int:
-    import cv2
-    import numpy as np
-
-    from controller.calibration import CalibrationError, parse_board
-    from controller.calibration.detect import View, detect_chessboard, edge_width
-    from controller.calibration.handeye import board_in_camera, board_spread, calibrate_hand_eye, rig_effector
-    from controller.calibration.poses import read_poses
-    from controller.rig.camera_info import CameraInfoError, intrinsics_from_camera_info, load_camera_info
-
-    try:
-        board = parse_board(args.board, args.square)
-        info = load_camera_info(args.intrinsics)
-        intrinsics_from_camera_info(info, info.width, info.height)  # plumb_bob, no skew
-        views, flange, rejected = [], [], []
-        for image, R, t in read_poses(args.poses):
-            gray = cv2.imread(str(image), cv2.IMREAD_GRAYSCALE)
-            if gray is None:
-                raise CalibrationError(f"--poses: {image}: cannot read as an image")
-            if gray.shape[:2] != (info.height, info.width):
-                raise CalibrationError(f"--poses: {image} is {gray.shape[1]}x{gray.shape[0]} px, --intrinsics "
-                                       f"{info.width}x{info.height}")
-            corners = detect_chessboard(gray, board)
-            if corners is None:
-                rejected.append(image.name)
-                continue
-            views.append(View(image.name, corners, edge_width(gray, board, corners)))
-            flange.append((R, t))
-        board_cam = board_in_camera(views, board, info.K, info.D)
-        results = calibrate_hand_eye(flange, board_cam)
-        spreads = {n: board_spread(flange, board_cam, X) for n, X in results.items()}
-    except (CalibrationError, CameraInfoError) as e:
-        print(str(e), file=sys.stderr)
-        return 2
-    print(f"views: {len(views)} used" + (f", {len(rejected)} without a board: {', '.join(rejected)}" if rejected else ""))
-    print(f"{'method':<11} {'x mm':>9} {'y mm':>9} {'z mm':>9} {'rx°':>9} {'ry°':>9} {'rz°':>9}   board spread")
-    for name, X in results.items():
-        trans, euler = rig_effector(X)
-        d, a = spreads[name]
-        print(f"{name:<11} " + " ".join(f"{1e3 * v:9.3f}" for v in trans) + " " + " ".join(f"{v:9.3f}" for v in euler)
-              + f"   {1e3 * d:.3f} mm, {np.rad2deg(a):.3f}°")
-    print("(camera optical frame, -k = optical axis, in the flange frame; rotation t · r_x r_y r_z as rig files)")
-    trans, euler = rig_effector(results[args.method])
-    print(f"# [branches.camera] of the rig file, from fovcam calibrate handeye ({args.method}):")
-    print(f"effector = {{ translation_m = [{', '.join(repr(float(v)) for v in trans)}], "
-          f"euler_xyz_deg = [{', '.join(repr(float(v)) for v in euler)}] }}")
     return 0
