@@ -33,7 +33,7 @@ lint: $(DEVSTAMP)
 	else echo "node not found: skipping the syntax check of server/static/*.js"; fi
 
 test: lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=25
 
 test-fast: $(DEVSTAMP)
 	$(BIN)/python -m pytest -q -m "not slow"

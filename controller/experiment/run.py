@@ -93,12 +93,13 @@ def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera
 
 
 def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.DEFAULT_INTRINSICS,
-                 backgrounds: str = "procedural"):
+                 backgrounds: str = "procedural", weights=None):
+    """The experiment's tracker: the oracle, or the U-Net (``weights``: the rig's ``tracker_weights``; None: shipped)."""
     if name == "oracle":
         return partial(oracle_tracker, intrinsics=true_camera)
     from controller.sim.unet_tracker import unet_tracker
 
-    return unet_tracker(seed, backgrounds=backgrounds)
+    return unet_tracker(seed, weights=None if weights is None else str(weights), backgrounds=backgrounds)
 
 
 def _record_tick(rec, k, t, rate, q, q_dot, progress, true_model, est, tip, frame_t, ctrl, a_true, updated,
@@ -142,7 +143,9 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     if cfg.keep_series and cfg.controller == "adaptive":
         ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
     sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera)
-    pipeline = MeasurementPipeline(cfg.pipeline, make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds), seed=cfg.seed + 1000)
+    weights = None if setup.rig is None else setup.rig.camera.tracker_weights
+    tracker = make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds, weights)
+    pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000)
     metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
     dt = 1.0 / cfg.rate
