@@ -23,7 +23,10 @@ def test_eval_writes_exactly_the_report_keys(tmp_path):
     out = tmp_path / "e.json"
     assert cli.main(["eval", "--frames", "4", "--negatives", "2", "--seed", "99", "--json", str(out)]) == 0
     res = json.loads(out.read_text())
-    assert list(res) == ["median_px", "p95_px", "detection_rate", "false_detection_rate", "ms_per_frame", "fps"]
+    assert list(res)[:7] == ["median_px", "p95_px", "detection_rate", "within_20px_rate", "false_detection_rate",
+                             "ms_per_frame", "fps"]  # the report, then the diagnostics
+    assert {"by_family", "by_negative_kind", "calibration", "n_visible", "n_without_tip"} <= set(res)
+    assert res["n_visible"] == 4 and res["n_without_tip"] == 2 and set(res["by_family"]) == {"procedural"}
     assert res["fps"] > 0 and abs(res["fps"] * res["ms_per_frame"] - 1000) < 1e-6
 
 
