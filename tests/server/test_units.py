@@ -232,12 +232,14 @@ def test_scene_uses_frames_and_shows_the_ghost():
 def test_server_imports_only_the_wire_contract():
     """docs/architecture.md: the server imports the wire contract (controller.bus, command payloads in
     controller.runtime.commands), trajectory validation (controller.control.trajectory, numpy-only) and
-    controller.kinematics.dq for pose conversion and controller.kinematics.camera (numpy-only) for the
-    camera facts, never the control core."""
+    controller.kinematics.dq for pose conversion, controller.kinematics.camera and .distortion (numpy-only)
+    for the camera facts, and the file formats its pages read and write (controller.calibration on
+    OpenCV, the rig's camera_info and TOML readers, the tracker's COCO labels), never the control core."""
     import re
     from pathlib import Path
 
-    allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.kinematics(\.dq|\.camera)?|\.runtime\.commands|\.control\.trajectory)?$")
+    allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.kinematics(\.dq|\.camera|\.distortion)?|\.runtime\.commands"
+                         r"|\.control\.trajectory|\.calibration(\.\w+)?|\.rig\.(camera_info|tables)|\.tracker\.coco)?$")
     root = Path(__file__).resolve().parents[2] / "server"
     for f in root.rglob("*.py"):
         for m in re.finditer(r"^\s*(?:from|import)\s+(controller[\w.]*)", f.read_text(), re.M):

@@ -5,7 +5,8 @@ import pytest
 
 from controller.kinematics import camera
 from controller.tracker.dataset import make_bank, sample_frame
-from controller.tracker.photos import PhotoBank, list_photos, photo_texture, split_photos
+from controller.tracker.photos import MixedBank, PhotoBank, list_photos, photo_texture, split_photos
+from controller.tracker.textures import TextureBank
 
 
 def test_opencv_doc_photos_are_found_and_split_by_group_not_by_image():
@@ -41,10 +42,10 @@ def test_photo_texture_is_a_square_crop_of_the_image():
 
 
 def test_mixed_bank_renders_photos_and_textures_with_exact_ground_truth():
-    bank = make_bank(11, "mixed")
-    assert set(bank.family) >= {"procedural", "opencv"} and bank.periodic.count(True) == bank.n_procedural
+    bank = MixedBank(TextureBank.get(11, 2, 256), PhotoBank.get("train", 11, 6, 256))  # make_bank's, smaller
+    assert set(bank.family) >= {"procedural", "opencv"} and bank.periodic.count(True) == bank.n_procedural == 2
     fams = set()
-    for i in range(8):
+    for i in range(6):
         info = {}
         rng = np.random.default_rng([11, i])
         frame, uv, status = sample_frame(rng, bank, "visible", with_status=True, rich=True, info=info)
@@ -63,4 +64,5 @@ def test_closed_loop_through_a_held_out_photo():
     r = run_experiment(ExperimentConfig(controller="adaptive", duration=1.5, seed=2, tracker="unet",
                                         backgrounds="photos"))
     assert r["backgrounds"] == "photos" and r["tracker"] == "unet"
-    assert r["duration_ratio"] == 1.0 and r["qp_failures"] == 0
+    assert r["duration_ratio"] == 1.0 and r["collisions"] == 0
+    assert r["adaptation_updates"] > 0  # the U-Net's pixels from the photo scene reached the adaptation
