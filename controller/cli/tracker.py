@@ -155,7 +155,7 @@ def add_parser(subparsers) -> None:
     e.add_argument("--threads", type=int, default=1, help="torch threads for inference")
     e.add_argument("--bf16", choices=["auto", "on", "off"], default="auto")
     e.add_argument("--backgrounds", choices=["procedural", "photos", "mixed"], default="procedural",
-                   help="procedural textures of the seed, or the held-out photo split")
+                   help="procedural textures of the seed, the held-out photo split, or both (mixed)")
     e.add_argument("--rich", action="store_true", help="the training set's domain randomisation, not the sim's look")
     e.add_argument("--json", default=None, help="write the metrics JSON here")
     e.add_argument("--plot", default=None, help="write the reliability diagram (PNG) here")
