@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -132,3 +133,24 @@ def light_console(**kw) -> ConsoleServer:
 
     s = Settings(**{"port": free_port(), "tokens": TOKENS, "enable_viser": False, **kw})
     return ConsoleServer(s, bridge=FakeBridge())
+
+
+@contextmanager
+def console_page(url: str, token: str, viewport: dict | None = None):
+    """A page of Debian's Chromium (:func:`tests.server.test_browser.launch`) holding ``token``'s session
+    cookie for the console at ``url``; yields ``(page, errors)``, ``errors`` collecting the page's uncaught
+    exceptions. The browser closes after."""
+    from playwright.sync_api import sync_playwright
+
+    from tests.server.test_browser import launch
+
+    with sync_playwright() as pw:
+        browser = launch(pw)
+        try:
+            page = browser.new_page(viewport=viewport) if viewport else browser.new_page()
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            assert page.request.post(url + "/api/v1/login", data={"token": token}).ok  # the session cookie
+            yield page, errors
+        finally:
+            browser.close()

@@ -14,8 +14,8 @@ import pytest
 from controller.calibration.board import Chessboard
 from controller.calibration.sim_board import calibration_poses, render_board_views
 from controller.rig.camera_info import load_camera_info
-from tests.server.harness import OP1, VIEWER, auth, light_console
-from tests.server.test_browser import ART, BROWSER_ARGS, CHROMIUM
+from tests.server.harness import OP1, VIEWER, auth, console_page, light_console
+from tests.server.test_browser import ART, CHROMIUM
 
 K = np.array([[800.0, 0.0, 322.0], [0.0, 806.0, 238.0], [0.0, 0.0, 1.0]])
 D = np.array([-0.2, 0.05, 0.001, -0.0005, 0.0])
@@ -94,54 +94,46 @@ def test_calibrate_api(tmp_path, frames):
 
 @pytest.mark.slow  # a browser, like the other Chromium tests
 def test_calibrate_page_in_chromium(tmp_path, frames):
-    from playwright.sync_api import expect, sync_playwright
+    from playwright.sync_api import expect
 
     assert Path(CHROMIUM).exists()
     out = tmp_path / "camera_info.yaml"
-    with light_console(calibration_out=out) as c, sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 1280, "height": 860})
-            errors = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            assert page.request.post(c.url + "/api/v1/login", data={"token": OP1}).ok  # the session cookie
-            page.goto(c.url + "/")
-            expect(page.get_by_test_id("calibrate-link")).to_have_attribute("href", "/static/calibrate.html")
-            _show(c, frames[-1])
-            page.goto(c.url + "/static/calibrate.html")
-            expect(page.get_by_test_id("cal-detect")).to_have_text("no board in view")
-            page.get_by_test_id("cal-capture").click()
-            expect(page.get_by_test_id("cal-message")).to_have_text("no 9x6 chessboard in the newest frame")
-            page.locator("#b-square").fill("20")
-            page.get_by_test_id("cal-set-board").click()
-            expect(page.get_by_test_id("cal-message")).to_have_text("board set")
-            for k, jpeg in enumerate(frames[:-1], start=1):
-                _show(c, jpeg)
-                expect(page.get_by_test_id("cal-detect")).to_have_attribute("data-seq", str(c.app.state.frames.seq))
-                expect(page.get_by_test_id("cal-detect")).to_have_text("board found: 54 corners")
-                page.get_by_test_id("cal-capture").click()
-                expect(page.get_by_test_id("cal-views")).to_have_text(str(k))
-            cells = page.get_by_test_id("cal-coverage").locator("td")
-            expect(cells).to_have_count(12)
-            counts = [int(t) for t in cells.all_inner_texts()]
-            assert sum(counts) == 54 * len(VIEWS) and sum(n > 0 for n in counts) >= 10
-            page.get_by_test_id("cal-solve").click()
-            expect(page.get_by_test_id("cal-rms")).to_contain_text(f"px over {len(VIEWS)} views")
-            rms = float(page.get_by_test_id("cal-rms").inner_text().split()[0])
-            assert 0 < rms < 0.5
-            page.get_by_test_id("cal-save").click()
-            expect(page.get_by_test_id("cal-message")).to_have_text(f"saved {out}")
-            info = load_camera_info(out)
-            assert abs(info.fx / 800 - 1) < 0.01 and abs(info.fy / 806 - 1) < 0.01
-            assert f"{info.fx:.2f}, {info.fy:.2f} px" == page.get_by_test_id("cal-f").inner_text()
-            _show(c, frames[3])  # a board in view for the picture
+    with light_console(calibration_out=out) as c, console_page(c.url, OP1, {"width": 1280, "height": 860}) as (page, errors):
+        page.goto(c.url + "/")
+        expect(page.get_by_test_id("calibrate-link")).to_have_attribute("href", "/static/calibrate.html")
+        _show(c, frames[-1])
+        page.goto(c.url + "/static/calibrate.html")
+        expect(page.get_by_test_id("cal-detect")).to_have_text("no board in view")
+        page.get_by_test_id("cal-capture").click()
+        expect(page.get_by_test_id("cal-message")).to_have_text("no 9x6 chessboard in the newest frame")
+        page.locator("#b-square").fill("20")
+        page.get_by_test_id("cal-set-board").click()
+        expect(page.get_by_test_id("cal-message")).to_have_text("board set")
+        for k, jpeg in enumerate(frames[:-1], start=1):
+            _show(c, jpeg)
             expect(page.get_by_test_id("cal-detect")).to_have_attribute("data-seq", str(c.app.state.frames.seq))
             expect(page.get_by_test_id("cal-detect")).to_have_text("board found: 54 corners")
-            ART.mkdir(exist_ok=True)
-            page.screenshot(path=str(ART / "console-calibrate.png"))  # docs/console-calibrate.png is a copy
-            assert errors == []
-        finally:
-            browser.close()
+            page.get_by_test_id("cal-capture").click()
+            expect(page.get_by_test_id("cal-views")).to_have_text(str(k))
+        cells = page.get_by_test_id("cal-coverage").locator("td")
+        expect(cells).to_have_count(12)
+        counts = [int(t) for t in cells.all_inner_texts()]
+        assert sum(counts) == 54 * len(VIEWS) and sum(n > 0 for n in counts) >= 10
+        page.get_by_test_id("cal-solve").click()
+        expect(page.get_by_test_id("cal-rms")).to_contain_text(f"px over {len(VIEWS)} views")
+        rms = float(page.get_by_test_id("cal-rms").inner_text().split()[0])
+        assert 0 < rms < 0.5
+        page.get_by_test_id("cal-save").click()
+        expect(page.get_by_test_id("cal-message")).to_have_text(f"saved {out}")
+        info = load_camera_info(out)
+        assert abs(info.fx / 800 - 1) < 0.01 and abs(info.fy / 806 - 1) < 0.01
+        assert f"{info.fx:.2f}, {info.fy:.2f} px" == page.get_by_test_id("cal-f").inner_text()
+        _show(c, frames[3])  # a board in view for the picture
+        expect(page.get_by_test_id("cal-detect")).to_have_attribute("data-seq", str(c.app.state.frames.seq))
+        expect(page.get_by_test_id("cal-detect")).to_have_text("board found: 54 corners")
+        ART.mkdir(exist_ok=True)
+        page.screenshot(path=str(ART / "console-calibrate.png"))  # docs/console-calibrate.png is a copy
+        assert errors == []
 
 
 def test_calibrate_api_with_a_charuco_board():

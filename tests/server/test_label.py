@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from controller.tracker.coco import LABELS_FILE, Label, load_labels
-from tests.server.harness import OP1, VIEWER, auth, light_console
-from tests.server.test_browser import BROWSER_ARGS, CHROMIUM
+from tests.server.harness import OP1, VIEWER, auth, console_page, light_console
+from tests.server.test_browser import CHROMIUM
 
 W, H = 1920, 1080  # shown scaled down in the page: the click is mapped through the displayed scale
 
@@ -75,49 +75,41 @@ def test_api(labels_dir):
 
 @pytest.mark.slow  # a browser, like the other Chromium tests
 def test_click_absent_undo_and_save(labels_dir):
-    from playwright.sync_api import expect, sync_playwright
+    from playwright.sync_api import expect
 
     assert Path(CHROMIUM).exists()
     folder = labels_dir / "frames" / "rec1"
-    with light_console(runs_dir=labels_dir) as c, sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 1280, "height": 860})
-            errors = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            assert page.request.post(c.url + "/api/v1/login", data={"token": OP1}).ok
-            page.goto(c.url + "/static/index.html")
-            page.goto(c.url + "/static/label.html")
-            expect(page.get_by_test_id("progress")).to_have_text("0 of 4 labelled · 0 absent")
-            expect(page.get_by_test_id("position")).to_have_text("image 1 / 4: t000000.000000.jpg")
-            img = page.get_by_test_id("frame")
-            page.wait_for_function("() => document.getElementById('frame').naturalWidth > 0")
-            box = img.bounding_box()
-            assert box["width"] < W - 200  # shown scaled down
-            cx, cy = round(box["x"] + 0.4 * box["width"]), round(box["y"] + 0.6 * box["height"])  # whole CSS px
-            ox, oy = cx - box["x"], cy - box["y"]
-            page.mouse.click(cx, cy)
-            expect(page.get_by_test_id("progress")).to_have_text("1 of 4 labelled · 0 absent")
-            expect(page.get_by_test_id("position")).to_have_text("image 2 / 4: t000001.000000.jpg")  # advanced
-            page.keyboard.press("a")
-            expect(page.get_by_test_id("progress")).to_have_text("2 of 4 labelled · 1 absent")
-            page.keyboard.press("a")  # image 3 absent too ...
-            expect(page.get_by_test_id("progress")).to_have_text("3 of 4 labelled · 2 absent")
-            page.keyboard.press("u")  # ... undone: back on image 3, not labelled
-            expect(page.get_by_test_id("progress")).to_have_text("2 of 4 labelled · 1 absent")
-            expect(page.get_by_test_id("state")).to_have_text("not labelled")
-            page.keyboard.press("ArrowLeft")
-            page.keyboard.press("ArrowLeft")  # image 1: its tip marker where it was clicked
-            expect(page.get_by_test_id("marker")).to_be_visible()
-            m = page.get_by_test_id("marker").bounding_box()
-            assert abs(m["x"] + m["width"] / 2 - cx) < 1.0 and abs(m["y"] + m["height"] / 2 - cy) < 1.0
-            labels = load_labels(folder)
-            assert set(labels) == {"t000000.000000.jpg", "t000001.000000.jpg"}
-            assert labels["t000001.000000.jpg"] == Label(W, H, None)
-            x, y = labels["t000000.000000.jpg"].tip
-            assert abs(x - ox * W / box["width"]) <= 1.0 and abs(y - oy * H / box["height"]) <= 1.0
-            doc = json.loads((folder / LABELS_FILE).read_text())
-            assert [a["keypoints"][2] for a in doc["annotations"]] == [2] and len(doc["images"]) == 2
-            assert errors == [], errors
-        finally:
-            browser.close()
+    with light_console(runs_dir=labels_dir) as c, console_page(c.url, OP1, {"width": 1280, "height": 860}) as (page, errors):
+        page.goto(c.url + "/static/index.html")
+        page.goto(c.url + "/static/label.html")
+        expect(page.get_by_test_id("progress")).to_have_text("0 of 4 labelled · 0 absent")
+        expect(page.get_by_test_id("position")).to_have_text("image 1 / 4: t000000.000000.jpg")
+        img = page.get_by_test_id("frame")
+        page.wait_for_function("() => document.getElementById('frame').naturalWidth > 0")
+        box = img.bounding_box()
+        assert box["width"] < W - 200  # shown scaled down
+        cx, cy = round(box["x"] + 0.4 * box["width"]), round(box["y"] + 0.6 * box["height"])  # whole CSS px
+        ox, oy = cx - box["x"], cy - box["y"]
+        page.mouse.click(cx, cy)
+        expect(page.get_by_test_id("progress")).to_have_text("1 of 4 labelled · 0 absent")
+        expect(page.get_by_test_id("position")).to_have_text("image 2 / 4: t000001.000000.jpg")  # advanced
+        page.keyboard.press("a")
+        expect(page.get_by_test_id("progress")).to_have_text("2 of 4 labelled · 1 absent")
+        page.keyboard.press("a")  # image 3 absent too ...
+        expect(page.get_by_test_id("progress")).to_have_text("3 of 4 labelled · 2 absent")
+        page.keyboard.press("u")  # ... undone: back on image 3, not labelled
+        expect(page.get_by_test_id("progress")).to_have_text("2 of 4 labelled · 1 absent")
+        expect(page.get_by_test_id("state")).to_have_text("not labelled")
+        page.keyboard.press("ArrowLeft")
+        page.keyboard.press("ArrowLeft")  # image 1: its tip marker where it was clicked
+        expect(page.get_by_test_id("marker")).to_be_visible()
+        m = page.get_by_test_id("marker").bounding_box()
+        assert abs(m["x"] + m["width"] / 2 - cx) < 1.0 and abs(m["y"] + m["height"] / 2 - cy) < 1.0
+        labels = load_labels(folder)
+        assert set(labels) == {"t000000.000000.jpg", "t000001.000000.jpg"}
+        assert labels["t000001.000000.jpg"] == Label(W, H, None)
+        x, y = labels["t000000.000000.jpg"].tip
+        assert abs(x - ox * W / box["width"]) <= 1.0 and abs(y - oy * H / box["height"]) <= 1.0
+        doc = json.loads((folder / LABELS_FILE).read_text())
+        assert [a["keypoints"][2] for a in doc["annotations"]] == [2] and len(doc["images"]) == 2
+        assert errors == [], errors

@@ -16,8 +16,8 @@ from controller.kinematics.camera import THETA_SAFE_RAD, Intrinsics
 from controller.kinematics.distortion import undistort_pixels
 from controller.rig.camera_info import camera_info_from_intrinsics, write_camera_info
 from server.overlays import OUTLINE_SAMPLES, fov_outline, lens_overlay, safe_cone_outline
-from tests.server.harness import OP1, REPO, VIEWER, auth, light_console
-from tests.server.test_browser import BROWSER_ARGS, CHROMIUM
+from tests.server.harness import OP1, REPO, VIEWER, auth, console_page, light_console
+from tests.server.test_browser import CHROMIUM
 
 LENS = Intrinsics(width=640, height=480, fx=800.0, fy=806.0, cx=322.0, cy=238.0, fov_width=400, fov_height=300,
                   distortion=(-0.2, 0.05, 0.001, -0.0005, 0.0))
@@ -95,29 +95,21 @@ def test_server_refuses_a_rig_it_cannot_draw_with(lens_rig, capsys):
 
 @pytest.mark.slow  # a browser, like the other Chromium tests
 def test_console_draws_the_fov_rectangle_through_the_lens(lens_rig):
-    from playwright.sync_api import sync_playwright
-
     assert Path(CHROMIUM).exists()
     ov = lens_overlay(LENS, math.radians(THETA_SAFE_DEG))
     pinhole = fov_outline(LENS)
-    with light_console(rig=lens_rig) as c, sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
-        try:
-            page = browser.new_page(viewport={"width": 1280, "height": 800})
-            assert page.request.post(c.url + "/api/v1/login", data={"token": OP1}).ok
-            page.goto(c.url + "/", wait_until="domcontentloaded")
-            page.wait_for_function("() => { const c = document.getElementById('overlay');"
-                                   " return c.width > 0 && c.getContext('2d').getImageData(0, 0, c.width, c.height)"
-                                   ".data.some((v, i) => i % 4 === 1 && v > 150); }")
+    with light_console(rig=lens_rig) as c, console_page(c.url, OP1, {"width": 1280, "height": 800}) as (page, _):
+        page.goto(c.url + "/", wait_until="domcontentloaded")
+        page.wait_for_function("() => { const c = document.getElementById('overlay');"
+                               " return c.width > 0 && c.getContext('2d').getImageData(0, 0, c.width, c.height)"
+                               ".data.some((v, i) => i % 4 === 1 && v > 150); }")
 
-            def green(points) -> list[bool]:  # the canvas at full-resolution image pixels (column, row)
-                return page.evaluate("""(pts) => { const c = document.getElementById('overlay');
-                    const g = c.getContext('2d'), sx = c.width / 640, sy = c.height / 480;
-                    return pts.map(([x, y]) => { const d = g.getImageData(Math.round(x * sx), Math.round(y * sy), 1, 1).data;
-                      return d[1] > 150 && d[0] < 120 && d[3] > 0; }); }""", points)
+        def green(points) -> list[bool]:  # the canvas at full-resolution image pixels (column, row)
+            return page.evaluate("""(pts) => { const c = document.getElementById('overlay');
+                const g = c.getContext('2d'), sx = c.width / 640, sy = c.height / 480;
+                return pts.map(([x, y]) => { const d = g.getImageData(Math.round(x * sx), Math.round(y * sy), 1, 1).data;
+                  return d[1] > 150 && d[0] < 120 && d[3] > 0; }); }""", points)
 
-            mids = [k * OUTLINE_SAMPLES + OUTLINE_SAMPLES // 2 for k in range(4)]  # the middle of each edge
-            assert all(green([ov["fov"][k] for k in mids]))  # the curve is drawn where the lens puts the edges
-            assert not any(green([pinhole[k].tolist() for k in (0, OUTLINE_SAMPLES, 2 * OUTLINE_SAMPLES)]))
-        finally:
-            browser.close()
+        mids = [k * OUTLINE_SAMPLES + OUTLINE_SAMPLES // 2 for k in range(4)]  # the middle of each edge
+        assert all(green([ov["fov"][k] for k in mids]))  # the curve is drawn where the lens puts the edges
+        assert not any(green([pinhole[k].tolist() for k in (0, OUTLINE_SAMPLES, 2 * OUTLINE_SAMPLES)]))

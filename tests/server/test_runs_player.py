@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from controller.runtime.recording import Recorder
-from tests.server.harness import VIEWER, auth, light_console
-from tests.server.test_browser import BROWSER_ARGS, CHROMIUM
+from tests.server.harness import VIEWER, auth, console_page, light_console
+from tests.server.test_browser import CHROMIUM
 
 FRAMES = 40  # one every 0.1 s, t = 0.0 .. 3.9 s
 
@@ -50,39 +50,31 @@ def test_timeline_and_frame_at_a_time(runs):
 def test_scrubbing_the_timeline_changes_the_camera_frame(runs):
     from pathlib import Path
 
-    from playwright.sync_api import expect, sync_playwright
+    from playwright.sync_api import expect
 
     assert Path(CHROMIUM).exists()
-    with light_console(runs_dir=runs) as c, sync_playwright() as pw:
-        browser = pw.chromium.launch(executable_path=CHROMIUM, args=BROWSER_ARGS)
-        try:
-            page = browser.new_page()
-            errors = []
-            page.on("pageerror", lambda e: errors.append(str(e)))
-            assert page.request.post(c.url + "/api/v1/login", data={"token": VIEWER}).ok  # the session cookie
-            page.goto(c.url + "/static/runs.html")
-            expect(page.locator("tr[data-run=cam] td").nth(2)).to_have_text("0.750")  # in FoV 30 of 40
-            page.get_by_test_id("open-cam").click()
-            expect(page.get_by_test_id("player")).to_be_visible()
+    with light_console(runs_dir=runs) as c, console_page(c.url, VIEWER) as (page, errors):
+        page.goto(c.url + "/static/runs.html")
+        expect(page.locator("tr[data-run=cam] td").nth(2)).to_have_text("0.750")  # in FoV 30 of 40
+        page.get_by_test_id("open-cam").click()
+        expect(page.get_by_test_id("player")).to_be_visible()
 
-            def column() -> int:  # the image's bright column, from its decoded pixels
-                page.wait_for_function("() => { const i = document.getElementById('run-camera');"
-                                       " return i.complete && i.naturalWidth > 0; }")
-                return page.evaluate("""() => { const i = document.getElementById('run-camera');
-                    const c = document.createElement('canvas'); c.width = i.naturalWidth; c.height = i.naturalHeight;
-                    const g = c.getContext('2d'); g.drawImage(i, 0, 0);
-                    const d = g.getImageData(0, 30, c.width, 1).data; let best = 0, col = -1;
-                    for (let x = 0; x < c.width; x++) if (d[4 * x] > best) { best = d[4 * x]; col = x; }
-                    return col; }""")
+        def column() -> int:  # the image's bright column, from its decoded pixels
+            page.wait_for_function("() => { const i = document.getElementById('run-camera');"
+                                   " return i.complete && i.naturalWidth > 0; }")
+            return page.evaluate("""() => { const i = document.getElementById('run-camera');
+                const c = document.createElement('canvas'); c.width = i.naturalWidth; c.height = i.naturalHeight;
+                const g = c.getContext('2d'); g.drawImage(i, 0, 0);
+                const d = g.getImageData(0, 30, c.width, 1).data; let best = 0, col = -1;
+                for (let x = 0; x < c.width; x++) if (d[4 * x] > best) { best = d[4 * x]; col = x; }
+                return col; }""")
 
-            for t, k in ((0.0, 0), (1.0, 10), (2.55, 25), (0.35, 3)):  # the last frame at or before t
-                page.get_by_test_id("seek").fill(str(t))
-                expect(page.get_by_test_id("seek-t")).to_have_text(f"{t:.2f} s")
-                expect(page.locator("#run-camera")).to_have_attribute("src", f"/api/v1/runs/cam/camera.jpg?t={k / 10:.9f}")
-                assert column() // 2 == k, (t, k)  # frame k's bright column is at 2k
-            page.get_by_test_id("speed").select_option("5")
-            page.get_by_test_id("play").click()
-            expect(page.get_by_test_id("play")).to_have_text("play", timeout=15000)  # played to the end
-            assert column() // 2 == FRAMES - 1 and errors == [], errors
-        finally:
-            browser.close()
+        for t, k in ((0.0, 0), (1.0, 10), (2.55, 25), (0.35, 3)):  # the last frame at or before t
+            page.get_by_test_id("seek").fill(str(t))
+            expect(page.get_by_test_id("seek-t")).to_have_text(f"{t:.2f} s")
+            expect(page.locator("#run-camera")).to_have_attribute("src", f"/api/v1/runs/cam/camera.jpg?t={k / 10:.9f}")
+            assert column() // 2 == k, (t, k)  # frame k's bright column is at 2k
+        page.get_by_test_id("speed").select_option("5")
+        page.get_by_test_id("play").click()
+        expect(page.get_by_test_id("play")).to_have_text("play", timeout=15000)  # played to the end
+        assert column() // 2 == FRAMES - 1 and errors == [], errors
