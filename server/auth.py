@@ -166,6 +166,10 @@ def operator(p: Annotated[Principal, Depends(principal)]) -> Principal:
     return p
 
 
+Viewer = Annotated[Principal, Depends(principal)]  # a route parameter: any valid token
+Operator = Annotated[Principal, Depends(operator)]  # a route parameter: role operator or admin
+
+
 def lease_holder(request: Request, p: Annotated[Principal, Depends(operator)]) -> Principal:
     """An operator who holds the lease (renewed by this call); 409 when someone else holds it."""
     lease: Lease = request.app.state.lease

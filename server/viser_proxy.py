@@ -14,12 +14,11 @@ import asyncio
 import gzip
 import logging
 from pathlib import Path
-from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response
 
-from server.auth import Principal, principal
+from server.auth import Viewer
 
 log = logging.getLogger(__name__)
 router = APIRouter(include_in_schema=False)
@@ -36,12 +35,12 @@ def _index() -> tuple[bytes, bytes]:
 
 
 @router.get("/viser")
-async def viser_redirect(_: Annotated[Principal, Depends(principal)]):
+async def viser_redirect(_: Viewer):
     return Response(status_code=307, headers={"Location": "/viser/"})
 
 
 @router.get("/viser/{path:path}")
-async def viser_http(path: str, request: Request, _: Annotated[Principal, Depends(principal)]):
+async def viser_http(path: str, request: Request, _: Viewer):
     scene = request.app.state.scene
     if scene is None:
         raise HTTPException(503, "3D view disabled (enable_viser = False)")

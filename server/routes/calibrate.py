@@ -11,18 +11,17 @@ from __future__ import annotations
 import threading
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
 from controller.calibration import CalibrationError
 from controller.rig.camera_info import CameraInfoError, dump_camera_info, write_camera_info
-from server.auth import Principal, operator
+from server.auth import Operator
 from server.calibration import BoardSpec, CalibrationSession, decode_gray
 from server.schemas import Finite, body_200, errors
 
 router = APIRouter(prefix="/calibrate", tags=["calibrate"])
-Operator = Annotated[Principal, Depends(operator)]
 
 
 class BoardBody(BaseModel):

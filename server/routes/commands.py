@@ -17,7 +17,7 @@ from controller.bus.messages import ValidationError
 from controller.control.trajectory import circle
 from controller.runtime.commands import in_world, payload
 from server import trajectories as tj
-from server.auth import Principal, lease_holder, operator, principal
+from server.auth import Operator, Principal, Viewer, lease_holder
 from server.schemas import (
     CommandResult,
     FieldErrorOut,
@@ -29,9 +29,7 @@ from server.schemas import (
 )
 
 router = APIRouter(tags=["commands"])
-Operator = Annotated[Principal, Depends(operator)]
 Holder = Annotated[Principal, Depends(lease_holder)]
-Viewer = Annotated[Principal, Depends(principal)]
 
 
 async def send(request: Request, name: str, who: Principal | None = None, **fields) -> CommandResult:

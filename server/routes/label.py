@@ -5,18 +5,16 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, HTTPException, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import Response
 from pydantic import BaseModel, Field
 
 from server import labels as store
-from server.auth import Principal, operator, principal
+from server.auth import Operator, Viewer
 from server.schemas import Finite, body_200, errors
 
 router = APIRouter(tags=["label"])
-Viewer = Annotated[Principal, Depends(principal)]
-Operator = Annotated[Principal, Depends(operator)]
 
 
 class FolderSummary(BaseModel):

@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Annotated
-
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Request
 from fastapi.responses import Response
 
-from server.auth import Principal, principal
+from server.auth import Viewer
 from server.metrics import CONTENT_TYPE
 from server.schemas import body_200, errors
 
@@ -20,5 +18,5 @@ router = APIRouter(tags=["monitor"])
     response_class=Response,
     responses={**body_200("text/plain", fmt=None), **errors(401)},
 )
-def metrics(request: Request, _: Annotated[Principal, Depends(principal)]) -> Response:
+def metrics(request: Request, _: Viewer) -> Response:
     return Response(request.app.state.metrics.render(), media_type=CONTENT_TYPE)

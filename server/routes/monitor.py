@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Annotated
-
-from fastapi import APIRouter, Depends, HTTPException, Request
+from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import JSONResponse
 
-from server.auth import Principal, principal
+from server.auth import Viewer
 from server.config import console_camera, wire_config, workspace_info
 from server.schemas import (
     ConfigOut,
@@ -26,7 +24,6 @@ from server.telemetry import health as health_dict
 from server.telemetry import snapshot
 
 router = APIRouter(tags=["monitor"])
-Viewer = Annotated[Principal, Depends(principal)]
 
 
 @router.get(

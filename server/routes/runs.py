@@ -6,16 +6,15 @@ from __future__ import annotations
 import os
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Query, Request
+from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi.responses import Response, StreamingResponse
 from pydantic import BaseModel
 
 from server import runs as runs_mod
-from server.auth import Principal, principal
+from server.auth import Viewer
 from server.schemas import RunDetail, RunSummary, body_200, errors
 
 router = APIRouter(tags=["runs"])
-Viewer = Annotated[Principal, Depends(principal)]
 
 
 class RunTimeline(BaseModel):

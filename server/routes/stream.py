@@ -15,21 +15,19 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Request, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, HTTPException, Request, WebSocket, WebSocketDisconnect
 from fastapi.responses import Response, StreamingResponse
 from pydantic import ValidationError as ModelError
 
 from controller.runtime.commands import payload
-from server.auth import Principal, principal
+from server.auth import Viewer
 from server.errors import clean
 from server.routes.commands import command_outcome
 from server.schemas import TeleopBody, body_200, errors
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["streams"])
-Viewer = Annotated[Principal, Depends(principal)]
 BOUNDARY = "fovcamframe"
 
 
