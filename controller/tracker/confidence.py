@@ -22,6 +22,12 @@ def _logit(c: np.ndarray) -> np.ndarray:
     return np.log(c / (1 - c))
 
 
+def is_correct(err_px, visible) -> np.ndarray:
+    """The event a confidence predicts, per frame: a visible tip and the pixel within :data:`CORRECT_PX`
+    (``err_px`` [full-res px], NaN where there is no tip; ``visible`` bool)."""
+    return np.asarray(visible, bool) & (np.nan_to_num(np.asarray(err_px, float), nan=np.inf) <= CORRECT_PX)
+
+
 def apply_platt(raw, platt) -> np.ndarray:
     """Calibrated confidence ``σ(a · logit(raw) + b)``; ``platt = (a, b)`` or None (identity)."""
     if platt is None:

@@ -293,9 +293,10 @@ def build_set(n: int, seed: int, neg_fraction: float = 0.35, n_textures: int = N
 
 
 def cached_set(cache_dir: str | None, n: int, seed: int, **kw):
-    """:func:`build_set` through an on-disk cache: ``cache_dir/<key>.npz`` (key: every argument
-    that changes the frames), written after the first render and memory-mapped on later calls.
-    ``cache_dir=None`` renders without caching."""
+    """:func:`build_set` through an on-disk cache: the four arrays as ``cache_dir/frames-<key>-{0..3}.npy``
+    and a ``frames-<key>.done`` marker (key: a hash of every argument that changes the frames),
+    written after the first render and memory-mapped on later calls. ``cache_dir=None`` renders
+    without caching."""
     import hashlib
     import os
 

@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from controller.tracker.confidence import CORRECT_PX, expected_calibration_error, reliability_bins
+from controller.tracker.confidence import CORRECT_PX, expected_calibration_error, is_correct, reliability_bins
 from controller.tracker.dataset import make_bank, sample_frame
 from controller.tracker.render import ABSENT, PARTIAL
 
@@ -101,7 +101,7 @@ def evaluate(frames: int = 500, seed: int = 1000, weights: str | None = None, ne
     metrics = {k: everything.get(k, float("nan")) for k in
                ("median_px", "p95_px", "detection_rate", "within_20px_rate", "false_detection_rate")}
     metrics.update(ms_per_frame=ms, fps=1000.0 / ms)
-    correct = ~absent & (np.nan_to_num(err, nan=np.inf) <= CORRECT_PX)
+    correct = is_correct(err, ~absent)
     vis_err = err[~absent]
     extra = {"n_visible": int((~absent).sum()), "n_without_tip": int(absent.sum()), "n_partial_skipped": n_partial,
              "backgrounds": backgrounds, "rich": rich, "seed": seed, "threshold": trk.threshold, "bf16": trk.bf16,

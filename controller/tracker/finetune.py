@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from controller.tracker.confidence import CORRECT_PX, apply_platt, fit_platt
+from controller.tracker.confidence import apply_platt, fit_platt, is_correct
 from controller.tracker.crops import CROP
 from controller.tracker.dataset import NET_SIZE
 from controller.tracker.labelled import LabelledSet, from_net, load_set, score
@@ -75,8 +75,7 @@ def validate(model, data: LabelledSet, threshold: float, bf16: bool, platt=None)
     pts, raw = confidences(model, data.images, bf16)
     cols, rows = from_net(pts[:, 0], pts[:, 1], data.sizes[:, 0], data.sizes[:, 1])
     err = np.hypot(cols - data.tips[:, 0], rows - data.tips[:, 1])
-    correct = (data.status == 0) & (np.nan_to_num(err, nan=np.inf) <= CORRECT_PX)
-    return score(data, cols, rows, apply_platt(raw, platt), threshold), raw, correct
+    return score(data, cols, rows, apply_platt(raw, platt), threshold), raw, is_correct(err, data.status == 0)
 
 
 def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, minutes: float | None = None,
@@ -93,16 +92,22 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
 
     from controller.tracker import models
     from controller.tracker.infer import DEFAULT_WEIGHTS, has_amx
-    from controller.tracker.train import MEAN, STD, calibrate_threshold, crop_batch, save_weights, train_step
+    from controller.tracker.train import (
+        MEAN,
+        STD,
+        calibrate_threshold,
+        crop_batch,
+        draw_batch,
+        save_weights,
+        train_step,
+    )
 
     t_start = time.time()
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
     bf16 = has_amx() if bf16 is None else bf16
     start = weights or DEFAULT_WEIGHTS
-    ck = torch.load(start, map_location="cpu", weights_only=True)
-    model = models.build(ck["model"])
-    model.load_state_dict(ck["state_dict"])
+    model, ck = models.load_checkpoint(start)
     model = model.to(memory_format=torch.channels_last)
     data = load_set(data_dirs)
     check_counts(data)
@@ -122,8 +127,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
     while progress < 1.0:
         for group in opt.param_groups:
             group["lr"] = lr_at(progress, lr)
-        mi = rng.choice(len(neg_idx), mined, p=(neg_loss + 0.02) / (neg_loss + 0.02).sum()) if mined else []
-        idx = np.concatenate([rng.integers(0, len(tr.paths), batch - mined), neg_idx[mi]]).astype(int)
+        idx, mi = draw_batch(len(tr.paths), neg_idx, neg_loss, batch, mined, rng)
         crops, tgts, w = crop_batch(tr.images, tr.xy, tr.status, idx, rng, model.stride)
         per, loss = train_step(model, opt, crops, tgts, w, bf16)
         if mined:

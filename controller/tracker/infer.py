@@ -86,9 +86,7 @@ class TipTracker:
                  script: bool = True) -> None:
         if threads is not None:
             torch.set_num_threads(threads)
-        ck = torch.load(weights or DEFAULT_WEIGHTS, map_location="cpu", weights_only=True)
-        self.model = models.build(ck["model"])
-        self.model.load_state_dict(ck["state_dict"])
+        self.model, ck = models.load_checkpoint(weights or DEFAULT_WEIGHTS)
         self.model = fold_bn(self.model.eval()).to(memory_format=torch.channels_last)
         self.stride = int(ck["stride"])
         self.mean, self.std = float(ck["mean"]), float(ck["std"])

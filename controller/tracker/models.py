@@ -115,5 +115,15 @@ def build(name: str = "lite", **kwargs) -> nn.Module:
     return MODELS[name](**kwargs)
 
 
+def load_checkpoint(path: str) -> tuple[nn.Module, dict]:
+    """``(network with its trained weights, the checkpoint dict)`` of a ``.pt`` written by
+    :func:`controller.tracker.train.save_weights` (keys ``model``, ``state_dict``, ``threshold``, ``stride``,
+    ``mean``, ``std``, optional ``platt``)."""
+    ck = torch.load(path, map_location="cpu", weights_only=True)
+    model = build(ck["model"])
+    model.load_state_dict(ck["state_dict"])
+    return model, ck
+
+
 def n_params(model: nn.Module) -> int:
     return sum(p.numel() for p in model.parameters())

@@ -31,7 +31,13 @@ import cv2
 import numpy as np
 
 from controller.tracker import heatmaps
-from controller.tracker.confidence import CORRECT_PX, apply_platt, expected_calibration_error, fit_platt
+from controller.tracker.confidence import (
+    CORRECT_PX,
+    apply_platt,
+    expected_calibration_error,
+    fit_platt,
+    is_correct,
+)
 from controller.tracker.crops import CROP, augment_crop
 from controller.tracker.dataset import N_TEXTURES, NEG_MIX, NET_SIZE, cached_set
 from controller.tracker.render import ABSENT_MARGIN_PX
@@ -96,11 +102,16 @@ def calibrate_threshold(neg_conf: np.ndarray, max_fdr: float = 0.005, floor: flo
     return float(min(max(thr, floor), cap))
 
 
+def errors_px(pts: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Euclidean distances in full-resolution (1920×1080) px of 576-px predictions ``pts`` from ``xy`` (n, 2) each."""
+    d = (np.asarray(pts) - np.asarray(xy)) * np.array([1920 / NET_SIZE, 1080 / NET_SIZE])
+    return np.hypot(d[:, 0], d[:, 1])
+
+
 def metrics_at(pts: np.ndarray, conf: np.ndarray, xy: np.ndarray, status: np.ndarray, threshold: float) -> dict:
     """Errors in full-res px over visible frames, detection on visible, false detection on absent."""
     vis, neg = status == 0, status == 2
-    d = (pts[vis] - xy[vis]) * np.array([1920 / NET_SIZE, 1080 / NET_SIZE])
-    errs = np.hypot(d[:, 0], d[:, 1])
+    errs = errors_px(pts[vis], xy[vis])
     return {"median_px": float(np.median(errs)) if len(errs) else None,
             "p95_px": float(np.percentile(errs, 95)) if len(errs) else None,
             "detection_rate": float((conf[vis] >= threshold).mean()) if vis.any() else None,
@@ -119,6 +130,15 @@ def evaluate_images(model, imgs: np.ndarray, xy: np.ndarray, threshold: float, b
         status = np.where(np.isnan(xy[:, 0]), 2, 0)
     pts, conf = confidences(model, imgs, bf16)
     return metrics_at(pts, conf, xy, status, threshold)
+
+
+def draw_batch(n: int, neg_idx: np.ndarray, neg_loss: np.ndarray, batch: int, mined: int,
+               rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Frame indices of one batch: ``batch − mined`` uniform over the ``n`` frames, then ``mined`` of the
+    tip-absent frames ``neg_idx`` drawn in proportion to their last loss ``neg_loss`` (+ 0.02; online
+    hard-negative mining). Returns ``(indices, the drawn positions in neg_idx)``."""
+    mi = rng.choice(len(neg_idx), mined, p=(neg_loss + 0.02) / (neg_loss + 0.02).sum()) if mined else np.zeros(0, int)
+    return np.concatenate([rng.integers(0, n, batch - mined), neg_idx[mi]]).astype(int), mi
 
 
 def crop_batch(images, xy, status, idx, rng: np.random.Generator, stride: int, axis=None):
@@ -206,12 +226,12 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
     counts = {k: int((tr_st == c).sum()) for k, c in (("visible", 0), ("partial", 1), ("absent", 2))}
     log(f"rendered {images} + {val_negatives} frames in {t_data:.0f} s ({len(tr_i)} train {counts} / "
         f"{len(va_i)} val)")
-    model = models.build(model_name)
     if init:
-        ck = torch.load(init, map_location="cpu", weights_only=True)
+        model, ck = models.load_checkpoint(init)
         if ck["model"] != model_name:
             raise ValueError(f"init: {init} holds a {ck['model']!r} network, not {model_name!r}")
-        model.load_state_dict(ck["state_dict"])
+    else:
+        model = models.build(model_name)
     model = model.to(memory_format=torch.channels_last)
     steps = max(int(epochs * len(tr_i) / batch), 1)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
@@ -222,8 +242,7 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
     mined = min(mined, batch) if len(neg_idx) else 0
     losses, n_ignored = [], 0
     for step in range(steps):
-        mi = rng.choice(len(neg_idx), mined, p=(neg_loss + 0.02) / (neg_loss + 0.02).sum()) if mined else []
-        idx = np.concatenate([rng.integers(0, len(tr_i), batch - mined), neg_idx[mi]]).astype(int)
+        idx, mi = draw_batch(len(tr_i), neg_idx, neg_loss, batch, mined, rng)
         crops, tgts, wts = crop_batch(tr_i, tr_xy, tr_st, idx, rng, model.stride, tr_ax)
         n_ignored += int(len(wts) - wts.sum())
         per, loss = train_step(model, opt, crops, tgts, wts, bf16)
@@ -236,9 +255,8 @@ def train(out: str, model_name: str = "lite", images: int = 4000, epochs: int = 
     model.eval()
     t_val = time.time()
     pts, raw = confidences(model, va_i, bf16=has_amx())  # as deployed (bf16 on AMX CPUs)
-    err = np.hypot(*((pts - va_xy) * np.array([1920 / NET_SIZE, 1080 / NET_SIZE])).T)
     keep = va_st != 1
-    correct = (va_st == 0) & (err <= CORRECT_PX)
+    correct = is_correct(errors_px(pts, va_xy), va_st == 0)
     platt = fit_platt(raw[keep], correct[keep])
     conf = apply_platt(raw, platt)
     calibrated = calibrate_threshold(conf[va_st == 2], max_fdr)
