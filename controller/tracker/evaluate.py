@@ -110,7 +110,7 @@ def evaluate(frames: int = 500, seed: int = 1000, weights: str | None = None, ne
              "max_negative_confidence": float(conf[absent].max()) if absent.any() else None,
              "end_to_end_ms": float(np.median(e2e_ms)), "render_ms": float(np.median(render_ms)),
              "by_family": {f: group(fam == f) for f in sorted(set(fam))},
-             "by_negative_kind": {k: summarise([], [], flag[absent & (kinds == k)])["false_detection_rate"]
+             "by_negative_kind": {k: float(flag[absent & (kinds == k)].mean())  # false-detection rate
                                   for k in NEG_KINDS_EVAL if (absent & (kinds == k)).any()},
              "calibration": {"event": f"the pixel within {CORRECT_PX:.0f} px of a visible tip",
                              "ece": expected_calibration_error(conf, correct),
