@@ -2,6 +2,7 @@
 import { api, typing, wsUrl } from "/static/js/api.js";
 import { startCamera } from "/static/js/camera.js";
 import { makePlots } from "/static/js/plots.js";
+import { wireScene } from "/static/js/scene.js";
 import { startTeleop } from "/static/js/teleop.js";
 
 const $ = (id) => document.getElementById(id);
@@ -100,13 +101,7 @@ function drawPreview(p) {
 }
 
 function wire() {
-  const viser = $("viser"), viserSrc = viser.getAttribute("src");
-  const showScene = (on) => {  // off: the iframe unloads, and with it the 3D rendering's CPU
-    viser.src = on ? viserSrc : "about:blank"; viser.hidden = !on; $("scene-on").checked = on;
-    localStorage.setItem("fovcam.scene", on ? "on" : "off");  // this browser's choice, kept
-  };
-  $("scene-on").onchange = (e) => showScene(e.target.checked);
-  if (localStorage.getItem("fovcam.scene") === "off") showScene(false);
+  wireScene($("viser"), $("scene-on"), $("scene-note"));  // off: the iframe unloads, and its CPU with it
   const help = $("help");
   $("help-button").onclick = () => { help.hidden = !help.hidden; };
   help.onclick = () => { help.hidden = true; };

@@ -109,7 +109,7 @@ def test_console_end_to_end(fovcam_up, tmp_path):
                 "--no-sandbox",
                 "--disable-gpu",
                 "--disable-background-networking",
-                "--enable-unsafe-swiftshader",
+                "--enable-unsafe-swiftshader",  # WebGL for the 3D view's tab
                 "--use-angle=swiftshader",
             ],
         )
@@ -138,11 +138,18 @@ def test_console_end_to_end(fovcam_up, tmp_path):
             h2 = cam_hash()
             assert h1[0] > 0 and h1[1] > 0 and h1[2] != h2[2], (h1, h2)
 
-            # the viser canvas renders (WebGL through SwiftShader): a non-uniform image
-            frame = page.frame_locator("#viser")
-            expect(frame.locator("canvas").first).to_be_visible(timeout=30000)
+            # this browser draws WebGL in software: the console starts with the 3D view off and says why
+            expect(page.get_by_test_id("scene-note")).to_contain_text("software", timeout=5000)
+            assert page.evaluate("document.getElementById('viser').hidden") is True
+            # the 3D view itself renders (WebGL through SwiftShader): a non-uniform image, in a tab of its
+            # own (its software rendering would starve this one's controls on 2 cores)
+            scene = browser.new_page(viewport={"width": 800, "height": 600})
+            scene.goto(url.split("?")[0] + "?token=" + VIEWER_TOKEN)  # a viewer's cookie
+            scene.goto(url.split("/?")[0] + page.locator("#viser").get_attribute("data-src"))
+            expect(scene.locator("canvas").first).to_be_visible(timeout=30000)
             time.sleep(2.0)
-            assert _image_std(page.locator("#viser").screenshot()) > 5.0
+            assert _image_std(scene.screenshot()) > 5.0
+            scene.close()
 
             # the page took its constants from GET /api/v1/config (teleop cap) and labels units right
             assert page.locator("#speed").get_attribute("max") == "10"

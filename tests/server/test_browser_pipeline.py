@@ -1,7 +1,8 @@
 """In headless Chromium, a fresh ``fovcam up`` with its defaults runs the paper's pipeline: within
-20 s the console shows rendered microscope frames, says the U-Net tracks them, and the U-Net finds
-the tip; the 3D view (which this machine's browser draws in software) can be switched off. (The
-tracker's rate is a benchmark's figure: ``python -m bench pipeline``, docs/bench.md.)"""
+20 s the console shows rendered microscope frames and says the U-Net tracks them, and within 10 s of
+the first frame the U-Net finds the tip; the 3D view (which this machine's browser draws in software)
+starts off, says why, and can be switched on. (The tracker's rate is a benchmark's figure: ``python -m
+bench pipeline``, docs/bench.md.)"""
 
 from __future__ import annotations
 
@@ -36,38 +37,44 @@ def test_default_up_shows_rendered_frames_tracked_by_the_unet(fovcam_up):  # noq
             expect(page.get_by_test_id("source")).to_have_text("render camera, unet tracker, sim robots",
                                                              timeout=20000)
             page.wait_for_function("document.getElementById('camera').naturalWidth > 0", timeout=20000)
-            deadline, tip = t0 + 20.0, None
-            while time.monotonic() < deadline:
+            # the tip is asked for at least once, and for up to 10 s after the console's first frame:
+            # on a loaded CI host the browser alone can take 20 s to start (the first CI failure: the
+            # poll's 20 s from t0 had passed before the frame arrived, so it never asked)
+            shown = time.monotonic() - t0
+            deadline, tip = time.monotonic() + 10.0, None
+            while True:
                 tip = api.get("/state").json()["tip"]
-                if tip and tip["visible"]:
+                if (tip and tip["visible"]) or time.monotonic() > deadline:
                     break
                 time.sleep(0.2)
             elapsed = time.monotonic() - t0
-            # with the 3D view on, this machine's browser draws it in software on the cores the
-            # vision process needs; switched off (as on a tablet), the tracker runs at its rate
-            with_scene = api.get("/health").json()["tracker_rate_hz"]
-            page.get_by_test_id("scene-on").uncheck()
-            scene_off = page.evaluate("[document.getElementById('viser').src, document.getElementById('viser').hidden,"
-                                      " localStorage.getItem('fovcam.scene')]")
-            time.sleep(4.0)  # (two 2 s rate windows without the 3D view: printed, not asserted)
+            # this machine's browser draws WebGL in software, on the cores the vision process needs: the
+            # console starts with the 3D view off and says why
+            viser = "[document.getElementById('viser').getAttribute('src'), document.getElementById('viser').hidden]"
+            scene_default = page.evaluate(viser)
+            note = page.get_by_test_id("scene-note").inner_text()
             without_scene = api.get("/health").json()["tracker_rate_hz"]
             ART.mkdir(exist_ok=True)
             page.screenshot(path=str(ART / "console-pipeline.png"))
             label = page.locator("#v-tracker").inner_text()
             health = api.get("/health").json()
             jpeg = api.get("/camera/latest.jpg").content
+            # ticked, it loads, and this browser's choice is kept
+            page.get_by_test_id("scene-on").check()
+            scene_on = page.evaluate(viser + ".concat([localStorage.getItem('fovcam.scene')])")
         finally:
             browser.close()
-    print(f"tip found by the U-Net {elapsed:.1f} s after start: {tip}; console: tracker {label}, "
+    print(f"first frame in the console {shown:.1f} s after start, tip found by the U-Net {elapsed:.1f} s after "
+          f"start: {tip}; console: tracker {label}, "
           f"health: tracker {health['tracker_rate_hz']} Hz, camera {health['camera_rate_hz']} fps; "
-          f"tracker {with_scene} Hz with the 3D view, {without_scene} Hz without it")
+          f"tracker {without_scene} Hz without the 3D view; 3D view by default {scene_default}, ticked {scene_on}")
     assert tip and tip["visible"] and tip["confidence"] > 0.5, tip  # the U-Net found the tip in time
     assert label.startswith("unet ") and health["tracker"] == "unet" and health["camera"] == "render"
     assert health["tracker_rate_hz"] > 0 and health["camera_rate_hz"] > 0
-    # switching the 3D view off unloads it (and its software rendering) and is kept for this browser;
-    # what that frees is the benchmark's figure (bench pipeline), not a timed assertion here: a full
-    # suite's load on these 2 cores moved it between 14 and 26 Hz
-    assert scene_off == ["about:blank", True, "off"], scene_off
+    # off by default in a software-rendering browser (what that frees is the benchmark's figure, bench
+    # pipeline, not a timed assertion here: a full suite's load on these 2 cores moved it 14-26 Hz)
+    assert scene_default == ["about:blank", True] and "software" in note, (scene_default, note)
+    assert scene_on[0].startswith("/viser/") and scene_on[1:] == [False, "on"], scene_on
     img = np.asarray(Image.open(io.BytesIO(jpeg)).convert("RGB"), float)
     spread = float(np.abs(img[..., 0] - img[..., 2]).mean())
     assert img.std() > 30.0 and spread > 20.0, (img.std(), spread)  # a coloured specimen (the grey
