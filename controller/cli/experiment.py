@@ -14,7 +14,7 @@ import sys
 __all__ = ["add_parser"]
 
 
-def _positive(name):
+def _positive(name, most=None):
     def parse(s):
         try:
             v = float(s)
@@ -22,6 +22,8 @@ def _positive(name):
             raise argparse.ArgumentTypeError(f"--{name} must be a number, got {s!r}") from None
         if not v > 0:
             raise argparse.ArgumentTypeError(f"--{name} must be > 0, got {s}")
+        if most is not None and not v <= most:
+            raise argparse.ArgumentTypeError(f"--{name} must be at most {most}, got {s}")
         return v
     return parse
 
@@ -75,6 +77,9 @@ def add_parser(sub) -> None:
     p.add_argument("--mismatch", choices=sorted(MISMATCH_PROFILES), default="typical",
                    help="error profile of the true parameters; none = model is exact; with --rig: the rig's "
                    "prior × 1 (typical), × 0.5 (small) or × 0 (none)")
+    p.add_argument("--mismatch-scale", type=_positive("mismatch-scale", 10.0), default=1.0, metavar="S",
+                   help="× the profile's errors (same draws) and the adaptation's prior bounds with them, "
+                   "e.g. 2 or 4 (default 1, at most 10)")
     p.add_argument("--rate", type=_positive("rate"), default=250.0, help="control rate [Hz] (default 250)")
     p.add_argument("--tracker", choices=("oracle", "unet"), default="oracle",
                    help="oracle = projected true tip; unet = rendered frames through the network")
@@ -111,7 +116,8 @@ def _config(args, controller, seed, keep_series):
     from controller.sim.measurement import PipelineOptions
 
     return ExperimentConfig(
-        controller=controller, duration=args.duration, seed=seed, mismatch=args.mismatch, rate=args.rate,
+        controller=controller, duration=args.duration, seed=seed, mismatch=args.mismatch,
+        mismatch_scale=args.mismatch_scale, rate=args.rate,
         pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
         tracker=args.tracker, backgrounds=args.backgrounds, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
         true_focal_error=args.true_focal_error, true_k1=args.true_k1, controller_intrinsics=args.controller_intrinsics,

@@ -39,6 +39,7 @@ class ExperimentConfig:
     duration: float = 60.0  # s
     seed: int = 0
     mismatch: str = "typical"
+    mismatch_scale: float = 1.0  # × the profile's errors and the adaptation's prior (sim_setup)
     rate: float = 250.0  # Hz
     pipeline: PipelineOptions = field(default_factory=PipelineOptions)
     tracker: str = "oracle"
@@ -58,6 +59,8 @@ class ExperimentConfig:
             raise ValueError(f"duration must be > 0 s, got {self.duration}")
         if not (np.isfinite(self.rate) and self.rate > 0):
             raise ValueError(f"rate must be > 0 Hz, got {self.rate}")
+        if not (math.isfinite(self.mismatch_scale) and 0 < self.mismatch_scale <= 10):
+            raise ValueError(f"mismatch scale must be in (0, 10], got {self.mismatch_scale}")
         if self.mismatch not in MISMATCH_PROFILES:
             raise ValueError(f"mismatch must be one of {sorted(MISMATCH_PROFILES)}, got {self.mismatch!r}")
         if self.tracker not in ("oracle", "unet"):
@@ -128,7 +131,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     finished with the same summary metrics this function returns (``fovcam runs show`` prints them).
     """
     true_camera, controller_camera = experiment_cameras(cfg)
-    setup = sim_setup(cfg.seed, cfg.mismatch, cfg.rig)
+    setup = sim_setup(cfg.seed, cfg.mismatch, cfg.rig, cfg.mismatch_scale)
     platform, a_true = setup.platform, setup.a_true
     traj = setup.circle(duration=cfg.duration)
     q0 = initial_configuration(platform, a_true, traj.position[0], setup.q_guess)
@@ -175,7 +178,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     out = {
         "controller": cfg.controller,
         "seed": cfg.seed,
-        "mismatch": cfg.mismatch,
+        "mismatch": cfg.mismatch, "mismatch_scale": cfg.mismatch_scale,
         "tracker": cfg.tracker, "backgrounds": cfg.backgrounds,
         "neutral": cfg.neutral,
         "rig": None if setup.rig is None else setup.rig.name,

@@ -15,14 +15,17 @@ from pathlib import Path
 
 import numpy as np
 
+from controller.control.adaptive import AdaptationGains
 from controller.control.scenario import COBOTTA_HOME
 from controller.control.trajectory import CIRCLE_CENTER, Trajectory, Workspace, circle
 from controller.kinematics.platform import (
+    MISMATCH_PROFILES,
     TIP_CIRCLE_PERIOD,
     TIP_CIRCLE_RADIUS,
     Platform,
     make_platform,
     mismatch,
+    parameter_kinds,
 )
 from controller.rig import (
     Rig,
@@ -96,22 +99,38 @@ def _guess(rig: Rig | None) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
-def sim_setup(seed: int = 0, profile: str = "typical", rig=None) -> SimSetup:
+def sim_setup(seed: int = 0, profile: str = "typical", rig=None, scale: float = 1.0) -> SimSetup:
     """The set-up of seed ``seed``, mismatch ``profile`` (a ``MISMATCH_PROFILES`` name; with a rig, the
-    scale of its prior, ``PROFILE_SCALES``) on ``rig`` (a :class:`Rig`, a rig file path, or None)."""
+    scale of its prior, ``PROFILE_SCALES``) on ``rig`` (a :class:`Rig`, a rig file path, or None).
+
+    ``scale`` (> 0) multiplies the true parameters' errors (the same draws, × ``scale``) and the
+    adaptation's prior with them (bounds nominal ± bound_scale × scale × σ, and σ), as a lab whose
+    robots are that much further off would widen its prior; 1 = the profile as it is.
+    """
+    if not (np.isfinite(scale) and 0 < scale <= 10):
+        raise ValueError(f"mismatch scale must be in (0, 10], got {scale}")
     rig = resolve_rig(rig)
     if rig is None:
         P = make_platform()
-        return SimSetup(P, mismatch(seed, profile, P), None, Workspace(), CIRCLE_CENTER, TIP_CIRCLE_RADIUS,
-                        _guess(None))
+        a_true, prior = mismatch(seed, profile, P), None
+        if scale != 1.0:
+            half = np.concatenate([np.asarray(MISMATCH_PROFILES["typical"][b.name])[parameter_kinds()]
+                                   for b in P.branches])
+            a_true = P.a_nominal + scale * (a_true - P.a_nominal)
+            bound = AdaptationGains().bounds_scale * scale * half
+            prior = (P.a_nominal - bound, P.a_nominal + bound, scale * half)
+        return SimSetup(P, a_true, prior, Workspace(), CIRCLE_CENTER, TIP_CIRCLE_RADIUS, _guess(None))
     _check_joints(rig)
     P = make_platform_from_rig(rig)
     a_min, a_max = parameter_bounds_from_rig(rig, P)
+    a_true = mismatch_from_rig(seed, rig, profile, P)
+    a_true = P.a_nominal + scale * (a_true - P.a_nominal)
+    a_min, a_max = P.a_nominal + scale * (a_min - P.a_nominal), P.a_nominal + scale * (a_max - P.a_nominal)
     w = rig.workspace
     if w is None:
         ws, center, radius = Workspace(), CIRCLE_CENTER, TIP_CIRCLE_RADIUS
     else:
         ws = Workspace(w.center_xy_m, w.radius_m, w.z_min_m, w.z_max_m)
         center, radius = (w.center_xy_m[0], w.center_xy_m[1], w.circle_z_m), w.circle_radius_m
-    return SimSetup(P, mismatch_from_rig(seed, rig, profile, P), (a_min, a_max, prior_half_widths(rig, P)), ws,
-                    center, radius, _guess(rig), rig)
+    return SimSetup(P, a_true, (a_min, a_max, scale * prior_half_widths(rig, P)), ws, center, radius,
+                    _guess(rig), rig)

@@ -146,3 +146,21 @@ def test_cli_bad_rig_exits_2_with_one_line(tmp_path, command):
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].endswith(f"{tmp_path / 'none.toml'}: no such file"), r.stderr
+
+
+def test_mismatch_scale_scales_the_draws_and_the_prior_alike_with_and_without_a_rig():
+    """× 2: the same draws twice as far from nominal, the bounds and σ twice as wide; the paper's rig
+    file and no rig give the same set-up; a scale outside (0, 10] is refused naming it."""
+    from controller.sim.setup import sim_setup
+
+    one, two, rig_two = sim_setup(3), sim_setup(3, scale=2.0), sim_setup(3, rig=PAPER, scale=2.0)
+    a0 = one.platform.a_nominal
+    np.testing.assert_allclose(two.a_true - a0, 2.0 * (one.a_true - a0), atol=1e-15)
+    np.testing.assert_allclose(rig_two.a_true, two.a_true, atol=1e-15)
+    lo, hi, sigma = two.prior
+    np.testing.assert_allclose(rig_two.prior[0], lo, atol=1e-15)
+    np.testing.assert_allclose(rig_two.prior[2], sigma, atol=1e-15)
+    assert np.all(lo <= two.a_true) and np.all(two.a_true <= hi)  # the truth stays inside the widened bounds
+    assert one.prior is None  # × 1: the profile's own prior, as before
+    with pytest.raises(ValueError, match=r"mismatch scale must be in \(0, 10\], got 12"):
+        sim_setup(3, scale=12.0)
