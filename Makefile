@@ -38,7 +38,11 @@ test: lint
 test-fast: $(DEVSTAMP)
 	$(BIN)/python -m pytest -q -m "not slow"
 
-bench: $(DEVSTAMP)
+$(VENV)/.installed-bench: $(DEVSTAMP)
+	$(BIN)/pip install -q -e '.[dev,bench]'
+	touch $(VENV)/.installed-bench
+
+bench: $(VENV)/.installed-bench
 	$(BIN)/python -m bench
 
 clean:

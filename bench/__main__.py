@@ -25,6 +25,7 @@ BENCHES = {
     "pipeline": "bench.pipeline_bench",
     "hil": "bench.hil_bench",
     "hil_fov": "bench.hil_fov",
+    "speed": "bench.speed",
 }
 
 

@@ -39,7 +39,7 @@ from controller.control.measurement_model import (
     lyapunov_row,
     measurement_jacobian,
 )
-from controller.control.qp import DenseQP
+from controller.control.qp import EqualityFirstQP
 from controller.kinematics import camera
 from controller.kinematics.model import evaluate_model
 from controller.kinematics.platform import MISMATCH_PROFILES, parameter_bounds, parameter_kinds
@@ -115,16 +115,25 @@ def _enforce_exactly(a_dot, N_a, lyap):
 @dataclass(frozen=True)
 class PreparedUpdate:
     """An adaptation update between :meth:`AdaptiveController.prepare` and ``complete``: the frame's
-    joint positions ``q``, the â it was built on, ``N_a`` (4, n), the QP's ``H`` (n, n) and ``g``
-    (n,), the model at the frame, and the measurement error [rad]; n = 88, or 91 with the intrinsics."""
+    joint positions ``q``, the â it was built on, ``N_a`` (4, n), the QP's Hessian as
+    ``H = diag(d) + WᵀW`` (``d`` (n,) the damping, ``W = √2 J_ŷ,â`` (4, n)) and ``g`` (n,), the model at
+    the frame, and the measurement error [rad]; n = 88, or 91 with the intrinsics."""
 
     q: np.ndarray
     a_hat: np.ndarray
     N_a: np.ndarray
-    H: np.ndarray
+    d: np.ndarray
+    W: np.ndarray
     g: np.ndarray
     model_f: object
     error_rad: float
+
+    @property
+    def H(self) -> np.ndarray:
+        """The QP's Hessian (n, n), formed (the solver's closed form does not need it)."""
+        H = self.W.T @ self.W
+        H[np.diag_indices_from(H)] += self.d
+        return H
 
 
 class AdaptiveController(KinematicController):
@@ -153,14 +162,14 @@ class AdaptiveController(KinematicController):
                     and np.all(self.a_min <= self.a_nominal) and np.all(self.a_nominal <= self.a_max)):
                 raise ValueError("prior: a_min ≤ nominal ≤ a_max and σ > 0, each of the parameters' shape")
         self.Lambda2 = (gains.damping / sigma) ** 2  # diagonal of Λ_aᵀΛ_a
-        self._H_damping = 2 * np.diag(self.Lambda2)
+        self._d_damping = 2 * self.Lambda2  # the Hessian's diagonal damping, 2 Λ_aᵀΛ_a
         # B_a: families whose rows depend on â and must not jump into violation through adaptation.
         # The FoV and focus rows are excluded on purpose: they are functions of exactly what the
         # camera measures, and forbidding the estimate to move them would forbid it to learn that
         # the real tip is off-centre (at h = 0 it would block the correction entirely).
         self.param_constraints = [c for c in constraints if c.family in gains.param_space_families]
         n_in = 1 + sum(c.n_rows for c in self.param_constraints)
-        self.qp = DenseQP(88, 4, n_in, eps_primal_inf=1e-9)  # ȧ = 0 is always feasible
+        self.qp = EqualityFirstQP(88, 4, n_in, eps_primal_inf=1e-9)  # ȧ = 0 is always feasible
         self.updates = 0
         self.rejected = {"stale": 0, "outlier": 0, "low_confidence": 0, "qp_failed": 0}
         self.last_frame_t = -np.inf
@@ -176,8 +185,8 @@ class AdaptiveController(KinematicController):
         within ``bounds`` (default ``IntrinsicsBounds()``: ±10 %, ±50 px). An update prepared before is dropped."""
         est = self.intrinsics_estimate = IntrinsicsEstimate(self.K, bounds or IntrinsicsBounds())
         self.a_hat = self.a_hat.copy()  # a PreparedUpdate of the 88-variable QP no longer matches
-        self._H_damping = 2 * np.diag(np.concatenate([self.Lambda2, (self.gains.damping / est.sigma_w) ** 2]))
-        self.qp = DenseQP(88 + est.n, 4, self.qp.n_in, eps_primal_inf=1e-9)
+        self._d_damping = 2 * np.concatenate([self.Lambda2, (self.gains.damping / est.sigma_w) ** 2])
+        self.qp = EqualityFirstQP(88 + est.n, 4, self.qp.n_in, eps_primal_inf=1e-9)
 
     def reset_estimate(self) -> None:
         self.a_hat = self.a_nominal.copy()
@@ -233,13 +242,14 @@ class AdaptiveController(KinematicController):
         if err > G.max_error_rad:
             self.rejected["outlier"] += 1
             return None
-        J_y = np.hstack([measurement_jacobian(model_f), -J_c])  # ỹ̇ = J_ŷ,â ȧ − (∂y/∂ĉ) ċ (ċ as w)
-        if est is not None:  # fit ỹ in the tangent plane at ŷ (see IntrinsicsEstimate.tangent)
-            J_y, y_err = est.tangent(y_hat, J_y, y_err)
-        H = 2 * (J_y.T @ J_y) + self._H_damping
+        J_y = measurement_jacobian(model_f)
+        if est is not None:  # ỹ̇ = J_ŷ,â ȧ − (∂y/∂ĉ) ċ (ċ as w), fit in the tangent plane at ŷ (IntrinsicsEstimate.tangent)
+            J_y, y_err = est.tangent(y_hat, np.hstack([J_y, -J_c]), y_err)
         g = 2 * G.eta_a * J_y.T @ y_err
-        N_a = np.pad(complementary_jacobian(model_f), ((0, 0), (0, J_c.shape[1])))
-        return PreparedUpdate(m.q, self.a_hat, N_a, H, g, model_f, self.last_error_rad)
+        N_a = complementary_jacobian(model_f)
+        if est is not None:  # (np.pad costs 20 µs a call: only where there are columns to add)
+            N_a = np.pad(N_a, ((0, 0), (0, J_c.shape[1])))
+        return PreparedUpdate(m.q, self.a_hat, N_a, self._d_damping, np.sqrt(2.0) * J_y, g, model_f, self.last_error_rad)
 
     def complete(self, t: float, q: np.ndarray, p: PreparedUpdate, target=None) -> bool:
         """Second half: the Lyapunov row and parameter-space VFIs at the current ``q``, the QP, â ← â + T ȧ.
@@ -259,7 +269,8 @@ class AdaptiveController(KinematicController):
         b_b = G.vfi_fraction * np.concatenate([r.eta * np.maximum(r.h, 0.0) for r in rows])
         C = np.vstack([lyap[None], A_b])
         n_c = self.qp.n - 88  # intrinsics columns: neither the task error nor the VFIs depend on ĉ
-        C, lyap = np.pad(C, ((0, 0), (0, n_c))), np.pad(lyap, (0, n_c))
+        if n_c:
+            C, lyap = np.pad(C, ((0, 0), (0, n_c))), np.pad(lyap, (0, n_c))
         u = np.concatenate([[0.0], b_b])
         N_a = p.N_a
         T = G.period_s
@@ -268,7 +279,7 @@ class AdaptiveController(KinematicController):
         est = self.intrinsics_estimate
         if est is not None:
             lb, ub = (np.concatenate(b) for b in zip((lb, ub), est.box(T), strict=True))
-        res = self.qp.solve(p.H, p.g, A=N_a, b=np.zeros(4), C=C, u=u, lb=lb, ub=ub)
+        res = self.qp.solve_low_rank(p.d, p.W, p.g, N_a, np.zeros(4), C=C, u=u, lb=lb, ub=ub)
         if res.status != "solved":
             self.rejected["qp_failed"] += 1
             return False

@@ -8,53 +8,41 @@ from __future__ import annotations
 
 import numpy as np
 
+from controller.control._measurement_kernels import estimated_line_terms, measurement_terms
 from controller.kinematics import dq
-from controller.kinematics.geometry import translation_jacobian
 from controller.kinematics.model import ModelState
 
 __all__ = ["estimated_line", "measurement_jacobian", "complementary_jacobian", "lyapunov_row"]
 
 
-def _parts(model: ModelState):
-    """(r̂2, ĥ = t̂1 − t̂2, J_t1,a, J_t2,a, J_h, [0 J_r2,a]) of one model, computed once per model."""
-    cached = model.__dict__.get("_adaptation_parts")
-    if cached is not None:
-        return cached
-    x1, x2 = model.pose(0), model.pose(1)
-    J_a1, J_a2 = model.kin[0].J_a, model.kin[1].J_a
-    if J_a1 is None:
-        raise ValueError("the model needs parameter Jacobians: evaluate_model(..., parameters=True)")
-    J_t1 = translation_jacobian(J_a1, x1)  # (4, 44)
-    J_t2 = translation_jacobian(J_a2, x2)
-    J_r2 = np.zeros((4, 88))
-    J_r2[:, 44:] = J_a2[:4]  # [0, J_r2,a]
-    J_h = np.hstack([J_t1, -J_t2])  # vec4(ḣ) = [J_t1,a, −J_t2,a] ȧ
-    h = dq.translation(x1) - dq.translation(x2)
-    out = model.__dict__["_adaptation_parts"] = (x2[:4], h, J_t1, J_t2, J_h, J_r2)
-    return out
+def _terms(model: ModelState):
+    """(ŷ, l̂_2,1, J_ŷ,â, N_â, J_t1,a, J_t2,a) of one model from the compiled kernel, computed once per model."""
+    cached = model.__dict__.get("_measurement_terms")
+    if cached is None:
+        if model.kin[0].J_a is None:
+            raise ValueError("the model needs parameter Jacobians: evaluate_model(..., parameters=True)")
+        cached = model.__dict__["_measurement_terms"] = measurement_terms(
+            model.pose(0), model.pose(1), model.kin[0].J_a, model.kin[1].J_a)
+    return cached
 
 
 def estimated_line(model: ModelState) -> tuple[np.ndarray, np.ndarray]:
     """``ŷ = Ad(r̂2*) l̂_2,1`` (4,) in the camera frame, and ``l̂_2,1`` (4,) in the world (eq. estimated_line)."""
-    x1, x2 = model.pose(0), model.pose(1)
-    h = dq.translation(x1) - dq.translation(x2)
-    l21 = h / np.linalg.norm(h)
-    r2 = x2[:4]
-    return dq.qmul(dq.qmul(dq.qconj(r2), l21), r2), l21
+    cached = model.__dict__.get("_measurement_terms")
+    if cached is not None:
+        return cached[0], cached[1]
+    return estimated_line_terms(model.pose(0), model.pose(1))
 
 
 def measurement_jacobian(model: ModelState) -> np.ndarray:
-    """``J_ŷ,â = B1 + B2 + B3`` (4, 88) (eq. adaptation_jacobian), with ``vec4(ŷ̇) = J_ŷ,â ȧ``."""
-    r2, h, _, _, J_h, J_r2 = _parts(model)
-    nh = np.linalg.norm(h)
-    l21 = h / nh
-    A1 = 0.5 * nh**-3 * dq.hamiplus4(h) @ (dq.hamiplus4(h) + dq.haminus4(h))
-    J_l21 = (np.eye(4) / nh + A1) @ J_h  # A2 + A3 (eq. line_jacobian)
-    r2c = dq.qconj(r2)
-    B1 = dq.haminus4(dq.qmul(l21, r2)) @ dq.C4 @ J_r2
-    B2 = dq.haminus4(r2) @ dq.hamiplus4(r2c) @ J_l21
-    B3 = dq.hamiplus4(dq.qmul(r2c, l21)) @ J_r2
-    return B1 + B2 + B3
+    r"""``J_ŷ,â = B1 + B2 + B3`` (4, 88) (eq. adaptation_jacobian), with ``vec4(ŷ̇) = J_ŷ,â ȧ``.
+
+    With ``h = t̂1 − t̂2``, ``J_h = [J_t1,a, −J_t2,a]`` and ``J_r2 = [0, J_r2,a]``:
+    ``J_l21 = (I/‖h‖ + ½‖h‖⁻³ H⁺(h)(H⁺(h) + H⁻(h))) J_h`` (A2 + A3, eq. line_jacobian),
+    ``B1 = H⁻(l̂ r̂2) C4 J_r2``, ``B2 = H⁻(r̂2) H⁺(r̂2*) J_l21``, ``B3 = H⁺(r̂2* l̂) J_r2``
+    (computed in ``_measurement_kernels.measurement_terms``).
+    """
+    return _terms(model)[2]
 
 
 def complementary_jacobian(model: ModelState) -> np.ndarray:
@@ -64,12 +52,7 @@ def complementary_jacobian(model: ModelState) -> np.ndarray:
     row of a pure quaternion is identically 0); N_a,2 = 2 vec4(l̂_2,1)ᵀ H⁻(r̂2*) [0 J_r2,a] forbids
     rotation about the measured line, which the camera cannot see.
     """
-    r2, h, J_t1, _, _, J_r2 = _parts(model)
-    l21 = h / np.linalg.norm(h)
-    N1 = np.zeros((3, 88))
-    N1[:, :44] = J_t1[1:]
-    N2 = 2.0 * l21 @ dq.haminus4(dq.qconj(r2)) @ J_r2
-    return np.vstack([N1, N2[None]])
+    return _terms(model)[3]
 
 
 def lyapunov_row(model: ModelState, target, gains) -> np.ndarray:
@@ -82,7 +65,7 @@ def lyapunov_row(model: ModelState, target, gains) -> np.ndarray:
 
     a, b = gains.alpha, gains.beta
     x1, x2 = model.pose(0), model.pose(1)
-    _, _, J_t1, J_t2, _, _ = _parts(model)
+    J_t1, J_t2 = _terms(model)[4:]
     N_r1 = dq.haminus4(target.r1) @ dq.C4 @ model.kin[0].J_a[:4]
     t1_err = dq.translation(x1)[1:] - target.t1
     t2_err = dq.translation(x2)[1:] - target.t2

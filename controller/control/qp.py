@@ -18,7 +18,7 @@ import proxsuite
 
 from controller.kinematics._task_kernels import all_finite
 
-__all__ = ["DenseQP", "QPResult", "NoSolution"]
+__all__ = ["DenseQP", "EqualityFirstQP", "QPResult", "NoSolution", "equality_qp_low_rank"]
 
 _INF = 1e20
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -136,3 +136,55 @@ class DenseQP:
     def last_status(self) -> str:
         """proxsuite's status of the last solve, e.g. "PROXQP_SOLVED" ("not run" before the first)."""
         return "not run" if self._status is None else str(self._status).rsplit(".", 1)[-1]
+
+
+
+def equality_qp_low_rank(d, W, g, A, b) -> np.ndarray | None:
+    r"""``argmin ½ zᵀ (diag(d) + WᵀW) z + gᵀz  s.t.  A z = b`` in closed form, or None (singular, non-finite).
+
+    ``d`` (n,) > 0, ``W`` (k, n) with k ≪ n (the adaptation QP: ``d`` its damping, ``W = √2 J_ŷ,â``),
+    ``A`` (m, n), ``b`` (m,). Scaled by ``S = diag(d)^(-1/2)`` the Hessian is ``I + VᵀV`` (``V = W S``),
+    whose inverse is ``I − Vᵀ (I + V Vᵀ)⁻¹ V`` (Woodbury: a k×k solve); then the KKT solution
+    ``z = z0 − Y λ`` with ``z0 = −H⁻¹g``, ``Y = H⁻¹Aᵀ``, ``(A Y) λ = A z0 − b``. O(n k²), no n×n matrix.
+    """
+    s = 1.0 / np.sqrt(d)
+    V = W * s
+    M = np.eye(W.shape[0]) + V @ V.T
+    X = s[:, None] * np.column_stack([-g, A.T])
+    try:
+        X = s[:, None] * (X - V.T @ np.linalg.solve(M, V @ X))
+        z0, Y = X[:, 0], X[:, 1:]
+        z = z0 - Y @ np.linalg.solve(A @ Y, A @ z0 - b)
+    except np.linalg.LinAlgError:
+        return None
+    return z if np.isfinite(z).all() else None
+
+
+class EqualityFirstQP(DenseQP):
+    """A :class:`DenseQP` whose Hessian is ``diag(d) + WᵀW`` (low rank plus positive diagonal). It first
+    solves the problem with its equalities only, in closed form (:func:`equality_qp_low_rank`), and
+    keeps that solution when it satisfies every inequality and box row: then it is the QP's exact
+    optimum (the problem is convex and no other row is active). Otherwise proxsuite solves it.
+
+    ``tol``: the slack allowed on the inequality and box rows (default: proxsuite's own ``eps_abs``).
+    ``fast`` counts the solves taken in closed form.
+    """
+
+    def __init__(self, n: int, n_eq: int, n_in: int, *, tol: float | None = None, **kw):
+        super().__init__(n, n_eq, n_in, **kw)
+        self.tol = self.eps_abs if tol is None else tol
+        self.fast = 0
+
+    def solve_low_rank(self, d, W, g, A, b, C=None, u=None, lb=None, ub=None) -> QPResult:
+        """Solve with ``H = diag(d) + WᵀW``; arguments as in :meth:`DenseQP.solve` (rows ``C z ≤ u``)."""
+        z = equality_qp_low_rank(d, W, g, A, b)
+        if z is not None:
+            tol = self.tol
+            if ((C is None or bool(np.all(C @ z <= u + tol)))
+                    and (lb is None or bool(np.all(z >= lb - tol))) and (ub is None or bool(np.all(z <= ub + tol)))):
+                self.solves += 1
+                self.fast += 1
+                return QPResult(z, "solved", 0)
+        H = W.T @ W
+        H[np.diag_indices_from(H)] += d
+        return self.solve(H, g, A=A, b=b, C=C, u=u, lb=lb, ub=ub)

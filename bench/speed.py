@@ -1,0 +1,173 @@
+"""The figures of the performance issue, each beside a reference timed in the same run, with the
+ratio and the target: ``python -m bench speed`` → ``bench/results/speed.json`` (committed), from which
+``python -m bench.readme`` writes the README's speed table.
+
+- ``adaptation_update``: one adaptation update (both halves: measurement terms, Lyapunov row,
+  parameter-space VFIs, the 88-variable QP), ours with the closed-form QP path and ours with every
+  QP sent to proxsuite (the previous path), beside the tro2022 reference's full step (6 DoF,
+  36 parameters, 36 VFIs); target ≤ 1.2× the reference, median and p99.
+- ``tick_with_update``: a control tick that carries an update (task QP too), beside the same reference.
+- ``experiment``: the 60 s headless experiment (oracle tracker), real-time factor per controller, beside
+  the simulator's own stepping alone (the floor any controller sits on); targets 100× / 60×.
+- ``sweep``: a 4-seed, 20 s adaptive sweep with ``--jobs 1`` and ``--jobs 2`` (scaling).
+- ``tracker``: the deployed U-Net's frames/s, frame in, pixel out, while the 250 Hz loop runs in
+  the same process; target 64 (twice the paper's 32 Hz).
+- ``rendered``: ``fovcam experiment --tracker unet`` (frames rendered and tracked) beside the
+  oracle run of the same seed and length; target ≥ 2× real time.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from bench.control_bench import _stats, _ticks
+
+ADAPT_RATIO_TARGET = 1.2
+REALTIME_TARGETS = {"kinematic": 100.0, "adaptive": 60.0}
+TRACKER_FPS_TARGET = 64.0
+RENDERED_RT_TARGET = 2.0
+
+
+def _updates(closed_form: bool, n_updates: int = 300, seed: int = 2):
+    """(times [ms] of ``n_updates`` adaptation updates along the experiment's circle, oracle pixels; the controller)."""
+    from controller.control.adaptive import AdaptiveController
+    from controller.control.measurement import Measurement
+    from controller.control.scenario import Scenario, initial_configuration
+    from controller.control.trajectory import circle
+    from controller.kinematics.camera import project
+    from controller.kinematics.model import evaluate_model
+    from controller.kinematics.platform import make_platform, mismatch
+    from controller.sim.platform import SimPlatform
+
+    P = make_platform()
+    a_true = mismatch(seed, "typical", P)
+    traj = circle(duration=60)
+    q0 = initial_configuration(P, a_true, traj.position[0])
+    est = evaluate_model(P, q0, P.a_nominal)
+    ctrl = AdaptiveController(P, P.a_nominal, Scenario(traj, est.pose(0)[:4].copy(), est.translation(1).copy()))
+    if not closed_form:
+        ctrl.qp.tol = -np.inf  # no closed-form solution is ever accepted: every QP goes to proxsuite
+    sim, out = SimPlatform(P, a_true, q0), []
+    for k in range(8 * (n_updates + 10)):
+        t, q = k * 0.004, sim.q.copy()
+        if k % 8 == 0:
+            mt = sim.true_model()
+            uv = project(mt.pose(1), mt.translation(0))
+            t0 = time.perf_counter()
+            ctrl.adapt(t, q, Measurement(uv[0], uv[1], 1.0, t, q))
+            out.append((time.perf_counter() - t0) * 1e3)
+        res, _ = ctrl.step(t, q)
+        sim.step(res.q_dot, 0.004)
+    return np.array(out[10:]), ctrl
+
+
+def _reference() -> dict | str:
+    try:
+        from bench.reference_adaptive import build
+        from bench.timing import time_us
+
+        call, n_params, n_vfis = build()
+        ref = time_us(call, repeat=300, warmup=20)
+        return {"median_ms": round(ref["median_us"] / 1e3, 4), "p99_ms": round(ref["p99_us"] / 1e3, 4),
+                "dof": 6, "parameters": n_params, "vfis": n_vfis}
+    except Exception as e:  # noqa: BLE001  (the reference is a bench-only dependency)
+        return f"unavailable: {type(e).__name__}: {e}"
+
+
+def _ratio(ours: dict, ref) -> dict | None:
+    if not isinstance(ref, dict):
+        return None
+    return {k: round(ours[f"{k}_ms"] / ref[f"{k}_ms"], 2) for k in ("median", "p99")}
+
+
+def _sim_floor(seconds: float = 60.0, rate: float = 250.0) -> float:
+    """Real-time factor of the simulator stepping alone (true model, zero velocity) for ``seconds``."""
+    from controller.control.scenario import initial_configuration
+    from controller.sim.platform import SimPlatform
+    from controller.sim.setup import sim_setup
+
+    s = sim_setup(2)
+    sim = SimPlatform(s.platform, s.a_true, initial_configuration(s.platform, s.a_true, s.circle().position[0]))
+    n, z = int(seconds * rate), np.zeros(16)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        sim.true_model()
+        sim.step(z, 1.0 / rate)
+    return seconds / (time.perf_counter() - t0)
+
+
+def _sweep_wall(jobs: int) -> float:
+    """Wall time [s] of a 4-seed, 20 s adaptive sweep as ``fovcam experiment --sweep 4 --jobs J`` runs it."""
+    import multiprocessing as mp
+
+    from controller.experiment.run import ExperimentConfig, run_experiment
+
+    cfgs = [ExperimentConfig(controller="adaptive", duration=20.0, seed=s, keep_series=False) for s in range(4)]
+    t0 = time.perf_counter()
+    if jobs == 1:
+        [run_experiment(c) for c in cfgs]
+    else:
+        with mp.get_context("spawn").Pool(jobs) as pool:
+            pool.map(run_experiment, cfgs)
+    return time.perf_counter() - t0
+
+
+def run(quick: bool = False) -> dict:
+    from controller.experiment.run import ExperimentConfig, run_experiment
+
+    ref = _reference()
+    res: dict = {"reference_tro2022_step": ref}
+    fast, ctrl = _updates(True, 100 if quick else 300)
+    slow, _ = _updates(False, 100 if quick else 300)
+    res["adaptation_update"] = {"closed_form": {**_stats(fast), "fast_share": round(ctrl.qp.fast / ctrl.qp.solves, 3)},
+                                "proxsuite_only": _stats(slow)}
+    res["adaptation_update"]["ratio_to_reference"] = _ratio(res["adaptation_update"]["closed_form"], ref)
+    res["adaptation_update"]["ratio_proxsuite_only_to_reference"] = _ratio(_stats(slow), ref)
+    _, tick = _ticks(adaptive=True, n=800 if quick else 2400)
+    res["tick_with_update"] = {**_stats(tick), "ratio_to_reference": _ratio(_stats(tick), ref)}
+    res["adaptation_target_ratio"] = ADAPT_RATIO_TARGET
+    seconds = 20.0 if quick else 60.0
+    floor = _sim_floor(seconds)
+    rt = {c: run_experiment(ExperimentConfig(controller=c, duration=seconds, seed=2, keep_series=False))["realtime_factor"]
+          for c in ("kinematic", "adaptive")}
+    res["experiment"] = {"duration_s": seconds, "sim_only_realtime_factor": round(floor, 1),
+                         **{c: {"realtime_factor": round(v, 1), "target": REALTIME_TARGETS[c],
+                                "share_of_sim_only": round(v / floor, 3)} for c, v in rt.items()}}
+    if not quick:
+        w1, w2 = _sweep_wall(1), _sweep_wall(2)
+        res["sweep"] = {"seeds": 4, "duration_s": 20.0, "jobs_1_wall_s": round(w1, 2), "jobs_2_wall_s": round(w2, 2),
+                        "speedup": round(w1 / w2, 2)}
+    res["tracker"] = _tracker(5.0 if quick else 15.0)
+    sec = 3.0 if quick else 10.0
+    unet = run_experiment(ExperimentConfig(controller="adaptive", duration=sec, seed=0, tracker="unet", keep_series=False))
+    oracle = run_experiment(ExperimentConfig(controller="adaptive", duration=sec, seed=0, keep_series=False))
+    res["rendered"] = {"duration_s": sec, "unet_realtime_factor": round(unet["realtime_factor"], 2),
+                       "oracle_realtime_factor": round(oracle["realtime_factor"], 1),
+                       "ratio_to_oracle": round(unet["realtime_factor"] / oracle["realtime_factor"], 3),
+                       "target": RENDERED_RT_TARGET}
+    res["meets_targets"] = {
+        "adaptation_update": None if res["adaptation_update"]["ratio_to_reference"] is None
+        else max(res["adaptation_update"]["ratio_to_reference"].values()) <= ADAPT_RATIO_TARGET,
+        **{f"experiment_{c}": res["experiment"][c]["realtime_factor"] >= REALTIME_TARGETS[c] for c in rt},
+        "tracker": None if res["tracker"] is None else res["tracker"]["fps"] >= TRACKER_FPS_TARGET,
+        "rendered": res["rendered"]["unet_realtime_factor"] >= RENDERED_RT_TARGET,
+    }
+    return res
+
+
+def _tracker(seconds: float) -> dict | None:
+    """The deployed tracker's frames/s on a rendered frame while the loop runs (``tracker_bench``)."""
+    from bench.tracker_bench import _with_control_loop
+
+    try:
+        from controller.tracker.dataset import sample_poses
+        from controller.tracker.infer import DEFAULT_WEIGHTS, TipTracker
+        from controller.tracker.render import Style, TextureBank, render_scene
+    except ImportError:
+        return None
+    rng = np.random.default_rng(0)
+    frame, _ = render_scene(*sample_poses(rng), Style.random(rng, 2), TextureBank.get(11, 2, 512), rng=rng)
+    out = _with_control_loop(TipTracker(DEFAULT_WEIGHTS, threads=2), frame, seconds)
+    return {**out, "target_fps": TRACKER_FPS_TARGET, "paper_fps": 32.0}
