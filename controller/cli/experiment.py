@@ -101,6 +101,11 @@ def add_parser(sub) -> None:
     p.add_argument("--adapt-intrinsics", action="store_true",
                    help="the adaptive controller also estimates the focal length (one scale of fx, fy, within "
                    "±10 %%) and the principal point (within ±50 px) online, from the camera model it starts at")
+    p.add_argument("--second-keypoint", action="store_true",
+                   help="the tracker also reports a point on the drill shaft (--shaft-distance-mm behind the tip "
+                   "along the drill axis) and the adaptation measures both lines (8 rows; needs --tracker oracle)")
+    p.add_argument("--shaft-distance-mm", type=_positive("shaft-distance-mm", 50.0), default=None, metavar="MM",
+                   help="with --second-keypoint: the shaft point's distance behind the tip [mm] (default 5, at most 50)")
     p.add_argument("--compare", action="store_true", help="run both controllers on the same seed(s)")
     p.add_argument("--sweep", type=int, default=0, metavar="N", help="seeds 0..N-1 (implies a summary table)")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes for --sweep (default 2)")
@@ -121,7 +126,8 @@ def _config(args, controller, seed, keep_series):
         pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
         tracker=args.tracker, backgrounds=args.backgrounds, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
         true_focal_error=args.true_focal_error, true_k1=args.true_k1, controller_intrinsics=args.controller_intrinsics,
-        adapt_intrinsics=args.adapt_intrinsics,
+        adapt_intrinsics=args.adapt_intrinsics, second_keypoint=args.second_keypoint,
+        **({} if args.shaft_distance_mm is None else {"shaft_distance": args.shaft_distance_mm / 1e3}),
     )
 
 
@@ -160,6 +166,18 @@ def _print_intrinsics(results) -> None:
               f" cx {s['cx']:.2f} -> {e['cx']:.2f}, cy {s['cy']:.2f} -> {e['cy']:.2f} px")
 
 
+def _print_second_keypoint(results) -> None:
+    """One line per run that measured the shaft keypoint: frames used, shaft line error start → end."""
+    for r in results:
+        k = r.get("shaft_keypoint")
+        if k is None:
+            continue
+        e = k["shaft_error_deg"]
+        start, end = (float("nan") if x is None else x for x in (e["start"], e["end"]))
+        print(f"second keypoint seed {r['seed']:>3}: {k['used']} of {k['with_shaft']} frames with the shaft used "
+              f"({k['end_on']} end-on), shaft error {start:.4f} -> {end:.4f} deg")
+
+
 def run(args) -> int:
     if args.sweep < 0:
         print(f"fovcam experiment: --sweep must be ≥ 0, got {args.sweep}", file=sys.stderr)
@@ -175,6 +193,13 @@ def run(args) -> int:
             return 2
     if args.tracker != "oracle" and (args.true_focal_error or args.true_k1):
         print("fovcam experiment: --true-focal-error and --true-k1 need --tracker oracle", file=sys.stderr)
+        return 2
+    if args.second_keypoint and args.tracker != "oracle":
+        print("fovcam experiment: --second-keypoint needs --tracker oracle (the U-Net gives the tip only)",
+              file=sys.stderr)
+        return 2
+    if args.shaft_distance_mm is not None and not args.second_keypoint:
+        print("fovcam experiment: --shaft-distance-mm needs --second-keypoint", file=sys.stderr)
         return 2
     if args.adapt_intrinsics and not (args.compare or args.controller == "adaptive"):
         print("fovcam experiment: --adapt-intrinsics needs --controller adaptive (or --compare)", file=sys.stderr)
@@ -207,6 +232,7 @@ def run(args) -> int:
     for r in results:
         print(_row(r))
     _print_intrinsics(results)
+    _print_second_keypoint(results)
     out: dict | list = results[0] if len(results) == 1 else {"runs": results}
     if len(results) > 1:
         summary = {}

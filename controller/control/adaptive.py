@@ -19,6 +19,10 @@ On each new camera measurement (pixel (u, v) of the drill tip, 32 Hz):
   away from what the camera sees. :meth:`AdaptiveController.adapt_intrinsics` adds ĉ, the focal
   scale and principal point (``intrinsics_adaptation.py``; docs/calibration.md).
 
+A measurement that also carries the shaft keypoint's pixel (``Measurement.shaft``) adds its line: ỹ and
+J_ŷ,â get 8 rows, and N_â becomes ``shaft_keypoint.two_point_complementary_jacobian`` (the tip held, no
+drill spin; the camera's roll about the tip line is then measured and free); see ``shaft_keypoint.py``.
+
 Quaternion Jacobians here have 4 rows (vec4); translation Jacobians come from DQ Robotics'
 ``translation_jacobian`` applied to the parameter pose Jacobian.
 """
@@ -40,6 +44,13 @@ from controller.control.measurement_model import (
     measurement_jacobian,
 )
 from controller.control.qp import DenseQP
+from controller.control.shaft_keypoint import (
+    SHAFT_DISTANCE_M,
+    lines_separated,
+    shaft_jacobian,
+    shaft_line,
+    two_point_complementary_jacobian,
+)
 from controller.kinematics import camera
 from controller.kinematics.model import evaluate_model
 from controller.kinematics.platform import MISMATCH_PROFILES, parameter_bounds, parameter_kinds
@@ -116,7 +127,8 @@ def _enforce_exactly(a_dot, N_a, lyap):
 class PreparedUpdate:
     """An adaptation update between :meth:`AdaptiveController.prepare` and ``complete``: the frame's
     joint positions ``q``, the â it was built on, ``N_a`` (4, n), the QP's ``H`` (n, n) and ``g``
-    (n,), the model at the frame, and the measurement error [rad]; n = 88, or 91 with the intrinsics."""
+    (n,), the model at the frame, the tip's measurement error [rad] and the number of measurement rows;
+    n = 88, or 91 with the intrinsics."""
 
     q: np.ndarray
     a_hat: np.ndarray
@@ -125,6 +137,7 @@ class PreparedUpdate:
     g: np.ndarray
     model_f: object
     error_rad: float
+    rows: int = 4  # measurement rows: 4 (tip), 8 (tip and shaft keypoint)
 
 
 class AdaptiveController(KinematicController):
@@ -170,6 +183,10 @@ class AdaptiveController(KinematicController):
         self.series = {"adapt_t": [], "measurement_error_deg": [], "param_err": []}
         self._a_true_for_series = None
         self.intrinsics_estimate: IntrinsicsEstimate | None = None  # set by adapt_intrinsics
+        self.shaft_distance = SHAFT_DISTANCE_M  # d [m] of a measurement's shaft keypoint (shaft_keypoint.py)
+        self.shaft_frames = {"with_shaft": 0, "end_on": 0, "used": 0}  # measurements carrying a shaft pixel
+        self.last_shaft_error_rad: float | None = None
+        self._shaft_errors_deg: list[float] = []
 
     def adapt_intrinsics(self, bounds: IntrinsicsBounds | None = None) -> None:
         """From now on also estimate the focal scale and principal point of ``self.K`` (starting at it),
@@ -230,16 +247,42 @@ class AdaptiveController(KinematicController):
         y_err = y_hat - y
         err = float(np.linalg.norm(y_err))
         self.last_error_rad = 2 * np.arcsin(min(err / 2, 1.0))
-        if err > G.max_error_rad:
+        shaft = None if m.shaft is None else self._shaft_terms(model_f, m.shaft, y_hat)
+        if err > G.max_error_rad or (shaft is not None and shaft[3] > G.max_error_rad):
             self.rejected["outlier"] += 1
             return None
         J_y = np.hstack([measurement_jacobian(model_f), -J_c])  # ỹ̇ = J_ŷ,â ȧ − (∂y/∂ĉ) ċ (ċ as w)
         if est is not None:  # fit ỹ in the tangent plane at ŷ (see IntrinsicsEstimate.tangent)
             J_y, y_err = est.tangent(y_hat, J_y, y_err)
+        if shaft is not None:  # the second keypoint: 8 measurement rows and its own N_â (shaft_keypoint)
+            J_y, y_err = np.vstack([J_y, shaft[0]]), np.concatenate([y_err, shaft[1]])
         H = 2 * (J_y.T @ J_y) + self._H_damping
         g = 2 * G.eta_a * J_y.T @ y_err
-        N_a = np.pad(complementary_jacobian(model_f), ((0, 0), (0, J_c.shape[1])))
-        return PreparedUpdate(m.q, self.a_hat, N_a, H, g, model_f, self.last_error_rad)
+        N_a = np.pad(complementary_jacobian(model_f) if shaft is None else shaft[2], ((0, 0), (0, J_c.shape[1])))
+        return PreparedUpdate(m.q, self.a_hat, N_a, H, g, model_f, self.last_error_rad, J_y.shape[0])
+
+    def _shaft_terms(self, model_f, uv, y_hat):
+        """The shaft keypoint's ``(J (4, n), ỹ_s (4,), N_â (4, 88), ‖ỹ_s‖)`` at pixel ``uv`` [px], or None
+        (counted in ``shaft_frames``) when its line and the tip's nearly coincide (drill seen end-on)."""
+        d = self.shaft_distance
+        est = self.intrinsics_estimate
+        if est is None:
+            y_s, J_cs = camera.pixel_to_line(uv[0], uv[1], self.K), np.zeros((4, 0))
+        else:
+            y_s, J_cs = est.line(uv[0], uv[1])
+        ys_hat, _ = shaft_line(model_f, d)
+        sf = self.shaft_frames
+        sf["with_shaft"] += 1
+        if not lines_separated(y_hat, ys_hat):
+            sf["end_on"] += 1
+            return None
+        e_s = ys_hat - y_s
+        err = float(np.linalg.norm(e_s))
+        self.last_shaft_error_rad = 2 * np.arcsin(min(err / 2, 1.0))
+        J_s = np.hstack([shaft_jacobian(model_f, d), -J_cs])
+        if est is not None:
+            J_s, e_s = est.tangent(ys_hat, J_s, e_s)
+        return J_s, e_s, two_point_complementary_jacobian(model_f, d), err
 
     def complete(self, t: float, q: np.ndarray, p: PreparedUpdate, target=None) -> bool:
         """Second half: the Lyapunov row and parameter-space VFIs at the current ``q``, the QP, â ← â + T ȧ.
@@ -279,6 +322,9 @@ class AdaptiveController(KinematicController):
         if est is not None:
             est.step(a_dot[88:], T)
         self.updates += 1
+        if p.rows == 8:
+            self.shaft_frames["used"] += 1
+            self._shaft_errors_deg.append(np.rad2deg(self.last_shaft_error_rad))
         s = self.series
         s["adapt_t"].append(t)
         s["measurement_error_deg"].append(np.rad2deg(p.error_rad))
@@ -292,6 +338,14 @@ class AdaptiveController(KinematicController):
         errs = self.series["measurement_error_deg"]
         n = max(1, len(errs) // 10)  # end: median over the last 10 % of updates
         extra = {} if self.intrinsics_estimate is None else {"intrinsics": self.intrinsics_estimate.report(true_camera)}
+        if self.shaft_frames["with_shaft"]:
+            se = self._shaft_errors_deg
+            m = max(1, len(se) // 10)
+            extra["shaft_keypoint"] = {
+                "shaft_distance_mm": 1e3 * self.shaft_distance, "measurement_rows": 8 if se else 4,
+                **self.shaft_frames,
+                "shaft_error_deg": {"start": float(se[0]) if se else None, "end": float(np.median(se[-m:])) if se else None},
+            }
         return {
             "parameter_error": {
                 "start": parameter_error_by_kind(self.a_nominal, a_true),

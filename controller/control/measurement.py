@@ -15,23 +15,28 @@ __all__ = ["Measurement", "TipSample", "TrackerSource"]
 
 
 class TipSample(NamedTuple):
-    """A tracker result as the loop's sources deliver it: pixel (u, v) [px], confidence, visible."""
+    """A tracker result as the loop's sources deliver it: pixel (u, v) [px], confidence, visible, and the
+    shaft keypoint's pixel (u_s, v_s) [px] where the tracker gives one (the sim oracle with a second
+    keypoint, ``controller.control.shaft_keypoint``; None otherwise)."""
 
     u: float
     v: float
     confidence: float
     visible: bool
+    shaft: tuple[float, float] | None = None
 
 
 class Measurement(NamedTuple):
     """Tracker output: centre-adjusted pixel (u, v) [px], confidence in [0, 1], capture time [s],
-    and the joint positions (16,) at capture time."""
+    the joint positions (16,) at capture time, and the shaft keypoint's centre-adjusted pixel
+    (u_s, v_s) [px] or None (tip only)."""
 
     u: float
     v: float
     confidence: float
     frame_t: float
     q: np.ndarray
+    shaft: tuple[float, float] | None = None
 
 
 class TrackerSource(Protocol):

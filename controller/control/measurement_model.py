@@ -12,10 +12,11 @@ from controller.kinematics import dq
 from controller.kinematics.geometry import translation_jacobian
 from controller.kinematics.model import ModelState
 
-__all__ = ["estimated_line", "measurement_jacobian", "complementary_jacobian", "lyapunov_row"]
+__all__ = ["adaptation_parts", "camera_line", "camera_line_jacobian", "estimated_line", "measurement_jacobian",
+           "complementary_jacobian", "lyapunov_row"]
 
 
-def _parts(model: ModelState):
+def adaptation_parts(model: ModelState):
     """(r̂2, ĥ = t̂1 − t̂2, J_t1,a, J_t2,a, J_h, [0 J_r2,a]) of one model, computed once per model."""
     cached = model.__dict__.get("_adaptation_parts")
     if cached is not None:
@@ -43,9 +44,22 @@ def estimated_line(model: ModelState) -> tuple[np.ndarray, np.ndarray]:
     return dq.qmul(dq.qmul(dq.qconj(r2), l21), r2), l21
 
 
+def camera_line(h: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ad(r2*) l, l)`` with ``l = h/‖h‖``: the line (4,) toward a point at ``h`` (4,, pure [m]) from the
+    optical centre, in the camera frame of rotation ``r2`` (4,) and in the world (:func:`estimated_line`'s
+    formula for any point; that one keeps its own lines: calling this changed the tip path's round-off)."""
+    l21 = h / np.linalg.norm(h)
+    return dq.qmul(dq.qmul(dq.qconj(r2), l21), r2), l21
+
+
 def measurement_jacobian(model: ModelState) -> np.ndarray:
     """``J_ŷ,â = B1 + B2 + B3`` (4, 88) (eq. adaptation_jacobian), with ``vec4(ŷ̇) = J_ŷ,â ȧ``."""
-    r2, h, _, _, J_h, J_r2 = _parts(model)
+    r2, h, _, _, J_h, J_r2 = adaptation_parts(model)
+    return camera_line_jacobian(h, J_h, r2, J_r2)
+
+
+def camera_line_jacobian(h: np.ndarray, J_h: np.ndarray, r2: np.ndarray, J_r2: np.ndarray) -> np.ndarray:
+    """(4, 88) Jacobian of :func:`camera_line` given ``vec4(ḣ) = J_h ȧ`` and ``vec4(ṙ2) = J_r2 ȧ`` (each (4, 88))."""
     nh = np.linalg.norm(h)
     l21 = h / nh
     A1 = 0.5 * nh**-3 * dq.hamiplus4(h) @ (dq.hamiplus4(h) + dq.haminus4(h))
@@ -64,7 +78,7 @@ def complementary_jacobian(model: ModelState) -> np.ndarray:
     row of a pure quaternion is identically 0); N_a,2 = 2 vec4(l̂_2,1)ᵀ H⁻(r̂2*) [0 J_r2,a] forbids
     rotation about the measured line, which the camera cannot see.
     """
-    r2, h, J_t1, _, _, J_r2 = _parts(model)
+    r2, h, J_t1, _, _, J_r2 = adaptation_parts(model)
     l21 = h / np.linalg.norm(h)
     N1 = np.zeros((3, 88))
     N1[:, :44] = J_t1[1:]
@@ -82,7 +96,7 @@ def lyapunov_row(model: ModelState, target, gains) -> np.ndarray:
 
     a, b = gains.alpha, gains.beta
     x1, x2 = model.pose(0), model.pose(1)
-    _, _, J_t1, J_t2, _, _ = _parts(model)
+    _, _, J_t1, J_t2, _, _ = adaptation_parts(model)
     N_r1 = dq.haminus4(target.r1) @ dq.C4 @ model.kin[0].J_a[:4]
     t1_err = dq.translation(x1)[1:] - target.t1
     t2_err = dq.translation(x2)[1:] - target.t2

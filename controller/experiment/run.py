@@ -20,6 +20,7 @@ from controller.control.constraints import RobotCollision, StageCollision, merge
 from controller.control.fov_metrics import RunMetrics
 from controller.control.measurement import TipSample
 from controller.control.scenario import initial_configuration
+from controller.control.shaft_keypoint import SHAFT_DISTANCE_M
 from controller.kinematics import camera
 from controller.kinematics.platform import MISMATCH_PROFILES
 from controller.runtime.core import ControllerCore, model_frames
@@ -51,6 +52,8 @@ class ExperimentConfig:
     true_k1: float = 0.0  # the true camera's plumb-bob k1 (k2 = p1 = p2 = k3 = 0)
     controller_intrinsics: str | None = None  # camera_info YAML the controller uses; None: the nominal pinhole
     adapt_intrinsics: bool = False  # the adaptive controller also estimates focal scale and principal point
+    second_keypoint: bool = False  # the oracle also reports the shaft point's pixel; the adaptation uses both
+    shaft_distance: float = SHAFT_DISTANCE_M  # [m] the shaft keypoint behind the tip (with second_keypoint)
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -73,6 +76,10 @@ class ExperimentConfig:
             raise ValueError(f"backgrounds must be 'procedural' or 'photos', got {self.backgrounds!r}")
         if self.tracker != "oracle" and (self.true_focal_error or self.true_k1):
             raise ValueError("a true camera other than the nominal one needs tracker 'oracle'")
+        if self.second_keypoint and self.tracker != "oracle":
+            raise ValueError(f"second keypoint needs tracker 'oracle' (the U-Net gives the tip only), got {self.tracker!r}")
+        if not (math.isfinite(self.shaft_distance) and 0 < self.shaft_distance <= 0.05):
+            raise ValueError(f"shaft distance must be in (0, 0.05] m, got {self.shaft_distance}")
 
 
 def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera.Intrinsics]:
@@ -96,10 +103,17 @@ def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera
 
 
 def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.DEFAULT_INTRINSICS,
-                 backgrounds: str = "procedural", weights=None):
-    """The experiment's tracker: the oracle, or the U-Net (``weights``: the rig's ``tracker_weights``; None: shipped)."""
+                 backgrounds: str = "procedural", weights=None, shaft_distance: float | None = None):
+    """The experiment's tracker: the oracle, or the U-Net (``weights``: the rig's ``tracker_weights``; None: shipped).
+
+    ``shaft_distance`` [m]: the oracle also reports the shaft keypoint that far behind the tip (oracle only).
+    """
     if name == "oracle":
+        if shaft_distance is not None:
+            return partial(oracle_tracker, intrinsics=true_camera, shaft_distance=shaft_distance)
         return partial(oracle_tracker, intrinsics=true_camera)
+    if shaft_distance is not None:
+        raise ValueError("second keypoint needs tracker 'oracle' (the U-Net gives the tip only)")
     from controller.sim.unet_tracker import unet_tracker
 
     return unet_tracker(seed, weights=None if weights is None else str(weights), backgrounds=backgrounds)
@@ -141,13 +155,15 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     ctrl = core.ctrl
     if cfg.controller == "adaptive":
         ctrl.K = controller_camera  # the measured line through the controller's camera model
+        ctrl.shaft_distance = cfg.shaft_distance  # what the oracle's shaft pixel means (with second_keypoint)
         if cfg.adapt_intrinsics:
             ctrl.adapt_intrinsics()  # starting at controller_camera, default bounds
     if cfg.keep_series and cfg.controller == "adaptive":
         ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
     sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera)
     weights = None if setup.rig is None else setup.rig.camera.tracker_weights
-    tracker = make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds, weights)
+    tracker = make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds, weights,
+                           cfg.shaft_distance if cfg.second_keypoint else None)
     pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000)
     metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
@@ -159,7 +175,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         q = sim.q.copy()
         meas = pipeline.poll(t, q, sim.true_model)
         p, v, _ = traj.sample(t)
-        tip = None if meas is None else TipSample(meas.u, meas.v, meas.confidence, True)
+        tip = None if meas is None else TipSample(meas.u, meas.v, meas.confidence, True, meas.shaft)
         updates = ctrl.updates
         c0 = time.perf_counter()
         out = core.step(t, q, p, v, tip, None if meas is None else meas.frame_t)
@@ -186,6 +202,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "true_k1": cfg.true_k1,
         "controller_intrinsics": cfg.controller_intrinsics,
         "adapt_intrinsics": cfg.adapt_intrinsics,
+        **({"second_keypoint": True, "shaft_distance_mm": 1e3 * cfg.shaft_distance} if cfg.second_keypoint else {}),
         "duration_s": cfg.duration,
         "rate_hz": cfg.rate,
         **metrics.summary(),

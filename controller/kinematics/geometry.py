@@ -24,7 +24,7 @@ __all__ = [
     "point_to_line_distance_jacobian", "point_to_line_residual", "point_to_line_squared_distance",
     "point_to_plane_distance", "point_to_plane_distance_jacobian", "point_to_plane_residual",
     "point_to_point_distance_jacobian", "point_to_point_residual", "point_to_point_squared_distance",
-    "pure4", "rotation_jacobian", "translation_jacobian",
+    "pure4", "rotated_direction", "rotation_jacobian", "translation_jacobian",
 ]
 
 
@@ -86,8 +86,9 @@ def rotation_jacobian(J_x) -> np.ndarray:
     return _jac(J_x, 8, "J_x")[:4]
 
 
-def _rotated_direction(J_x, x, v_c) -> tuple[np.ndarray, np.ndarray]:
-    """World direction ``v = r v_c r*`` (4,) of an effector-frame direction and its (4, k) Jacobian."""
+def rotated_direction(J_x, x, v_c) -> tuple[np.ndarray, np.ndarray]:
+    """World direction ``v = r v_c r*`` (4,) of an effector-frame direction ``v_c`` (3,) and its (4, k) Jacobian
+    (``J_x`` the (8, k) pose Jacobian of ``x``)."""
     v_c = pure4(v_c)
     r = x[:4]
     v = dq.qmul(dq.qmul(r, v_c), dq.qconj(r))
@@ -99,7 +100,7 @@ def line_jacobian(J_x, x, l_c) -> np.ndarray:
     """(8, k) Jacobian of the line through the origin of ``x`` along ``l_c`` (effector frame)."""
     J_x = _jac(J_x, 8, "J_x")
     x = dq.dq(x)
-    l, J_rx = _rotated_direction(J_x, x, l_c)
+    l, J_rx = rotated_direction(J_x, x, l_c)
     J_t = translation_jacobian(J_x, x)
     J_mx = crossmatrix4(l).T @ J_t + crossmatrix4(dq.translation(x)) @ J_rx
     return np.vstack([J_rx, J_mx])
@@ -109,7 +110,7 @@ def plane_jacobian(J_x, x, n_c) -> np.ndarray:
     """(8, k) Jacobian of the plane through the origin of ``x`` with normal ``n_c`` (effector frame)."""
     J_x = _jac(J_x, 8, "J_x")
     x = dq.dq(x)
-    n, J_n = _rotated_direction(J_x, x, n_c)
+    n, J_n = rotated_direction(J_x, x, n_c)
     J_t = translation_jacobian(J_x, x)
     J_d = n @ J_t + dq.translation(x) @ J_n
     return np.vstack([J_n, J_d[None, :], np.zeros((3, J_x.shape[1]))])

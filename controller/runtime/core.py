@@ -144,7 +144,7 @@ class ControllerCore:
         if (self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible
                 and ctrl.take_frame(frame_t)):  # before the q lookup: only new frames need it
             self._queued = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t,
-                                       self._q_at(frame_t))
+                                       self._q_at(frame_t), getattr(measurement, "shaft", None))
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
         if tip_target is not None:  # tip_velocity is then the target's velocity (feed-forward)
             self._hold = self.workspace.clamp(tip_target)

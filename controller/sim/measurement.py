@@ -1,5 +1,8 @@
 """Camera measurements in simulation: frames at 32 Hz of sim time, with noise, latency, dropouts.
 
+A tracker may also report a second keypoint, the shaft point's pixel (``oracle_tracker(...,
+shaft_distance=d)``); noise, latency and dropout then apply to both pixels of the frame.
+
 At each frame time the pipeline asks a tracker for the tip pixel of the *true* scene (the
 ``oracle`` projects the true tip through the true camera; the U-Net tracker renders the frame and
 runs the network). The result is released ``latency`` seconds later, carrying the joint positions
@@ -15,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from controller.control.measurement import Measurement
+from controller.control.shaft_keypoint import shaft_point
 from controller.kinematics import camera
 
 __all__ = ["MeasurementPipeline", "PipelineOptions", "oracle_tracker"]
@@ -38,14 +42,27 @@ class PipelineOptions:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
 
 
-def oracle_tracker(true_model, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
-    """Projection of the true tip through the true camera, its lens included (the pixel where the tip
-    appears in the image): (u, v, confidence 1) or None if not in the image."""
-    p_c = camera.camera_point(true_model.rotation_matrix(1), true_model.translation(1), true_model.translation(0))
+def _image_pixel(true_model, point, intrinsics):
+    """The pixel (u, v) [px] where the world ``point`` (3,) [m] appears (lens included), None outside the image."""
+    p_c = camera.camera_point(true_model.rotation_matrix(1), true_model.translation(1), point)
     uv = camera.distort_uv(camera.project_camera(p_c, intrinsics), intrinsics)
-    if not camera.in_image(uv, intrinsics):
+    return uv if camera.in_image(uv, intrinsics) else None
+
+
+def oracle_tracker(true_model, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS,
+                   shaft_distance: float | None = None):
+    """Projection of the true tip through the true camera, its lens included (the pixel where the tip
+    appears in the image): (u, v, confidence 1) or None if not in the image.
+
+    ``shaft_distance`` [m]: also the true shaft point that far behind the tip along the true drill axis
+    (``shaft_keypoint.shaft_point``): (u, v, 1, (u_s, v_s)), the last None when that point is outside the image.
+    """
+    uv = _image_pixel(true_model, true_model.translation(0), intrinsics)
+    if uv is None:
         return None
-    return uv[0], uv[1], 1.0
+    if shaft_distance is None:
+        return uv[0], uv[1], 1.0
+    return uv[0], uv[1], 1.0, _image_pixel(true_model, shaft_point(true_model, shaft_distance), intrinsics)
 
 
 class MeasurementPipeline:
@@ -75,11 +92,16 @@ class MeasurementPipeline:
                 if res is None:
                     self.not_visible += 1
                 else:
-                    u, v, conf = res
+                    u, v, conf = res[:3]
+                    shaft = res[3] if len(res) > 3 else None
                     if o.pixel_noise > 0:
                         u += self.rng.normal(0, o.pixel_noise)
                         v += self.rng.normal(0, o.pixel_noise)
-                    self._queue.append(Measurement(float(u), float(v), float(conf), t, q.copy()))
+                        if shaft is not None:  # after the tip's, so the tip-only path draws as before
+                            shaft = (shaft[0] + self.rng.normal(0, o.pixel_noise),
+                                     shaft[1] + self.rng.normal(0, o.pixel_noise))
+                    shaft = None if shaft is None else (float(shaft[0]), float(shaft[1]))
+                    self._queue.append(Measurement(float(u), float(v), float(conf), t, q.copy(), shaft))
         out = None
         while self._queue and self._queue[0].frame_t + o.latency_s <= t + 1e-12:
             out = self._queue.popleft()  # latest released wins
