@@ -12,7 +12,8 @@ from controller.control._measurement_kernels import estimated_line_terms, measur
 from controller.kinematics import dq
 from controller.kinematics.model import ModelState
 
-__all__ = ["estimated_line", "measurement_jacobian", "complementary_jacobian", "lyapunov_row"]
+__all__ = ["adaptation_parts", "camera_line", "camera_line_jacobian", "estimated_line", "measurement_jacobian",
+           "complementary_jacobian", "lyapunov_row"]
 
 
 def _terms(model: ModelState):
@@ -26,12 +27,35 @@ def _terms(model: ModelState):
     return cached
 
 
+def adaptation_parts(model: ModelState):
+    """(r̂2, ĥ = t̂1 − t̂2, J_t1,a, J_t2,a, J_h, [0 J_r2,a]) of one model (the kernel's J_t1,a and J_t2,a), computed
+    once per model: the pieces other measured points (``shaft_keypoint``) build their line Jacobians from."""
+    cached = model.__dict__.get("_adaptation_parts")
+    if cached is not None:
+        return cached
+    J_t1, J_t2 = _terms(model)[4:]
+    x1, x2 = model.pose(0), model.pose(1)
+    J_r2 = np.zeros((4, J_t1.shape[1] + J_t2.shape[1]))
+    J_r2[:, J_t1.shape[1]:] = model.kin[1].J_a[:4]  # [0, J_r2,a]
+    h = dq.translation(x1) - dq.translation(x2)
+    out = model.__dict__["_adaptation_parts"] = (x2[:4], h, J_t1, J_t2, np.hstack([J_t1, -J_t2]), J_r2)
+    return out
+
+
 def estimated_line(model: ModelState) -> tuple[np.ndarray, np.ndarray]:
     """``ŷ = Ad(r̂2*) l̂_2,1`` (4,) in the camera frame, and ``l̂_2,1`` (4,) in the world (eq. estimated_line)."""
     cached = model.__dict__.get("_measurement_terms")
     if cached is not None:
         return cached[0], cached[1]
     return estimated_line_terms(model.pose(0), model.pose(1))
+
+
+def camera_line(h: np.ndarray, r2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(Ad(r2*) l, l)`` with ``l = h/‖h‖``: the line (4,) toward a point at ``h`` (4,, pure [m]) from the
+    optical centre, in the camera frame of rotation ``r2`` (4,) and in the world (:func:`estimated_line`'s
+    formula for any point; the tip's own is compiled)."""
+    l21 = h / np.linalg.norm(h)
+    return dq.qmul(dq.qmul(dq.qconj(r2), l21), r2), l21
 
 
 def measurement_jacobian(model: ModelState) -> np.ndarray:
@@ -43,6 +67,20 @@ def measurement_jacobian(model: ModelState) -> np.ndarray:
     (computed in ``_measurement_kernels.measurement_terms``).
     """
     return _terms(model)[2]
+
+
+def camera_line_jacobian(h: np.ndarray, J_h: np.ndarray, r2: np.ndarray, J_r2: np.ndarray) -> np.ndarray:
+    """(4, 88) Jacobian of :func:`camera_line` given ``vec4(ḣ) = J_h ȧ`` and ``vec4(ṙ2) = J_r2 ȧ`` (each (4, 88)):
+    :func:`measurement_jacobian`'s formula for any point (the tip's own is compiled; the tests hold the two equal)."""
+    nh = np.linalg.norm(h)
+    l21 = h / nh
+    A1 = 0.5 * nh**-3 * dq.hamiplus4(h) @ (dq.hamiplus4(h) + dq.haminus4(h))
+    J_l21 = (np.eye(4) / nh + A1) @ J_h  # A2 + A3 (eq. line_jacobian)
+    r2c = dq.qconj(r2)
+    B1 = dq.haminus4(dq.qmul(l21, r2)) @ dq.C4 @ J_r2
+    B2 = dq.haminus4(r2) @ dq.hamiplus4(r2c) @ J_l21
+    B3 = dq.hamiplus4(dq.qmul(r2c, l21)) @ J_r2
+    return B1 + B2 + B3
 
 
 def complementary_jacobian(model: ModelState) -> np.ndarray:
