@@ -58,6 +58,7 @@ def _in_range(name, lo, hi, closed=False):
 
 
 def add_parser(sub) -> None:
+    from controller.control.adaptation_subset import ADAPT_SUBSETS
     from controller.experiment.run import CONTROLLERS
     from controller.kinematics.platform import MISMATCH_PROFILES
 
@@ -101,6 +102,17 @@ def add_parser(sub) -> None:
     p.add_argument("--adapt-intrinsics", action="store_true",
                    help="the adaptive controller also estimates the focal length (one scale of fx, fy, within "
                    "±10 %%) and the principal point (within ±50 px) online, from the camera model it starts at")
+    p.add_argument("--adapt", choices=ADAPT_SUBSETS, default="all",
+                   help="the parameters the adaptive controller adapts (the others keep their nominal values): "
+                   "all = the 88 of both branches (default); r2 = R2's 44 (base, DH, camera extrinsics; the "
+                   "paper's choice); r1 = R1's 44 (base, DH, drill-tip offset); camera = R2's effector, the 6 "
+                   "camera extrinsics")
+    p.add_argument("--observability", metavar="FILE", default=None,
+                   help="with the adaptive controller: write, per run, the rank, singular values and unobservable "
+                   "parameter kinds of the measurement Jacobian (after the N_a projection) stacked over every "
+                   "--observability-every-th update, as JSON (docs/results/adaptation_subset.md)")
+    p.add_argument("--observability-every", type=int, default=10, metavar="N",
+                   help="with --observability: use every N-th adaptation update's measurement (default 10)")
     p.add_argument("--compare", action="store_true", help="run both controllers on the same seed(s)")
     p.add_argument("--sweep", type=int, default=0, metavar="N", help="seeds 0..N-1 (implies a summary table)")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes for --sweep (default 2)")
@@ -121,7 +133,8 @@ def _config(args, controller, seed, keep_series):
         pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
         tracker=args.tracker, backgrounds=args.backgrounds, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
         true_focal_error=args.true_focal_error, true_k1=args.true_k1, controller_intrinsics=args.controller_intrinsics,
-        adapt_intrinsics=args.adapt_intrinsics,
+        adapt_intrinsics=args.adapt_intrinsics, adapt=args.adapt,
+        observability_every=args.observability_every if args.observability else 0,
     )
 
 
@@ -188,6 +201,12 @@ def run(args) -> int:
         except CameraInfoError as e:
             print(f"fovcam experiment: --controller-intrinsics: {e}", file=sys.stderr)
             return 2
+    if (args.adapt != "all" or args.observability) and not (args.compare or args.controller == "adaptive"):
+        print("fovcam experiment: --adapt and --observability need --controller adaptive (or --compare)", file=sys.stderr)
+        return 2
+    if args.observability_every < 1:
+        print(f"fovcam experiment: --observability-every must be ≥ 1, got {args.observability_every}", file=sys.stderr)
+        return 2
     controllers = ["kinematic", "adaptive"] if args.compare else [args.controller]
     seeds = list(range(args.sweep)) if args.sweep else [args.seed]
     keep = bool(args.plot) and not args.sweep
@@ -225,7 +244,26 @@ def run(args) -> int:
         from controller.experiment.plotting import plot_runs
 
         plot_runs([r for r in results if "series" in r], args.plot)
+    if args.observability:
+        _write_observability(results, args.observability)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(out, f, indent=1, default=float)
     return 0
+
+
+def _write_observability(results, path) -> None:
+    """The adaptive runs' observability reports to ``path`` (JSON) and one line each to stdout."""
+    runs = []
+    for r in results:
+        o = r.pop("observability", None)  # not repeated in --json
+        if o is None:
+            continue
+        runs.append({"seed": r["seed"], "adapt": r["adapt"], "mismatch_scale": r["mismatch_scale"], **o})
+        hidden = [g for g, v in o["groups"].items() if v["unobservable"] > 0.99]
+        px = o["visible"]["1px"]["rank"]
+        print(f"observability seed {r['seed']:>3} adapt {r['adapt']}: rank {o['rank']}/{o['columns']} "
+              f"(rtol {o['rtol']:g}; {px} above 1 px per σ), condition {o['condition_observable']:.3g}; "
+              f"unobservable: {', '.join(hidden) or 'none'}")
+    with open(path, "w") as f:
+        json.dump({"runs": runs}, f, indent=1)

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.control.adaptation_subset import ParameterSubset
 from controller.control.constraints import default_constraints
 from controller.control.intrinsics_adaptation import IntrinsicsBounds, IntrinsicsEstimate
 from controller.control.kinematic import KinematicController
@@ -134,10 +135,11 @@ class AdaptiveController(KinematicController):
 
     def __init__(self, platform, a_hat, scenario, constraints=None, gains: AdaptationGains = AdaptationGains(),
                  intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS, profile: str = "typical",
-                 prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
+                 prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None, adapted: np.ndarray | None = None):
         """``profile``: the ``MISMATCH_PROFILES`` entry whose half-widths σ set the bounds (nominal ±
         ``gains.bounds_scale`` σ) and Λ_a; ``prior``: instead, ``(a_min, a_max, σ)`` (88,) each [m, rad],
-        e.g. a rig file's ``parameter_bounds_from_rig`` and ``prior_half_widths``."""
+        e.g. a rig file's ``parameter_bounds_from_rig`` and ``prior_half_widths``; ``adapted``: a boolean
+        mask (88,) of the parameters to adapt (None: all; see :meth:`set_adapted`)."""
         constraints = constraints or default_constraints(platform)
         super().__init__(platform, a_hat, scenario, constraints)
         self.gains = gains
@@ -160,6 +162,7 @@ class AdaptiveController(KinematicController):
         # the real tip is off-centre (at h = 0 it would block the correction entirely).
         self.param_constraints = [c for c in constraints if c.family in gains.param_space_families]
         n_in = 1 + sum(c.n_rows for c in self.param_constraints)
+        self.subset: ParameterSubset | None = None  # None: all 88 adapted
         self.qp = DenseQP(88, 4, n_in, eps_primal_inf=1e-9)  # ȧ = 0 is always feasible
         self.updates = 0
         self.rejected = {"stale": 0, "outlier": 0, "low_confidence": 0, "qp_failed": 0}
@@ -170,6 +173,19 @@ class AdaptiveController(KinematicController):
         self.series = {"adapt_t": [], "measurement_error_deg": [], "param_err": []}
         self._a_true_for_series = None
         self.intrinsics_estimate: IntrinsicsEstimate | None = None  # set by adapt_intrinsics
+        if adapted is not None:
+            self.set_adapted(adapted)
+
+    def set_adapted(self, adapted: np.ndarray) -> None:
+        """Adapt only the parameters the boolean mask ``adapted`` (88,) marks; the others keep their
+        values (ȧ_i = 0: the QP is reduced to the adapted columns, ``adaptation_subset.py``). All True:
+        the full 88-parameter QP. An update prepared before is dropped."""
+        sub = ParameterSubset(adapted)
+        self.subset = None if sub.n == 88 else sub
+        self.a_hat = self.a_hat.copy()
+        n_c = 0 if self.intrinsics_estimate is None else self.intrinsics_estimate.n
+        n, n_eq = (88, 4) if self.subset is None else (sub.n, sub.n_eq)
+        self.qp = DenseQP(n + n_c, n_eq, self.qp.n_in, eps_primal_inf=1e-9)
 
     def adapt_intrinsics(self, bounds: IntrinsicsBounds | None = None) -> None:
         """From now on also estimate the focal scale and principal point of ``self.K`` (starting at it),
@@ -177,7 +193,8 @@ class AdaptiveController(KinematicController):
         est = self.intrinsics_estimate = IntrinsicsEstimate(self.K, bounds or IntrinsicsBounds())
         self.a_hat = self.a_hat.copy()  # a PreparedUpdate of the 88-variable QP no longer matches
         self._H_damping = 2 * np.diag(np.concatenate([self.Lambda2, (self.gains.damping / est.sigma_w) ** 2]))
-        self.qp = DenseQP(88 + est.n, 4, self.qp.n_in, eps_primal_inf=1e-9)
+        n, n_eq = (88, 4) if self.subset is None else (self.subset.n, self.subset.n_eq)
+        self.qp = DenseQP(n + est.n, n_eq, self.qp.n_in, eps_primal_inf=1e-9)
 
     def reset_estimate(self) -> None:
         self.a_hat = self.a_nominal.copy()
@@ -258,7 +275,7 @@ class AdaptiveController(KinematicController):
         A_b = -np.vstack([r.J_a for r in rows])
         b_b = G.vfi_fraction * np.concatenate([r.eta * np.maximum(r.h, 0.0) for r in rows])
         C = np.vstack([lyap[None], A_b])
-        n_c = self.qp.n - 88  # intrinsics columns: neither the task error nor the VFIs depend on ĉ
+        n_c = p.H.shape[0] - 88  # intrinsics columns: neither the task error nor the VFIs depend on ĉ
         C, lyap = np.pad(C, ((0, 0), (0, n_c))), np.pad(lyap, (0, n_c))
         u = np.concatenate([[0.0], b_b])
         N_a = p.N_a
@@ -268,11 +285,17 @@ class AdaptiveController(KinematicController):
         est = self.intrinsics_estimate
         if est is not None:
             lb, ub = (np.concatenate(b) for b in zip((lb, ub), est.box(T), strict=True))
-        res = self.qp.solve(p.H, p.g, A=N_a, b=np.zeros(4), C=C, u=u, lb=lb, ub=ub)
+        qp_data = (p.H, p.g, N_a, C, lyap, lb, ub)
+        if self.subset is not None:  # only the adapted columns (and N_a's rows on them)
+            qp_data = self.subset.reduce(*qp_data)
+        H, g, N_q, C, lyap_q, lb, ub = qp_data
+        res = self.qp.solve(H, g, A=N_q, b=np.zeros(N_q.shape[0]), C=C, u=u, lb=lb, ub=ub)
         if res.status != "solved":
             self.rejected["qp_failed"] += 1
             return False
-        a_dot = _enforce_exactly(res.z, N_a, lyap)
+        a_dot = _enforce_exactly(res.z, N_q, lyap_q)
+        if self.subset is not None:
+            a_dot = self.subset.expand(a_dot, p.H.shape[0])
         self.lyapunov_max = max(self.lyapunov_max, float(lyap @ a_dot))
         self.equality_max = max(self.equality_max, float(np.abs(N_a @ a_dot).max()))
         self.a_hat = np.clip(self.a_hat + T * a_dot[:88], self.a_min, self.a_max)

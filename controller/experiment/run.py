@@ -15,6 +15,7 @@ from functools import partial
 import numpy as np
 
 from controller.bus.messages import FRAMES_HZ
+from controller.control.adaptation_subset import ADAPT_SUBSETS, adapted_mask
 from controller.control.adaptive import parameter_error_by_kind
 from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
 from controller.control.fov_metrics import RunMetrics
@@ -51,6 +52,8 @@ class ExperimentConfig:
     true_k1: float = 0.0  # the true camera's plumb-bob k1 (k2 = p1 = p2 = k3 = 0)
     controller_intrinsics: str | None = None  # camera_info YAML the controller uses; None: the nominal pinhole
     adapt_intrinsics: bool = False  # the adaptive controller also estimates focal scale and principal point
+    adapt: str = "all"  # the parameters the adaptive controller adapts (adaptation_subset.ADAPT_SUBSETS)
+    observability_every: int = 0  # > 0: the observability of every N-th update's measurement (observability.py)
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -73,6 +76,10 @@ class ExperimentConfig:
             raise ValueError(f"backgrounds must be 'procedural' or 'photos', got {self.backgrounds!r}")
         if self.tracker != "oracle" and (self.true_focal_error or self.true_k1):
             raise ValueError("a true camera other than the nominal one needs tracker 'oracle'")
+        if self.adapt not in ADAPT_SUBSETS:
+            raise ValueError(f"adapt must be one of {ADAPT_SUBSETS}, got {self.adapt!r}")
+        if not (isinstance(self.observability_every, int) and self.observability_every >= 0):
+            raise ValueError(f"observability_every must be an integer ≥ 0, got {self.observability_every!r}")
 
 
 def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera.Intrinsics]:
@@ -141,6 +148,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     ctrl = core.ctrl
     if cfg.controller == "adaptive":
         ctrl.K = controller_camera  # the measured line through the controller's camera model
+        if cfg.adapt != "all":
+            ctrl.set_adapted(adapted_mask(cfg.adapt))
         if cfg.adapt_intrinsics:
             ctrl.adapt_intrinsics()  # starting at controller_camera, default bounds
     if cfg.keep_series and cfg.controller == "adaptive":
@@ -153,6 +162,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
     dt = 1.0 / cfg.rate
     n_ticks = int(round(cfg.duration * cfg.rate))
+    obs_samples = []  # (q, â) of every observability_every-th update, the â it was built on
     wall0 = time.perf_counter()
     for k in range(n_ticks):
         t = k * dt
@@ -160,10 +170,12 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         meas = pipeline.poll(t, q, sim.true_model)
         p, v, _ = traj.sample(t)
         tip = None if meas is None else TipSample(meas.u, meas.v, meas.confidence, True)
-        updates = ctrl.updates
+        updates, a_before = ctrl.updates, ctrl.a_hat
         c0 = time.perf_counter()
         out = core.step(t, q, p, v, tip, None if meas is None else meas.frame_t)
         cycle = time.perf_counter() - c0
+        if cfg.observability_every and ctrl.updates != updates and updates % cfg.observability_every == 0:
+            obs_samples.append((meas.q, a_before))
         status = "solved" if out.status == "ok" else "failed"
         true_model = sim.true_model()
         metrics.add(t, true_model, core.last_model, status, ctrl.task.last_rows,
@@ -196,6 +208,13 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     }
     if cfg.controller == "adaptive":
         out.update(ctrl.report(a_true, true_camera))
+        out["adapt"] = cfg.adapt
+        if cfg.observability_every and obs_samples:
+            from controller.control.observability import run_observability
+
+            sigma = ctrl.gains.damping / np.sqrt(ctrl.Lambda2)  # the prior half-widths (Λ_a = λ_a / σ)
+            out["observability"] = {"every": cfg.observability_every, **run_observability(
+                platform, obs_samples, adapted_mask(cfg.adapt), sigma, focal_px=ctrl.K.fx)}
     if recorder is not None:
         summary = {k: v for k, v in out.items() if k not in ("pipeline", "parameter_error")}
         out["run_id"] = recorder.run_id
