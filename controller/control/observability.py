@@ -12,7 +12,7 @@ the unit line ŷ [rad, ≈ angle for small changes] per σ of that parameter, an
 quaternion, so its scalar row is 0 and ŷ·ŷ̇ = 0.
 
 Numerical rank: the singular values above ``rtol × s_max`` (default rtol 1e-6, far above round-off,
-~1e-14 × s_max). Over a run the spectrum decays without a clear gap, so :func:`run_observability` also
+~1e-14 × s_max) and above 1e-12 rad per σ (``ROUND_OFF``: R1's columns, zero but for round-off). Over a run the spectrum decays without a clear gap, so :func:`run_observability` also
 counts the directions above absolute tolerances in pixels (what the camera resolves; see
 docs/results/adaptation_subset.md).
 """
@@ -28,6 +28,7 @@ from controller.kinematics.platform import PARAMETER_KINDS, parameter_kinds
 __all__ = ["parameter_groups", "projected_measurement_jacobian", "stacked_jacobian", "analyse", "run_observability"]
 
 _EFFECTOR = {"R1": "drill", "R2": "camera"}
+ROUND_OFF = 1e-12  # rad per σ: the stack's entries are unit-line components (O(1e-2)) computed to ~1e-16
 
 
 def parameter_groups() -> np.ndarray:
@@ -66,10 +67,11 @@ def stacked_jacobian(platform, samples, mask=None, sigma=None) -> np.ndarray:
     return np.vstack(blocks) / np.sqrt(len(samples))
 
 
-def analyse(J: np.ndarray, labels, rtol: float = 1e-6, atol: float | None = None) -> dict:
+def analyse(J: np.ndarray, labels, rtol: float = 1e-6, atol: float | None = None, floor: float = 0.0) -> dict:
     """Rank, singular values, condition and the unobservable share per group of a stack ``J`` (r, n).
 
-    Rank: the singular values above ``atol``, or, when None, above ``rtol × s_max``.
+    Rank: the singular values above ``atol``, or, when None, above ``max(rtol × s_max, floor)`` (``floor``:
+    the round-off level, so that a stack that is zero but for round-off has rank 0).
 
     ``labels`` (n,): the group of each column. Per group: ``unobservable`` = mean over its columns e_i of
     ‖P_null e_i‖² (1: every parameter of the group is invisible, 0: each is fully in the observable
@@ -86,7 +88,7 @@ def analyse(J: np.ndarray, labels, rtol: float = 1e-6, atol: float | None = None
         raise ValueError(f"labels: one per column ({n}), got {labels.shape}")
     _, s, Vt = np.linalg.svd(J, full_matrices=True)
     s_max = float(s[0]) if s.size else 0.0
-    tol = rtol * s_max if atol is None else atol
+    tol = max(rtol * s_max, floor) if atol is None else atol
     rank = int(np.sum(s > tol))
     null = Vt[rank:].T  # (n, n − rank) orthonormal basis of the unobservable directions
     share = np.sum(null**2, axis=1)  # ‖P_null e_i‖² per column
@@ -117,7 +119,8 @@ def run_observability(platform, samples, mask=None, sigma=None, rtol: float = 1e
     mask = np.ones(88, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
     J = stacked_jacobian(platform, samples, mask, sigma)
     labels = parameter_groups()[mask]
-    out = {"samples": len(samples), "scaled_by_sigma": sigma is not None, **analyse(J, labels, rtol)}
+    out = {"samples": len(samples), "scaled_by_sigma": sigma is not None,
+           **analyse(J, labels, rtol, floor=ROUND_OFF)}
     if focal_px is not None:
         out["visible"] = {}
         for px in (1.0, 0.1):

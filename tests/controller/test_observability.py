@@ -40,6 +40,7 @@ def test_hand_built_stack_has_its_rank_and_its_dead_group_is_unobservable():
     diag = analyse(np.diag([1.0, 1e-2, 1e-4]), np.array(["x", "y", "z"]), rtol=1e-3)
     assert diag["rank"] == 2 and diag["groups"]["z"]["unobservable"] == pytest.approx(1.0)
     assert analyse(np.diag([1.0, 1e-2, 1e-4]), np.array(["x", "y", "z"]), atol=1e-5)["rank"] == 3
+    assert analyse(1e-17 * J, labels, floor=1e-12)["rank"] == 0  # round-off only: nothing observable
     with pytest.raises(ValueError, match="labels"):
         analyse(J, labels[:3])
     with pytest.raises(ValueError, match="rtol"):
@@ -90,6 +91,8 @@ def test_run_of_poses_stacks_to_more_than_two_and_reports_per_group():
         if g.startswith("R1."):
             assert v["unobservable"] == pytest.approx(1.0) and v["observable_dims"] == 0
     assert out["visible"]["1px"]["rank"] <= out["visible"]["0.1px"]["rank"] <= out["rank"]
+    r1 = run_observability(P, samples, mask=np.arange(88) < 44, sigma=sigma)
+    assert r1["rank"] == 0 and r1["condition_observable"] is None  # R1 alone: nothing the camera sees
     masked = run_observability(P, samples, mask=np.arange(88) >= 82, sigma=sigma)
     assert masked["columns"] == 6 and set(masked["groups"]) == {"R2.camera_translation", "R2.camera_rotation"}
     with pytest.raises(ValueError, match="samples"):
