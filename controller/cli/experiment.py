@@ -261,9 +261,9 @@ def _write_observability(results, path) -> None:
             continue
         runs.append({"seed": r["seed"], "adapt": r["adapt"], "mismatch_scale": r["mismatch_scale"], **o})
         hidden = [g for g, v in o["groups"].items() if v["unobservable"] > 0.99]
-        px = o["visible"]["1px"]["rank"]
+        px, cond = o["visible"]["1px"]["rank"], o["condition_observable"]
         print(f"observability seed {r['seed']:>3} adapt {r['adapt']}: rank {o['rank']}/{o['columns']} "
-              f"(rtol {o['rtol']:g}; {px} above 1 px per σ), condition {o['condition_observable']:.3g}; "
+              f"(rtol {o['rtol']:g}; {px} above 1 px per σ), condition {'–' if cond is None else f'{cond:.3g}'}; "
               f"unobservable: {', '.join(hidden) or 'none'}")
     with open(path, "w") as f:
         json.dump({"runs": runs}, f, indent=1)

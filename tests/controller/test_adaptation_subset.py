@@ -140,3 +140,18 @@ def test_cli_adapt_needs_the_adaptive_controller_and_a_known_subset(capsys):
         _parse("--controller", "adaptive", "--adapt", "wheels")
     assert e.value.code == 2 and "--adapt" in capsys.readouterr().err.strip().splitlines()[-1]
     assert _parse("--controller", "adaptive", "--adapt", "camera").adapt == "camera"
+
+
+def test_observability_file_and_lines_also_for_a_rank_zero_run(tmp_path, capsys):
+    import json
+
+    from controller.cli.experiment import _write_observability
+
+    o = {"rank": 0, "columns": 44, "rtol": 1e-6, "condition_observable": None, "visible": {"1px": {"rank": 0}},
+         "groups": {"R1.dh_length": {"n": 16, "unobservable": 1.0, "observable_dims": 0}}}
+    results = [{"seed": 3, "adapt": "r1", "mismatch_scale": 1.0, "observability": o}, {"seed": 3, "adapt": "all"}]
+    _write_observability(results, tmp_path / "o.json")
+    line = capsys.readouterr().out.strip()
+    assert line.startswith("observability seed   3 adapt r1: rank 0/44") and "unobservable: R1.dh_length" in line
+    runs = json.loads((tmp_path / "o.json").read_text())["runs"]
+    assert len(runs) == 1 and runs[0]["seed"] == 3 and "observability" not in results[0]
