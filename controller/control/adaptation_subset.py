@@ -80,6 +80,11 @@ class ParameterSubset:
         c = self.columns(H.shape[0] - 2 * N_BRANCH)
         return (H[np.ix_(c, c)], g[c], N_a[np.ix_(self.eq_rows, c)], C[:, c], lyap[c], lb[c], ub[c])
 
+    def reduce_low_rank(self, d, W, g, N_a, C, lyap, lb, ub):
+        """As :meth:`reduce` for a Hessian given as ``diag(d) + WᵀW`` (``d`` (n,), ``W`` (k, n))."""
+        c = self.columns(d.shape[0] - 2 * N_BRANCH)
+        return (d[c], W[:, c], g[c], N_a[np.ix_(self.eq_rows, c)], C[:, c], lyap[c], lb[c], ub[c])
+
     def expand(self, z, n: int) -> np.ndarray:
         """The full ȧ (n,) of a reduced solution ``z``: zero for the parameters not adapted."""
         out = np.zeros(n)

@@ -64,6 +64,11 @@ def test_reduce_and_expand_pick_the_adapted_columns_and_the_intrinsics():
     cols = [82, 83, 84, 85, 86, 87, 88, 89, 90]
     assert np.array_equal(Hr, H[np.ix_(cols, cols)]) and np.array_equal(g, cols) and N.shape == (1, 9)
     assert C.shape == (2, 9) and np.array_equal(lyap, cols) and lb.shape == ub.shape == (9,)
+    d, W = np.arange(1.0, n + 1), np.arange(4.0 * n).reshape(4, n)
+    dr, Wr, *rest = sub.reduce_low_rank(d, W, np.arange(n), np.ones((4, n)), np.ones((2, n)), np.arange(n),
+                                        -np.ones(n), np.ones(n))
+    assert np.array_equal(np.diag(dr) + Wr.T @ Wr, (np.diag(d) + W.T @ W)[np.ix_(cols, cols)])
+    assert [np.shape(r) for r in rest] == [(9,), (1, 9), (2, 9), (9,), (9,), (9,)]
     z = sub.expand(np.arange(1.0, 10.0), n)
     assert np.array_equal(np.flatnonzero(z), cols) and z[90] == 9.0
 
