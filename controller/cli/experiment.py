@@ -105,7 +105,8 @@ def add_parser(sub) -> None:
     p.add_argument("--adapt", choices=ADAPT_SUBSETS, default="all",
                    help="the parameters the adaptive controller adapts (the others keep their nominal values): "
                    "all = the 88 of both branches (default); r2 = R2's 44 (base, DH, camera extrinsics; the "
-                   "paper's choice); r1 = R1's 44 (base, DH, drill-tip offset); camera = R2's effector, the 6 "
+                   "paper's choice); r1 = R1's 44 (base, DH, drill-tip offset; none of them reaches the measurement: a "
+                   "diagnostic); camera = R2's effector, the 6 "
                    "camera extrinsics")
     p.add_argument("--observability", metavar="FILE", default=None,
                    help="with the adaptive controller: write, per run, the rank, singular values and unobservable "
