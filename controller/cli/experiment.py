@@ -58,6 +58,7 @@ def _in_range(name, lo, hi, closed=False):
 
 
 def add_parser(sub) -> None:
+    from controller.control.scenario import NEUTRAL_VIEWS
     from controller.experiment.run import CONTROLLERS
     from controller.kinematics.platform import MISMATCH_PROFILES
 
@@ -85,9 +86,11 @@ def add_parser(sub) -> None:
                    help="oracle = projected true tip; unet = rendered frames through the network")
     p.add_argument("--backgrounds", choices=("procedural", "photos"), default="procedural",
                    help="with --tracker unet: the rendered specimen, a procedural texture or a held-out photo")
-    p.add_argument("--neutral", choices=("centre", "fixed"), default="centre",
-                   help="R2's weak preference: keep the tip centred at the focus distance (default) "
-                   "or the paper's fixed start position")
+    p.add_argument("--neutral", choices=NEUTRAL_VIEWS, default="centre",
+                   help="R2's weak preference: centre = keep the tip centred at the focus distance (default); "
+                   "fixed = the paper's fixed start position; auto = centred and in focus, the viewing direction "
+                   "chosen online for the largest margin to R2's joint limits and the stage and robot-robot "
+                   "collision constraints (docs/results/neutral_view.md)")
     p.add_argument("--pixel-noise", type=_nonneg("pixel-noise"), default=0.0, metavar="PX", help="tracker noise σ [px]")
     p.add_argument("--latency-ms", type=_nonneg("latency-ms"), default=0.0, metavar="MS", help="frame latency [ms]")
     p.add_argument("--dropout", type=_fraction, default=0.0, metavar="P", help="probability a frame is lost")

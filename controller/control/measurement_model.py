@@ -75,7 +75,8 @@ def complementary_jacobian(model: ModelState) -> np.ndarray:
 def lyapunov_row(model: ModelState, target, gains) -> np.ndarray:
     """``x̃ᵀ J_x,â`` (88,): the adaptation must satisfy ``x̃ᵀ J_x,â ȧ ≤ 0`` (paper, weighted x̃).
 
-    x̃ = [√(βα) t̃1, √(β(1−α)) r̃1, √(1−β) t̃2]; J_x,â has the matching blocks, with the rotation
+    x̃ = [√(βα) t̃1, √(β(1−α)) r̃1, √(1−β) t̃2] (and √(1−β)·lever·l̃2 when the target has R2's
+    neutral axis l_2,d, ``--neutral auto``); J_x,â has the matching blocks, with the rotation
     block the Jacobian of r̃1 = r̂1* r_1,d ∓ 1, ``H⁻(r_1,d) C4 J_r1,a`` (as in the task QP).
     """
     from controller.control.task import rotation_error
@@ -90,4 +91,7 @@ def lyapunov_row(model: ModelState, target, gains) -> np.ndarray:
     row = np.zeros(88)
     row[:44] = b * a * t1_err @ J_t1[1:] + b * (1 - a) * r1_err @ N_r1
     row[44:] = (1 - b) * t2_err @ J_t2[1:]
+    if getattr(target, "l2", None) is not None:  # R2's neutral axis (auto view), as in the task QP
+        l, _, J_la = model.axis(parameters=True)
+        row[44:] += (1 - b) * target.l2_lever**2 * (l - target.l2) @ J_la[:, 44:]
     return row

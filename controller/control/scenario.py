@@ -9,10 +9,11 @@ centre 0.405 m from the true tip, looking down at 45° elevation, tip at the ima
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from controller.control.neutral_view import AutoNeutralView
 from controller.control.task import TaskTarget
 from controller.control.trajectory import Trajectory
 from controller.kinematics.camera import FOCUS_DISTANCE_M
@@ -53,7 +54,7 @@ def initial_configuration(platform: Platform, a_true, tip_start, q_guess=None) -
     return np.concatenate([q1, q2])
 
 
-NEUTRAL_VIEWS = ("centre", "fixed")
+NEUTRAL_VIEWS = ("centre", "fixed", "auto")
 
 
 @dataclass
@@ -70,6 +71,10 @@ class Scenario:
     - ``"centre"`` (default): ``t̂1 − d_focus · l̂``, the point that puts the estimated tip on the
       estimated optical axis at the focus distance, with the tip's velocity as feed-forward. R2
       then keeps the tip centred and in focus, and the FoV and focus constraints act as guards.
+    - ``"auto"``: centred and in focus too, ``t̂1 + d_focus · n_d`` with the optical axis ``−n_d``,
+      the viewing direction ``n_d`` chosen online to maximise the margin of R2's joint-limit, stage
+      and robot-robot rows (:mod:`controller.control.neutral_view`; call :meth:`advance` once a
+      tick, :meth:`target` does).
 
     Both controllers get the same preference, so comparisons stay fair.
     """
@@ -80,15 +85,28 @@ class Scenario:
     neutral: str = "centre"
     feed_forward: bool = True
     focus_distance: float = FOCUS_DISTANCE_M
+    view: AutoNeutralView | None = field(default=None, repr=False)  # "auto": made at the first advance
 
     def __post_init__(self):
         if self.neutral not in NEUTRAL_VIEWS:
             raise ValueError(f"neutral must be one of {NEUTRAL_VIEWS}, got {self.neutral!r}")
 
     def target(self, t: float, model=None) -> TaskTarget:
-        """Targets at time ``t`` [s]; ``model`` (the estimated ModelState) is needed for "centre"."""
+        """Targets at time ``t`` [s]; ``model`` (the estimated ModelState) is needed for "centre" and "auto"."""
+        if model is not None:
+            self.advance(t, model)
         p, v, r = self.trajectory.sample(t)
         return self.task_target(model, p, v, r)
+
+    def advance(self, t: float, model) -> None:
+        """"auto": move the viewing direction for the tick at ``t`` [s] (once per t); otherwise nothing."""
+        if self.neutral == "auto":
+            self._auto_view(model).advance(t, model)
+
+    def _auto_view(self, model) -> AutoNeutralView:
+        if self.view is None:
+            self.view = AutoNeutralView(model.platform, self.focus_distance)
+        return self.view
 
     def task_target(self, model, p: np.ndarray, v: np.ndarray, r: np.ndarray | None = None) -> TaskTarget:
         """Targets for the tip at ``p`` (3,) [m] moving at ``v`` (3,) [m/s] with drill rotation ``r``
@@ -98,4 +116,7 @@ class Scenario:
         if self.neutral == "centre" and model is not None:
             t2 = model.translation(0) - self.focus_distance * model.optical_axis()
             return TaskTarget(p, r1, v, t2, v)
+        if self.neutral == "auto" and model is not None:
+            t2, t2_dot, l2, l2_dot = self._auto_view(model).target(model)
+            return TaskTarget(p, r1, v, t2, v + t2_dot, l2, l2_dot, self.focus_distance)
         return TaskTarget(p, r1, v, self.t2_start, np.zeros(3))

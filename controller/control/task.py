@@ -49,13 +49,21 @@ class TaskGains:
 
 class TaskTarget(NamedTuple):
     """Desired R1 tip position t_1,d (3,) [m], rotation r_1,d (4,), feed-forward ṫ_1,d (3,) [m/s],
-    and R2's neutral optical-centre position t_2,d (3,) [m] with its feed-forward ṫ_2,d [m/s]."""
+    and R2's neutral optical-centre position t_2,d (3,) [m] with its feed-forward ṫ_2,d [m/s].
+
+    Optionally (``--neutral auto``) R2's neutral optical axis l_2,d (3,, unit) with its feed-forward
+    l̇_2,d [1/s] and lever ``l2_lever`` [m]: the cost then adds, with R2's weight 1 − β,
+    ``‖lever · (J_l q̇_2 + η_q (l̂ − l_2,d) − l̇_2,d)‖²`` (an axis error at the lever's length).
+    """
 
     t1: np.ndarray
     r1: np.ndarray
     t1_dot: np.ndarray
     t2: np.ndarray
     t2_dot: np.ndarray
+    l2: np.ndarray | None = None
+    l2_dot: np.ndarray | None = None
+    l2_lever: float = 0.0
 
 
 class TaskResult(NamedTuple):
@@ -94,9 +102,17 @@ class TaskController:
         k1 = model.kin[0]
         t1, J_t1, _ = model.effector_point(0)
         t2, J_t2, _ = model.effector_point(1)
-        return task_objective(t1, J_t1[:, :8], k1.x[:4], k1.J_x[:4], t2, J_t2[:, 8:], target.t1, target.r1,
+        H, g = task_objective(t1, J_t1[:, :8], k1.x[:4], k1.J_x[:4], t2, J_t2[:, 8:], target.t1, target.r1,
                               target.t1_dot, target.t2, target.t2_dot, G.eta_q, self._w_t1, self._w_r1, self._w2,
                               self._lam2_1, self._lam2_2)
+        if target.l2 is not None:  # R2's neutral axis (auto view), weight (1 − β) · lever²
+            l, J_l, _ = model.axis()
+            J_l = J_l[:, 8:]
+            w = self._w2 * target.l2_lever**2
+            e = G.eta_q * (l - target.l2) - target.l2_dot
+            H[8:, 8:] += 2.0 * w * (J_l.T @ J_l)
+            g[8:] += 2.0 * w * (J_l.T @ e)
+        return H, g
 
     def step(self, model: ModelState, target: TaskTarget) -> TaskResult:
         """One tick: rows and cost at the current (q, â), solved; zero velocity on failure."""

@@ -19,6 +19,7 @@ from controller.control.adaptive import parameter_error_by_kind
 from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
 from controller.control.fov_metrics import RunMetrics
 from controller.control.measurement import TipSample
+from controller.control.neutral_view import AutoNeutralView
 from controller.control.scenario import initial_configuration
 from controller.kinematics import camera
 from controller.kinematics.platform import MISMATCH_PROFILES
@@ -151,6 +152,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000)
     metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
+    r2_probe, r2_margin = AutoNeutralView(platform, camera.FOCUS_DISTANCE_M), {}  # R2's normalised margins (true)
     dt = 1.0 / cfg.rate
     n_ticks = int(round(cfg.duration * cfg.rate))
     wall0 = time.perf_counter()
@@ -168,6 +170,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         true_model = sim.true_model()
         metrics.add(t, true_model, core.last_model, status, ctrl.task.last_rows,
                     true_model.collision_rows(collision_spec)[0], cycle)
+        for fam, x in r2_probe.normalised_margins(true_model).items():
+            r2_margin[fam] = min(x, r2_margin.get(fam, math.inf))
         if recorder is not None:
             _record_tick(recorder, k, t, cfg.rate, q, out.q_dot, k / n_ticks, true_model, core.last_model, tip,
                          None if meas is None else meas.frame_t, ctrl, a_true, ctrl.updates != updates, metrics)
@@ -189,6 +193,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "duration_s": cfg.duration,
         "rate_hz": cfg.rate,
         **metrics.summary(),
+        "r2_min_normalised_margin": r2_margin,  # AutoNeutralView.normalised_margins, min over the run
         "realtime_factor": cfg.duration / wall,
         "wall_s": wall,
         "pipeline": {**asdict(cfg.pipeline), "frames": pipeline.frames, "dropped": pipeline.dropped,

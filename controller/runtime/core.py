@@ -168,6 +168,7 @@ class ControllerCore:
             self._queued = None
         model = evaluate_model(self.platform, q, ctrl.a_hat)
         self.last_model = model
+        self.scenario.advance(t, model)  # "auto": R2's viewing direction, once a tick
         t_hat = model.translation(0)
         eta, v_max = ctrl.task.gains.eta_q, self.max_tip_speed
         if self._hold is None:
