@@ -91,31 +91,32 @@ class AutoNeutralView:
     """The state of ``--neutral auto``: the viewing direction ``n_d`` and its rate ``ṅ_d``.
 
     Call :meth:`advance` once per tick with the estimated model (a second call at the same time is a
-    no-op; an earlier time, or one more than ``max_gap`` [s] later, restarts at the present view); :meth:`target` reads ``(t_2,d, ṫ_2,d offset,
-    l_d, l̇_d)`` without changing anything.
+    no-op; an earlier time, or one more than ``max_gap`` [s] later, restarts at the present view);
+    :meth:`target` reads ``(t_2,d, ṫ_2,d offset, l_d, l̇_d)`` without changing anything.
 
     Args:
         platform: the platform (its R2 joint limits and collision points).
         focus_distance: d [m]. damping: λ of the task QP [m/rad].
         kappa: soft-min sharpness. gain: gradient-flow gain [rad²/s]. max_rate: cap on |ṅ_d| [rad/s].
         max_lead: most angle [rad] n_d may lead the present view (the linear model's trust region).
-        steps: gradient sub-steps per tick. plane_scale: scale of the stage plane rows [m].
+        steps: gradient sub-steps per update. every: ticks per update (the rows' cost).
+        plane_scale: scale of the stage plane rows [m].
         max_gap: a tick gap [s] longer than this restarts at the present view (a paused loop).
     """
 
     def __init__(self, platform, focus_distance: float, damping: float = 0.01, kappa: float = 10.0,
                  gain: float = 0.3, max_rate: float = np.deg2rad(3.0), max_lead: float = np.deg2rad(3.0),
-                 steps: int = 2, plane_scale: float = 0.1, max_gap: float = 0.1):
+                 steps: int = 2, every: int = 5, plane_scale: float = 0.1, max_gap: float = 0.1):
         for name, v in (("focus_distance", focus_distance), ("damping", damping), ("kappa", kappa),
                         ("gain", gain), ("max_rate", max_rate), ("max_lead", max_lead), ("plane_scale", plane_scale),
                         ("max_gap", max_gap)):
             if not (np.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a finite number > 0, got {v}")
-        if steps < 1:
-            raise ValueError(f"steps must be ≥ 1, got {steps}")
+        if steps < 1 or every < 1:
+            raise ValueError(f"steps and every must be ≥ 1, got steps={steps}, every={every}")
         self.d, self.damping, self.kappa, self.gain = float(focus_distance), float(damping), float(kappa), float(gain)
         self.max_rate, self.max_lead, self.steps = float(max_rate), float(max_lead), int(steps)
-        self.max_gap = float(max_gap)
+        self.max_gap, self.every = float(max_gap), int(every)
         stage = StageCollision(platform)
         keep = stage.spec[1] == 1  # R2's stage rows; every robot-robot row moves with R2
         r2_stage = SimpleNamespace(spec=tuple(p[keep] for p in stage.spec))
@@ -130,6 +131,8 @@ class AutoNeutralView:
         self.J_joint = np.vstack([np.eye(8), -np.eye(8)])
         self.n_d: np.ndarray | None = None
         self.n_dot = np.zeros(3)
+        self.omega = np.zeros(3)  # angular velocity of n_d [rad/s] until the next update
+        self._ticks = 0
         self.last_t: float | None = None
         self.last_margin = np.nan  # soft-min margin predicted at n_d (dimensionless), for metrics
 
@@ -148,15 +151,33 @@ class AutoNeutralView:
         return {f: float(min(v for v, g in zip(x, self.families, strict=True) if g == f)) for f in dict.fromkeys(self.families)}
 
     def advance(self, t: float, model) -> None:
-        """One tick at time ``t`` [s] on the estimated ``model``: ``n_d`` flows up the margin."""
+        """One tick at time ``t`` [s] on the estimated ``model``: ``n_d`` turns at the angular velocity ``ω``
+        set by the last update (kept within ``max_lead`` of the present view); every ``every`` ticks
+        the update plans ``ω`` for the next ``every`` ticks by ``steps`` steps of the gradient flow."""
         n0 = -model.optical_axis()
         if self.n_d is None or self.last_t is None or t < self.last_t or t - self.last_t > self.max_gap:
             self.n_d, self.n_dot, self.last_t = n0.copy(), np.zeros(3), t
+            self.omega, self._ticks = np.zeros(3), 0
             return
         dt = t - self.last_t
         if dt <= 0:
             return
         self.last_t = t
+        w = self.omega
+        angle = float(np.sqrt(w @ w)) * dt
+        n = self.n_d
+        if angle > 0:
+            n = np.cos(angle) * n + np.sin(angle) * np.cross(w / (angle / dt), n)
+        n = _rotate_toward(n0, n, self.max_lead)  # within the trust region around the present view
+        self.n_dot = (n - self.n_d) / dt
+        self.n_d = n
+        self._ticks += 1
+        if self._ticks >= self.every:
+            self._ticks = 0
+            self._plan(model, n0, self.every * dt)
+
+    def _plan(self, model, n0: np.ndarray, horizon: float) -> None:
+        """ω [rad/s] (⊥ n_d) that takes ``n_d`` where ``steps`` gradient-flow steps over ``horizon`` [s] go."""
         h0, J_h = self.rows(model)
         J_t2 = model.effector_point(1)[1][:, 8:]
         J_l = model.axis()[1][:, 8:]
@@ -164,11 +185,11 @@ class AutoNeutralView:
         n = self.n_d
         for _ in range(self.steps):
             _, grad = view_margin(n, n0, h0, G, self.scale, self.kappa)
-            n = tangent_step(n, grad, self.gain, dt / self.steps, self.max_rate)
-        n = _rotate_toward(n0, n, self.max_lead)  # within the trust region around the present view
-        n = _rotate_toward(self.n_d, n, self.max_rate * dt)  # and the rate cap, whatever the lead did
-        self.n_dot = (n - self.n_d) / dt
-        self.n_d = n
+            n = tangent_step(n, grad, self.gain, horizon / self.steps, self.max_rate)
+        n = _rotate_toward(n0, n, self.max_lead)
+        axis = np.cross(self.n_d, n)
+        s = float(np.sqrt(axis @ axis))
+        self.omega = np.zeros(3) if s < 1e-15 else axis / s * (np.arctan2(s, float(self.n_d @ n)) / horizon)
         self.last_margin = view_margin(n, n0, h0, G, self.scale, self.kappa)[0]
 
     def target(self, model) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -121,7 +121,8 @@ def test_view_flows_up_the_margin_within_rate_and_lead():
         view.advance(k * dt, m)  # a second call in the same tick is a no-op
         assert np.arccos(np.clip(prev @ view.n_d, -1, 1)) <= view.max_rate * dt + 1e-12
         prev = view.n_d.copy()
-        margins.append(view.last_margin)
+        if k % view.every == 0:  # an update: its predicted margin
+            margins.append(view.last_margin)
     assert np.arccos(np.clip(view.n_d @ n0, -1, 1)) <= view.max_lead + 1e-9
     assert margins[-1] > margins[0] + 1e-4 and np.all(np.diff(margins) > -1e-9)
     view.advance(0.0, m)  # time went back: restart at the present view
