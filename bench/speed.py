@@ -169,5 +169,5 @@ def _tracker(seconds: float) -> dict | None:
         return None
     rng = np.random.default_rng(0)
     frame, _ = render_scene(*sample_poses(rng), Style.random(rng, 2), TextureBank.get(11, 2, 512), rng=rng)
-    out = _with_control_loop(TipTracker(DEFAULT_WEIGHTS, threads=2), frame, seconds)
+    out = _with_control_loop(TipTracker(DEFAULT_WEIGHTS, threads=1), frame, seconds)  # as tracker_bench
     return {**out, "target_fps": TRACKER_FPS_TARGET, "paper_fps": 32.0}

@@ -92,3 +92,29 @@ def measurement_terms(x1, x2, Ja1, Ja2):
     N[3, n1:] = 2.0 * (l21 @ _hm(r2c)) @ J_r2
     y_hat = _qmul(_qmul(r2c, l21), r2)
     return y_hat, l21, J_y, N, J_t1, J_t2
+
+
+@njit(cache=True)
+def lyapunov_terms(x1, x2, Ja1, J_t1, J_t2, r1_d, t1_d, t2_d, alpha, beta):
+    """``x̃ᵀ J_x,â`` (n1 + n2,) for the tip position, drill rotation and camera position blocks
+    (``measurement_model.lyapunov_row``; r̃1 = r̂1* r_1,d ∓ 1, the sign with the smaller norm)."""
+    n1, n2 = J_t1.shape[1], J_t2.shape[1]
+    t1 = _translation(x1)
+    t2 = _translation(x2)
+    e = _qmul(_conj(x1[:4].copy()), r1_d)
+    e[0] += -1.0 if e[0] > 0 else 1.0
+    N_r1 = _hm(r1_d) @ _c4(np.ascontiguousarray(Ja1[:4]))
+    row = np.zeros(n1 + n2)
+    for j in range(n1):
+        acc_t, acc_r = 0.0, 0.0
+        for i in range(3):
+            acc_t += (t1[1 + i] - t1_d[i]) * J_t1[1 + i, j]
+        for i in range(4):
+            acc_r += e[i] * N_r1[i, j]
+        row[j] = beta * alpha * acc_t + beta * (1.0 - alpha) * acc_r
+    for j in range(n2):
+        acc = 0.0
+        for i in range(3):
+            acc += (t2[1 + i] - t2_d[i]) * J_t2[1 + i, j]
+        row[n1 + j] = (1.0 - beta) * acc
+    return row

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from controller.control._qp_kernels import null_space_part
 from controller.control.adaptation_subset import ParameterSubset
 from controller.control.constraints import default_constraints
 from controller.control.intrinsics_adaptation import IntrinsicsBounds, IntrinsicsEstimate
@@ -113,7 +114,7 @@ def _enforce_exactly(a_dot, N_a, lyap):
     # projection onto null(N_a): x − N_aᵀ (N_a N_aᵀ)⁻¹ N_a x (N_a has full row rank; pinv if not)
     X = np.stack([a_dot, lyap], axis=1)
     try:
-        Y = N_a.T @ np.linalg.solve(N_a @ N_a.T, N_a @ X)
+        Y = null_space_part(np.ascontiguousarray(N_a), X)
     except np.linalg.LinAlgError:
         Y = np.linalg.pinv(N_a) @ (N_a @ X)
     a_dot, v = a_dot - Y[:, 0], lyap - Y[:, 1]

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controller.control._measurement_kernels import estimated_line_terms, measurement_terms
+from controller.control._measurement_kernels import estimated_line_terms, lyapunov_terms, measurement_terms
 from controller.kinematics import dq
 from controller.kinematics.model import ModelState
 
@@ -100,19 +100,10 @@ def lyapunov_row(model: ModelState, target, gains) -> np.ndarray:
     neutral axis l_2,d, ``--neutral auto``); J_x,â has the matching blocks, with the rotation
     block the Jacobian of r̃1 = r̂1* r_1,d ∓ 1, ``H⁻(r_1,d) C4 J_r1,a`` (as in the task QP).
     """
-    from controller.control.task import rotation_error
-
-    a, b = gains.alpha, gains.beta
-    x1, x2 = model.pose(0), model.pose(1)
     J_t1, J_t2 = _terms(model)[4:]
-    N_r1 = dq.haminus4(target.r1) @ dq.C4 @ model.kin[0].J_a[:4]
-    t1_err = dq.translation(x1)[1:] - target.t1
-    t2_err = dq.translation(x2)[1:] - target.t2
-    r1_err = rotation_error(x1[:4], target.r1)
-    row = np.zeros(88)
-    row[:44] = b * a * t1_err @ J_t1[1:] + b * (1 - a) * r1_err @ N_r1
-    row[44:] = (1 - b) * t2_err @ J_t2[1:]
+    row = lyapunov_terms(model.pose(0), model.pose(1), model.kin[0].J_a, J_t1, J_t2, np.asarray(target.r1, float),
+                         np.asarray(target.t1, float), np.asarray(target.t2, float), gains.alpha, gains.beta)
     if getattr(target, "l2", None) is not None:  # R2's neutral axis (auto view), as in the task QP
         l, _, J_la = model.axis(parameters=True)
-        row[44:] += (1 - b) * target.l2_lever**2 * (l - target.l2) @ J_la[:, 44:]
+        row[44:] += (1 - gains.beta) * target.l2_lever**2 * (l - target.l2) @ J_la[:, 44:]
     return row

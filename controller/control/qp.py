@@ -16,6 +16,7 @@ from typing import NamedTuple
 import numpy as np
 import proxsuite
 
+from controller.control._qp_kernels import eq_low_rank
 from controller.kinematics._task_kernels import all_finite
 
 __all__ = ["DenseQP", "EqualityFirstQP", "QPResult", "NoSolution", "equality_qp_low_rank"]
@@ -145,16 +146,11 @@ def equality_qp_low_rank(d, W, g, A, b) -> np.ndarray | None:
     ``d`` (n,) > 0, ``W`` (k, n) with k ≪ n (the adaptation QP: ``d`` its damping, ``W = √2 J_ŷ,â``),
     ``A`` (m, n), ``b`` (m,). Scaled by ``S = diag(d)^(-1/2)`` the Hessian is ``I + VᵀV`` (``V = W S``),
     whose inverse is ``I − Vᵀ (I + V Vᵀ)⁻¹ V`` (Woodbury: a k×k solve); then the KKT solution
-    ``z = z0 − Y λ`` with ``z0 = −H⁻¹g``, ``Y = H⁻¹Aᵀ``, ``(A Y) λ = A z0 − b``. O(n k²), no n×n matrix.
+    ``z = z0 − Y λ`` with ``z0 = −H⁻¹g``, ``Y = H⁻¹Aᵀ``, ``(A Y) λ = A z0 − b``. O(n k²), no n×n matrix
+    (compiled: ``_qp_kernels.eq_low_rank``).
     """
-    s = 1.0 / np.sqrt(d)
-    V = W * s
-    M = np.eye(W.shape[0]) + V @ V.T
-    X = s[:, None] * np.column_stack([-g, A.T])
     try:
-        X = s[:, None] * (X - V.T @ np.linalg.solve(M, V @ X))
-        z0, Y = X[:, 0], X[:, 1:]
-        z = z0 - Y @ np.linalg.solve(A @ Y, A @ z0 - b)
+        z = eq_low_rank(d, W, g, A, np.zeros(A.shape[0]) if b is None else b)
     except np.linalg.LinAlgError:
         return None
     return z if np.isfinite(z).all() else None
