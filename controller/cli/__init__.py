@@ -13,6 +13,7 @@ import sys
 # each module defines add_parser(subparsers), which sets `func` on its parser
 SUBCOMMANDS: list[str] = [
     "controller.cli.experiment",
+    "controller.cli.study",
     "controller.cli.controller",
     "controller.cli.runs",
     "controller.cli.foxglove",

@@ -91,6 +91,15 @@ def add_parser(sub) -> None:
     p.add_argument("--pixel-noise", type=_nonneg("pixel-noise"), default=0.0, metavar="PX", help="tracker noise σ [px]")
     p.add_argument("--latency-ms", type=_nonneg("latency-ms"), default=0.0, metavar="MS", help="frame latency [ms]")
     p.add_argument("--dropout", type=_fraction, default=0.0, metavar="P", help="probability a frame is lost")
+    p.add_argument("--outliers", type=_in_range("outliers", 0, 1, closed=True), default=0.0, metavar="P",
+                   help="probability a kept frame is a false detection: a confident pixel uniform over the image")
+    p.add_argument("--tracker-rate", type=_positive("tracker-rate"), default=32.0, metavar="HZ",
+                   help="tracker frame rate [Hz] (default 32, at most --rate)")
+    p.add_argument("--vibration-mm", type=_in_range("vibration-mm", 0, 5, closed=True), default=0.0, metavar="A",
+                   help="camera-mount vibration amplitude [mm] along the camera's x axis, true camera only "
+                   "(oracle tracker; default 0)")
+    p.add_argument("--vibration-hz", type=_positive("vibration-hz", 100.0), default=10.0, metavar="F",
+                   help="camera-mount vibration frequency [Hz] (default 10)")
     p.add_argument("--true-focal-error", type=_in_range("true-focal-error", -0.5, 0.5), default=0.0, metavar="F",
                    help="the true camera's fx, fy = nominal x (1 + F), e.g. 0.03 (oracle tracker; default 0)")
     p.add_argument("--true-k1", type=_in_range("true-k1", -1, 1, closed=True), default=0.0, metavar="K1",
@@ -118,7 +127,9 @@ def _config(args, controller, seed, keep_series):
     return ExperimentConfig(
         controller=controller, duration=args.duration, seed=seed, mismatch=args.mismatch,
         mismatch_scale=args.mismatch_scale, rate=args.rate,
-        pipeline=PipelineOptions(latency_s=args.latency_ms / 1e3, pixel_noise=args.pixel_noise, dropout=args.dropout),
+        pipeline=PipelineOptions(rate_hz=args.tracker_rate, latency_s=args.latency_ms / 1e3,
+                                 pixel_noise=args.pixel_noise, dropout=args.dropout, outliers=args.outliers),
+        vibration_m=args.vibration_mm / 1e3, vibration_hz=args.vibration_hz,
         tracker=args.tracker, backgrounds=args.backgrounds, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
         true_focal_error=args.true_focal_error, true_k1=args.true_k1, controller_intrinsics=args.controller_intrinsics,
         adapt_intrinsics=args.adapt_intrinsics,
@@ -191,8 +202,8 @@ def run(args) -> int:
     controllers = ["kinematic", "adaptive"] if args.compare else [args.controller]
     seeds = list(range(args.sweep)) if args.sweep else [args.seed]
     keep = bool(args.plot) and not args.sweep
-    cfgs = [_config(args, c, s, keep) for s in seeds for c in controllers]
     try:
+        cfgs = [_config(args, c, s, keep) for s in seeds for c in controllers]  # a bad combination: one line
         if len(cfgs) > 1 and args.jobs > 1:
             import multiprocessing as mp
 

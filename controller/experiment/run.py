@@ -27,6 +27,7 @@ from controller.runtime.run_writer import write_tick
 from controller.sim.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
 from controller.sim.platform import SimPlatform
 from controller.sim.setup import sim_setup
+from controller.sim.vibration import CameraVibration
 
 __all__ = ["ExperimentConfig", "run_experiment", "CONTROLLERS"]
 
@@ -51,6 +52,8 @@ class ExperimentConfig:
     true_k1: float = 0.0  # the true camera's plumb-bob k1 (k2 = p1 = p2 = k3 = 0)
     controller_intrinsics: str | None = None  # camera_info YAML the controller uses; None: the nominal pinhole
     adapt_intrinsics: bool = False  # the adaptive controller also estimates focal scale and principal point
+    vibration_m: float = 0.0  # camera-mount vibration amplitude [m] (true camera only; sim.vibration)
+    vibration_hz: float = 10.0  # its frequency [Hz]
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -73,6 +76,16 @@ class ExperimentConfig:
             raise ValueError(f"backgrounds must be 'procedural' or 'photos', got {self.backgrounds!r}")
         if self.tracker != "oracle" and (self.true_focal_error or self.true_k1):
             raise ValueError("a true camera other than the nominal one needs tracker 'oracle'")
+        if not (math.isfinite(self.pipeline.rate_hz) and self.pipeline.rate_hz <= self.rate):
+            raise ValueError(f"tracker rate must be at most the control rate {self.rate:g} Hz, "
+                             f"got {self.pipeline.rate_hz}")
+        CameraVibration(self.vibration_m, self.vibration_hz)  # validates amplitude and frequency (one line)
+        if self.tracker != "oracle" and self.vibration_m:
+            raise ValueError("camera vibration needs tracker 'oracle'")
+
+    @property
+    def vibration(self) -> CameraVibration:
+        return CameraVibration(self.vibration_m, self.vibration_hz)
 
 
 def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera.Intrinsics]:
@@ -145,10 +158,10 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
             ctrl.adapt_intrinsics()  # starting at controller_camera, default bounds
     if cfg.keep_series and cfg.controller == "adaptive":
         ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
-    sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera)
+    sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera, vibration=cfg.vibration)
     weights = None if setup.rig is None else setup.rig.camera.tracker_weights
     tracker = make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds, weights)
-    pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000)
+    pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000, intrinsics=true_camera)
     metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
     dt = 1.0 / cfg.rate
@@ -157,7 +170,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     for k in range(n_ticks):
         t = k * dt
         q = sim.q.copy()
-        meas = pipeline.poll(t, q, sim.true_model)
+        meas = pipeline.poll(t, q, partial(sim.viewed_model, t))  # the camera's view: its vibration included
         p, v, _ = traj.sample(t)
         tip = None if meas is None else TipSample(meas.u, meas.v, meas.confidence, True)
         updates = ctrl.updates
@@ -166,7 +179,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         cycle = time.perf_counter() - c0
         status = "solved" if out.status == "ok" else "failed"
         true_model = sim.true_model()
-        metrics.add(t, true_model, core.last_model, status, ctrl.task.last_rows,
+        metrics.add(t, sim.viewed_model(t), core.last_model, status, ctrl.task.last_rows,
                     true_model.collision_rows(collision_spec)[0], cycle)
         if recorder is not None:
             _record_tick(recorder, k, t, cfg.rate, q, out.q_dot, k / n_ticks, true_model, core.last_model, tip,
@@ -186,13 +199,14 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "true_k1": cfg.true_k1,
         "controller_intrinsics": cfg.controller_intrinsics,
         "adapt_intrinsics": cfg.adapt_intrinsics,
+        "vibration_m": cfg.vibration_m, "vibration_hz": cfg.vibration_hz,
         "duration_s": cfg.duration,
         "rate_hz": cfg.rate,
         **metrics.summary(),
         "realtime_factor": cfg.duration / wall,
         "wall_s": wall,
         "pipeline": {**asdict(cfg.pipeline), "frames": pipeline.frames, "dropped": pipeline.dropped,
-                     "not_visible": pipeline.not_visible},
+                     "not_visible": pipeline.not_visible, "false_detections": pipeline.false_detections},
     }
     if cfg.controller == "adaptive":
         out.update(ctrl.report(a_true, true_camera))

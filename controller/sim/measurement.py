@@ -1,4 +1,5 @@
-"""Camera measurements in simulation: frames at 32 Hz of sim time, with noise, latency, dropouts.
+"""Camera measurements in simulation: frames at 32 Hz of sim time, with noise, latency, dropouts and
+false detections (outliers).
 
 At each frame time the pipeline asks a tracker for the tip pixel of the *true* scene (the
 ``oracle`` projects the true tip through the true camera; the U-Net tracker renders the frame and
@@ -26,6 +27,7 @@ class PipelineOptions:
     latency_s: float = 0.0
     pixel_noise: float = 0.0  # σ [px], Gaussian on u and v
     dropout: float = 0.0  # probability a frame yields no measurement
+    outliers: float = 0.0  # probability a kept frame reports a confident pixel uniform over the whole image
 
     def __post_init__(self):
         if not self.rate_hz > 0:
@@ -36,6 +38,8 @@ class PipelineOptions:
             raise ValueError(f"pixel noise must be ≥ 0 px, got {self.pixel_noise}")
         if not 0 <= self.dropout < 1:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+        if not 0 <= self.outliers <= 1:
+            raise ValueError(f"outliers must be in [0, 1], got {self.outliers}")
 
 
 def oracle_tracker(true_model, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
@@ -48,11 +52,23 @@ def oracle_tracker(true_model, intrinsics: camera.Intrinsics = camera.DEFAULT_IN
     return uv[0], uv[1], 1.0
 
 
+def false_detection(rng: np.random.Generator, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
+    """A false detection: a centre-adjusted pixel (u, v) [px] uniform over the whole image, confidence 1."""
+    col, row = rng.uniform(0, intrinsics.width), rng.uniform(0, intrinsics.height)
+    u, v = camera.from_image(col, row, intrinsics)
+    return u, v, 1.0
+
+
 class MeasurementPipeline:
-    """Produces measurements at ``rate_hz`` of sim time through ``tracker(true_model)``."""
+    """Produces measurements at ``rate_hz`` of sim time through ``tracker(true_model)``.
+
+    With ``options.outliers`` > 0 a kept frame is, with that probability, a false detection
+    (:func:`false_detection`, in ``intrinsics``' image) instead of the tracker's answer; no draw is
+    made at 0, so runs without outliers are unchanged.
+    """
 
     def __init__(self, options: PipelineOptions = PipelineOptions(), tracker: Callable = oracle_tracker,
-                 seed: int = 0):
+                 seed: int = 0, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
         self.options = options
         self.tracker = tracker
         self.rng = np.random.default_rng(seed)
@@ -61,6 +77,8 @@ class MeasurementPipeline:
         self.frames = 0
         self.dropped = 0
         self.not_visible = 0
+        self.false_detections = 0
+        self.K = intrinsics
 
     def poll(self, t: float, q: np.ndarray, true_model_fn: Callable) -> Measurement | None:
         """Capture a frame if one is due at sim time ``t``; return the newest released measurement."""
@@ -70,6 +88,10 @@ class MeasurementPipeline:
             self.frames += 1
             if self.rng.random() < o.dropout:
                 self.dropped += 1
+            elif o.outliers > 0 and self.rng.random() < o.outliers:
+                self.false_detections += 1
+                u, v, conf = false_detection(self.rng, self.K)
+                self._queue.append(Measurement(float(u), float(v), float(conf), t, q.copy()))
             else:
                 res = self.tracker(true_model_fn())
                 if res is None:

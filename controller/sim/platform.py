@@ -12,6 +12,7 @@ import numpy as np
 from controller.kinematics import camera
 from controller.kinematics.model import ModelState, evaluate_model
 from controller.kinematics.platform import Platform
+from controller.sim.vibration import CameraVibration, VibratedModel
 
 __all__ = ["SimPlatform"]
 
@@ -24,15 +25,18 @@ class SimPlatform:
         a_true: (88,) true parameters.
         q0: (16,) initial joint positions.
         intrinsics: true camera intrinsics.
+        vibration: the camera mount's vibration (:meth:`viewed_model`); default none.
     """
 
-    def __init__(self, platform: Platform, a_true, q0, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS):
+    def __init__(self, platform: Platform, a_true, q0, intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS,
+                 vibration: CameraVibration | None = None):
         self.platform = platform
         self.a_true = np.asarray(a_true, dtype=np.float64).copy()
         self.q = np.asarray(q0, dtype=np.float64).copy()
         if self.a_true.shape != (88,) or self.q.shape != (16,):
             raise ValueError(f"a_true must be (88,) and q0 (16,), got {self.a_true.shape}, {self.q.shape}")
         self.K = intrinsics
+        self.vibration = CameraVibration() if vibration is None else vibration
         self.t = 0.0
         self._q_dot_max = platform.q_dot_max
         self._true_cache: tuple[float, ModelState] | None = None
@@ -53,3 +57,13 @@ class SimPlatform:
         if self._true_cache is None:
             self._true_cache = (self.t, evaluate_model(self.platform, self.q, self.a_true))
         return self._true_cache[1]
+
+    def viewed_model(self, t: float | None = None):
+        """The true model as the camera sees it at time ``t`` [s] (default the sim's own clock): the true
+        kinematics with the camera shifted by the mount's vibration (:class:`VibratedModel`); without
+        vibration the true model itself. The tracker and the FoV metric use this, nothing else."""
+        model = self.true_model()
+        if not self.vibration.active:
+            return model
+        t = self.t if t is None else t
+        return VibratedModel(model, self.vibration.offset(t, model.rotation_matrix(1)))
