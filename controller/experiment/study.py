@@ -132,12 +132,19 @@ def _slim(value: float, r: dict) -> dict:
     return {"value": value, **{k: r[k] for k in keep if k in r}, **({"pipeline": pipe} if pipe else {})}
 
 
+def reuse_key(cfg: ExperimentConfig) -> ExperimentConfig:
+    """Runs with equal keys are one run: a kinematic run does not read the camera, so kinematic runs that
+    differ only in the tracker pipeline (noise, latency, dropout, outliers, rate) give the same result."""
+    return replace(cfg, pipeline=PipelineOptions()) if cfg.controller == "kinematic" else cfg
+
+
 def run_study(axis: str, values: Iterable[float] | None = None, seeds: int = 5, duration: float = 30.0,
               jobs: int = 1, runner: Callable[[ExperimentConfig], dict] | None = None,
               progress: Callable[[dict], None] | None = None) -> dict:
     """Run the grid and return ``{"axis", "label", "values", "seeds", "duration_s", "ci", "runs", "summary",
     "breaks"}``; ``runner(cfg) -> result dict`` (default ``run_experiment``; with ``jobs`` > 1 it runs in
-    that many spawned processes and must pickle); ``progress(run)`` is called with each slim run."""
+    that many spawned processes and must pickle); ``progress(run)`` is called with each slim run. Runs
+    with one :func:`reuse_key` run once; the others are marked ``"reused": true``."""
     if axis not in AXES:
         raise ValueError(f"axis must be one of {sorted(AXES)}, got {axis!r}")
     values = list(AXES[axis].default if values is None else values)
@@ -148,22 +155,22 @@ def run_study(axis: str, values: Iterable[float] | None = None, seeds: int = 5, 
     grid = study_configs(axis, values, seeds, duration)
     if runner is None:
         from controller.experiment.run import run_experiment as runner
-    cfgs = [c for _, c in grid]
-    runs = []
-    if jobs > 1 and len(cfgs) > 1:
+    unique = list(dict.fromkeys(reuse_key(c) for _, c in grid))
+    done: dict[ExperimentConfig, dict] = {}
+    if jobs > 1 and len(unique) > 1:
         import multiprocessing as mp
 
-        with mp.get_context("spawn").Pool(min(jobs, len(cfgs))) as pool:
-            results = pool.imap(runner, cfgs)
-            for (v, _), r in zip(grid, results, strict=True):
-                runs.append(_slim(v, r))
-                if progress is not None:
-                    progress(runs[-1])
-    else:
-        for v, c in grid:
-            runs.append(_slim(v, runner(c)))
-            if progress is not None:
-                progress(runs[-1])
+        with mp.get_context("spawn").Pool(min(jobs, len(unique))) as pool:
+            done = dict(zip(unique, pool.map(runner, unique), strict=True))
+    runs, seen = [], set()
+    for v, c in grid:
+        key = reuse_key(c)
+        if key not in done:
+            done[key] = runner(c)
+        runs.append({**_slim(v, done[key]), **({"reused": True} if key in seen else {})})
+        seen.add(key)
+        if progress is not None:
+            progress(runs[-1])
     summary = summarise(runs)
     return {"axis": axis, "label": AXES[axis].label, "values": [float(v) for v in values], "seeds": seeds,
             "duration_s": duration, "ci": "95 % Student-t interval of the mean over seeds", "runs": runs,

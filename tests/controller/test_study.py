@@ -144,11 +144,12 @@ def test_experiment_flags_reach_the_config():
 
 # -- the study's statistics --------------------------------------------------------------------------
 def _fake(cfg):
-    """duration_ratio = 1 − noise/10 − seed/100 (adaptive) or 0.9 − seed/100 (kinematic)."""
+    """duration_ratio = 1 − noise/10 − seed/100 (adaptive) or 0.9 − seed/100 (kinematic, blind to the tracker);
+    max deviation = noise − 0.5 + seed/10 (adaptive) or 0.2 + seed/10 (kinematic)."""
     noise = cfg.pipeline.pixel_noise
-    base = 1.0 - noise / 10 if cfg.controller == "adaptive" else 0.9
-    return {"controller": cfg.controller, "seed": cfg.seed, "duration_ratio": base - cfg.seed / 100,
-            "max_deviation_deg": noise - 0.5 + cfg.seed / 10}
+    adaptive = cfg.controller == "adaptive"
+    return {"controller": cfg.controller, "seed": cfg.seed, "duration_ratio": (1.0 - noise / 10 if adaptive else 0.9)
+            - cfg.seed / 100, "max_deviation_deg": (noise - 0.5 if adaptive else 0.2) + cfg.seed / 10}
 
 
 def test_summary_gives_mean_min_and_the_t_interval_of_the_mean():
@@ -161,6 +162,8 @@ def test_summary_gives_mean_min_and_the_t_interval_of_the_mean():
     assert ratio["mean"] == pytest.approx(0.78) and ratio["min"] == pytest.approx(0.76) and ratio["n"] == 5
     assert ratio["ci95"] == pytest.approx([0.78 - half, 0.78 + half])
     dev = s[(1.0, "kinematic")]["max_deviation_deg"]
+    assert dev["mean"] == pytest.approx(0.4) and dev["max"] == pytest.approx(0.6)
+    dev = s[(1.0, "adaptive")]["max_deviation_deg"]
     assert dev["mean"] == pytest.approx(0.7) and dev["max"] == pytest.approx(0.9)
     assert s[(0.0, "kinematic")]["seeds"] == [0, 1, 2, 3, 4]
     # adaptive 0.98, 0.88, 0.78 vs kinematic 0.88: below 90 % from 1 px, below kinematic from 2 px
@@ -224,3 +227,28 @@ def test_cli_writes_json_and_figure(tmp_path, monkeypatch, capsys):
     assert d["axis"] == "noise" and len(d["summary"]) == 4 and d["label"] == "tracker noise σ [px]"
     assert (tmp_path / "s.png").stat().st_size > 10_000
     assert "adaptive mean below 90 % at 2.0" in capsys.readouterr().out
+
+
+def test_kinematic_runs_that_differ_only_in_the_tracker_run_once():
+    calls = []
+
+    def counting(cfg):
+        calls.append(cfg)
+        return _fake(cfg)
+
+    res = run_study("noise", [0, 1, 2], seeds=2, duration=1.0, runner=counting)
+    assert sum(c.controller == "kinematic" for c in calls) == 2 and sum(c.controller == "adaptive" for c in calls) == 6
+    kin = [r for r in res["runs"] if r["controller"] == "kinematic"]
+    assert [r.get("reused", False) for r in kin] == [False, False, True, True, True, True]
+    assert len(res["summary"]) == 6
+
+
+def test_the_kinematic_controller_does_not_read_the_camera():
+    """What reuse_key relies on: a kinematic run with a bad tracker is the run with a perfect one (to 1e-3°:
+    repeated runs in one process differ by ~1e-4° in max deviation with no change at all, e.g. 0.78609 vs
+    0.78598 for this one: the QP solver's rounding, not the tracker)."""
+    cfg = ExperimentConfig(duration=1.0, seed=2, keep_series=False)
+    bad = PipelineOptions(rate_hz=8.0, latency_s=0.1, pixel_noise=8.0, dropout=0.5, outliers=0.3)
+    a, b = run_experiment(cfg), run_experiment(ExperimentConfig(duration=1.0, seed=2, keep_series=False, pipeline=bad))
+    for k in ("duration_ratio", "max_deviation_deg", "estimated_fov_kept"):
+        assert a[k] == pytest.approx(b[k], abs=1e-3), k
