@@ -252,3 +252,15 @@ def test_the_kinematic_controller_does_not_read_the_camera():
     a, b = run_experiment(cfg), run_experiment(ExperimentConfig(duration=1.0, seed=2, keep_series=False, pipeline=bad))
     for k in ("duration_ratio", "max_deviation_deg", "estimated_fov_kept"):
         assert a[k] == pytest.approx(b[k], abs=1e-3), k
+
+
+def test_cli_axis_all_writes_one_json_per_axis(tmp_path, monkeypatch):
+    import json
+
+    import controller.experiment.run as run_mod
+
+    monkeypatch.setattr(run_mod, "run_experiment", _fake)
+    assert main(["study", "--axis", "all", "--seeds", "1", "--duration", "1", "--json", str(tmp_path / "s.json")]) == 0
+    for name, axis in AXES.items():
+        d = json.loads((tmp_path / f"s-{name}.json").read_text())
+        assert d["axis"] == name and d["values"] == [float(v) for v in axis.default]
