@@ -53,7 +53,7 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "study", help="sensitivity study: both controllers along one disturbance axis, seeds × values",
         description="For each value of the axis, the kinematic and the adaptive controller over seeds 0..N-1 "
-        "(the paper's circle, oracle tracker): mean, min and 95 %% Student-t interval of the real-FoV ratio "
+        "(the paper's circle, oracle tracker): mean, min and 95 % Student-t interval of the real-FoV ratio "
         f"and of the max deviation beyond θ_safe. Default grids: {grids}.")
     p.add_argument("--axis", required=True, choices=[*AXES, "all"],
                    help="the disturbance to vary; all = every axis on its default grid")
