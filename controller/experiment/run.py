@@ -30,6 +30,7 @@ from controller.runtime.run_writer import write_tick
 from controller.sim.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
 from controller.sim.platform import SimPlatform
 from controller.sim.setup import sim_setup
+from controller.sim.vibration import CameraVibration
 
 __all__ = ["ExperimentConfig", "run_experiment", "CONTROLLERS"]
 
@@ -58,6 +59,8 @@ class ExperimentConfig:
     shaft_distance: float = SHAFT_DISTANCE_M  # [m] the shaft keypoint behind the tip (with second_keypoint)
     adapt: str = "all"  # the parameters the adaptive controller adapts (adaptation_subset.ADAPT_SUBSETS)
     observability_every: int = 0  # > 0: the observability of every N-th update's measurement (observability.py)
+    vibration_m: float = 0.0  # camera-mount vibration amplitude [m] (true camera only; sim.vibration)
+    vibration_hz: float = 10.0  # its frequency [Hz]
 
     def __post_init__(self):
         if self.controller not in CONTROLLERS:
@@ -88,6 +91,16 @@ class ExperimentConfig:
             raise ValueError(f"adapt must be one of {ADAPT_SUBSETS}, got {self.adapt!r}")
         if not (isinstance(self.observability_every, int) and self.observability_every >= 0):
             raise ValueError(f"observability_every must be an integer ≥ 0, got {self.observability_every!r}")
+        if not (math.isfinite(self.pipeline.rate_hz) and self.pipeline.rate_hz <= self.rate):
+            raise ValueError(f"tracker rate must be at most the control rate {self.rate:g} Hz, "
+                             f"got {self.pipeline.rate_hz}")
+        CameraVibration(self.vibration_m, self.vibration_hz)  # validates amplitude and frequency (one line)
+        if self.tracker != "oracle" and self.vibration_m:
+            raise ValueError("camera vibration needs tracker 'oracle'")
+
+    @property
+    def vibration(self) -> CameraVibration:
+        return CameraVibration(self.vibration_m, self.vibration_hz)
 
 
 def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera.Intrinsics]:
@@ -170,11 +183,11 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
             ctrl.adapt_intrinsics()  # starting at controller_camera, default bounds
     if cfg.keep_series and cfg.controller == "adaptive":
         ctrl._a_true_for_series = a_true  # sim only: parameter error over time for the figure
-    sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera)
+    sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera, vibration=cfg.vibration)
     weights = None if setup.rig is None else setup.rig.camera.tracker_weights
     tracker = make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds, weights,
                            cfg.shaft_distance if cfg.second_keypoint else None)
-    pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000)
+    pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000, intrinsics=true_camera)
     metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
     r2_probe, r2_margin = AutoNeutralView(platform, camera.FOCUS_DISTANCE_M), {}  # R2's normalised margins (true)
@@ -185,7 +198,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     for k in range(n_ticks):
         t = k * dt
         q = sim.q.copy()
-        meas = pipeline.poll(t, q, sim.true_model)
+        meas = pipeline.poll(t, q, partial(sim.viewed_model, t))  # the camera's view: its vibration included
         p, v, _ = traj.sample(t)
         tip = None if meas is None else TipSample(meas.u, meas.v, meas.confidence, True, meas.shaft)
         updates, a_before = ctrl.updates, ctrl.a_hat
@@ -196,7 +209,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
             obs_samples.append((meas.q, a_before))
         status = "solved" if out.status == "ok" else "failed"
         true_model = sim.true_model()
-        metrics.add(t, true_model, core.last_model, status, ctrl.task.last_rows,
+        metrics.add(t, sim.viewed_model(t), core.last_model, status, ctrl.task.last_rows,
                     true_model.collision_rows(collision_spec)[0], cycle)
         for fam, x in r2_probe.normalised_margins(true_model).items():
             r2_margin[fam] = min(x, r2_margin.get(fam, math.inf))
@@ -219,6 +232,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "controller_intrinsics": cfg.controller_intrinsics,
         "adapt_intrinsics": cfg.adapt_intrinsics,
         **({"second_keypoint": True, "shaft_distance_mm": 1e3 * cfg.shaft_distance} if cfg.second_keypoint else {}),
+        "vibration_m": cfg.vibration_m, "vibration_hz": cfg.vibration_hz,
         "duration_s": cfg.duration,
         "rate_hz": cfg.rate,
         **metrics.summary(),
@@ -226,7 +240,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "realtime_factor": cfg.duration / wall,
         "wall_s": wall,
         "pipeline": {**asdict(cfg.pipeline), "frames": pipeline.frames, "dropped": pipeline.dropped,
-                     "not_visible": pipeline.not_visible},
+                     "not_visible": pipeline.not_visible, "false_detections": pipeline.false_detections},
     }
     if cfg.controller == "adaptive":
         out.update(ctrl.report(a_true, true_camera))
