@@ -14,8 +14,8 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import proxsuite
 
+from controller.control._proxsuite import proxsuite
 from controller.control._qp_kernels import eq_low_rank
 from controller.kinematics._task_kernels import all_finite
 

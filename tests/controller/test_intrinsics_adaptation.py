@@ -153,11 +153,7 @@ def test_experiment_adapt_intrinsics():
     r = run_experiment(ExperimentConfig(controller="adaptive", duration=4, seed=2, keep_series=False,
                                         true_focal_error=0.03, true_k1=-0.2, adapt_intrinsics=True))
     assert r["adapt_intrinsics"] is True and r["adaptation_updates"] > 100
-    # runs of this set-up differ between processes in the last bits (proxsuite's results depend on where
-    # its memory lies: the same inputs at another alignment solved differently), and one of the two
-    # trajectories seen (4 of 6 processes, before and after the closed-form adaptation QP) has one task QP
-    # tick that fails and is handled as a stop for that tick
-    assert r["equality_max"] < 1e-9 and r["lyapunov_max"] <= 1e-12 and r["qp_failures"] <= 1
+    assert r["equality_max"] < 1e-9 and r["lyapunov_max"] <= 1e-12 and r["qp_failures"] == 0
     c = r["intrinsics"]
     assert c["start"]["fx"] == MICROSCOPE.fx and c["true"]["fx"] == pytest.approx(1.03 * MICROSCOPE.fx)
     assert 0.9 <= c["end"]["focal_scale"] <= 1.1 and abs(c["end"]["cx"] - 960) <= 50 and abs(c["end"]["cy"] - 540) <= 50
