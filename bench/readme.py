@@ -44,7 +44,7 @@ def table(res: dict) -> str:
     for name in ("kinematic", "adaptive"):
         e = ex[name]
         rows.append((f"headless {ex['duration_s']:.0f} s experiment, {name}", f"{e['realtime_factor']:.1f}× real time",
-                     f"simulator alone {floor:.1f}×", f"{e['share_of_sim_only']:.2f}", f"≥ {e['target']:.0f}×",
+                     f"simulator alone {floor:.1f}×", f"{e['share_of_sim_only']:.2f} of it", f"≥ {e['target']:.0f}×",
                      _yes(met[f"experiment_{name}"])))
     if "sweep" in res:
         s = res["sweep"]
@@ -52,11 +52,11 @@ def table(res: dict) -> str:
                      f"{s['jobs_1_wall_s']:.1f} s with --jobs 1", f"{s['speedup']:.2f}× faster", "", ""))
     if tr is not None:
         rows.append(("U-Net frame in, pixel out, 250 Hz loop beside it", f"{tr['fps']:.1f} frames/s",
-                     f"the paper's {tr['paper_fps']:.0f} Hz", f"{tr['fps'] / tr['paper_fps']:.2f}", f"≥ {tr['target_fps']:.0f}",
+                     f"the paper's {tr['paper_fps']:.0f} Hz", f"{tr['fps'] / tr['paper_fps']:.2f} of it", f"≥ {tr['target_fps']:.0f}",
                      _yes(met["tracker"])))
     rows.append((f"experiment with rendered frames and the U-Net ({rd['duration_s']:.0f} s)",
                  f"{rd['unet_realtime_factor']:.2f}× real time", f"oracle tracker {rd['oracle_realtime_factor']:.1f}×",
-                 f"{rd['ratio_to_oracle']:.3f}", f"≥ {rd['target']:.0f}×", _yes(met["rendered"])))
+                 f"{rd['ratio_to_oracle']:.3f} of it", f"≥ {rd['target']:.0f}×", _yes(met["rendered"])))
     meta = res.get("_meta", {})
     head = ["| figure | ours | reference, same run | ratio | target | met |", "|---|---|---|---|---|---|"]
     foot = f"\n\n`python -m bench speed`, {meta.get('date', 'undated')}, {meta.get('machine', '')}; file: " \
