@@ -24,7 +24,8 @@ ADAPT_TARGET_MS = 1.0
 REALTIME_TARGET = 20.0
 
 
-def _ticks(adaptive: bool, n: int = 1500, seed: int = 2):
+def bench_setup(adaptive: bool, seed: int = 2):
+    """(controller, simulator) of the bench runs: seed ``seed``'s typical mismatch, the experiment's circle."""
     from controller.control.adaptive import AdaptiveController
 
     P = make_platform()
@@ -33,8 +34,11 @@ def _ticks(adaptive: bool, n: int = 1500, seed: int = 2):
     q0 = initial_configuration(P, a_true, traj.position[0])
     est = evaluate_model(P, q0, P.a_nominal)
     sc = Scenario(traj, est.pose(0)[:4].copy(), est.translation(1).copy())
-    ctrl = (AdaptiveController if adaptive else KinematicController)(P, P.a_nominal, sc)
-    sim = SimPlatform(P, a_true, q0)
+    return (AdaptiveController if adaptive else KinematicController)(P, P.a_nominal, sc), SimPlatform(P, a_true, q0)
+
+
+def _ticks(adaptive: bool, n: int = 1500, seed: int = 2):
+    ctrl, sim = bench_setup(adaptive, seed)
     plain, with_update = [], []
     for k in range(n):
         t = k * 0.004

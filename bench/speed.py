@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from bench.control_bench import _stats, _ticks
+from bench.control_bench import _stats, _ticks, bench_setup
 
 ADAPT_RATIO_TARGET = 1.2
 REALTIME_TARGETS = {"kinematic": 100.0, "adaptive": 60.0}
@@ -32,24 +32,13 @@ RENDERED_RT_TARGET = 2.0
 
 def _updates(closed_form: bool, n_updates: int = 300, seed: int = 2):
     """(times [ms] of ``n_updates`` adaptation updates along the experiment's circle, oracle pixels; the controller)."""
-    from controller.control.adaptive import AdaptiveController
     from controller.control.measurement import Measurement
-    from controller.control.scenario import Scenario, initial_configuration
-    from controller.control.trajectory import circle
     from controller.kinematics.camera import project
-    from controller.kinematics.model import evaluate_model
-    from controller.kinematics.platform import make_platform, mismatch
-    from controller.sim.platform import SimPlatform
 
-    P = make_platform()
-    a_true = mismatch(seed, "typical", P)
-    traj = circle(duration=60)
-    q0 = initial_configuration(P, a_true, traj.position[0])
-    est = evaluate_model(P, q0, P.a_nominal)
-    ctrl = AdaptiveController(P, P.a_nominal, Scenario(traj, est.pose(0)[:4].copy(), est.translation(1).copy()))
+    ctrl, sim = bench_setup(True, seed)
     if not closed_form:
         ctrl.qp.tol = -np.inf  # no closed-form solution is ever accepted: every QP goes to proxsuite
-    sim, out = SimPlatform(P, a_true, q0), []
+    out = []
     for k in range(8 * (n_updates + 10)):
         t, q = k * 0.004, sim.q.copy()
         if k % 8 == 0:

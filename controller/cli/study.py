@@ -36,17 +36,8 @@ def _count(name, least=1):
     return parse
 
 
-def _duration(s):
-    try:
-        v = float(s)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--duration must be a number, got {s!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"--duration must be > 0 s, got {s}")
-    return v
-
-
 def add_parser(sub) -> None:
+    from controller.cli.experiment import _positive  # the experiment's own check of --duration
     from controller.experiment.study import AXES
 
     grids = "; ".join(f"{a.name}: {','.join(f'{v:g}' for v in a.default)} ({a.label})" for a in AXES.values())
@@ -60,7 +51,7 @@ def add_parser(sub) -> None:
     p.add_argument("--values", type=_values, default=None, metavar="V1,V2,...",
                    help="the axis values in its unit (default: the axis's grid; not with --axis all)")
     p.add_argument("--seeds", type=_count("seeds"), default=5, metavar="N", help="seeds 0..N-1 (default 5)")
-    p.add_argument("--duration", type=_duration, default=30.0, metavar="S", help="sim time per run [s] (default 30)")
+    p.add_argument("--duration", type=_positive("duration"), default=30.0, metavar="S", help="sim time per run [s] (default 30)")
     p.add_argument("--jobs", type=_count("jobs"), default=1, metavar="J", help="parallel processes (default 1)")
     p.add_argument("--json", metavar="FILE", help="write runs, summary and breaking points as JSON")
     p.add_argument("--plot", metavar="PNG", help="write the figure: one panel per metric, mean and 95 %% band")
