@@ -51,12 +51,18 @@ def table(res: dict) -> str:
         rows.append((f"sweep of {s['seeds']} seeds × {s['duration_s']:.0f} s, adaptive", f"{s['jobs_2_wall_s']:.1f} s with --jobs 2",
                      f"{s['jobs_1_wall_s']:.1f} s with --jobs 1", f"{s['speedup']:.2f}× faster", "", ""))
     if tr is not None:
-        rows.append(("U-Net frame in, pixel out, 250 Hz loop beside it", f"{tr['fps']:.1f} frames/s",
-                     f"the paper's {tr['paper_fps']:.0f} Hz", f"{tr['fps'] / tr['paper_fps']:.2f} of it", f"≥ {tr['target_fps']:.0f}",
-                     _yes(met["tracker"])))
+        full = tr.get("full_frame")
+        rows.append(("U-Net frame in, pixel out (window around the last tip), 250 Hz loop beside it",
+                     f"{tr['fps']:.1f} frames/s", f"the paper's {tr['paper_fps']:.0f} Hz"
+                     + ("" if full is None else f"; full-frame tracker {full['fps']:.1f}"),
+                     f"{tr['fps'] / tr['paper_fps']:.2f} of it" + ("" if full is None else f"; {tr['ratio_to_full_frame']:.2f}×"),
+                     f"≥ {tr['target_fps']:.0f}", _yes(met["tracker"])))
+    full_rt = rd.get("full_frame_realtime_factor")
     rows.append((f"experiment with rendered frames and the U-Net ({rd['duration_s']:.0f} s)",
-                 f"{rd['unet_realtime_factor']:.2f}× real time", f"oracle tracker {rd['oracle_realtime_factor']:.1f}×",
-                 f"{rd['ratio_to_oracle']:.3f} of it", f"≥ {rd['target']:.0f}×", _yes(met["rendered"])))
+                 f"{rd['unet_realtime_factor']:.2f}× real time", f"oracle tracker {rd['oracle_realtime_factor']:.1f}×"
+                 + ("" if full_rt is None else f"; whole frames (--render full) {full_rt:.2f}×"),
+                 f"{rd['ratio_to_oracle']:.3f} of it" + ("" if full_rt is None else f"; {rd['ratio_to_full_frame']:.2f}×"),
+                 f"≥ {rd['target']:.0f}×", _yes(met["rendered"])))
     meta = res.get("_meta", {})
     head = ["| figure | ours | reference, same run | ratio | target | met |", "|---|---|---|---|---|---|"]
     foot = f"\n\n`python -m bench speed`, {meta.get('date', 'undated')}, {meta.get('machine', '')}; file: " \

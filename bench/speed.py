@@ -10,10 +10,12 @@ ratio and the target: ``python -m bench speed`` → ``bench/results/speed.json``
 - ``experiment``: the 60 s headless experiment (oracle tracker), real-time factor per controller, beside
   the simulator's own stepping alone (the floor any controller sits on); targets 100× / 60×.
 - ``sweep``: a 4-seed, 20 s adaptive sweep with ``--jobs 1`` and ``--jobs 2`` (scaling).
-- ``tracker``: the deployed U-Net's frames/s, frame in, pixel out, while the 250 Hz loop runs in
-  the same process; target 64 (twice the paper's 32 Hz).
-- ``rendered``: ``fovcam experiment --tracker unet`` (frames rendered and tracked) beside the
-  oracle run of the same seed and length; target ≥ 2× real time.
+- ``tracker``: the deployed U-Net's frames/s (window around the last tip), frame in, pixel out, on a
+  moving tip while the 250 Hz loop runs in the same process, beside the full-frame tracker on the same
+  frames, with both one's errors; target 64 (twice the paper's 32 Hz).
+- ``rendered``: ``fovcam experiment --tracker unet`` (``--render window``: the deployed window tracker,
+  rendering only what it reads) beside ``--render full`` (whole frames, full-frame tracker: the previous
+  path) and the oracle run of the same seed and length, with each run's real-FoV ratio; target ≥ 2× real time.
 """
 
 from __future__ import annotations
@@ -130,11 +132,17 @@ def run(quick: bool = False) -> dict:
                         "speedup": round(w1 / w2, 2)}
     res["tracker"] = _tracker(5.0 if quick else 15.0)
     sec = 3.0 if quick else 10.0
-    unet = run_experiment(ExperimentConfig(controller="adaptive", duration=sec, seed=0, tracker="unet", keep_series=False))
-    oracle = run_experiment(ExperimentConfig(controller="adaptive", duration=sec, seed=0, keep_series=False))
-    res["rendered"] = {"duration_s": sec, "unet_realtime_factor": round(unet["realtime_factor"], 2),
-                       "oracle_realtime_factor": round(oracle["realtime_factor"], 1),
-                       "ratio_to_oracle": round(unet["realtime_factor"] / oracle["realtime_factor"], 3),
+    runs = {name: run_experiment(ExperimentConfig(controller="adaptive", duration=sec, seed=0, keep_series=False, **kw))
+            for name, kw in (("window", {"tracker": "unet"}), ("full", {"tracker": "unet", "render": "full"}),
+                             ("oracle", {}))}
+    res["rendered"] = {"duration_s": sec, "unet_realtime_factor": round(runs["window"]["realtime_factor"], 2),
+                       "full_frame_realtime_factor": round(runs["full"]["realtime_factor"], 2),
+                       "ratio_to_full_frame": round(runs["window"]["realtime_factor"] / runs["full"]["realtime_factor"], 2),
+                       "oracle_realtime_factor": round(runs["oracle"]["realtime_factor"], 1),
+                       "ratio_to_oracle": round(runs["window"]["realtime_factor"] / runs["oracle"]["realtime_factor"], 3),
+                       "tracker_modes": runs["window"]["pipeline"].get("tracker_modes"),
+                       "duration_ratio": {k: round(float(r["duration_ratio"]), 4) for k, r in runs.items()},
+                       "max_deviation_deg": {k: round(float(r["max_deviation_deg"]), 3) for k, r in runs.items()},
                        "target": RENDERED_RT_TARGET}
     res["meets_targets"] = {
         "adaptation_update": None if res["adaptation_update"]["ratio_to_reference"] is None
@@ -146,17 +154,41 @@ def run(quick: bool = False) -> dict:
     return res
 
 
+def moving_tip_frames(n: int = 48, radius_m: float = 3e-3, seed: int = 0) -> tuple[list, list]:
+    """``n`` rendered 1920×1080 frames of one scene with the tip on a circle of ``radius_m`` [m] about the
+    optical axis (≈ 290 px: 38 px per frame), and each frame's true tip (u, v) [px]."""
+    from controller.kinematics import dq
+    from controller.tracker.dataset import sample_poses
+    from controller.tracker.render import Style, TextureBank, render_scene
+
+    rng = np.random.default_rng(seed)
+    x_cam, x_tip = sample_poses(rng)
+    style, bank = Style.random(rng, 2), TextureBank.get(11, 2, 512)
+    R, c = dq.rotation_matrix(dq.rotation(x_cam)), dq.translation(x_cam)[1:]
+    tip = dq.translation(x_tip)[1:]
+    centre = c + R @ np.array([0.0, 0.0, (R.T @ (tip - c))[2]])  # on the optical axis at the tip's depth
+    frames, truth = [], []
+    for phi in np.linspace(0.0, 2 * np.pi, n, endpoint=False):
+        p = centre + radius_m * (np.cos(phi) * R[:, 0] + np.sin(phi) * R[:, 1])
+        img, uv = render_scene(x_cam, dq.from_rt(dq.rotation(x_tip), p), style, bank, rng=rng)
+        frames.append(img)
+        truth.append(uv)
+    return frames, truth
+
+
 def _tracker(seconds: float) -> dict | None:
-    """The deployed tracker's frames/s on a rendered frame while the loop runs (``tracker_bench``)."""
+    """The deployed tracker (the vision child's :class:`~controller.tracker.roi.RoiTracker`: the 192² window
+    around the last tip, the full frame on a miss, at a window edge and every 16th frame) beside the
+    full-frame :class:`~controller.tracker.infer.TipTracker` (the previous path), frames/s, 1920×1080 frame
+    in, pixel out, on the same moving-tip frames while the 250 Hz loop runs in the same process."""
     from bench.tracker_bench import _with_control_loop
 
     try:
-        from controller.tracker.dataset import sample_poses
-        from controller.tracker.infer import DEFAULT_WEIGHTS, TipTracker
-        from controller.tracker.render import Style, TextureBank, render_scene
+        from controller.tracker import load_tracker
     except ImportError:
         return None
-    rng = np.random.default_rng(0)
-    frame, _ = render_scene(*sample_poses(rng), Style.random(rng, 2), TextureBank.get(11, 2, 512), rng=rng)
-    out = _with_control_loop(TipTracker(DEFAULT_WEIGHTS, threads=1), frame, seconds)  # as tracker_bench
-    return {**out, "target_fps": TRACKER_FPS_TARGET, "paper_fps": 32.0}
+    frames, truth = moving_tip_frames()
+    full = _with_control_loop(load_tracker(threads=1), frames, seconds, truth)
+    roi = _with_control_loop(load_tracker(threads=1, roi=True), frames, seconds, truth)
+    return {**roi, "full_frame": full, "ratio_to_full_frame": round(roi["fps"] / full["fps"], 2),
+            "target_fps": TRACKER_FPS_TARGET, "paper_fps": 32.0}

@@ -100,14 +100,19 @@ def roi_vs_full(trk, frame, n: int = 50, refresh: int = 16) -> dict:
             "ratio_amortised": round(float(full.mean() / a.mean()), 2)}
 
 
-def _with_control_loop(trk, frame, seconds: float) -> dict:
-    """``trk.predict(frame)`` back to back for ``seconds`` [s] while :class:`~controller.runtime.loop.ControlLoop`
-    (real ControllerCore, adaptive, oracle measurements at 32 Hz, no bus, no recording) runs at 250 Hz in a
-    thread of this process; frames/s of the tracker and the loop's ticks and overruns."""
+def _with_control_loop(trk, frames, seconds: float, truth=None) -> dict:
+    """``trk.predict`` back to back on ``frames`` (one frame, or a list cycled in order) for ``seconds`` [s]
+    while :class:`~controller.runtime.loop.ControlLoop` (real ControllerCore, adaptive, oracle measurements
+    at 32 Hz, no bus, no recording) runs at 250 Hz in a thread of this process; frames/s of the tracker and
+    the loop's ticks and overruns. ``truth``: each frame's true tip (u, v) [px], for the error figures
+    (``within_20px``: flagged visible and within 20 px; ``median_px`` over the frames flagged visible)."""
+    import numpy as np
+
     from controller.cli.stack import sim_core
     from controller.runtime.loop import ControlLoop
     from controller.sim.world import OracleTrackerSource, SimDriver, SimWorld
 
+    frames = frames if isinstance(frames, list) else [frames]
     w = SimWorld(0, "typical")
     core, driver = sim_core(w, "adaptive"), SimDriver(w, 1 / 250)
     loop = ControlLoop(core, driver, tracker=OracleTrackerSource(driver), record=None)
@@ -115,14 +120,24 @@ def _with_control_loop(trk, frame, seconds: float) -> dict:
     th = threading.Thread(target=lambda: stats.update(loop.run(seconds + 1.0)), name="control-loop", daemon=True)
     th.start()
     time.sleep(1.0)  # the loop warmed up its core (ControlLoop.run) and is at its rate
-    n, t0 = 0, time.perf_counter()
+    n, errs, t0 = 0, [], time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        trk.predict(frame)
+        r = trk.predict(frames[n % len(frames)])
+        if truth is not None:
+            u, v = truth[n % len(frames)]
+            errs.append(float(np.hypot(r.u - u, r.v - v)) if r.visible else float("inf"))
         n += 1
     dt = time.perf_counter() - t0
     th.join()
-    return {"seconds": round(dt, 2), "frames": n, "fps": round(n / dt, 1), "loop_ticks": stats.get("ticks"),
-            "loop_overruns": stats.get("overruns"), "adaptation_updates": core.ctrl.updates}
+    out = {"seconds": round(dt, 2), "frames": n, "fps": round(n / dt, 1), "loop_ticks": stats.get("ticks"),
+           "loop_overruns": stats.get("overruns"), "adaptation_updates": core.ctrl.updates}
+    if errs:
+        e = np.asarray(errs)
+        out |= {"within_20px": round(float(np.mean(e <= 20.0)), 4),
+                "median_px": round(float(np.median(e[np.isfinite(e)])), 2) if np.isfinite(e).any() else None}
+    if hasattr(trk, "counts"):
+        out["modes"] = dict(trk.counts)
+    return out
 
 
 def run(quick: bool = False) -> dict:

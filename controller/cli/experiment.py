@@ -87,6 +87,10 @@ def add_parser(sub) -> None:
                    help="oracle = projected true tip; unet = rendered frames through the network")
     p.add_argument("--backgrounds", choices=("procedural", "photos"), default="procedural",
                    help="with --tracker unet: the rendered specimen, a procedural texture or a held-out photo")
+    p.add_argument("--render", choices=("window", "full"), default="window",
+                   help="with --tracker unet: window = the deployed tracker (a 192² window around the last tip, the "
+                   "whole frame on a miss and every 16th frame), rendering only what it reads (default); "
+                   "full = whole 1920×1080 frames through the full-frame tracker")
     p.add_argument("--neutral", choices=NEUTRAL_VIEWS, default="centre",
                    help="R2's weak preference: centre = keep the tip centred at the focus distance (default); "
                    "fixed = the paper's fixed start position; auto = centred and in focus, the viewing direction "
@@ -151,7 +155,7 @@ def _config(args, controller, seed, keep_series):
         pipeline=PipelineOptions(rate_hz=args.tracker_rate, latency_s=args.latency_ms / 1e3,
                                  pixel_noise=args.pixel_noise, dropout=args.dropout, outliers=args.outliers),
         vibration_m=args.vibration_mm / 1e3, vibration_hz=args.vibration_hz,
-        tracker=args.tracker, backgrounds=args.backgrounds, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
+        tracker=args.tracker, backgrounds=args.backgrounds, render=args.render, neutral=args.neutral, keep_series=keep_series, rig=args.rig,
         true_focal_error=args.true_focal_error, true_k1=args.true_k1, controller_intrinsics=args.controller_intrinsics,
         adapt_intrinsics=args.adapt_intrinsics, second_keypoint=args.second_keypoint,
         **({} if args.shaft_distance_mm is None else {"shaft_distance": args.shaft_distance_mm / 1e3}),

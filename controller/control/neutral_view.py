@@ -128,6 +128,8 @@ class AutoNeutralView:
         self.q_min, self.q_max = platform.q_min[8:], platform.q_max[8:]
         span = self.q_max - self.q_min
         self.scale = np.concatenate([span, span, coll_scale])
+        fam = np.asarray(self.families)
+        self._family_rows = {f: np.flatnonzero(fam == f) for f in dict.fromkeys(self.families)}
         self.J_joint = np.vstack([np.eye(8), -np.eye(8)])
         self.n_d: np.ndarray | None = None
         self.n_dot = np.zeros(3)
@@ -148,7 +150,7 @@ class AutoNeutralView:
         the joint's range, 0.5 at mid-range; squared distances: ``D / D_safe − 1``; stage plane: m / plane_scale)."""
         q2 = model.q[8:]
         x = np.concatenate([q2 - self.q_min, self.q_max - q2, model.collision_rows(self.spec)[0]]) / self.scale
-        return {f: float(min(v for v, g in zip(x, self.families, strict=True) if g == f)) for f in dict.fromkeys(self.families)}
+        return {f: float(x[rows].min()) for f, rows in self._family_rows.items()}
 
     def advance(self, t: float, model) -> None:
         """One tick at time ``t`` [s] on the estimated ``model``: ``n_d`` turns at the angular velocity ``ω``

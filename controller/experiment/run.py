@@ -48,6 +48,7 @@ class ExperimentConfig:
     pipeline: PipelineOptions = field(default_factory=PipelineOptions)
     tracker: str = "oracle"
     backgrounds: str = "procedural"  # the rendered specimen with --tracker unet: "procedural" or "photos"
+    render: str = "window"  # with --tracker unet: what is rendered (sim.unet_tracker.RENDER_MODES)
     neutral: str = "centre"
     keep_series: bool = True
     rig: str | None = None  # a rig file (rigs/*.toml); None: the paper's platform (make_platform())
@@ -81,6 +82,8 @@ class ExperimentConfig:
             raise ValueError(f"true k1 must be in [-1, 1], got {self.true_k1}")
         if self.backgrounds not in ("procedural", "photos"):
             raise ValueError(f"backgrounds must be 'procedural' or 'photos', got {self.backgrounds!r}")
+        if self.render not in ("window", "full"):
+            raise ValueError(f"render must be 'window' or 'full', got {self.render!r}")
         if self.tracker != "oracle" and (self.true_focal_error or self.true_k1):
             raise ValueError("a true camera other than the nominal one needs tracker 'oracle'")
         if self.second_keypoint and self.tracker != "oracle":
@@ -124,8 +127,10 @@ def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera
 
 
 def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.DEFAULT_INTRINSICS,
-                 backgrounds: str = "procedural", weights=None, shaft_distance: float | None = None):
-    """The experiment's tracker: the oracle, or the U-Net (``weights``: the rig's ``tracker_weights``; None: shipped).
+                 backgrounds: str = "procedural", weights=None, shaft_distance: float | None = None,
+                 render: str = "window"):
+    """The experiment's tracker: the oracle, or the U-Net (``weights``: the rig's ``tracker_weights``; None: shipped;
+    ``render``: what is rendered for it, :mod:`controller.sim.unet_tracker`).
 
     ``shaft_distance`` [m]: the oracle also reports the shaft keypoint that far behind the tip (oracle only).
     """
@@ -137,7 +142,7 @@ def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.D
         raise ValueError("second keypoint needs tracker 'oracle' (the U-Net gives the tip only)")
     from controller.sim.unet_tracker import unet_tracker
 
-    return unet_tracker(seed, weights=None if weights is None else str(weights), backgrounds=backgrounds)
+    return unet_tracker(seed, weights=None if weights is None else str(weights), backgrounds=backgrounds, render=render)
 
 
 def _record_tick(rec, k, t, rate, q, q_dot, progress, true_model, est, tip, frame_t, ctrl, a_true, updated,
@@ -186,7 +191,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera, vibration=cfg.vibration)
     weights = None if setup.rig is None else setup.rig.camera.tracker_weights
     tracker = make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds, weights,
-                           cfg.shaft_distance if cfg.second_keypoint else None)
+                           cfg.shaft_distance if cfg.second_keypoint else None, cfg.render)
     pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000, intrinsics=true_camera)
     metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
@@ -225,6 +230,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "seed": cfg.seed,
         "mismatch": cfg.mismatch, "mismatch_scale": cfg.mismatch_scale,
         "tracker": cfg.tracker, "backgrounds": cfg.backgrounds,
+        **({"render": cfg.render} if cfg.tracker == "unet" else {}),
         "neutral": cfg.neutral,
         "rig": None if setup.rig is None else setup.rig.name,
         "true_focal_error": cfg.true_focal_error,
@@ -240,7 +246,9 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "realtime_factor": cfg.duration / wall,
         "wall_s": wall,
         "pipeline": {**asdict(cfg.pipeline), "frames": pipeline.frames, "dropped": pipeline.dropped,
-                     "not_visible": pipeline.not_visible, "false_detections": pipeline.false_detections},
+                     "not_visible": pipeline.not_visible, "false_detections": pipeline.false_detections,
+                     **({"tracker_modes": dict(tracker.tracker.counts)}  # RoiTracker: window / whole-frame frames
+                        if hasattr(getattr(tracker, "tracker", None), "counts") else {})},
     }
     if cfg.controller == "adaptive":
         out.update(ctrl.report(a_true, true_camera))

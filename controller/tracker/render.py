@@ -26,6 +26,7 @@ The shading is locally orthographic (the FoV is 1.6°); the apex position is exa
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -221,15 +222,25 @@ def _blur_rows(pre: np.ndarray, sig0: float, sig1: float) -> np.ndarray:
 
 def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: float | None = None,
                  K: Intrinsics = DEFAULT_INTRINSICS, rng: np.random.Generator | None = None,
-                 draw_drill: bool = True, return_status: bool = False):
+                 draw_drill: bool = True, return_status: bool = False,
+                 window: tuple[int, int, int, int] | None = None):
     """Render one BGR uint8 frame (K.height × K.width) and the true tip pixel.
 
     Returns ``(frame, uv)`` with ``uv`` the centre-adjusted tip pixel from :func:`camera.project`,
     or None when the tip is behind the camera, outside the image, or ``draw_drill`` is False.
     ``return_status=True`` returns ``(frame, uv, status)`` with status from :func:`tip_status`
     ("visible" / "partial" / "absent"; "absent" when no drill is drawn).
+
+    ``window = (c0, r0, c1, r1)`` [px of K's image] renders only the sub-rectangle ``[c0, c1) × [r0, r1)``
+    of that frame: the same scene and lighting (the vignetting of the whole image), its own noise, blur
+    grid and JPEG blocks; ``uv`` stays centre-adjusted (the same numbers as for the whole frame) and is
+    None unless the tip lies in the window; ``status`` is the whole frame's. Randomised distractors
+    (``style.extras``) are drawn in the window's own coordinates. Needs a camera without distortion.
     """
     rng = rng if rng is not None else np.random.default_rng()
+    K_full = K
+    if window is not None:
+        K = window_intrinsics(K, window)
     tip = dq.translation(x_tip)[1:]
     if surface_z is None:
         surface_z = float(tip[2] - SURFACE_OFFSET_M)
@@ -293,11 +304,11 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
     if style.extras is not None:
         frame = after_drill(frame, style.extras, p0 if visible_drill else None, rng)
     frame, uv = apply_lens(frame, uv, K)  # plumb-bob distortion of K, if any (tracker/lens.py)
-    frame = _camera_effects(frame, style, bank, K, rng)
+    frame = _camera_effects(frame, style, bank, K, rng, None if window is None else (K_full, window))
     if not draw_drill or uv is None or not camera.in_image(uv, K):
         uv = None
     if return_status:
-        status = tip_status(x_cam, x_tip, K)[0] if draw_drill else ABSENT
+        status = tip_status(x_cam, x_tip, K_full)[0] if draw_drill else ABSENT
         return frame, uv, status
     return frame, uv
 
@@ -322,17 +333,45 @@ def _composite(frame: np.ndarray, pre: np.ndarray, M: np.ndarray) -> None:
 
 def _gain_map(style: Style, K: Intrinsics) -> np.ndarray:
     """Lighting gradient × vignetting × gain × tint at 1/8 resolution, as uint8 = 64 × gain (h, w, 3)."""
-    w, h = K.width // 8, K.height // 8
+    return _gain_map_of(float(style.gain), tuple(map(float, style.gradient)), float(style.vignette),
+                        tuple(map(float, style.tint)), K.width // 8, K.height // 8)
+
+
+@lru_cache(maxsize=64)  # a run keeps one style: the map is made once (read-only: callers only read it)
+def _gain_map_of(gain: float, gradient: tuple, vignette: float, tint: tuple, w: int, h: int) -> np.ndarray:
     yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
     xn, yn = (xx - w / 2) / (w / 2), (yy - h / 2) / (h / 2)
-    lum = style.gain * (1 + style.gradient[0] * xn + style.gradient[1] * yn)
-    lum = lum * (1 - style.vignette * 0.5 * (xn ** 2 * 0.6 + yn ** 2 * 0.6 + xn ** 2 * yn ** 2 * 0.3))
-    return np.clip(64.0 * lum[..., None] * np.asarray(style.tint, np.float32), 0, 255).astype(np.uint8)
+    lum = gain * (1 + gradient[0] * xn + gradient[1] * yn)
+    lum = lum * (1 - vignette * 0.5 * (xn ** 2 * 0.6 + yn ** 2 * 0.6 + xn ** 2 * yn ** 2 * 0.3))
+    out = np.clip(64.0 * lum[..., None] * np.asarray(tint, np.float32), 0, 255).astype(np.uint8)
+    out.flags.writeable = False
+    return out
+
+
+def window_intrinsics(K: Intrinsics, window: tuple[int, int, int, int]) -> Intrinsics:
+    """``K`` of the sub-image ``[c0, c1) × [r0, r1)`` [px] of K's image (``window = (c0, r0, c1, r1)``)."""
+    from dataclasses import replace
+
+    c0, r0, c1, r1 = (int(x) for x in window)
+    if not (0 <= c0 < c1 <= K.width and 0 <= r0 < r1 <= K.height):
+        raise ValueError(f"window must lie in the {K.width}×{K.height} image with c0 < c1, r0 < r1, got {window}")
+    if K.distorted:
+        raise ValueError("window rendering needs a camera without distortion (the lens moves pixels across it)")
+    return replace(K, width=c1 - c0, height=r1 - r0, cx=K.cx - c0, cy=K.cy - r0)
 
 
 def _camera_effects(frame: np.ndarray, style: Style, bank: TextureBank, K: Intrinsics,
-                    rng: np.random.Generator) -> np.ndarray:
-    gm = cv2.resize(_gain_map(style, K), (K.width, K.height), interpolation=cv2.INTER_LINEAR)
+                    rng: np.random.Generator, whole=None) -> np.ndarray:
+    """Vignetting and gain, sensor noise, JPEG. ``whole = (K_full, (c0, r0, c1, r1))`` when ``frame`` is that
+    window of K_full's image: the gain map is the whole image's, resampled exactly as its full-size resize."""
+    if whole is None:
+        gm = cv2.resize(_gain_map(style, K), (K.width, K.height), interpolation=cv2.INTER_LINEAR)
+    else:
+        (Kf, (c0, r0, _, _)), g8 = whole, _gain_map(style, whole[0])
+        sx, sy = g8.shape[1] / Kf.width, g8.shape[0] / Kf.height  # resize: src = (dst + ½)·s − ½
+        M = np.array([[sx, 0.0, (c0 + 0.5) * sx - 0.5], [0.0, sy, (r0 + 0.5) * sy - 0.5]])
+        gm = cv2.warpAffine(g8, M, (K.width, K.height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                            borderMode=cv2.BORDER_REPLICATE)
     frame = cv2.multiply(frame, gm, scale=1.0 / 64.0)
     oy, ox = rng.integers(0, 64, 2)
     noise = bank.noise[oy:oy + K.height, ox:ox + K.width]

@@ -108,14 +108,17 @@ class RoiTracker:
         Returns ``(TipSample in K's centre-adjusted px, edge)``; ``edge`` is True when the tip lies
         within ``edge_margin`` of a window edge that is not the image border.
         """
+        return self._window(frame_bgr.shape, _reader(frame_bgr), centre)
+
+    def _window(self, shape, read, centre) -> tuple[TipSample, bool]:
         trk, w = self.tracker, self.window
-        x0, y0, c0, r0, c1, r1 = self.window_rect(centre, frame_bgr.shape)
-        img = cv2.resize(frame_bgr[r0:r1, c0:c1], (w, w), interpolation=cv2.INTER_AREA)
+        x0, y0, c0, r0, c1, r1 = self.window_rect(centre, shape)
+        img = cv2.resize(read((c0, r0, c1, r1)), (w, w), interpolation=cv2.INTER_AREA)
         z = trk.heatmap(trk.to_input(img), trk.model if self.scripted is None else self.scripted)[0]
         gx, gy, raw = heatmaps.decode(z)
         conf = trk.calibrated(raw)
         xw, yw = heatmaps.grid_to_input(gx, trk.stride), heatmaps.grid_to_input(gy, trk.stride)
-        h_f, w_f = frame_bgr.shape[:2]
+        h_f, w_f = int(shape[0]), int(shape[1])
         col_f = c0 + (xw + 0.5) * (c1 - c0) / w - 0.5  # frame px
         row_f = r0 + (yw + 0.5) * (r1 - r0) / w - 0.5
         K = trk.K
@@ -127,17 +130,29 @@ class RoiTracker:
 
     def predict(self, frame_bgr: np.ndarray) -> TipSample:
         """One BGR frame -> :class:`~controller.control.measurement.TipSample` (see the module doc for the rules)."""
+        return self.predict_from(frame_bgr.shape, _reader(frame_bgr))
+
+    def predict_from(self, shape: tuple[int, ...], read) -> TipSample:
+        """:meth:`predict` for a frame of ``shape`` (H_f, W_f, 3) whose pixels are produced on demand:
+        ``read((c0, r0, c1, r1))`` gives the sub-rectangle ``[c0, c1) × [r0, r1)`` [frame px] and
+        ``read(None)`` the whole frame, so a renderer can draw only what the window reads
+        (``fovcam experiment --tracker unet``). Same rules; a window miss reads the whole frame."""
         force = self._last is None or (self.refresh > 0 and self._since_full >= self.refresh - 1)
         res = None
         if not force:
-            r, edge = self.predict_window(frame_bgr, self._last)
+            r, edge = self._window(shape, read, self._last)
             if r.visible and not edge:
                 res, self.mode = r, "roi"
                 self._since_full += 1
         if res is None:
-            res = self.tracker.predict(frame_bgr)
+            res = self.tracker.predict(read(None))
             self.mode = "full" if force else "roi+full"
             self._since_full = 0
         self.counts[self.mode] += 1
         self._last = self._to_576(res.u, res.v) if res.visible else None
         return res
+
+
+def _reader(frame_bgr: np.ndarray):
+    """``read(rect)`` over an image in memory (see :meth:`RoiTracker.predict_from`)."""
+    return lambda rect: frame_bgr if rect is None else frame_bgr[rect[1]:rect[3], rect[0]:rect[2]]

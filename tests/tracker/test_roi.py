@@ -121,6 +121,12 @@ def test_roi_accuracy_within_margins_of_the_full_frame(acc):
 
 def _moving_sequence(n: int, du_px: float, seed: int = 3100):
     """Fixed camera, drill translated along the camera's image-x axis: ``du_px`` full-res px per frame."""
+    for x_cam, xt, style, bank, rng in _moving_poses(n, du_px, seed):
+        frame, uv = render_scene(x_cam, xt, style, bank, rng=rng)
+        yield frame, uv, tip_status(x_cam, xt)[0]
+
+
+def _moving_poses(n: int, du_px: float, seed: int = 3100):
     rng = np.random.default_rng([seed, 99])
     bank = TextureBank.get(seed + 7919, 4)
     while True:
@@ -135,9 +141,7 @@ def _moving_sequence(n: int, du_px: float, seed: int = 3100):
     uv1 = camera.project(x_cam, t0 + step)
     step = step * du_px / (uv1[0] - uv0[0])
     for i in range(n):
-        xt = dq.from_rt(r_tip, t0 + i * step)
-        frame, uv = render_scene(x_cam, xt, style, bank, rng=rng)
-        yield frame, uv, tip_status(x_cam, xt)[0]
+        yield x_cam, dq.from_rt(r_tip, t0 + i * step), style, bank, rng
 
 
 def test_sequence_follows_the_tip_and_falls_back_when_it_leaves(tracker):
@@ -158,3 +162,28 @@ def test_sequence_follows_the_tip_and_falls_back_when_it_leaves(tracker):
     assert gone[0][0] in ("roi+full", "full")
     net_x = [uv_to_net(uv)[0] for _, _, uv in vis]
     assert net_x[-1] - net_x[0] > 200  # it really moved [576-px]
+
+
+def test_predict_from_renders_only_what_the_window_reads(tracker):
+    """``predict_from`` with a renderer behind ``read``, as ``fovcam experiment --tracker unet`` runs it:
+    tracked frames render only the window's source rectangle, and the tip is found as on whole frames."""
+    K = camera.DEFAULT_INTRINSICS
+    roi, lazy = RoiTracker(tracker), RoiTracker(tracker)
+    reads, errs, errs_whole = [], [], []
+    for x_cam, xt, style, bank, rng in _moving_poses(12, 40.0):
+        uv = camera.project(x_cam, dq.translation(xt)[1:])  # full-res centre-adjusted px
+
+        def read(rect, x_cam=x_cam, xt=xt, style=style, bank=bank, rng=rng):
+            reads.append(rect)
+            return render_scene(x_cam, xt, style, bank, K=K, rng=rng, window=rect)[0]
+
+        r = lazy.predict_from((K.height, K.width, 3), read)
+        w = roi.predict(render_scene(x_cam, xt, style, bank, K=K, rng=rng)[0])
+        errs.append(np.hypot(r.u - uv[0], r.v - uv[1]) if r.visible else np.inf)
+        errs_whole.append(np.hypot(w.u - uv[0], w.v - uv[1]) if w.visible else np.inf)
+    assert reads[0] is None and lazy.counts["roi"] >= 10  # the first frame whole, then windows
+    for rect in reads[1:]:
+        if rect is not None:
+            c0, r0, c1, r1 = rect
+            assert (c1 - c0, r1 - r0) == (640, 360)  # 192² 576-px of a 1920×1080 frame: 1/9 of its pixels
+    assert max(errs) < 20 and np.median(errs) < np.median(errs_whole) + 2.0  # full-res px

@@ -60,9 +60,26 @@ def test_mixed_bank_renders_photos_and_textures_with_exact_ground_truth():
 
 def test_closed_loop_through_a_held_out_photo():
     from controller.experiment.run import ExperimentConfig, run_experiment
+    from controller.tracker.photos import FAMILIES
+
+    if {r.family for r in list_photos()} != set(FAMILIES):  # the held-out split, hence this scene, needs all three
+        pytest.skip("needs opencv-doc, gnome-backgrounds and openarena-081-textures (.ci/run installs them)")
 
     r = run_experiment(ExperimentConfig(controller="adaptive", duration=1.5, seed=2, tracker="unet",
                                         backgrounds="photos"))
     assert r["backgrounds"] == "photos" and r["tracker"] == "unet"
     assert r["duration_ratio"] == 1.0 and r["collisions"] == 0
     assert r["adaptation_updates"] > 0  # the U-Net's pixels from the photo scene reached the adaptation
+    modes = r["pipeline"]["tracker_modes"]  # render "window" (the default): windows, rendered alone, on most frames
+    assert r["render"] == "window" and sum(modes.values()) == r["pipeline"]["frames"] - r["pipeline"]["dropped"]
+    assert modes["roi"] >= 0.7 * sum(modes.values()), modes
+
+
+def test_closed_loop_render_full_and_a_bad_render_value():
+    from controller.experiment.run import ExperimentConfig, run_experiment
+
+    r = run_experiment(ExperimentConfig(controller="adaptive", duration=1.0, seed=2, tracker="unet", render="full"))
+    assert r["render"] == "full" and "tracker_modes" not in r["pipeline"]
+    assert r["duration_ratio"] == 1.0 and r["adaptation_updates"] > 0
+    with pytest.raises(ValueError, match="render must be 'window' or 'full'"):
+        ExperimentConfig(tracker="unet", render="half")

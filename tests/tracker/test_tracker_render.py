@@ -150,3 +150,31 @@ def test_texture_bank_has_32_diverse_textures():
     means = np.array([t.reshape(-1, 3).mean(0) for t in bank.textures])
     assert len(bank.textures) == 12
     assert np.ptp(means, axis=0).max() > 40  # colours differ across the bank
+
+
+@pytest.mark.parametrize("scale", [1.0, 0.5])
+def test_window_render_is_the_whole_frames_crop(bank, scale):
+    """``render_scene(window=...)`` gives the whole frame's pixels there (noise and JPEG off: up to the
+    background's blur grid and the blur at the window border) and the same centre-adjusted tip pixel."""
+    from controller.sim.camera import scaled_intrinsics
+
+    K = camera.DEFAULT_INTRINSICS if scale == 1.0 else scaled_intrinsics(camera.DEFAULT_INTRINSICS, scale)
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        st = dataclasses.replace(Style.random(rng, 2), jpeg_quality=None, noise=0.0)
+        x_cam, x_tip = sample_poses(rng)
+        full, uv = render_scene(x_cam, x_tip, st, bank, K=K, rng=np.random.default_rng(1))
+        col, row = int(uv[0] + K.cx), int(uv[1] + K.cy)
+        c0, r0 = min(max(col - 160, 0), K.width - 320), min(max(row - 90, 0), K.height - 180)
+        win, uv_w = render_scene(x_cam, x_tip, st, bank, K=K, rng=np.random.default_rng(1),
+                                 window=(c0, r0, c0 + 320, r0 + 180))
+        assert win.shape == (180, 320, 3)
+        assert uv_w == pytest.approx(uv, abs=1e-9)
+        d = np.abs(win.astype(int) - full[r0:r0 + 180, c0:c0 + 320].astype(int))
+        assert d.mean() < 2.5 and d[12:-12, 12:-12].mean() < 2.0  # grey levels of 255
+        assert np.percentile(d, 99) <= 16
+    x_cam, x_tip = sample_poses(rng)
+    with pytest.raises(ValueError, match="window must lie in the"):
+        render_scene(x_cam, x_tip, st, bank, K=K, window=(0, 0, K.width + 1, 10))
+    with pytest.raises(ValueError, match="without distortion"):
+        render_scene(x_cam, x_tip, st, bank, K=camera.perturbed(K, 0.0, -0.2), window=(0, 0, 10, 10))
