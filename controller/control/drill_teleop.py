@@ -76,7 +76,9 @@ def integrate_rotation(r: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarra
 
 def tilt_deg(axis: np.ndarray, axis0: np.ndarray) -> float:
     """Angle [deg] between the drill axis ``axis`` and its start axis ``axis0`` (both unit, (3,))."""
-    return math.degrees(math.atan2(float(np.linalg.norm(np.cross(axis, axis0))), float(np.dot(axis, axis0))))
+    (ax, ay, az), (bx, by, bz) = (float(x) for x in axis), (float(x) for x in axis0)
+    cross = math.sqrt((ay * bz - az * by) ** 2 + (az * bx - ax * bz) ** 2 + (ax * by - ay * bx) ** 2)
+    return math.degrees(math.atan2(cross, ax * bx + ay * by + az * bz))
 
 
 def clamp_tilt(r_new: np.ndarray, r_old: np.ndarray, axis0: np.ndarray,

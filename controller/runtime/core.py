@@ -219,7 +219,7 @@ class ControllerCore:
         out = {
             "tip_pixel_est": camera.project_camera(p_c),
             "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
-            "drill_tilt_deg": tilt_deg(drill_axis(est.pose(0)[:4]), self.drill_axis0),
+            "drill_tilt_deg": tilt_deg(est.rotation_matrix(0)[:, 2], self.drill_axis0),  # drill axis: tip frame's +z
             "focus_distance_m": math.sqrt(float(p_c @ p_c)),
             "tip_position_est": est.translation(0).copy(),
             "tip_pose_est": est.pose(0).copy(),
