@@ -26,13 +26,13 @@ The shading is locally orthographic (the FoV is 1.6°); the apex position is exa
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import cv2
 import numpy as np
 
 from controller.kinematics import camera, dq
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
+from controller.tracker.camera_effects import camera_effects, window_intrinsics
 from controller.tracker.lens import apply_lens
 from controller.tracker.randomise import Extras, after_drill, draw_distractors
 from controller.tracker.textures import TEXEL_M, TEXTURE_KINDS, TextureBank, make_texture  # noqa: F401 (re-exported)
@@ -304,7 +304,7 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
     if style.extras is not None:
         frame = after_drill(frame, style.extras, p0 if visible_drill else None, rng)
     frame, uv = apply_lens(frame, uv, K)  # plumb-bob distortion of K, if any (tracker/lens.py)
-    frame = _camera_effects(frame, style, bank, K, rng, None if window is None else (K_full, window))
+    frame = camera_effects(frame, style, bank, K, rng, None if window is None else (K_full, window))
     if not draw_drill or uv is None or not camera.in_image(uv, K):
         uv = None
     if return_status:
@@ -329,54 +329,3 @@ def _composite(frame: np.ndarray, pre: np.ndarray, M: np.ndarray) -> None:
     inv = cv2.merge([255 - warped[..., 3]] * 3)
     roi = frame[y0:y1, x0:x1]
     frame[y0:y1, x0:x1] = cv2.add(cv2.multiply(roi, inv, scale=1.0 / 255.0), warped[..., :3])
-
-
-def _gain_map(style: Style, K: Intrinsics) -> np.ndarray:
-    """Lighting gradient × vignetting × gain × tint at 1/8 resolution, as uint8 = 64 × gain (h, w, 3)."""
-    return _gain_map_of(float(style.gain), tuple(map(float, style.gradient)), float(style.vignette),
-                        tuple(map(float, style.tint)), K.width // 8, K.height // 8)
-
-
-@lru_cache(maxsize=64)  # a run keeps one style: the map is made once (read-only: callers only read it)
-def _gain_map_of(gain: float, gradient: tuple, vignette: float, tint: tuple, w: int, h: int) -> np.ndarray:
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-    xn, yn = (xx - w / 2) / (w / 2), (yy - h / 2) / (h / 2)
-    lum = gain * (1 + gradient[0] * xn + gradient[1] * yn)
-    lum = lum * (1 - vignette * 0.5 * (xn ** 2 * 0.6 + yn ** 2 * 0.6 + xn ** 2 * yn ** 2 * 0.3))
-    out = np.clip(64.0 * lum[..., None] * np.asarray(tint, np.float32), 0, 255).astype(np.uint8)
-    out.flags.writeable = False
-    return out
-
-
-def window_intrinsics(K: Intrinsics, window: tuple[int, int, int, int]) -> Intrinsics:
-    """``K`` of the sub-image ``[c0, c1) × [r0, r1)`` [px] of K's image (``window = (c0, r0, c1, r1)``)."""
-    from dataclasses import replace
-
-    c0, r0, c1, r1 = (int(x) for x in window)
-    if not (0 <= c0 < c1 <= K.width and 0 <= r0 < r1 <= K.height):
-        raise ValueError(f"window must lie in the {K.width}×{K.height} image with c0 < c1, r0 < r1, got {window}")
-    if K.distorted:
-        raise ValueError("window rendering needs a camera without distortion (the lens moves pixels across it)")
-    return replace(K, width=c1 - c0, height=r1 - r0, cx=K.cx - c0, cy=K.cy - r0)
-
-
-def _camera_effects(frame: np.ndarray, style: Style, bank: TextureBank, K: Intrinsics,
-                    rng: np.random.Generator, whole=None) -> np.ndarray:
-    """Vignetting and gain, sensor noise, JPEG. ``whole = (K_full, (c0, r0, c1, r1))`` when ``frame`` is that
-    window of K_full's image: the gain map is the whole image's, resampled exactly as its full-size resize."""
-    if whole is None:
-        gm = cv2.resize(_gain_map(style, K), (K.width, K.height), interpolation=cv2.INTER_LINEAR)
-    else:
-        (Kf, (c0, r0, _, _)), g8 = whole, _gain_map(style, whole[0])
-        sx, sy = g8.shape[1] / Kf.width, g8.shape[0] / Kf.height  # resize: src = (dst + ½)·s − ½
-        M = np.array([[sx, 0.0, (c0 + 0.5) * sx - 0.5], [0.0, sy, (r0 + 0.5) * sy - 0.5]])
-        gm = cv2.warpAffine(g8, M, (K.width, K.height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                            borderMode=cv2.BORDER_REPLICATE)
-    frame = cv2.multiply(frame, gm, scale=1.0 / 64.0)
-    oy, ox = rng.integers(0, 64, 2)
-    noise = bank.noise[oy:oy + K.height, ox:ox + K.width]
-    frame = cv2.addWeighted(frame, 1.0, noise, style.noise, -128.0 * style.noise)
-    if style.jpeg_quality is not None:
-        ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, int(style.jpeg_quality)])
-        frame = cv2.imdecode(buf, cv2.IMREAD_COLOR)
-    return frame
