@@ -62,6 +62,7 @@ def add_parser(sub) -> None:
     from controller.control.scenario import NEUTRAL_VIEWS
     from controller.experiment.run import CONTROLLERS
     from controller.kinematics.platform import MISMATCH_PROFILES
+    from controller.sim.unet_tracker import RENDER_MODES
 
     p = sub.add_parser(
         "experiment",
@@ -87,7 +88,7 @@ def add_parser(sub) -> None:
                    help="oracle = projected true tip; unet = rendered frames through the network")
     p.add_argument("--backgrounds", choices=("procedural", "photos"), default="procedural",
                    help="with --tracker unet: the rendered specimen, a procedural texture or a held-out photo")
-    p.add_argument("--render", choices=("window", "full"), default="window",
+    p.add_argument("--render", choices=RENDER_MODES, default="window",
                    help="with --tracker unet: window = the deployed tracker (a 192² window around the last tip, the "
                    "whole frame on a miss and every 16th frame), rendering only what it reads (default); "
                    "full = whole 1920×1080 frames through the full-frame tracker")

@@ -30,6 +30,7 @@ from controller.runtime.run_writer import write_tick
 from controller.sim.measurement import MeasurementPipeline, PipelineOptions, oracle_tracker
 from controller.sim.platform import SimPlatform
 from controller.sim.setup import sim_setup
+from controller.sim.unet_tracker import RENDER_MODES
 from controller.sim.vibration import CameraVibration
 
 __all__ = ["ExperimentConfig", "run_experiment", "CONTROLLERS"]
@@ -82,8 +83,8 @@ class ExperimentConfig:
             raise ValueError(f"true k1 must be in [-1, 1], got {self.true_k1}")
         if self.backgrounds not in ("procedural", "photos"):
             raise ValueError(f"backgrounds must be 'procedural' or 'photos', got {self.backgrounds!r}")
-        if self.render not in ("window", "full"):
-            raise ValueError(f"render must be 'window' or 'full', got {self.render!r}")
+        if self.render not in RENDER_MODES:
+            raise ValueError(f"render must be one of {RENDER_MODES}, got {self.render!r}")
         if self.tracker != "oracle" and (self.true_focal_error or self.true_k1):
             raise ValueError("a true camera other than the nominal one needs tracker 'oracle'")
         if self.second_keypoint and self.tracker != "oracle":

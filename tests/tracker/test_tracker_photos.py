@@ -81,5 +81,5 @@ def test_closed_loop_render_full_and_a_bad_render_value():
     r = run_experiment(ExperimentConfig(controller="adaptive", duration=1.0, seed=2, tracker="unet", render="full"))
     assert r["render"] == "full" and "tracker_modes" not in r["pipeline"]
     assert r["duration_ratio"] == 1.0 and r["adaptation_updates"] > 0
-    with pytest.raises(ValueError, match="render must be 'window' or 'full'"):
+    with pytest.raises(ValueError, match="render must be one of"):
         ExperimentConfig(tracker="unet", render="half")
