@@ -5,22 +5,18 @@ noise and the JPEG round trip (:func:`camera_effects`), and the intrinsics of a 
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from controller.kinematics.camera import Intrinsics
 
-if TYPE_CHECKING:
-    from controller.tracker.render import Style
-    from controller.tracker.textures import TextureBank
-
 __all__ = ["camera_effects", "window_intrinsics"]
 
 
-def _gain_map(style: Style, K: Intrinsics) -> np.ndarray:
-    """Lighting gradient × vignetting × gain × tint at 1/8 resolution, as uint8 = 64 × gain (h, w, 3)."""
+def _gain_map(style, K: Intrinsics) -> np.ndarray:
+    """Lighting gradient × vignetting × gain × tint of ``style`` (a :class:`~controller.tracker.render.Style`)
+    at 1/8 resolution, as uint8 = 64 × gain (h, w, 3)."""
     return _gain_map_of(float(style.gain), tuple(map(float, style.gradient)), float(style.vignette),
                         tuple(map(float, style.tint)), K.width // 8, K.height // 8)
 
@@ -48,9 +44,10 @@ def window_intrinsics(K: Intrinsics, window: tuple[int, int, int, int]) -> Intri
     return replace(K, width=c1 - c0, height=r1 - r0, cx=K.cx - c0, cy=K.cy - r0)
 
 
-def camera_effects(frame: np.ndarray, style: Style, bank: TextureBank, K: Intrinsics,
+def camera_effects(frame: np.ndarray, style, bank, K: Intrinsics,
                     rng: np.random.Generator, whole=None) -> np.ndarray:
-    """Vignetting and gain, sensor noise, JPEG. ``whole = (K_full, (c0, r0, c1, r1))`` when ``frame`` is that
+    """Vignetting and gain, sensor noise, JPEG of ``style`` (a :class:`~controller.tracker.render.Style`), the
+    noise from ``bank`` (a :class:`~controller.tracker.textures.TextureBank`). ``whole = (K_full, (c0, r0, c1, r1))`` when ``frame`` is that
     window of K_full's image: the gain map is the whole image's, resampled exactly as its full-size resize."""
     if whole is None:
         gm = cv2.resize(_gain_map(style, K), (K.width, K.height), interpolation=cv2.INTER_LINEAR)
