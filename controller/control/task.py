@@ -95,6 +95,8 @@ class TaskController:
         self._lam2_1, self._lam2_2 = gains.beta * lam2, (1 - gains.beta) * lam2
         self.qp = DenseQP(16, 0, self.n_in)
         self.last_rows = None
+        self.retries = 0  # failed solves tried again (fresh solver, violated rows held: see step)
+        self.relaxed = 0  # of them, solved with the violated rows held where they are
 
     def objective(self, model: ModelState, target: TaskTarget) -> tuple[np.ndarray, np.ndarray]:
         """(H (16, 16), g (16,)) of the cost ½ zᵀHz + gᵀz (the paper's cost times ½·2)."""
@@ -115,11 +117,21 @@ class TaskController:
         return H, g
 
     def step(self, model: ModelState, target: TaskTarget) -> TaskResult:
-        """One tick: rows and cost at the current (q, â), solved; zero velocity on failure."""
+        """One tick: rows and cost at the current (q, â), solved; zero velocity on failure.
+
+        A failed solve is tried once more from a fresh solver (the failure dropped the warm start), with
+        every violated row (``h < 0``: its VFI asks the distance back at ``η|h|``, which the velocity caps
+        may not allow) held where it is instead (``J q̇ ≥ 0``), a problem that ``q̇ = 0`` satisfies; only when
+        that fails too is the result "failed" (``retries``, ``relaxed`` count them)."""
         H, g = self.objective(model, target)
         rows = [c.rows(model) for c in self.constraints]
         self.last_rows = rows
         C, u = stack_rows(rows)
         res = self.qp.solve(H, g, C=C, u=u, lb=self.lb, ub=self.ub)
+        if res.status != "solved":
+            self.retries += 1
+            violated = u < 0
+            res = self.qp.solve(H, g, C=C, u=np.where(violated, 0.0, u), lb=self.lb, ub=self.ub)
+            self.relaxed += int(res.status == "solved" and bool(violated.any()))
         q_dot = np.minimum(np.maximum(res.z, self.lb), self.ub) if res.status == "solved" else np.zeros(16)
         return TaskResult(q_dot, res.status, res.iterations)

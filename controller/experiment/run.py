@@ -244,6 +244,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         "rate_hz": cfg.rate,
         **metrics.summary(),
         "r2_min_normalised_margin": r2_margin,  # AutoNeutralView.normalised_margins, min over the run
+        "task_qp_retries": ctrl.task.retries, "task_qp_relaxed": ctrl.task.relaxed,  # TaskController.step
         "realtime_factor": cfg.duration / wall,
         "wall_s": wall,
         "pipeline": {**asdict(cfg.pipeline), "frames": pipeline.frames, "dropped": pipeline.dropped,

@@ -190,7 +190,10 @@ class ControllerCore:
         res = ctrl.task.step(model, self.scenario.task_target(model, t1, v, r1))
         metrics = self._metrics(t, model, q, updated) if self.publish_metrics else {}
         metrics["drill_tilt_limited"] = tilt_limited
-        return CoreOutput(res.q_dot, "ok" if res.status == "solved" else "qp_failed", metrics)
+        if res.status == "solved":
+            return CoreOutput(res.q_dot, "ok", metrics)
+        return CoreOutput(res.q_dot, "qp_failed", metrics,
+                          f"task QP {ctrl.task.qp.last_status} after {res.iterations} iterations")
 
     def _turn_hold(self, r_hat: np.ndarray, omega: np.ndarray, dt: float) -> tuple[np.ndarray, bool]:
         """Rotation teleop: the held drill rotation turned by ``omega`` (3,) [rad/s, world] for ``dt``

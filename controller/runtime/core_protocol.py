@@ -34,11 +34,13 @@ METRIC_KEYS = (*State.metric_fields(), *EXTRA_METRIC_KEYS)
 
 @dataclass
 class CoreOutput:
-    """One core step: joint velocities ``q_dot`` (16,) [rad/s or m/s], ``status``, ``metrics``."""
+    """One core step: joint velocities ``q_dot`` (16,) [rad/s or m/s], ``status``, ``metrics``; ``detail``
+    says why a step failed (the solver's status and iterations), for the fault event."""
 
     q_dot: np.ndarray
     status: str = "ok"  # "ok" | "qp_failed"
     metrics: dict[str, Any] = field(default_factory=dict)
+    detail: str = ""
 
 
 @runtime_checkable

@@ -150,8 +150,9 @@ class Supervisor:
         return p["stale"] + p["stalled"] + p["invisible"] + p["invalid"] + p["low_confidence"]
 
     # -------------------------------------------------------------------- output filter
-    def filter(self, q: np.ndarray, q_dot, status: str = "ok") -> tuple[np.ndarray, SupervisorEvent | None]:
-        """The q̇ to send (always finite, shape (n,)) and an event on a fault transition."""
+    def filter(self, q: np.ndarray, q_dot, status: str = "ok", detail: str = "") -> tuple[np.ndarray, SupervisorEvent | None]:
+        """The q̇ to send (always finite, shape (n,)) and an event on a fault transition (``detail``: why
+        the core's step failed, added to the event's message)."""
         zero = np.zeros(self.n)
         if self.estop:
             return zero, None
@@ -164,7 +165,7 @@ class Supervisor:
             self.qp_failures += 1
             ev = None
             if not self._faulted:
-                what = status if status != "ok" else "non-finite or malformed q_dot"
+                what = (status if status != "ok" else "non-finite or malformed q_dot") + (f": {detail}" if detail else "")
                 ev = SupervisorEvent("fault", "qp_failed", f"core output rejected ({what}): zero velocity")
             self._faulted = True
             return zero, ev

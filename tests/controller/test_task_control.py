@@ -123,3 +123,35 @@ def test_compiled_objective_matches_the_papers_cost_written_out():
         g_ref = np.concatenate([w1 * J1.T @ e_t1 + wr * N_r.T @ e_r, w2 * J2.T @ e_t2])
         assert np.allclose(H, 2 * H_ref, rtol=1e-12, atol=1e-15)
         assert np.allclose(g, 2 * g_ref, rtol=1e-12, atol=1e-15)
+
+
+class _Demand:
+    """One VFI row on joint 0 that asks for ``-J q̇ ≤ eta h`` with a violated distance ``h < 0``."""
+
+    n_rows = 1
+
+    def __init__(self, h: float, eta: float = 1.0):
+        self.h, self.eta = h, eta
+
+    def rows(self, model):
+        from controller.control.constraints.base import VFIRows
+
+        J = np.zeros((1, 16))
+        J[0, 0] = 1.0
+        return VFIRows("test", np.array([self.h]), J, np.zeros((1, 88)), np.array([self.eta]))
+
+
+def test_an_infeasible_recovery_demand_holds_the_violated_row_instead_of_failing():
+    """A violated row whose recovery needs more than the velocity cap: the first solve fails, the retry
+    holds that row (J q̇ ≥ 0) and solves; a feasible demand never retries."""
+    m = evaluate_model(P, Q0, P.a_nominal)
+    ctrl = TaskController(P, [*default_constraints(P), _Demand(-100.0)])  # q̇_0 ≥ 100: over any cap
+    cap = ctrl.ub[0]
+    assert cap < 100.0
+    res = ctrl.step(m, _hold_target(m, np.array([-1e-3, 0.0, 0.0])))
+    assert res.status == "solved" and ctrl.retries == 1 and ctrl.relaxed == 1
+    assert res.q_dot[0] >= -1e-6  # the violated row is held: joint 0 does not move further in
+    assert np.all(res.q_dot <= ctrl.ub + 1e-9) and np.all(res.q_dot >= ctrl.lb - 1e-9)
+    ok = TaskController(P, [*default_constraints(P), _Demand(-0.1 * cap)])  # recoverable within the cap
+    res = ok.step(m, _hold_target(m))
+    assert res.status == "solved" and ok.retries == 0 and res.q_dot[0] >= 0.1 * cap - 1e-6
