@@ -112,10 +112,10 @@ def run(quick: bool = False) -> dict:
     res: dict = {"reference_tro2022_step": ref}
     fast, ctrl = _updates(True, 100 if quick else 300)
     slow, _ = _updates(False, 100 if quick else 300)
-    res["adaptation_update"] = {"closed_form": {**_stats(fast), "fast_share": round(ctrl.qp.fast / ctrl.qp.solves, 3)},
-                                "proxsuite_only": _stats(slow)}
-    res["adaptation_update"]["ratio_to_reference"] = _ratio(res["adaptation_update"]["closed_form"], ref)
-    res["adaptation_update"]["ratio_proxsuite_only_to_reference"] = _ratio(_stats(slow), ref)
+    up = res["adaptation_update"] = {"closed_form": {**_stats(fast), "fast_share": round(ctrl.qp.fast / ctrl.qp.solves, 3)},
+                                     "proxsuite_only": _stats(slow)}
+    up["ratio_to_reference"] = _ratio(up["closed_form"], ref)
+    up["ratio_proxsuite_only_to_reference"] = _ratio(up["proxsuite_only"], ref)
     _, tick = _ticks(adaptive=True, n=800 if quick else 2400)
     res["tick_with_update"] = {**_stats(tick), "ratio_to_reference": _ratio(_stats(tick), ref)}
     res["adaptation_target_ratio"] = ADAPT_RATIO_TARGET

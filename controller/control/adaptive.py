@@ -45,7 +45,7 @@ from controller.control.measurement_model import (
     lyapunov_row,
     measurement_jacobian,
 )
-from controller.control.qp import EqualityFirstQP
+from controller.control.qp import EqualityFirstQP, low_rank_hessian
 from controller.control.shaft_keypoint import (
     SHAFT_DISTANCE_M,
     lines_separated,
@@ -146,9 +146,7 @@ class PreparedUpdate:
     @property
     def H(self) -> np.ndarray:
         """The QP's Hessian (n, n), formed (the solver's closed form does not need it)."""
-        H = self.W.T @ self.W
-        H[np.diag_indices_from(H)] += self.d
-        return H
+        return low_rank_hessian(self.d, self.W)
 
 
 class AdaptiveController(KinematicController):
@@ -210,9 +208,7 @@ class AdaptiveController(KinematicController):
         sub = ParameterSubset(adapted)
         self.subset = None if sub.n == 88 else sub
         self.a_hat = self.a_hat.copy()
-        n_c = 0 if self.intrinsics_estimate is None else self.intrinsics_estimate.n
-        n, n_eq = (88, 4) if self.subset is None else (sub.n, sub.n_eq)
-        self.qp = EqualityFirstQP(n + n_c, n_eq, self.qp.n_in, eps_primal_inf=1e-9)
+        self._new_qp()
 
     def adapt_intrinsics(self, bounds: IntrinsicsBounds | None = None) -> None:
         """From now on also estimate the focal scale and principal point of ``self.K`` (starting at it),
@@ -220,8 +216,13 @@ class AdaptiveController(KinematicController):
         est = self.intrinsics_estimate = IntrinsicsEstimate(self.K, bounds or IntrinsicsBounds())
         self.a_hat = self.a_hat.copy()  # a PreparedUpdate of the 88-variable QP no longer matches
         self._d_damping = 2 * np.concatenate([self.Lambda2, (self.gains.damping / est.sigma_w) ** 2])
+        self._new_qp()
+
+    def _new_qp(self) -> None:
+        """The adaptation QP for the adapted parameters (all 88, or ``subset``'s) and the intrinsics' columns."""
+        n_c = 0 if self.intrinsics_estimate is None else self.intrinsics_estimate.n
         n, n_eq = (88, 4) if self.subset is None else (self.subset.n, self.subset.n_eq)
-        self.qp = EqualityFirstQP(n + est.n, n_eq, self.qp.n_in, eps_primal_inf=1e-9)
+        self.qp = EqualityFirstQP(n + n_c, n_eq, self.qp.n_in, eps_primal_inf=1e-9)
 
     def reset_estimate(self) -> None:
         self.a_hat = self.a_nominal.copy()

@@ -19,7 +19,7 @@ from controller.control._proxsuite import proxsuite
 from controller.control._qp_kernels import eq_low_rank
 from controller.kinematics._task_kernels import all_finite
 
-__all__ = ["DenseQP", "EqualityFirstQP", "QPResult", "NoSolution", "equality_qp_low_rank"]
+__all__ = ["DenseQP", "EqualityFirstQP", "QPResult", "NoSolution", "equality_qp_low_rank", "low_rank_hessian"]
 
 _INF = 1e20
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -139,6 +139,12 @@ class DenseQP:
         return "not run" if self._status is None else str(self._status).rsplit(".", 1)[-1]
 
 
+def low_rank_hessian(d, W) -> np.ndarray:
+    """``diag(d) + WᵀW`` (n, n), formed: ``d`` (n,), ``W`` (k, n)."""
+    H = W.T @ W
+    H[np.diag_indices_from(H)] += d
+    return H
+
 
 def equality_qp_low_rank(d, W, g, A, b) -> np.ndarray | None:
     r"""``argmin ½ zᵀ (diag(d) + WᵀW) z + gᵀz  s.t.  A z = b`` in closed form, or None (singular, non-finite).
@@ -181,6 +187,4 @@ class EqualityFirstQP(DenseQP):
                 self.solves += 1
                 self.fast += 1
                 return QPResult(z, "solved", 0)
-        H = W.T @ W
-        H[np.diag_indices_from(H)] += d
-        return self.solve(H, g, A=A, b=b, C=C, u=u, lb=lb, ub=ub)
+        return self.solve(low_rank_hessian(d, W), g, A=A, b=b, C=C, u=u, lb=lb, ub=ub)

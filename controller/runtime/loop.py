@@ -268,7 +268,7 @@ class ControlLoop:
         drill = out.metrics.get("tip_pose_est")
         self.drill_rotation_est = None if drill is None else np.asarray(drill[:4], dtype=float)
         self._tilt_event(bool(out.metrics.get("drill_tilt_limited")))
-        q_dot, ev = sup.filter(js.q, out.q_dot, out.status, getattr(out, "detail", ""))
+        q_dot, ev = sup.filter(js.q, out.q_dot, out.status, out.detail)
         self._sup_event(ev)
         self._send(q_dot)
         state = publish_tick(self, t, js, q_dot, target, progress, out.metrics, result, frame_t)

@@ -99,6 +99,11 @@ def _guess(rig: Rig | None) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
+def _scaled(P: Platform, a, scale: float) -> np.ndarray:
+    """Parameters (88,) whose offsets from ``P``'s nominal values are ``a``'s times ``scale``."""
+    return P.a_nominal + scale * (a - P.a_nominal)
+
+
 def sim_setup(seed: int = 0, profile: str = "typical", rig=None, scale: float = 1.0) -> SimSetup:
     """The set-up of seed ``seed``, mismatch ``profile`` (a ``MISMATCH_PROFILES`` name; with a rig, the
     scale of its prior, ``PROFILE_SCALES``) on ``rig`` (a :class:`Rig`, a rig file path, or None).
@@ -116,16 +121,15 @@ def sim_setup(seed: int = 0, profile: str = "typical", rig=None, scale: float = 
         if scale != 1.0:
             half = np.concatenate([np.asarray(MISMATCH_PROFILES["typical"][b.name])[parameter_kinds()]
                                    for b in P.branches])
-            a_true = P.a_nominal + scale * (a_true - P.a_nominal)
+            a_true = _scaled(P, a_true, scale)
             bound = AdaptationGains().bounds_scale * scale * half
             prior = (P.a_nominal - bound, P.a_nominal + bound, scale * half)
         return SimSetup(P, a_true, prior, Workspace(), CIRCLE_CENTER, TIP_CIRCLE_RADIUS, _guess(None))
     _check_joints(rig)
     P = make_platform_from_rig(rig)
     a_min, a_max = parameter_bounds_from_rig(rig, P)
-    a_true = mismatch_from_rig(seed, rig, profile, P)
-    a_true = P.a_nominal + scale * (a_true - P.a_nominal)
-    a_min, a_max = P.a_nominal + scale * (a_min - P.a_nominal), P.a_nominal + scale * (a_max - P.a_nominal)
+    a_true = _scaled(P, mismatch_from_rig(seed, rig, profile, P), scale)
+    a_min, a_max = _scaled(P, a_min, scale), _scaled(P, a_max, scale)
     w = rig.workspace
     if w is None:
         ws, center, radius = Workspace(), CIRCLE_CENTER, TIP_CIRCLE_RADIUS
