@@ -121,6 +121,8 @@ class AutoNeutralView:
         keep = stage.spec[1] == 1  # R2's stage rows; every robot-robot row moves with R2
         r2_stage = SimpleNamespace(spec=tuple(p[keep] for p in stage.spec))
         self.spec = merge_collision_specs([r2_stage, RobotCollision()])
+        # the same rows within collision_spec(platform) (all stage rows, then the robot-robot rows)
+        self._in_platform_spec = np.concatenate([np.flatnonzero(keep), keep.size + np.arange(RobotCollision().n_rows)])
         self.families = ("joint_limits",) * 16 + ("stage",) * int(keep.sum()) + ("robots",) * RobotCollision().n_rows
         kinds, consts = self.spec[0], self.spec[6]
         # plane rows [m] over plane_scale; squared-distance rows [m²] over their own d_safe²
@@ -145,11 +147,15 @@ class AutoNeutralView:
         h = np.concatenate([q2 - self.q_min, self.q_max - q2, h_c])
         return h, np.vstack([self.J_joint, J_c[:, 8:]])
 
-    def normalised_margins(self, model) -> dict[str, float]:
+    def normalised_margins(self, model, h_platform=None) -> dict[str, float]:
         """The smallest ``h / scale`` of R2's rows per family (dimensionless; joint limits: distance over
-        the joint's range, 0.5 at mid-range; squared distances: ``D / D_safe − 1``; stage plane: m / plane_scale)."""
+        the joint's range, 0.5 at mid-range; squared distances: ``D / D_safe − 1``; stage plane: m / plane_scale).
+
+        ``h_platform``: the model's ``collision_rows(collision_spec(platform))[0]`` when the caller has them
+        (R2's rows are taken from there instead of evaluated again)."""
         q2 = model.q[8:]
-        x = np.concatenate([q2 - self.q_min, self.q_max - q2, model.collision_rows(self.spec)[0]]) / self.scale
+        h_c = model.collision_rows(self.spec)[0] if h_platform is None else h_platform[self._in_platform_spec]
+        x = np.concatenate([q2 - self.q_min, self.q_max - q2, h_c]) / self.scale
         return {f: float(x[rows].min()) for f, rows in self._family_rows.items()}
 
     def advance(self, t: float, model) -> None:

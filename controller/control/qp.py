@@ -16,10 +16,10 @@ from typing import NamedTuple
 import numpy as np
 
 from controller.control._proxsuite import proxsuite
-from controller.control._qp_kernels import eq_low_rank
+from controller.control._qp_kernels import eq_low_rank, unconstrained_if_feasible
 from controller.kinematics._task_kernels import all_finite
 
-__all__ = ["DenseQP", "EqualityFirstQP", "QPResult", "NoSolution", "equality_qp_low_rank", "low_rank_hessian"]
+__all__ = ["DenseQP", "EqualityFirstQP", "UnconstrainedFirstQP", "QPResult", "NoSolution", "equality_qp_low_rank", "low_rank_hessian"]
 
 _INF = 1e20
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -79,6 +79,11 @@ class DenseQP:
         """Drop the warm start (after a discontinuity): the next solve starts from a new solver."""
         self._qp, self._fresh = self._new(), True
 
+    def _check_shapes(self, A, C) -> None:
+        n = self.n
+        if A.shape != (self.n_eq, n) or C.shape != (self.n_in, n):
+            raise ValueError(f"QP expects A ({self.n_eq}, {n}) and C ({self.n_in}, {n}); got {A.shape}, {C.shape}")
+
     def solve(self, H, g, A=None, b=None, C=None, u=None, l=None, lb=None, ub=None) -> QPResult:
         """Solve; on failure returns status "failed" and z = 0 (never NaN).
 
@@ -93,8 +98,7 @@ class DenseQP:
             l = self._l_free
         lb = self._box_free[0] if lb is None else lb
         ub = self._box_free[1] if ub is None else ub
-        if A.shape != (self.n_eq, n) or C.shape != (self.n_in, n):
-            raise ValueError(f"QP expects A ({self.n_eq}, {n}) and C ({self.n_in}, {n}); got {A.shape}, {C.shape}")
+        self._check_shapes(A, C)
         # one finiteness check for the data that change every call (a NaN or inf anywhere makes its sum
         # non-finite); bounds are checked by proxsuite's result check below
         if not (all_finite(H, g, C, u) and all_finite(A, b, A, b)):
@@ -188,3 +192,36 @@ class EqualityFirstQP(DenseQP):
                 self.fast += 1
                 return QPResult(z, "solved", 0)
         return self.solve(low_rank_hessian(d, W), g, A=A, b=b, C=C, u=u, lb=lb, ub=ub)
+
+
+class UnconstrainedFirstQP(DenseQP):
+    """A :class:`DenseQP` without equality rows that first takes the unconstrained minimiser ``z = −H⁻¹g``
+    (Cholesky, compiled: ``_qp_kernels.unconstrained_if_feasible``) and keeps it when it satisfies every
+    inequality and box row within ``tol`` (default ``eps_abs``): then it is the QP's exact optimum (convex,
+    no row active). Otherwise proxsuite solves it.
+
+    Besides the time, this is the more accurate answer for an ill-conditioned cost. The task QP's
+    Hessian has eigenvalues from (1 − β)·2λ² = 2·10⁻⁷ (R2's damping) to ≈ 2; proxsuite stops when its
+    residuals are below ``eps_abs`` = 10⁻⁶, which in those flat directions leaves z up to 10⁻⁶ / 2·10⁻⁷
+    from the optimum, and after a warm start it often returns the previous z after 0 iterations
+    (measured on a 20 s adaptive run: R2 joint rates up to 0.22 rad/s from −H⁻¹g, median 10⁻⁵).
+    ``fast`` counts the solves taken in closed form.
+    """
+
+    def __init__(self, n: int, n_in: int, *, tol: float | None = None, **kw):
+        super().__init__(n, 0, n_in, **kw)
+        self.tol = self.eps_abs if tol is None else tol
+        self.fast = 0
+
+    def solve(self, H, g, A=None, b=None, C=None, u=None, l=None, lb=None, ub=None) -> QPResult:
+        """As :meth:`DenseQP.solve` (rows ``C z ≤ u``; a lower row bound ``l`` goes to proxsuite)."""
+        if l is None and A is None:
+            Cc, uc = self._empty_in if C is None else (C, u)
+            self._check_shapes(self._empty_eq[0], Cc)
+            lo, hi = self._box_free if lb is None else (lb, ub)
+            z, ok = unconstrained_if_feasible(H, g, Cc, uc, lo, hi, self.tol)
+            if ok:
+                self.solves += 1
+                self.fast += 1
+                return QPResult(z, "solved", 0)
+        return super().solve(H, g, A=A, b=b, C=C, u=u, l=l, lb=lb, ub=ub)

@@ -17,7 +17,7 @@ import numpy as np
 from controller.bus.messages import FRAMES_HZ
 from controller.control.adaptation_subset import ADAPT_SUBSETS, adapted_mask
 from controller.control.adaptive import parameter_error_by_kind
-from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
+from controller.control.constraints import collision_spec
 from controller.control.fov_metrics import RunMetrics
 from controller.control.measurement import TipSample
 from controller.control.neutral_view import AutoNeutralView
@@ -195,7 +195,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
                            cfg.shaft_distance if cfg.second_keypoint else None, cfg.render)
     pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000, intrinsics=true_camera)
     metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
-    collision_spec = merge_collision_specs([StageCollision(platform), RobotCollision()])
+    coll_spec = collision_spec(platform)
     r2_probe, r2_margin = AutoNeutralView(platform, camera.FOCUS_DISTANCE_M), {}  # R2's normalised margins (true)
     dt = 1.0 / cfg.rate
     n_ticks = int(round(cfg.duration * cfg.rate))
@@ -215,9 +215,9 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
             obs_samples.append((meas.q, a_before))
         status = "solved" if out.status == "ok" else "failed"
         true_model = sim.true_model()
-        metrics.add(t, sim.viewed_model(t), core.last_model, status, ctrl.task.last_rows,
-                    true_model.collision_rows(collision_spec)[0], cycle)
-        for fam, x in r2_probe.normalised_margins(true_model).items():
+        h_coll = true_model.collision_rows(coll_spec)[0]
+        metrics.add(t, sim.viewed_model(t), core.last_model, status, ctrl.task.last_rows, h_coll, cycle)
+        for fam, x in r2_probe.normalised_margins(true_model, h_coll).items():
             r2_margin[fam] = min(x, r2_margin.get(fam, math.inf))
         if recorder is not None:
             _record_tick(recorder, k, t, cfg.rate, q, out.q_dot, k / n_ticks, true_model, core.last_model, tip,

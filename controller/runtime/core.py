@@ -17,7 +17,7 @@ import numpy as np
 from controller.bus.messages import FRAMES_HZ
 from controller.control.adaptive import AdaptiveController, parameter_error_by_kind
 from controller.control.approach import limit_rotation_error, limit_tip_error
-from controller.control.constraints import RobotCollision, StageCollision, merge_collision_specs
+from controller.control.constraints import collision_spec
 from controller.control.drill_teleop import (
     MAX_DRILL_TILT_DEG,
     clamp_tilt,
@@ -85,7 +85,7 @@ class ControllerCore:
         self.true_metrics = self.a_true is not None
         self.publish_metrics = True  # the loop's per-tick metrics (the headless experiment keeps its own)
         self.last_model = None  # the estimated model of the last step
-        self._collision_spec = merge_collision_specs([StageCollision(P), RobotCollision()])
+        self._collision_spec = collision_spec(P)
         self._q_hist: collections.deque = collections.deque(maxlen=256)
         self._next_frames_t = -math.inf  # controller time [s] at which the frame poses are due again
         self._hold: np.ndarray | None = None

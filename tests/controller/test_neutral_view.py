@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from controller.cli import build_parser
+from controller.control.constraints import collision_spec
 from controller.control.measurement_model import lyapunov_row
 from controller.control.neutral_view import (
     AutoNeutralView,
@@ -91,6 +92,7 @@ def test_r2_rows_jacobian_matches_finite_differences():
         np.testing.assert_allclose(J[:, j], fd, atol=1e-6)
     x = view.normalised_margins(m)
     assert set(x) == {"joint_limits", "stage", "robots"}
+    assert view.normalised_margins(m, m.collision_rows(collision_spec(P))[0]) == x  # R2's rows taken from the platform's
     assert x["joint_limits"] == pytest.approx(float(np.min(np.concatenate(
         [Q0[8:] - P.q_min[8:], P.q_max[8:] - Q0[8:]]) / np.tile(P.q_max[8:] - P.q_min[8:], 2))))
 

@@ -9,7 +9,7 @@ from controller.control.constraints.robots import RobotCollision
 
 __all__ = [
     "Constraint", "FieldOfViewCone", "FocusBand", "JointPositionLimits", "JointVelocityLimits",
-    "RobotCollision", "StageCollision", "VFIRows", "default_constraints", "merge_collision_specs", "stack_rows",
+    "RobotCollision", "StageCollision", "VFIRows", "collision_spec", "default_constraints", "merge_collision_specs", "stack_rows",
 ]
 
 
@@ -22,3 +22,9 @@ def default_constraints(platform, **gains):
         FieldOfViewCone(eta=gains.get("fov", 5.0)),
         FocusBand(eta=gains.get("focus", 2.0)),
     ]
+
+
+def collision_spec(platform) -> tuple:
+    """The platform's stage rows (both robots) and robot-robot rows in one collision-kernel spec, in that
+    order: what the collision metric checks (``model.collision_rows(collision_spec(P))[0].min() < 0``)."""
+    return merge_collision_specs([StageCollision(platform), RobotCollision()])
