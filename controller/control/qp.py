@@ -7,6 +7,10 @@ and warm starts from the previous solution.
 Warm-start trap (measured on proxsuite's dense solver): after many jumpy problems its inner penalty
 ``mu_in`` decays to 1e-6 and solves silently take ~20 iterations instead of 3. We watch the
 iteration count and restore the penalties (``mu_in``) when it climbs; after a failure we start fresh.
+
+Two subclasses try an exact answer first and keep proxsuite for the rest: :class:`EqualityFirstQP`
+(the adaptation QP: low-rank Hessian, equalities, closed form) and :class:`ActiveSetQP` (the task QP:
+a working set from the unconstrained optimum).
 """
 
 from __future__ import annotations
@@ -16,10 +20,10 @@ from typing import NamedTuple
 import numpy as np
 
 from controller.control._proxsuite import proxsuite
-from controller.control._qp_kernels import eq_low_rank, unconstrained_if_feasible
+from controller.control._qp_kernels import active_set_qp, eq_low_rank
 from controller.kinematics._task_kernels import all_finite
 
-__all__ = ["DenseQP", "EqualityFirstQP", "UnconstrainedFirstQP", "QPResult", "NoSolution", "equality_qp_low_rank", "low_rank_hessian"]
+__all__ = ["DenseQP", "EqualityFirstQP", "ActiveSetQP", "QPResult", "NoSolution", "equality_qp_low_rank", "low_rank_hessian"]
 
 _INF = 1e20
 _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
@@ -194,24 +198,30 @@ class EqualityFirstQP(DenseQP):
         return self.solve(low_rank_hessian(d, W), g, A=A, b=b, C=C, u=u, lb=lb, ub=ub)
 
 
-class UnconstrainedFirstQP(DenseQP):
-    """A :class:`DenseQP` without equality rows that first takes the unconstrained minimiser ``z = −H⁻¹g``
-    (Cholesky, compiled: ``_qp_kernels.unconstrained_if_feasible``) and keeps it when it satisfies every
-    inequality and box row within ``tol`` (default ``eps_abs``): then it is the QP's exact optimum (convex,
-    no row active). Otherwise proxsuite solves it.
+class ActiveSetQP(DenseQP):
+    """A :class:`DenseQP` without equality rows (positive definite ``H``, rows ``C z ≤ u``, bounds) solved
+    exactly by a compiled working-set method (``_qp_kernels.active_set_qp``): it starts from the
+    unconstrained minimiser ``z = −H⁻¹g``, which is the answer when no row or bound is active, and adds
+    violated rows or bounds and drops members with a negative multiplier until the KKT conditions hold
+    within ``tol`` (default ``eps_abs``). proxsuite solves the problems it gives up on (``max_changes``
+    working-set changes, a singular system) and the ones with a lower row bound ``l``.
 
     Besides the time, this is the more accurate answer for an ill-conditioned cost. The task QP's
     Hessian has eigenvalues from (1 − β)·2λ² = 2·10⁻⁷ (R2's damping) to ≈ 2; proxsuite stops when its
     residuals are below ``eps_abs`` = 10⁻⁶, which in those flat directions leaves z up to 10⁻⁶ / 2·10⁻⁷
     from the optimum, and after a warm start it often returns the previous z after 0 iterations
-    (measured on a 20 s adaptive run: R2 joint rates up to 0.22 rad/s from −H⁻¹g, median 10⁻⁵).
-    ``fast`` counts the solves taken in closed form.
+    (measured on a 20 s adaptive run: R2 joint rates up to 0.22 rad/s from −H⁻¹g, median 10⁻⁵; on the
+    first ticks of a run, with one joint at its velocity cap, 0.036 rad/s from the optimum).
+    ``fast`` counts the solves taken by the working set, ``constrained`` those of them with a row or
+    bound active.
     """
 
-    def __init__(self, n: int, n_in: int, *, tol: float | None = None, **kw):
+    def __init__(self, n: int, n_in: int, *, tol: float | None = None, max_changes: int = 12, **kw):
         super().__init__(n, 0, n_in, **kw)
         self.tol = self.eps_abs if tol is None else tol
+        self.max_changes = int(max_changes)
         self.fast = 0
+        self.constrained = 0
 
     def solve(self, H, g, A=None, b=None, C=None, u=None, l=None, lb=None, ub=None) -> QPResult:
         """As :meth:`DenseQP.solve` (rows ``C z ≤ u``; a lower row bound ``l`` goes to proxsuite)."""
@@ -219,9 +229,10 @@ class UnconstrainedFirstQP(DenseQP):
             Cc, uc = self._empty_in if C is None else (C, u)
             self._check_shapes(self._empty_eq[0], Cc)
             lo, hi = self._box_free if lb is None else (lb, ub)
-            z, ok = unconstrained_if_feasible(H, g, Cc, uc, lo, hi, self.tol)
+            z, ok, changes = active_set_qp(H, g, Cc, uc, lo, hi, self.tol, self.max_changes)
             if ok:
                 self.solves += 1
                 self.fast += 1
-                return QPResult(z, "solved", 0)
+                self.constrained += changes > 0
+                return QPResult(z, "solved", changes)
         return super().solve(H, g, A=A, b=b, C=C, u=u, l=l, lb=lb, ub=ub)

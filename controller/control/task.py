@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from controller.control.constraints import JointVelocityLimits, stack_rows
-from controller.control.qp import UnconstrainedFirstQP
+from controller.control.qp import ActiveSetQP
 from controller.kinematics import dq
 from controller.kinematics._task_kernels import task_objective
 from controller.kinematics.model import ModelState
@@ -93,7 +93,7 @@ class TaskController:
         lam2 = gains.damping**2
         self._w_t1, self._w_r1, self._w2 = gains.beta * gains.alpha, gains.beta * (1 - gains.alpha), 1 - gains.beta
         self._lam2_1, self._lam2_2 = gains.beta * lam2, (1 - gains.beta) * lam2
-        self.qp = UnconstrainedFirstQP(16, self.n_in)
+        self.qp = ActiveSetQP(16, self.n_in)
         self.last_rows = None
         self.retries = 0  # failed solves tried again (fresh solver, violated rows held: see step)
         self.relaxed = 0  # of them, solved with the violated rows held where they are

@@ -245,6 +245,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         **metrics.summary(),
         "r2_min_normalised_margin": r2_margin,  # AutoNeutralView.normalised_margins, min over the run
         "task_qp_retries": ctrl.task.retries, "task_qp_relaxed": ctrl.task.relaxed,  # TaskController.step
+        # qp.ActiveSetQP: ticks with a row or bound active (solved exactly), ticks proxsuite solved
+        "task_qp_constrained": ctrl.task.qp.constrained, "task_qp_proxsuite": ctrl.task.qp.solves - ctrl.task.qp.fast,
         "realtime_factor": cfg.duration / wall,
         "wall_s": wall,
         "pipeline": {**asdict(cfg.pipeline), "frames": pipeline.frames, "dropped": pipeline.dropped,
