@@ -14,16 +14,8 @@ import logging
 import threading
 import time
 
-from controller.bus.messages import (
-    Event,
-    Frames,
-    Params,
-    Setup,
-    State,
-    Tip,
-    ValidationError,
-    parse_camera_attachment,
-)
+from controller.bus.fields import ValidationError
+from controller.bus.messages import Event, Frames, Params, Setup, State, Tip, parse_camera_attachment
 
 log = logging.getLogger(__name__)
 

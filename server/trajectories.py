@@ -20,7 +20,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from controller.bus.messages import ValidationError
+from controller.bus.fields import ValidationError
 from controller.control.trajectory import MAX_POINTS, Trajectory
 from controller.runtime.commands import in_world, trajectory_frame
 

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import zenoh
 
-from controller.bus.messages import Reply, ValidationError
+from controller.bus.fields import ValidationError
+from controller.bus.messages import Reply
 
 log = logging.getLogger(__name__)
 

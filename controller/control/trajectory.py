@@ -3,7 +3,7 @@
 :class:`Trajectory` (time-stamped tip positions with optional orientations), :func:`circle` (the
 paper's), :class:`Workspace` (the reachable cylinder), :class:`TrajectoryLimits` (point count,
 speed and acceleration caps) and :func:`validate_trajectory`, which checks a trajectory against all
-of them and raises :class:`~controller.bus.messages.ValidationError` naming the field and the limit.
+of them and raises :class:`~controller.bus.fields.ValidationError` naming the field and the limit.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.bus.messages import ValidationError
+from controller.bus.fields import ValidationError
 
 MAX_POINTS = 100_000
 MAX_TIP_SPEED = 0.02  # m/s, finite-difference check on the trajectory

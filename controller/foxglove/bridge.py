@@ -17,16 +17,9 @@ from __future__ import annotations
 import logging
 import threading
 
+from controller.bus.fields import ValidationError
 from controller.bus.keys import Keys
-from controller.bus.messages import (
-    Event,
-    Frames,
-    Params,
-    State,
-    Tip,
-    ValidationError,
-    parse_camera_attachment,
-)
+from controller.bus.messages import Event, Frames, Params, State, Tip, parse_camera_attachment
 from controller.foxglove.channels import FOV_FIELDS, PARAMS_FIELDS, RunChannels
 from controller.foxglove.view import (
     RunView,

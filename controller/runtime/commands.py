@@ -27,7 +27,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.bus.messages import MODES, ValidationError, number, parse_object, string, vector
+from controller.bus.fields import ValidationError, number, string, vector
+from controller.bus.messages import MODES, parse_object
 from controller.control.drill_teleop import MAX_DRILL_TILT_DEG, drill_angular_velocity, drill_axis
 from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace, validate_trajectory
 from controller.kinematics import dq

@@ -18,8 +18,9 @@ import threading
 import time
 from collections.abc import Callable
 
+from controller.bus.fields import ValidationError, string
 from controller.bus.lease import LEASE_SCHEMA, lease_key
-from controller.bus.messages import Reply, ValidationError, parse_object, string
+from controller.bus.messages import Reply, parse_object
 from controller.runtime.commands import COMMAND_NAMES, MAX_COMMAND_BYTES
 
 log = logging.getLogger(__name__)

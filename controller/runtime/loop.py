@@ -22,8 +22,9 @@ import traceback
 
 import numpy as np
 
+from controller.bus.fields import ValidationError
 from controller.bus.keys import Keys
-from controller.bus.messages import Event, Frames, Reply, Setup, State, ValidationError
+from controller.bus.messages import Event, Frames, Reply, Setup, State
 from controller.control.drill_teleop import MAX_DRILL_TILT_DEG
 from controller.control.trajectory import Workspace
 from controller.hardware.interface import DriverError, RobotDriver

@@ -21,7 +21,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from controller.bus.messages import ValidationError
+from controller.bus.fields import ValidationError
 from controller.control.approach import (
     APPROACH_SPEED_FRACTION,
     MIN_APPROACH_M,

@@ -13,17 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controller.bus.messages import (
-    N_FRAMES,
-    Frames,
-    Params,
-    State,
-    Tip,
-    camera_attachment,
-    finite_matrix,
-    finite_number,
-    finite_vector,
-)
+from controller.bus.fields import finite_matrix, finite_number, finite_vector
+from controller.bus.messages import N_FRAMES, Frames, Params, State, Tip, camera_attachment
 from controller.runtime.run_writer import write_tick
 
 _vec, _num = finite_vector, finite_number

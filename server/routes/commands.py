@@ -13,7 +13,7 @@ from typing import Annotated
 import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Request
 
-from controller.bus.messages import ValidationError
+from controller.bus.fields import ValidationError
 from controller.control.trajectory import circle
 from controller.runtime.commands import in_world, payload
 from server import trajectories as tj

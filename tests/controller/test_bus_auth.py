@@ -12,8 +12,8 @@ import time
 import pytest
 
 from controller.bus import auth
+from controller.bus.fields import ValidationError
 from controller.bus.keys import Keys
-from controller.bus.messages import ValidationError
 from controller.bus.session import open_session, request
 from controller.runtime.commands import payload
 from controller.runtime.lease import ControllerLease

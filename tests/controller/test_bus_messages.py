@@ -5,6 +5,7 @@ import sys
 
 import pytest
 
+from controller.bus.fields import ValidationError
 from controller.bus.keys import Keys
 from controller.bus.messages import (
     N_FRAMES,
@@ -14,7 +15,6 @@ from controller.bus.messages import (
     Reply,
     State,
     Tip,
-    ValidationError,
     camera_attachment,
     parse_camera_attachment,
 )

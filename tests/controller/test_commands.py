@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from controller.bus.messages import ValidationError
+from controller.bus.fields import ValidationError
 from controller.control.trajectory import (
     Trajectory,
     TrajectoryLimits,
@@ -101,7 +101,7 @@ def test_sample_matches_position_velocity_and_orientation_at():
 def test_tip_relative_trajectories_move_to_the_tip_and_are_checked_there():
     import numpy as np
 
-    from controller.bus.messages import ValidationError
+    from controller.bus.fields import ValidationError
     from controller.control.trajectory import circle
     from controller.runtime.commands import parse_command, payload
 

@@ -7,7 +7,7 @@ true tip is read from each tick's published state; its speed is measured over 20
 import numpy as np
 import pytest
 
-from controller.bus.messages import ValidationError
+from controller.bus.fields import ValidationError
 from controller.cli.stack import sim_core
 from controller.control.approach import approach_profile, limit_tip_error, plan_approach
 from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_SPEED, Workspace, circle, validate_trajectory

@@ -9,7 +9,8 @@ import time
 import pytest
 import zenoh
 
-from controller.bus.messages import Reply, ValidationError
+from controller.bus.fields import ValidationError
+from controller.bus.messages import Reply
 from controller.bus.session import (
     config_from_file,
     declare_json_queryable,

@@ -9,7 +9,8 @@ import time
 import numpy as np
 import pytest
 
-from controller.bus.messages import Frames, State, ValidationError
+from controller.bus.fields import ValidationError
+from controller.bus.messages import Frames, State
 from controller.kinematics import dq
 from server.auth import Lease, Principal, TokenAuth, load_tokens
 from server.scene import pose_to_viser
