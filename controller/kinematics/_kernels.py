@@ -60,20 +60,19 @@ def _set_rot_line(L, c, w0, w1, w2, p):
 
 
 @njit(cache=True)
-def chain_eval(q, a, jt, jc, last):
-    """Kinematics of a DH chain at (q, a).
+def chain_eval(q, a, jt, jc, last, x, R, P, L, t, R_x, J, J_q, tw_q):
+    """Kinematics of a DH chain at (q, a), written into the given arrays (a compiled kernel that returns
+    nine arrays spends most of its time boxing them: 7 µs against 1 µs for writing into them).
 
     Args:
         q (n,), a (6+4n+6,), jt (n,) joint types (0 revolute, 1 prismatic), jc (n,) the parameter
         column of each joint, last: n for the full chain with effector, or k+1 for frame k (no effector).
-    Returns:
-        x (8,), frames_R (n+1, 3, 3), frames_p (n+1, 3), twists (6, p), t (3,), R_x (3, 3), J_all (8, p),
-        J_q (8, n) and joint twists (6, n) (the joint columns of J_all and twists)
+    Outputs (float64, C order, any initial contents):
+        x (8,), R = frames_R (n+1, 3, 3), P = frames_p (n+1, 3), L = twists (6, p), t (3,), R_x (3, 3),
+        J = J_all (8, p), J_q (8, n) and tw_q = joint twists (6, n) (the joint columns of J_all and twists)
     """
     n = q.size
     p = 6 + 4 * n + 6
-    R = np.empty((n + 1, 3, 3))
-    P = np.empty((n + 1, 3))
     r0, r1, r2, r3 = _xyz(a[3], a[4], a[5], R[0])
     P[0, 0], P[0, 1], P[0, 2] = a[0], a[1], a[2]
     Rl = np.empty((3, 3))
@@ -95,9 +94,7 @@ def chain_eval(q, a, jt, jc, last):
             h0, h1 = math.cos(th / 2), math.sin(th / 2)
             g0, g1 = math.cos(al / 2), math.sin(al / 2)
             r0, r1, r2, r3 = _qmul(r0, r1, r2, r3, h0 * g0, h0 * g1, h1 * g1, h1 * g0)
-    t = np.empty(3)
-    R_x = np.empty((3, 3))
-    L = np.zeros((6, p))
+    L[:] = 0.0
     full = last == n
     if full:
         Re = np.empty((3, 3))
@@ -112,7 +109,6 @@ def chain_eval(q, a, jt, jc, last):
             t[r] = P[last, r]
             for c in range(3):
                 R_x[r, c] = R[last, r, c]
-    x = np.empty(8)
     x[0], x[1], x[2], x[3] = r0, r1, r2, r3
     d0, d1, d2, d3 = _qmul(0.0, t[0], t[1], t[2], r0, r1, r2, r3)
     x[4], x[5], x[6], x[7] = 0.5 * d0, 0.5 * d1, 0.5 * d2, 0.5 * d3
@@ -149,7 +145,6 @@ def chain_eval(q, a, jt, jc, last):
     # J = ½ haminus8(x) [0; ω; 0; dual]: only the columns of haminus8 that meet pure parts
     w, xx, y, z = x[0], x[1], x[2], x[3]
     dw, dx, dy, dz = x[4], x[5], x[6], x[7]
-    J = np.empty((8, p))
     for c in range(p):
         o0, o1, o2, v0, v1, v2 = L[0, c], L[1, c], L[2, c], L[3, c], L[4, c], L[5, c]
         # vec4(b x_p) for pure b = (0, o): haminus4(x_p) columns 1..3
@@ -161,12 +156,9 @@ def chain_eval(q, a, jt, jc, last):
         J[5, c] = 0.5 * ((dw * o0 + dz * o1 - dy * o2) + (w * v0 + z * v1 - y * v2))
         J[6, c] = 0.5 * ((-dz * o0 + dw * o1 + dx * o2) + (-z * v0 + w * v1 + xx * v2))
         J[7, c] = 0.5 * ((dy * o0 - dx * o1 + dw * o2) + (y * v0 - xx * v1 + w * v2))
-    J_q = np.empty((8, n))
-    tw_q = np.empty((6, n))
     for i in range(n):
         J_q[:, i] = J[:, jc[i]]
         tw_q[:, i] = L[:, jc[i]]
-    return x, R, P, L, t, R_x, J, J_q, tw_q
 
 
 @njit(cache=True)

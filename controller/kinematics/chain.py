@@ -164,7 +164,10 @@ class DHChain:
         if to_link is not None and not (0 <= int(to_link) < n):
             raise ValueError(f"to_link must be in [0, {n - 1}], got {to_link}")
         last = n if to_link is None else int(to_link) + 1
-        x, R, P, L, t, R_x, J, J_q, tw_q = chain_eval(q, a, self.joint_types, self.joint_columns, last)
+        e = np.empty
+        x, R, P, L, t, R_x, J, J_q, tw_q = (e(8), e((n + 1, 3, 3)), e((n + 1, 3)), e((6, self.p)), e(3), e((3, 3)),
+                                            e((8, self.p)), e((8, n)), e((6, n)))
+        chain_eval(q, a, self.joint_types, self.joint_columns, last, x, R, P, L, t, R_x, J, J_q, tw_q)
         return ChainKinematics(x, J_q, J if parameters else None, R, P, L, t, R_x, tw_q)
 
     # ----------------------------------------------------------------------------------------
