@@ -26,6 +26,7 @@ EXTRA_METRIC_KEYS = (
     "adaptation_updated",       # bool, the adaptation QP ran and changed a_hat this tick
     "collision",                # bool, a collision constraint was violated this tick (sim)
     "drill_tilt_limited",       # bool, the rotation teleop was held at the drill tilt limit this tick
+    "task_qp_relaxed",          # bool, the task QP held its violated rows this tick (their recovery was infeasible)
     "frames_est",               # (20, 8) vec8, only in ticks that refresh them -> ``frames``
     "frames_true",              # (20, 8) vec8 | None (sim only), same ticks -> ``frames``
 )

@@ -63,6 +63,7 @@ class ControlLoop:
         self.camera_pose_est: np.ndarray | None = None  # the estimated camera pose (8,) after the last tick
         self.drill_rotation_est: np.ndarray | None = None  # the estimated drill rotation (4,) after the last tick
         self._tilt_limited = False  # the rotation teleop pressed against the tilt limit last tick
+        self._qp_relaxed = False  # the task QP held violated rows last tick
         self.setup: Setup | None = None  # what runs (driver, camera, tracker kinds), published at 1 Hz
         self.record, self.runs_dir, self.recorder = record, runs_dir, None
         self.rt_priority = rt_priority
@@ -269,6 +270,7 @@ class ControlLoop:
         drill = out.metrics.get("tip_pose_est")
         self.drill_rotation_est = None if drill is None else np.asarray(drill[:4], dtype=float)
         self._tilt_event(bool(out.metrics.get("drill_tilt_limited")))
+        self._relaxed_event(bool(out.metrics.get("task_qp_relaxed")), t)
         q_dot, ev = sup.filter(js.q, out.q_dot, out.status, out.detail)
         self._sup_event(ev)
         self._send(q_dot)
@@ -299,6 +301,15 @@ class ControlLoop:
             self.emit("warning", "tilt_limit", f"drill tilt limit reached: the drill axis stays within {tilt:.0f}° "
                                                "of its start axis (tilt back, or turn about the drill axis)")
         self._tilt_limited = limited
+
+    def _relaxed_event(self, relaxed: bool, t: float) -> None:
+        """One warning when the task QP starts holding violated rows (their recovery at the VFI gain asked for
+        more than the velocity caps allow), not one per tick it goes on."""
+        if relaxed and not self._qp_relaxed:
+            self.emit("warning", "qp_relaxed", "task QP: a violated constraint could not be recovered within the "
+                                               "velocity caps; its rows are held (no further violation) until it can",
+                      t)
+        self._qp_relaxed = relaxed
 
     def _send(self, q_dot: np.ndarray) -> None:
         try:

@@ -155,3 +155,28 @@ def test_an_infeasible_recovery_demand_holds_the_violated_row_instead_of_failing
     ok = TaskController(P, [*default_constraints(P), _Demand(-0.1 * cap)])  # recoverable within the cap
     res = ok.step(m, _hold_target(m))
     assert res.status == "solved" and ok.retries == 0 and res.q_dot[0] >= 0.1 * cap - 1e-6
+
+
+def test_the_loop_warns_once_while_the_task_qp_holds_a_violated_row(tmp_path):
+    """The relaxed retry reaches the operator: a ``qp_relaxed`` warning when it starts, none while it goes
+    on, another after it stopped and started again; the loop keeps commanding (no fault)."""
+    from controller.sim.world import SimWorld
+    from tests.controller.test_safe_start import make_loop
+
+    loop = make_loop(SimWorld(0, "typical"), tmp_path)
+    loop.record = None
+    ctrl = loop.core.ctrl
+    plain = ctrl.task
+    demand = _Demand(-100.0)  # q̇_0 ≥ 100: over any cap
+    ctrl.task = TaskController(plain.platform, [*plain.constraints, demand])
+    for _ in range(5):
+        loop.step()
+    demand.h = 0.05  # satisfied: the normal solve
+    for _ in range(5):
+        loop.step()
+    demand.h = -100.0
+    loop.step()
+    relaxed = [e for e in loop.events if e.kind == "qp_relaxed"]
+    assert len(relaxed) == 2 and all(e.level == "warning" for e in relaxed), [(e.kind, e.message) for e in loop.events]
+    assert ctrl.task.relaxed == 6 and not [e for e in loop.events if e.level == "fault"]
+    loop.close()
