@@ -70,6 +70,7 @@ class TaskResult(NamedTuple):
     q_dot: np.ndarray  # (16,) joint velocity command, never NaN
     status: str  # "solved" | "failed"
     iterations: int
+    relaxed: bool = False  # solved by the retry with violated rows held (see TaskController.step)
 
 
 def rotation_error(r_hat, r_d) -> np.ndarray:
@@ -122,16 +123,18 @@ class TaskController:
         A failed solve is tried once more from a fresh solver (the failure dropped the warm start), with
         every violated row (``h < 0``: its VFI asks the distance back at ``η|h|``, which the velocity caps
         may not allow) held where it is instead (``J q̇ ≥ 0``), a problem that ``q̇ = 0`` satisfies; only when
-        that fails too is the result "failed" (``retries``, ``relaxed`` count them)."""
+        that fails too is the result "failed" (``retries``, ``relaxed`` count them; ``TaskResult.relaxed``)."""
         H, g = self.objective(model, target)
         rows = [c.rows(model) for c in self.constraints]
         self.last_rows = rows
         C, u = stack_rows(rows)
         res = self.qp.solve(H, g, C=C, u=u, lb=self.lb, ub=self.ub)
+        relaxed = False
         if res.status != "solved":
             self.retries += 1
             violated = u < 0
             res = self.qp.solve(H, g, C=C, u=np.where(violated, 0.0, u), lb=self.lb, ub=self.ub)
-            self.relaxed += int(res.status == "solved" and bool(violated.any()))
+            relaxed = res.status == "solved" and bool(violated.any())
+            self.relaxed += relaxed
         q_dot = np.minimum(np.maximum(res.z, self.lb), self.ub) if res.status == "solved" else np.zeros(16)
-        return TaskResult(q_dot, res.status, res.iterations)
+        return TaskResult(q_dot, res.status, res.iterations, relaxed)

@@ -187,11 +187,10 @@ class ControllerCore:
             hold_r = self._hold_r = model.pose(0)[:4].copy()  # feed-forward, so the hold led it by ω/η)
         self._turning = turning
         r1 = None if hold_r is None else limit_rotation_error(model.pose(0)[:4], hold_r, eta, self.max_angular_speed)
-        relaxed = ctrl.task.relaxed
         res = ctrl.task.step(model, self.scenario.task_target(model, t1, v, r1))
         metrics = self._metrics(t, model, q, updated) if self.publish_metrics else {}
         metrics["drill_tilt_limited"] = tilt_limited
-        metrics["task_qp_relaxed"] = ctrl.task.relaxed > relaxed  # violated rows held this tick (TaskController.step)
+        metrics["task_qp_relaxed"] = res.relaxed  # violated rows held this tick (TaskController.step)
         if res.status == "solved":
             return CoreOutput(res.q_dot, "ok", metrics)
         return CoreOutput(res.q_dot, "qp_failed", metrics,

@@ -149,12 +149,12 @@ def test_an_infeasible_recovery_demand_holds_the_violated_row_instead_of_failing
     cap = ctrl.ub[0]
     assert cap < 100.0
     res = ctrl.step(m, _hold_target(m, np.array([-1e-3, 0.0, 0.0])))
-    assert res.status == "solved" and ctrl.retries == 1 and ctrl.relaxed == 1
+    assert res.status == "solved" and ctrl.retries == 1 and ctrl.relaxed == 1 and res.relaxed
     assert res.q_dot[0] >= -1e-6  # the violated row is held: joint 0 does not move further in
     assert np.all(res.q_dot <= ctrl.ub + 1e-9) and np.all(res.q_dot >= ctrl.lb - 1e-9)
     ok = TaskController(P, [*default_constraints(P), _Demand(-0.1 * cap)])  # recoverable within the cap
     res = ok.step(m, _hold_target(m))
-    assert res.status == "solved" and ok.retries == 0 and res.q_dot[0] >= 0.1 * cap - 1e-6
+    assert res.status == "solved" and ok.retries == 0 and not res.relaxed and res.q_dot[0] >= 0.1 * cap - 1e-6
 
 
 def test_the_loop_warns_once_while_the_task_qp_holds_a_violated_row(tmp_path):
