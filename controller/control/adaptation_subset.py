@@ -83,7 +83,12 @@ class ParameterSubset:
     def reduce_low_rank(self, d, W, g, N_a, C, lyap, lb, ub):
         """As :meth:`reduce` for a Hessian given as ``diag(d) + WᵀW`` (``d`` (n,), ``W`` (k, n))."""
         c = self.columns(d.shape[0] - 2 * N_BRANCH)
-        return (d[c], W[:, c], g[c], N_a[np.ix_(self.eq_rows, c)], C[:, c], lyap[c], lb[c], ub[c])
+        return (*self.reduce_objective(d, W, g, N_a), C[:, c], lyap[c], lb[c], ub[c])
+
+    def reduce_objective(self, d, W, g, N_a):
+        """The cost's and the equalities' part of :meth:`reduce_low_rank`: ``(d, W, g, N_a)`` reduced."""
+        c = self.columns(d.shape[0] - 2 * N_BRANCH)
+        return d[c], W[:, c], g[c], N_a[np.ix_(self.eq_rows, c)]
 
     def expand(self, z, n: int) -> np.ndarray:
         """The full ȧ (n,) of a reduced solution ``z``: zero for the parameters not adapted."""

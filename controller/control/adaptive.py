@@ -45,7 +45,7 @@ from controller.control.measurement_model import (
     lyapunov_row,
     measurement_jacobian,
 )
-from controller.control.qp import EqualityFirstQP, low_rank_hessian
+from controller.control.qp import EqualityFirstQP, equality_qp_low_rank, low_rank_hessian
 from controller.control.shaft_keypoint import (
     SHAFT_DISTANCE_M,
     lines_separated,
@@ -131,7 +131,8 @@ class PreparedUpdate:
     joint positions ``q``, the â it was built on, ``N_a`` (4, n), the QP's Hessian as
     ``H = diag(d) + WᵀW`` (``d`` (n,) the damping, ``W = √2 J_ŷ,â`` (rows, n)) and ``g`` (n,), the model at
     the frame, the tip's measurement error [rad] and the number of measurement rows; n = 88, or 91 with
-    the intrinsics."""
+    the intrinsics. ``z_eq``: the QP's solution with its equalities only, over the solved columns
+    (:func:`~controller.control.qp.equality_qp_low_rank`; None when singular, and proxsuite solves)."""
 
     q: np.ndarray
     a_hat: np.ndarray
@@ -141,7 +142,8 @@ class PreparedUpdate:
     g: np.ndarray
     model_f: object
     error_rad: float
-    rows: int = 4  # measurement rows: 4 (tip), 8 (tip and shaft keypoint)
+    rows: int  # measurement rows: 4 (tip), 8 (tip and shaft keypoint)
+    z_eq: np.ndarray | None
 
     @property
     def H(self) -> np.ndarray:
@@ -288,8 +290,11 @@ class AdaptiveController(KinematicController):
         N_a = complementary_jacobian(model_f) if shaft is None else shaft[2]
         if est is not None:  # (np.pad costs 20 µs a call: only where there are columns to add)
             N_a = np.pad(N_a, ((0, 0), (0, J_c.shape[1])))
-        return PreparedUpdate(m.q, self.a_hat, N_a, self._d_damping, np.sqrt(2.0) * J_y, g, model_f,
-                              self.last_error_rad, J_y.shape[0])
+        d, W = self._d_damping, np.sqrt(2.0) * J_y
+        # the closed form needs only this frame's terms, so it is solved here, a tick before the rows
+        objective = (d, W, g, N_a) if self.subset is None else self.subset.reduce_objective(d, W, g, N_a)
+        z_eq = equality_qp_low_rank(*objective, np.zeros(objective[3].shape[0]))
+        return PreparedUpdate(m.q, self.a_hat, N_a, d, W, g, model_f, self.last_error_rad, J_y.shape[0], z_eq)
 
     def _shaft_terms(self, model_f, uv, y_hat):
         """The shaft keypoint's ``(J (4, n), ỹ_s (4,), N_â (4, 88), ‖ỹ_s‖)`` at pixel ``uv`` [px], or None
@@ -346,7 +351,7 @@ class AdaptiveController(KinematicController):
         if self.subset is not None:  # only the adapted columns (and N_a's rows on them)
             qp_data = self.subset.reduce_low_rank(*qp_data)
         d, W, g, N_q, C, lyap_q, lb, ub = qp_data
-        res = self.qp.solve_low_rank(d, W, g, N_q, np.zeros(N_q.shape[0]), C=C, u=u, lb=lb, ub=ub)
+        res = self.qp.solve_low_rank_from(p.z_eq, d, W, g, N_q, np.zeros(N_q.shape[0]), C=C, u=u, lb=lb, ub=ub)
         if res.status != "solved":
             self.rejected["qp_failed"] += 1
             return False

@@ -187,7 +187,12 @@ class EqualityFirstQP(DenseQP):
 
     def solve_low_rank(self, d, W, g, A, b, C=None, u=None, lb=None, ub=None) -> QPResult:
         """Solve with ``H = diag(d) + WᵀW``; arguments as in :meth:`DenseQP.solve` (rows ``C z ≤ u``)."""
-        z = equality_qp_low_rank(d, W, g, A, b)
+        return self.solve_low_rank_from(equality_qp_low_rank(d, W, g, A, b), d, W, g, A, b, C, u, lb, ub)
+
+    def solve_low_rank_from(self, z_eq, d, W, g, A, b, C=None, u=None, lb=None, ub=None) -> QPResult:
+        """:meth:`solve_low_rank` given its closed form ``z_eq = equality_qp_low_rank(d, W, g, A, b)``
+        (None: singular), computed earlier: the adaptation does it in the tick before the rows."""
+        z = z_eq
         if z is not None:
             tol = self.tol
             if ((C is None or bool(np.all(C @ z <= u + tol)))

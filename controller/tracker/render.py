@@ -15,9 +15,12 @@ Pipeline per frame (≈ 20–30 ms at 1920×1080 on one core):
 1. background at ½ or ¼ resolution: the plane's homography applied to a periodic texture from a
    pre-generated bank (:class:`TextureBank`), optional soft drill shadow, depth-of-field blur
    (σ grows with |depth − 0.405 m|), bilinear upsampling;
-2. drill: a "sprite" in bit coordinates (rows along the projected axis, columns across) with
-   metallic shading, a specular streak, helical flutes, cone tip and chuck, per-row DoF blur,
-   warped affinely so that its apex lands exactly on ``camera.project(x_cam, tip)``;
+2. drill (:mod:`controller.tracker.drill`): a "sprite" in bit coordinates (rows along the projected
+   axis, columns across) with metallic shading, a specular streak, helical flutes, cone tip and
+   chuck, per-row DoF blur, warped affinely so that its apex lands exactly on
+   ``camera.project(x_cam, tip)``; without randomised extras, step 1 runs in a background thread
+   meanwhile (OpenCV and numpy release the GIL; neither step draws from ``rng``, so the pixels are
+   those of the serial order);
 3. lighting gradient × vignetting × gain, sensor noise from a pre-generated bank, JPEG round trip.
 
 The shading is locally orthographic (the FoV is 1.6°); the apex position is exact.
@@ -25,6 +28,8 @@ The shading is locally orthographic (the FoV is 1.6°); the apex position is exa
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import cv2
@@ -33,6 +38,7 @@ import numpy as np
 from controller.kinematics import camera, dq
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
 from controller.tracker.camera_effects import camera_effects, window_intrinsics
+from controller.tracker.drill import composite, drill_parts
 from controller.tracker.lens import apply_lens
 from controller.tracker.randomise import Extras, after_drill, draw_distractors
 from controller.tracker.textures import TEXEL_M, TEXTURE_KINDS, TextureBank, make_texture  # noqa: F401 (re-exported)
@@ -170,54 +176,26 @@ def _surface_background(x_cam, style: Style, bank: TextureBank, surface_z: float
     return bg, float(lam[4])  # camera-frame rays have k-component −1, so λ is the depth
 
 
-def _drill_sprite(style: Style, a: float, g: float, ddepth: float, depth_tip: float, s0: float, s1: float,
-                  margin: int, step: float, phase: float) -> tuple[np.ndarray, int]:
-    """Premultiplied BGRA (float32, alpha in 0..255) of the bit in bit coordinates.
-
-    Row i ↔ distance ``s = s0 + step (i − margin)`` [px] from the apex along the projected axis;
-    column j ↔ signed distance ``d = step (j − half)`` [px] across it. Rows outside [s0, s1] are
-    transparent. ``a``: projected px per m along the axis; ``g``: px per m across at the tip depth;
-    ``ddepth``: depth change per m along the axis; ``step``: image px per sprite px.
-    """
-    s = s0 + step * np.arange(-margin, int((s1 - s0) / step) + margin + 1, dtype=np.float32)
-    t = np.maximum(s, 0) / a  # metres along the axis
-    rad = np.where(t < style.cone_len_m, style.bit_radius_m * (t / style.cone_len_m) ** style.tip_power,
-                   style.bit_radius_m)
-    taper = np.clip((t - style.bit_len_m) / 0.6e-3, 0, 1)
-    rad = rad + taper * (style.chuck_radius_m - style.bit_radius_m)
-    rad_px = rad * g * depth_tip / np.maximum(depth_tip + ddepth * t, 0.05) / step
-    inside = (s >= max(s0, 0.0)) & (s <= s1)
-    half = int(np.ceil(rad_px[inside].max(initial=1.0))) + margin
-    d = np.arange(-half, half + 1, dtype=np.float32)[None, :]
-    rp = rad_px[:, None]
-    x = np.clip(d / np.maximum(rp, 1e-3), -1, 1)
-    alpha = np.clip(rp - np.abs(d) + 0.5, 0, 1) * inside[:, None]
-    nz = np.sqrt(1 - x * x)
-    if style.bit_len_m > float(t[0]):
-        inten = 0.25 + 0.55 * nz + 0.2 * x * np.sign(style.spec_pos)
-        inten = inten + style.spec_gain * np.exp(-(((x - style.spec_pos) / style.spec_width) ** 2))
-        flute = 0.5 + 0.5 * np.cos(2 * (np.arcsin(x) - 2 * np.pi * t[:, None] / style.flute_pitch_m) + phase)
-        on_bit = ((t > 0.4 * style.cone_len_m) & (t < style.bit_len_m))[:, None]
-        inten = inten * np.where(on_bit, 1 - style.flute_depth * flute ** 3, 1.0)
-        cone = (t < style.cone_len_m)[:, None]
-        inten = np.where(cone, inten * 0.85 + 0.1 * (1 - np.abs(x)), inten)
-    else:
-        inten = np.zeros_like(x)
-    chuck = (taper > 0)[:, None]
-    inten = np.where(chuck, 0.35 + 0.45 * nz + 0.3 * np.exp(-(((x + 0.3) / 0.3) ** 2)), inten)
-    col = inten[..., None] * np.asarray(style.metal, np.float32)
-    pre = np.concatenate([col * alpha[..., None], alpha[..., None] * 255.0], axis=2).astype(np.float32)
-    return pre, half
+def _shadow(bg: np.ndarray, p0: np.ndarray, e: np.ndarray, offset, thickness: int, q: int) -> np.ndarray:
+    """The drill's soft shadow on the 1/q-resolution background: a blurred line from the apex plus
+    ``offset`` [px] (col, row) up the bit direction ``e``, darkening by up to 55 %."""
+    sh0 = (p0 + np.asarray(offset)) / q
+    sh1 = sh0 + e * 3000 / q
+    shadow = np.zeros(bg.shape[:2], np.uint8)
+    cv2.line(shadow, tuple(int(v) for v in sh0), tuple(int(v) for v in sh1), 255, thickness, cv2.LINE_AA)
+    shadow = cv2.GaussianBlur(shadow, (0, 0), 2.0 + 6.0 / q)
+    return (bg * (1.0 - 0.55 / 255.0 * shadow[..., None])).astype(np.uint8)
 
 
-def _blur_rows(pre: np.ndarray, sig0: float, sig1: float) -> np.ndarray:
-    """Gaussian blur whose σ [px] goes linearly from sig0 (first row) to sig1 (last row)."""
-    b0 = cv2.GaussianBlur(pre, (0, 0), max(sig0, 0.3))
-    if abs(sig1 - sig0) < 0.5:
-        return b0
-    b1 = cv2.GaussianBlur(pre, (0, 0), max(sig1, 0.3))
-    w = np.linspace(0, 1, pre.shape[0], dtype=np.float32)[:, None, None]
-    return b0 * (1 - w) + b1 * w
+_POOL: tuple[int, ThreadPoolExecutor] | None = None
+
+
+def _background_pool() -> ThreadPoolExecutor:
+    """The one background thread of this process (a forked child makes its own)."""
+    global _POOL
+    if _POOL is None or _POOL[0] != os.getpid():
+        _POOL = (os.getpid(), ThreadPoolExecutor(1, thread_name_prefix="render-background"))
+    return _POOL[1]
 
 
 def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: float | None = None,
@@ -253,56 +231,38 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
     depth_bg = (surface_z - c[2]) / axis_z if axis_z < -1e-6 else 1.0  # along the axis [m]
     sig_bg = 0.3 + style.dof_px_per_mm * abs(depth_bg - FOCUS_DISTANCE_M) * 1e3
     q = 2 if sig_bg < 6.0 else 4  # background resolution divisor: blurrier -> coarser
-    bg, _ = _surface_background(x_cam, style, bank, surface_z, K, q)
-    visible_drill = draw_drill and uv is not None
-    if visible_drill:
-        p0 = np.array(camera.to_image(*uv, K))
+    p0 = None  # the apex [image px] when the drill is drawn
+    if draw_drill and uv is not None:
         far = camera.project(x_cam, tip - 1e-3 * kdir, K)
-        if far is None:
-            visible_drill = False
-    if visible_drill:
-        p1 = np.array(camera.to_image(*far, K))
-        a = float(np.linalg.norm(p1 - p0)) * 1e3  # px per m along the axis
-        e = (p1 - p0) / max(np.linalg.norm(p1 - p0), 1e-9)
-        n = np.array([-e[1], e[0]])
-        ddepth = float(-(R.T @ (-kdir))[2])  # depth change per m along the shaft
-        g = K.fx / depth_tip
-        if style.shadow is not None:
-            sh0 = (p0 + np.asarray(style.shadow)) / q
-            sh1 = sh0 + e * 3000 / q
-            th = max(int(2 * style.bit_radius_m * g / q), 1)
-            shadow = np.zeros(bg.shape[:2], np.uint8)
-            cv2.line(shadow, tuple(int(v) for v in sh0), tuple(int(v) for v in sh1), 255, th, cv2.LINE_AA)
-            shadow = cv2.GaussianBlur(shadow, (0, 0), 2.0 + 6.0 / q)
-            bg = (bg * (1.0 - 0.55 / 255.0 * shadow[..., None])).astype(np.uint8)
+        if far is not None:
+            p0, p1 = np.array(camera.to_image(*uv, K)), np.array(camera.to_image(*far, K))
+            a = float(np.linalg.norm(p1 - p0)) * 1e3  # px per m along the axis
+            e = (p1 - p0) / max(np.linalg.norm(p1 - p0), 1e-9)
+            ddepth = float(-(R.T @ (-kdir))[2])  # depth change per m along the shaft
+            g = K.fx / depth_tip
+
+    def background() -> np.ndarray:
+        bg, _ = _surface_background(x_cam, style, bank, surface_z, K, q)
+        if p0 is not None and style.shadow is not None:
+            bg = _shadow(bg, p0, e, style.shadow, max(int(2 * style.bit_radius_m * g / q), 1), q)
+        if style.extras is not None:
+            draw_distractors(bg, style.extras, rng)
+        bg = cv2.GaussianBlur(bg, (0, 0), sig_bg / q)
+        return cv2.resize(bg, (K.width, K.height), interpolation=cv2.INTER_LINEAR)
+
+    if p0 is None:
+        frame, parts = background(), []
+    elif style.extras is not None:  # the distractors draw from rng before the flutes' phase does
+        frame = background()
+        parts = drill_parts(style, p0, e, a, g, ddepth, depth_tip, K, rng)
+    else:  # the background (OpenCV, no rng) in a thread while numpy shades the bit: same pixels
+        job = _background_pool().submit(background)
+        parts = drill_parts(style, p0, e, a, g, ddepth, depth_tip, K, rng)
+        frame = job.result()
+    for pre, M in parts:
+        composite(frame, pre, M)
     if style.extras is not None:
-        draw_distractors(bg, style.extras, rng)
-    bg = cv2.GaussianBlur(bg, (0, 0), sig_bg / q)
-    frame = cv2.resize(bg, (K.width, K.height), interpolation=cv2.INTER_LINEAR)
-    if visible_drill:
-        corners = np.array([[0, 0], [K.width, 0], [0, K.height], [K.width, K.height]], float)
-        s_max = min(max(float(((corners - p0) @ e).max()), 0.0) + 20.0, a * (style.bit_len_m + 0.02))
-        d_tip = abs(depth_tip - FOCUS_DISTANCE_M) * 1e3
-        d_far = abs(depth_tip + ddepth * s_max / a - FOCUS_DISTANCE_M) * 1e3
-        sig0 = 0.5 + style.dof_px_per_mm * d_tip
-        sig1 = 0.5 + style.dof_px_per_mm * d_far
-        phase = float(rng.uniform(0, 2 * np.pi))
-        s_cut = min(a * style.bit_len_m, s_max)
-        parts = [(0.0, s_cut, 1.0)]  # (s0, s1, step): fine bit sprite, coarse chuck sprite
-        if s_max > s_cut:
-            parts.append((s_cut, s_max, 4.0))
-        for s0, s1, step in parts:
-            sg0 = sig0 + (sig1 - sig0) * s0 / max(s_max, 1.0)
-            sg1 = sig0 + (sig1 - sig0) * s1 / max(s_max, 1.0)
-            margin = int(3 * max(sg0, sg1) / step) + 3
-            pre, half = _drill_sprite(style, a, g, ddepth, depth_tip, s0, s1, margin, step, phase)
-            pre = _blur_rows(pre, sg0 / step, sg1 / step)
-            # sprite (col j, row i) -> image p0 + e (s0 + step (i − margin)) + n step (j − half)
-            M = np.array([[n[0] * step, e[0] * step, p0[0] + e[0] * (s0 - step * margin) - n[0] * step * half],
-                          [n[1] * step, e[1] * step, p0[1] + e[1] * (s0 - step * margin) - n[1] * step * half]])
-            _composite(frame, pre, M)
-    if style.extras is not None:
-        frame = after_drill(frame, style.extras, p0 if visible_drill else None, rng)
+        frame = after_drill(frame, style.extras, p0, rng)
     frame, uv = apply_lens(frame, uv, K)  # plumb-bob distortion of K, if any (tracker/lens.py)
     frame = camera_effects(frame, style, bank, K, rng, None if window is None else (K_full, window))
     if not draw_drill or uv is None or not camera.in_image(uv, K):
@@ -311,21 +271,3 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
         status = tip_status(x_cam, x_tip, K_full)[0] if draw_drill else ABSENT
         return frame, uv, status
     return frame, uv
-
-
-def _composite(frame: np.ndarray, pre: np.ndarray, M: np.ndarray) -> None:
-    """Warp a premultiplied BGRA sprite with affine ``M`` (sprite -> image px) and blend it in place."""
-    h, w = frame.shape[:2]
-    pts = np.array([[0, 0, 1], [pre.shape[1], 0, 1], [0, pre.shape[0], 1], [pre.shape[1], pre.shape[0], 1]])
-    box = pts @ M.T
-    x0, y0 = np.clip(np.floor(box.min(0)).astype(int), 0, [w, h])
-    x1, y1 = np.clip(np.ceil(box.max(0)).astype(int) + 1, 0, [w, h])
-    if x1 <= x0 or y1 <= y0:
-        return
-    Mr = M.copy()
-    Mr[:, 2] -= [x0, y0]
-    warped = cv2.warpAffine(np.clip(pre, 0, 255).astype(np.uint8), Mr, (int(x1 - x0), int(y1 - y0)),
-                            flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    inv = cv2.merge([255 - warped[..., 3]] * 3)
-    roi = frame[y0:y1, x0:x1]
-    frame[y0:y1, x0:x1] = cv2.add(cv2.multiply(roi, inv, scale=1.0 / 255.0), warped[..., :3])

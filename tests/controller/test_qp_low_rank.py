@@ -61,3 +61,22 @@ def test_singular_equalities_fall_back_to_proxsuite():
     d, W, g, A, b = _problem(3)
     A[1] = A[0]  # rank-deficient equalities: A H⁻¹ Aᵀ singular
     assert equality_qp_low_rank(d, W, g, A, b) is None
+
+
+def test_solve_from_a_closed_form_computed_earlier():
+    """``solve_low_rank_from`` (the adaptation's split update: the closed form a tick before the rows)
+    gives ``solve_low_rank``'s result; given None (singular) it goes to proxsuite."""
+    d, W, g, A, b = _problem(11)
+    n = d.size
+    c = np.zeros((1, n))
+    c[0, 2] = 1.0
+    z_eq = equality_qp_low_rank(d, W, g, A, b)
+    for u in (z_eq[2] + 1.0, z_eq[2] - 1.0):  # the row inactive, then active
+        one, two = EqualityFirstQP(n, 4, 1), EqualityFirstQP(n, 4, 1)
+        a = one.solve_low_rank(d, W, g, A, b, C=c, u=np.array([u]))
+        s = two.solve_low_rank_from(z_eq, d, W, g, A, b, C=c, u=np.array([u]))
+        assert a.status == s.status == "solved" and one.fast == two.fast
+        np.testing.assert_array_equal(a.z, s.z)
+    qp = EqualityFirstQP(n, 4, 1)
+    res = qp.solve_low_rank_from(None, d, W, g, A, b, C=c, u=np.array([1e9]))
+    assert res.status == "solved" and qp.fast == 0 and np.allclose(res.z, z_eq, atol=1e-4 * np.abs(z_eq).max())
