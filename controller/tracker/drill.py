@@ -52,15 +52,11 @@ def drill_parts(style, p0: np.ndarray, e: np.ndarray, a: float, g: float, ddepth
     return out
 
 
-def drill_sprite(style, a: float, g: float, ddepth: float, depth_tip: float, s0: float, s1: float,
-                  margin: int, step: float, phase: float) -> tuple[np.ndarray, int]:
-    """Premultiplied BGRA (float32, alpha in 0..255) of the bit in bit coordinates.
-
-    Row i ↔ distance ``s = s0 + step (i − margin)`` [px] from the apex along the projected axis;
-    column j ↔ signed distance ``d = step (j − half)`` [px] across it. Rows outside [s0, s1] are
-    transparent. ``a``: projected px per m along the axis; ``g``: px per m across at the tip depth;
-    ``ddepth``: depth change per m along the axis; ``step``: image px per sprite px.
-    """
+def sprite_geometry(style, a: float, g: float, ddepth: float, depth_tip: float, s0: float, s1: float,
+                    margin: int, step: float):
+    """The sprite's grid (arguments as in :func:`drill_sprite`): ``(t, taper, x, alpha, half)`` with ``t``
+    (rows,) [m] along the axis, ``taper`` (rows,) 0 on the bit to 1 on the chuck, ``x`` (rows, cols) the
+    position across the bit in radii (−1..1), ``alpha`` (rows, cols) coverage 0..1, ``half`` [sprite px]."""
     s = s0 + step * np.arange(-margin, int((s1 - s0) / step) + margin + 1, dtype=np.float32)
     t = np.maximum(s, 0) / a  # metres along the axis
     rad = np.where(t < style.cone_len_m, style.bit_radius_m * (t / style.cone_len_m) ** style.tip_power,
@@ -74,6 +70,19 @@ def drill_sprite(style, a: float, g: float, ddepth: float, depth_tip: float, s0:
     rp = rad_px[:, None]
     x = np.clip(d / np.maximum(rp, 1e-3), -1, 1)
     alpha = np.clip(rp - np.abs(d) + 0.5, 0, 1) * inside[:, None]
+    return t, taper, x, alpha, half
+
+
+def drill_sprite(style, a: float, g: float, ddepth: float, depth_tip: float, s0: float, s1: float,
+                margin: int, step: float, phase: float) -> tuple[np.ndarray, int]:
+    """Premultiplied BGRA (float32, alpha in 0..255) of the bit in bit coordinates.
+
+    Row i ↔ distance ``s = s0 + step (i − margin)`` [px] from the apex along the projected axis;
+    column j ↔ signed distance ``d = step (j − half)`` [px] across it. Rows outside [s0, s1] are
+    transparent. ``a``: projected px per m along the axis; ``g``: px per m across at the tip depth;
+    ``ddepth``: depth change per m along the axis; ``step``: image px per sprite px.
+    """
+    t, taper, x, alpha, half = sprite_geometry(style, a, g, ddepth, depth_tip, s0, s1, margin, step)
     nz = np.sqrt(1 - x * x)
     # Each shading term only on the rows it changes (contiguous, since t grows with the row):
     # the same elementwise operations as on the whole sprite, so the same values.

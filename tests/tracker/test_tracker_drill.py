@@ -7,25 +7,13 @@ import numpy as np
 
 from controller.tracker import render
 from controller.tracker.dataset import sample_poses
-from controller.tracker.drill import drill_sprite
+from controller.tracker.drill import drill_sprite, sprite_geometry
 from controller.tracker.render import Style, TextureBank, render_scene
 
 
 def _whole_sprite_reference(style, a, g, ddepth, depth_tip, s0, s1, margin, step, phase):
     """Every shading term over the whole sprite, selected with np.where (the renderer's first form)."""
-    s = s0 + step * np.arange(-margin, int((s1 - s0) / step) + margin + 1, dtype=np.float32)
-    t = np.maximum(s, 0) / a
-    rad = np.where(t < style.cone_len_m, style.bit_radius_m * (t / style.cone_len_m) ** style.tip_power,
-                   style.bit_radius_m)
-    taper = np.clip((t - style.bit_len_m) / 0.6e-3, 0, 1)
-    rad = rad + taper * (style.chuck_radius_m - style.bit_radius_m)
-    rad_px = rad * g * depth_tip / np.maximum(depth_tip + ddepth * t, 0.05) / step
-    inside = (s >= max(s0, 0.0)) & (s <= s1)
-    half = int(np.ceil(rad_px[inside].max(initial=1.0))) + margin
-    d = np.arange(-half, half + 1, dtype=np.float32)[None, :]
-    rp = rad_px[:, None]
-    x = np.clip(d / np.maximum(rp, 1e-3), -1, 1)
-    alpha = np.clip(rp - np.abs(d) + 0.5, 0, 1) * inside[:, None]
+    t, taper, x, alpha, half = sprite_geometry(style, a, g, ddepth, depth_tip, s0, s1, margin, step)
     nz = np.sqrt(1 - x * x)
     if style.bit_len_m > float(t[0]):
         inten = 0.25 + 0.55 * nz + 0.2 * x * np.sign(style.spec_pos)
