@@ -14,7 +14,7 @@ import numpy as np
 
 from controller.kinematics.camera import FOCUS_DISTANCE_M, Intrinsics
 
-__all__ = ["blur_rows", "composite", "drill_parts", "drill_sprite"]
+__all__ = ["blur_rows", "composite", "drill_parts", "drill_sprite", "sprite_geometry"]
 
 
 def drill_parts(style, p0: np.ndarray, e: np.ndarray, a: float, g: float, ddepth: float, depth_tip: float,
