@@ -270,7 +270,7 @@ class ControlLoop:
         drill = out.metrics.get("tip_pose_est")
         self.drill_rotation_est = None if drill is None else np.asarray(drill[:4], dtype=float)
         self._tilt_event(bool(out.metrics.get("drill_tilt_limited")))
-        self._relaxed_event(bool(out.metrics.get("task_qp_relaxed")), t)
+        self._relaxed_event(bool(out.metrics.get("task_qp_relaxed")))
         q_dot, ev = sup.filter(js.q, out.q_dot, out.status, out.detail)
         self._sup_event(ev)
         self._send(q_dot)
@@ -302,13 +302,12 @@ class ControlLoop:
                                                "of its start axis (tilt back, or turn about the drill axis)")
         self._tilt_limited = limited
 
-    def _relaxed_event(self, relaxed: bool, t: float) -> None:
+    def _relaxed_event(self, relaxed: bool) -> None:
         """One warning when the task QP starts holding violated rows (their recovery at the VFI gain asked for
         more than the velocity caps allow), not one per tick it goes on."""
         if relaxed and not self._qp_relaxed:
             self.emit("warning", "qp_relaxed", "task QP: a violated constraint could not be recovered within the "
-                                               "velocity caps; its rows are held (no further violation) until it can",
-                      t)
+                                               "velocity caps; its rows are held (no further violation) until it can")
         self._qp_relaxed = relaxed
 
     def _send(self, q_dot: np.ndarray) -> None:
