@@ -1,6 +1,6 @@
 """The camera's own effects on a rendered frame: lighting gradient, vignetting, gain and tint, sensor
-noise and the JPEG round trip (:func:`camera_effects`), and the intrinsics of a window of the image
-(:func:`window_intrinsics`) for ``render_scene(window=...)``."""
+noise and the JPEG round trip (:func:`camera_effects`, :func:`jpeg_round_trip`), and the intrinsics of a
+window of the image (:func:`window_intrinsics`) for ``render_scene(window=...)``."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 
 from controller.kinematics.camera import Intrinsics
 
-__all__ = ["camera_effects", "window_intrinsics"]
+__all__ = ["camera_effects", "jpeg_round_trip", "window_intrinsics"]
 
 
 def _gain_map(style, K: Intrinsics) -> np.ndarray:
@@ -45,10 +45,16 @@ def window_intrinsics(K: Intrinsics, window: tuple[int, int, int, int]) -> Intri
 
 
 def camera_effects(frame: np.ndarray, style, bank, K: Intrinsics,
-                    rng: np.random.Generator, whole=None) -> np.ndarray:
+                   rng: np.random.Generator, whole=None, pool=None) -> np.ndarray:
     """Vignetting and gain, sensor noise, JPEG of ``style`` (a :class:`~controller.tracker.render.Style`), the
-    noise from ``bank`` (a :class:`~controller.tracker.textures.TextureBank`). ``whole = (K_full, (c0, r0, c1, r1))`` when ``frame`` is that
-    window of K_full's image: the gain map is the whole image's, resampled exactly as its full-size resize."""
+    noise from ``bank`` (a :class:`~controller.tracker.textures.TextureBank`). ``whole = (K_full, (c0, r0, c1,
+    r1))`` when ``frame`` is that window of K_full's image: the gain map is the whole image's, resampled
+    exactly as its full-size resize.
+
+    ``pool`` (an executor): the frame's bottom half goes through all three in that thread while this one
+    does the top half. Gain and noise are per pixel, and the JPEG halves are cut as in
+    :func:`jpeg_round_trip`, so the pixels are those of the whole frame (tests/tracker/test_tracker_camera_effects.py).
+    """
     if whole is None:
         gm = cv2.resize(_gain_map(style, K), (K.width, K.height), interpolation=cv2.INTER_LINEAR)
     else:
@@ -57,11 +63,47 @@ def camera_effects(frame: np.ndarray, style, bank, K: Intrinsics,
         M = np.array([[sx, 0.0, (c0 + 0.5) * sx - 0.5], [0.0, sy, (r0 + 0.5) * sy - 0.5]])
         gm = cv2.warpAffine(g8, M, (K.width, K.height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                             borderMode=cv2.BORDER_REPLICATE)
-    frame = cv2.multiply(frame, gm, scale=1.0 / 64.0)
     oy, ox = rng.integers(0, 64, 2)
     noise = bank.noise[oy:oy + K.height, ox:ox + K.width]
-    frame = cv2.addWeighted(frame, 1.0, noise, style.noise, -128.0 * style.noise)
-    if style.jpeg_quality is not None:
-        ok, buf = cv2.imencode(".jpg", frame, [cv2.IMWRITE_JPEG_QUALITY, int(style.jpeg_quality)])
-        frame = cv2.imdecode(buf, cv2.IMREAD_COLOR)
-    return frame
+    quality = None if style.jpeg_quality is None else int(style.jpeg_quality)
+
+    def effects(r0: int, r1: int) -> np.ndarray:
+        out = cv2.multiply(frame[r0:r1], gm[r0:r1], scale=1.0 / 64.0)
+        out = cv2.addWeighted(out, 1.0, noise[r0:r1], style.noise, -128.0 * style.noise)
+        return out if quality is None else _jpeg(out, quality)
+
+    return _in_halves(effects, frame.shape[0], pool)
+
+
+def _jpeg(img: np.ndarray, quality: int) -> np.ndarray:
+    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    return cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+def jpeg_round_trip(frame: np.ndarray, quality: int, pool=None) -> np.ndarray:
+    """``frame`` (BGR uint8) encoded as a JPEG of ``quality`` and decoded again.
+
+    With ``pool`` (an executor) and a frame of at least 64 rows, the top and bottom halves go through
+    the codec at the same time, each with one MCU row (16 rows) of the other half: the split lies on the
+    whole image's 16-row MCU grid, so every block is coded as in the whole image, and the decoder's chroma
+    upsampling, the only step that reads across blocks, sees the same neighbours on the rows kept. The
+    pixels are those of the whole-image round trip (tests/tracker/test_tracker_camera_effects.py)."""
+    return _in_halves(lambda r0, r1: _jpeg(frame[r0:r1], quality), frame.shape[0], pool)
+
+
+_MCU = 16  # rows of a JPEG MCU with 4:2:0 chroma (OpenCV's default sampling)
+
+
+def _in_halves(rows, h: int, pool) -> np.ndarray:
+    """``rows(0, h)``, or, with ``pool`` and ``h`` ≥ 4 MCU rows, the same image from ``rows(0, s + 16)``
+    here and ``rows(s − 16, h)`` in ``pool``, ``s`` on the 16-row grid: the rows that ``rows`` gives for
+    rows [r0, r1) of the frame, each half keeping only its own."""
+    if pool is None or h < 4 * _MCU:
+        return rows(0, h)
+    split = _MCU * int(round(h / (2 * _MCU)))
+    bottom = pool.submit(rows, split - _MCU, h)
+    top = rows(0, split + _MCU)
+    out = np.empty((h,) + top.shape[1:], top.dtype)
+    out[:split] = top[:split]
+    out[split:] = bottom.result()[_MCU:]
+    return out

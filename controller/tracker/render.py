@@ -264,7 +264,8 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
     if style.extras is not None:
         frame = after_drill(frame, style.extras, p0, rng)
     frame, uv = apply_lens(frame, uv, K)  # plumb-bob distortion of K, if any (tracker/lens.py)
-    frame = camera_effects(frame, style, bank, K, rng, None if window is None else (K_full, window))
+    frame = camera_effects(frame, style, bank, K, rng, None if window is None else (K_full, window),
+                           pool=_background_pool() if style.extras is None else None)
     if not draw_drill or uv is None or not camera.in_image(uv, K):
         uv = None
     if return_status:

@@ -47,9 +47,9 @@ def test_sprite_equals_whole_sprite_shading_bit_for_bit():
 class _Inline:
     """An executor that runs the job at once, in the caller's thread."""
 
-    def submit(self, fn):
+    def submit(self, fn, *args):
         f = Future()
-        f.set_result(fn())
+        f.set_result(fn(*args))
         return f
 
 
