@@ -1,6 +1,6 @@
 """The camera's own effects on a rendered frame: lighting gradient, vignetting, gain and tint, sensor
-noise and the JPEG round trip (:func:`camera_effects`, :func:`jpeg_round_trip`), and the intrinsics of a
-window of the image (:func:`window_intrinsics`) for ``render_scene(window=...)``."""
+noise and the JPEG round trip (:func:`camera_effects`), and the intrinsics of a window of the image
+(:func:`window_intrinsics`) for ``render_scene(window=...)``."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 
 from controller.kinematics.camera import Intrinsics
 
-__all__ = ["camera_effects", "jpeg_round_trip", "window_intrinsics"]
+__all__ = ["camera_effects", "window_intrinsics"]
 
 
 def _gain_map(style, K: Intrinsics) -> np.ndarray:
@@ -52,8 +52,9 @@ def camera_effects(frame: np.ndarray, style, bank, K: Intrinsics,
     exactly as its full-size resize.
 
     ``pool`` (an executor): the frame's bottom half goes through all three in that thread while this one
-    does the top half. Gain and noise are per pixel, and the JPEG halves are cut as in
-    :func:`jpeg_round_trip`, so the pixels are those of the whole frame (tests/tracker/test_tracker_camera_effects.py).
+    does the top half (:func:`_in_halves`). Gain and noise are per pixel, and the JPEG halves are cut so that
+    the decoded pixels are the whole frame's, so the result is the one-thread pass's
+    (tests/tracker/test_tracker_camera_effects.py).
     """
     if whole is None:
         gm = cv2.resize(_gain_map(style, K), (K.width, K.height), interpolation=cv2.INTER_LINEAR)
@@ -80,24 +81,17 @@ def _jpeg(img: np.ndarray, quality: int) -> np.ndarray:
     return cv2.imdecode(buf, cv2.IMREAD_COLOR)
 
 
-def jpeg_round_trip(frame: np.ndarray, quality: int, pool=None) -> np.ndarray:
-    """``frame`` (BGR uint8) encoded as a JPEG of ``quality`` and decoded again.
-
-    With ``pool`` (an executor) and a frame of at least 64 rows, the top and bottom halves go through
-    the codec at the same time, each with one MCU row (16 rows) of the other half: the split lies on the
-    whole image's 16-row MCU grid, so every block is coded as in the whole image, and the decoder's chroma
-    upsampling, the only step that reads across blocks, sees the same neighbours on the rows kept. The
-    pixels are those of the whole-image round trip (tests/tracker/test_tracker_camera_effects.py)."""
-    return _in_halves(lambda r0, r1: _jpeg(frame[r0:r1], quality), frame.shape[0], pool)
-
-
 _MCU = 16  # rows of a JPEG MCU with 4:2:0 chroma (OpenCV's default sampling)
 
 
 def _in_halves(rows, h: int, pool) -> np.ndarray:
-    """``rows(0, h)``, or, with ``pool`` and ``h`` ≥ 4 MCU rows, the same image from ``rows(0, s + 16)``
-    here and ``rows(s − 16, h)`` in ``pool``, ``s`` on the 16-row grid: the rows that ``rows`` gives for
-    rows [r0, r1) of the frame, each half keeping only its own."""
+    """``rows(0, h)`` for a frame of ``h`` rows, where ``rows(r0, r1)`` processes the frame's rows [r0, r1).
+
+    With ``pool`` (an executor) and ``h`` ≥ 4 MCU rows: ``rows(0, s + 16)`` here and ``rows(s − 16, h)`` in
+    ``pool`` at the same time, ``s`` ≈ h/2 on the 16-row MCU grid, each half keeping only its own rows. A JPEG
+    round trip in ``rows`` then decodes to the whole frame's pixels: both halves start on the whole image's MCU
+    grid, so every block is coded as in the whole image, and the decoder's chroma upsampling, the only step
+    that reads across blocks, sees the same neighbours on the rows kept (one MCU row of overlap)."""
     if pool is None or h < 4 * _MCU:
         return rows(0, h)
     split = _MCU * int(round(h / (2 * _MCU)))

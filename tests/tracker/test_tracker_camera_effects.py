@@ -1,4 +1,4 @@
-"""The JPEG round trip in two halves at once gives the pixels of the whole-image round trip."""
+"""The camera's effects in two halves at once, the JPEG round trip included, give the pixels of the one-thread pass."""
 
 from concurrent.futures import ThreadPoolExecutor
 
@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from controller.tracker.camera_effects import _jpeg, jpeg_round_trip
+from controller.tracker.camera_effects import _in_halves, _jpeg
 
 
 @pytest.fixture(scope="module")
@@ -23,20 +23,24 @@ def _image(rng, h, w, k):
     return img
 
 
+def _halves_jpeg(img, quality, pool):
+    return _in_halves(lambda r0, r1: _jpeg(img[r0:r1], quality), img.shape[0], pool)
+
+
 @pytest.mark.parametrize("shape", [(1080, 1920), (360, 640), (368, 640), (353, 647), (64, 48), (97, 33)])
 def test_halves_give_the_whole_image_pixels(pool, shape):
     rng = np.random.default_rng(shape[0] * 7 + shape[1])
     for k, quality in enumerate((35, 60, 75, 85, 95)):
         img = _image(rng, *shape, k)
-        assert np.array_equal(jpeg_round_trip(img, quality, pool), _jpeg(img, quality)), (shape, quality)
+        assert np.array_equal(_halves_jpeg(img, quality, pool), _jpeg(img, quality)), (shape, quality)
 
 
 def test_small_frames_and_no_pool_take_the_whole_image(pool):
     rng = np.random.default_rng(1)
     img = _image(rng, 63, 80, 1)  # under 4 MCU rows: not split
-    assert np.array_equal(jpeg_round_trip(img, 80, pool), _jpeg(img, 80))
+    assert np.array_equal(_halves_jpeg(img, 80, pool), _jpeg(img, 80))
     big = _image(rng, 200, 120, 2)
-    out = jpeg_round_trip(big, 80)
+    out = _halves_jpeg(big, 80, None)
     assert out.shape == big.shape and out.dtype == np.uint8 and np.array_equal(out, _jpeg(big, 80))
     assert 0 < np.abs(out.astype(int) - big).mean() < 20  # it is a lossy round trip, not a copy
 
