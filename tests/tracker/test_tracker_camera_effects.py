@@ -35,14 +35,28 @@ def test_halves_give_the_whole_image_pixels(pool, shape):
         assert np.array_equal(_halves_jpeg(img, quality, pool), _jpeg(img, quality)), (shape, quality)
 
 
-def test_small_frames_and_no_pool_take_the_whole_image(pool):
+class _Counting(ThreadPoolExecutor):
+    """A one-worker pool that counts the halves sent to it."""
+
+    def __init__(self):
+        super().__init__(1)
+        self.jobs = 0
+
+    def submit(self, fn, *args):
+        self.jobs += 1
+        return super().submit(fn, *args)
+
+
+def test_splits_from_four_mcu_rows_only_and_only_with_a_pool():
     rng = np.random.default_rng(1)
-    img = _image(rng, 63, 80, 1)  # under 4 MCU rows: not split
-    assert np.array_equal(_halves_jpeg(img, 80, pool), _jpeg(img, 80))
-    big = _image(rng, 200, 120, 2)
-    out = _halves_jpeg(big, 80, None)
-    assert out.shape == big.shape and out.dtype == np.uint8 and np.array_equal(out, _jpeg(big, 80))
-    assert 0 < np.abs(out.astype(int) - big).mean() < 20  # it is a lossy round trip, not a copy
+    with _Counting() as counting:
+        for h, jobs in ((63, 0), (64, 1), (200, 2)):  # under 4 MCU rows the frame is not split
+            img = _image(rng, h, 80, 1)
+            assert np.array_equal(_halves_jpeg(img, 80, counting), _jpeg(img, 80)), h
+            assert counting.jobs == jobs, h
+    seen = []
+    assert _in_halves(lambda r0, r1: seen.append((r0, r1)) or np.zeros((r1 - r0, 1)), 200, None).shape == (200, 1)
+    assert seen == [(0, 200)]  # no pool: one pass over the whole frame
 
 
 @pytest.mark.parametrize("window", [None, (600, 300, 1240, 660), (0, 0, 640, 360), (1280, 720, 1920, 1080),
