@@ -41,25 +41,34 @@ def test_cli_writes_json_with_the_documented_keys(tmp_path):
     assert "adaptive" in r.stdout and "in FoV" in r.stdout
 
 
-def _run(controller, seed, mismatch="typical", duration=60.0, **pipe):
-    return run_experiment(ExperimentConfig(controller=controller, duration=duration, seed=seed, mismatch=mismatch,
-                                           pipeline=PipelineOptions(**pipe), keep_series=False))
+def _config(controller, seed, mismatch="typical", duration=60.0, **pipe):
+    return ExperimentConfig(controller=controller, duration=duration, seed=seed, mismatch=mismatch,
+                            pipeline=PipelineOptions(**pipe), keep_series=False)
+
+
+@pytest.fixture(scope="module")
+def runs_in_two():
+    """Runs experiment configs in two spawned processes (this machine's two cores), in order: each run is
+    deterministic in its seed, so a run's result does not depend on the process that ran it."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(2) as pool:
+        yield lambda cfgs: pool.map(run_experiment, cfgs, chunksize=1)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", range(5))
-def test_exact_model_keeps_everything(seed):
-    r = _run("kinematic", seed, mismatch="none")
-    assert r["duration_ratio"] >= 0.99
-    assert r["estimated_fov_kept"] == 1.0 and r["focus_kept"] == 1.0
-    assert r["collisions"] == 0 and r["qp_failures"] == 0
+def test_exact_model_keeps_everything(runs_in_two):
+    for seed, r in enumerate(runs_in_two([_config("kinematic", s, mismatch="none") for s in range(5)])):
+        assert r["duration_ratio"] >= 0.99, seed
+        assert r["estimated_fov_kept"] == 1.0 and r["focus_kept"] == 1.0, seed
+        assert r["collisions"] == 0 and r["qp_failures"] == 0, seed
 
 
 @pytest.mark.slow
-def test_adaptive_beats_kinematic_on_typical_mismatch():
+def test_adaptive_beats_kinematic_on_typical_mismatch(runs_in_two):
     seeds = range(10)
-    kin = [_run("kinematic", s) for s in seeds]
-    ada = [_run("adaptive", s) for s in seeds]
+    rs = runs_in_two([_config(c, s) for c in ("kinematic", "adaptive") for s in seeds])
+    kin, ada = rs[:len(seeds)], rs[len(seeds):]
     dr_k = np.array([r["duration_ratio"] for r in kin])
     dr_a = np.array([r["duration_ratio"] for r in ada])
     assert dr_a.mean() >= 0.99 and dr_a.min() >= 0.97
@@ -73,14 +82,14 @@ def test_adaptive_beats_kinematic_on_typical_mismatch():
 
 
 @pytest.mark.slow
-def test_adaptive_is_robust_to_noise_latency_and_dropouts():
-    rs = [_run("adaptive", s, pixel_noise=2.0, latency_s=0.03, dropout=0.05) for s in range(5)]
+def test_adaptive_is_robust_to_noise_latency_and_dropouts(runs_in_two):
+    rs = runs_in_two([_config("adaptive", s, pixel_noise=2.0, latency_s=0.03, dropout=0.05) for s in range(5)])
     assert np.mean([r["duration_ratio"] for r in rs]) >= 0.95
 
 
 @pytest.mark.slow
 def test_adaptation_does_not_hurt_an_exact_model():
-    r = _run("adaptive", 0, mismatch="none")
+    r = run_experiment(_config("adaptive", 0, mismatch="none"))
     assert r["duration_ratio"] >= 0.99
     end = r["parameter_error"]["end"]
     assert end["camera_rotation_deg"] < 0.05 and end["camera_translation_mm"] < 0.5
