@@ -82,12 +82,22 @@ def drill_sprite(style, a: float, g: float, ddepth: float, depth_tip: float, s0:
     transparent. ``a``: projected px per m along the axis; ``g``: px per m across at the tip depth;
     ``ddepth``: depth change per m along the axis; ``step``: image px per sprite px.
     """
-    t, taper, x, alpha, half = sprite_geometry(style, a, g, ddepth, depth_tip, s0, s1, margin, step)
+    t_all, taper_all, x_all, alpha_all, half = sprite_geometry(style, a, g, ddepth, depth_tip, s0, s1, margin, step)
+    pre = np.zeros(x_all.shape + (4,), np.float32)
+    pre[..., 3] = alpha_all * 255.0
+    # Shading only where the bit covers the sprite (alpha > 0): outside that box every term is multiplied by
+    # alpha = 0 (and each term is ≥ 0), so the box's values are the whole sprite's and the rest stay 0.
+    r0, r1 = _row_span(alpha_all.any(1), len(t_all))
+    c0, c1 = _row_span(alpha_all.any(0), x_all.shape[1])
+    if r1 <= r0:
+        return pre, half
+    t, taper = t_all[r0:r1], taper_all[r0:r1]
+    x, alpha = np.ascontiguousarray(x_all[r0:r1, c0:c1]), alpha_all[r0:r1, c0:c1]
     nz = np.sqrt(1 - x * x)
     # Each shading term only on the rows it changes (contiguous, since t grows with the row):
     # the same elementwise operations as on the whole sprite, so the same values.
     n_rows = len(t)
-    if style.bit_len_m > float(t[0]):
+    if style.bit_len_m > float(t_all[0]):
         inten = 0.25 + 0.55 * nz + 0.2 * x * np.sign(style.spec_pos)
         inten = inten + style.spec_gain * np.exp(-(((x - style.spec_pos) / style.spec_width) ** 2))
         b0, b1 = _row_span((t > 0.4 * style.cone_len_m) & (t < style.bit_len_m), n_rows)  # fluted bit
@@ -95,8 +105,8 @@ def drill_sprite(style, a: float, g: float, ddepth: float, depth_tip: float, s0:
             xb, tb = x[b0:b1], t[b0:b1, None]
             flute = 0.5 + 0.5 * np.cos(2 * (np.arcsin(xb) - 2 * np.pi * tb / style.flute_pitch_m) + phase)
             inten[b0:b1] = inten[b0:b1] * (1 - style.flute_depth * flute ** 3)
-        c0, c1 = _row_span(t < style.cone_len_m, n_rows)  # cone: the first rows
-        inten[c0:c1] = inten[c0:c1] * 0.85 + 0.1 * (1 - np.abs(x[c0:c1]))
+        c_0, c_1 = _row_span(t < style.cone_len_m, n_rows)  # cone: the first rows
+        inten[c_0:c_1] = inten[c_0:c_1] * 0.85 + 0.1 * (1 - np.abs(x[c_0:c_1]))
     else:
         inten = np.zeros_like(x)
     k0 = _row_span(taper > 0, n_rows)[0]  # chuck: rows k0 ..
@@ -104,9 +114,7 @@ def drill_sprite(style, a: float, g: float, ddepth: float, depth_tip: float, s0:
         xc = x[k0:]
         inten = inten.astype(np.result_type(inten, xc), copy=False)
         inten[k0:] = 0.35 + 0.45 * nz[k0:] + 0.3 * np.exp(-(((xc + 0.3) / 0.3) ** 2))
-    pre = np.empty(inten.shape + (4,), np.float32)
-    pre[..., :3] = inten[..., None] * np.asarray(style.metal, np.float32) * alpha[..., None]
-    pre[..., 3] = alpha * 255.0
+    pre[r0:r1, c0:c1, :3] = inten[..., None] * np.asarray(style.metal, np.float32) * alpha[..., None]
     return pre, half
 
 

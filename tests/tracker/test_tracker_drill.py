@@ -1,5 +1,5 @@
-"""The drill sprite's row-restricted shading, and the renderer's background thread: the same pixels as
-the plain formulations they replace."""
+"""The drill sprite's shading restricted to the rows each term changes and to the box the bit covers, and
+the renderer's background thread: the same pixels as the plain formulations they replace."""
 
 from concurrent.futures import Future
 
@@ -36,7 +36,9 @@ def test_sprite_equals_whole_sprite_shading_bit_for_bit():
         a, g, ddepth = rng.uniform(5e4, 4e5), rng.uniform(1e5, 5e5), rng.uniform(-0.5, 0.5)
         bit = style.bit_len_m * a
         # the fine sprite (apex to the bit's end, cone and flutes) and the coarse one (bit end, chuck)
-        for s0, s1, step in ((0.0, min(bit, rng.uniform(100, 3000)), 1.0), (bit, bit + rng.uniform(10, 3000), 4.0)):
+        # (and, every tenth style, an empty span: no row is covered)
+        spans = [(0.0, min(bit, rng.uniform(100, 3000)), 1.0), (bit, bit + rng.uniform(10, 3000), 4.0)]
+        for s0, s1, step in spans + ([(bit, bit - 2.0, 1.0)] if k % 10 == 0 else []):
             args = (style, a, g, ddepth, 0.405, s0, s1, int(rng.integers(3, 30)), step, rng.uniform(0, 6))
             pre, half = drill_sprite(*args)
             ref, half_ref = _whole_sprite_reference(*args)
