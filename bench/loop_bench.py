@@ -143,7 +143,7 @@ def null_loop(seconds: float, rate_hz: float, work_s: float, publish=None) -> di
                 next_t += missed * period
         return late, dur, overruns, stalls
 
-    from controller.runtime.loop import enter_realtime, leave_realtime
+    from controller.runtime.realtime import enter_realtime, leave_realtime
     from controller.settings import from_env
 
     rt = enter_realtime(from_env(os.environ).rt_priority)

@@ -1,5 +1,5 @@
 r"""Compiled (numba) kernels of the adaptation QP's closed form, of the exact-constraint projection
-(formulas: ``qp.equality_qp_low_rank`` and ``adaptive._enforce_exactly``) and of the task QP's working-set
+(formulas: ``qp.equality_qp_low_rank`` and ``adaptation_update.enforce_exactly``) and of the task QP's working-set
 solve (``qp.ActiveSetQP``): a few small matrix products
 and two small solves, where the numpy versions spent ~50 µs each in call overhead. A singular system
 raises ``np.linalg.LinAlgError`` as numpy does.

@@ -29,12 +29,11 @@ Quaternion Jacobians here have 4 rows (vec4); translation Jacobians come from DQ
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from controller.control._qp_kernels import null_space_part
+from controller.control.adaptation_gains import AdaptationGains, parameter_error_by_kind
 from controller.control.adaptation_subset import ParameterSubset
+from controller.control.adaptation_update import PreparedUpdate, enforce_exactly
 from controller.control.constraints import default_constraints
 from controller.control.intrinsics_adaptation import IntrinsicsBounds, IntrinsicsEstimate
 from controller.control.kinematic import KinematicController
@@ -45,7 +44,7 @@ from controller.control.measurement_model import (
     lyapunov_row,
     measurement_jacobian,
 )
-from controller.control.qp import EqualityFirstQP, equality_qp_low_rank, low_rank_hessian
+from controller.control.qp import EqualityFirstQP, equality_qp_low_rank
 from controller.control.shaft_keypoint import (
     SHAFT_DISTANCE_M,
     lines_separated,
@@ -57,98 +56,7 @@ from controller.kinematics import camera
 from controller.kinematics.model import evaluate_model
 from controller.kinematics.platform import MISMATCH_PROFILES, parameter_bounds, parameter_kinds
 
-__all__ = ["AdaptationGains", "AdaptiveController", "parameter_error_by_kind"]
-
-
-@dataclass(frozen=True)
-class AdaptationGains:
-    """η_a = 7 [1/s] (paper); Λ_a = λ_a / σ_k per parameter (σ_k = the profile's half-width, so
-    parameters expected to be wrong by more are cheaper to move); bounds = nominal ± scale·σ;
-    f = share of the VFI budget given to parameter motion; gating of measurements."""
-
-    eta_a: float = 7.0
-    damping: float = 1e-5
-    bounds_scale: float = 2.0
-    vfi_fraction: float = 0.1
-    max_error_rad: float = np.deg2rad(5.0)  # outlier gate on ‖ỹ‖
-    min_confidence: float = 0.5
-    max_age_s: float = 0.15  # stale measurements make no update
-    period_s: float = 1.0 / 32.0  # T: integration step of â
-    param_space_families: tuple = ("stage", "robots")
-
-    def __post_init__(self):
-        for name in ("eta_a", "damping", "bounds_scale", "max_error_rad", "max_age_s", "period_s"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        if not 0 <= self.vfi_fraction <= 1:
-            raise ValueError(f"vfi_fraction must be in [0, 1], got {self.vfi_fraction}")
-
-
-def parameter_error_by_kind(a_hat, a_true) -> dict[str, float]:
-    """Norm of â − a_true per kind (``platform.PARAMETER_KINDS``): camera extrinsics (R2 effector),
-    drill-tip offset (R1 effector), DH lengths, DH angles, base; lengths in mm, angles in degrees."""
-    e = np.asarray(a_hat) - np.asarray(a_true)
-    k = np.concatenate([parameter_kinds(), parameter_kinds()])
-    is_r2 = np.arange(88) >= 44
-    out = {}
-    for label, mask, unit in (
-        ("camera_translation_mm", is_r2 & (k == 4), 1e3),
-        ("camera_rotation_deg", is_r2 & (k == 5), np.rad2deg(1.0)),
-        ("drill_translation_mm", ~is_r2 & (k == 4), 1e3),
-        ("drill_rotation_deg", ~is_r2 & (k == 5), np.rad2deg(1.0)),
-        ("dh_length_mm", k == 2, 1e3),
-        ("dh_angle_deg", k == 3, np.rad2deg(1.0)),
-        ("base_translation_mm", k == 0, 1e3),
-        ("base_rotation_deg", k == 1, np.rad2deg(1.0)),
-    ):
-        out[label] = float(np.linalg.norm(e[mask]) * unit)
-    return out
-
-
-def _enforce_exactly(a_dot, N_a, lyap):
-    """Remove the solver's O(eps) residuals: N_a ȧ = 0 and x̃ᵀ J ȧ ≤ 0 then hold to round-off.
-
-    ȧ is projected onto null(N_a); if the Lyapunov row is still positive, its component along the
-    (null-space projected) row is removed, which keeps N_a ȧ = 0 and makes the row exactly 0.
-    """
-    # projection onto null(N_a): x − N_aᵀ (N_a N_aᵀ)⁻¹ N_a x (N_a has full row rank; pinv if not)
-    X = np.stack([a_dot, lyap], axis=1)
-    try:
-        Y = null_space_part(np.ascontiguousarray(N_a), X)
-    except np.linalg.LinAlgError:
-        Y = np.linalg.pinv(N_a) @ (N_a @ X)
-    a_dot, v = a_dot - Y[:, 0], lyap - Y[:, 1]
-    s = float(lyap @ a_dot)
-    vv = float(v @ v)
-    if s > 0 and vv > 0:
-        a_dot = a_dot - (s / vv) * v
-    return a_dot
-
-
-@dataclass(frozen=True)
-class PreparedUpdate:
-    """An adaptation update between :meth:`AdaptiveController.prepare` and ``complete``: the frame's
-    joint positions ``q``, the â it was built on, ``N_a`` (4, n), the QP's Hessian as
-    ``H = diag(d) + WᵀW`` (``d`` (n,) the damping, ``W = √2 J_ŷ,â`` (rows, n)) and ``g`` (n,), the model at
-    the frame, the tip's measurement error [rad] and the number of measurement rows; n = 88, or 91 with
-    the intrinsics. ``z_eq``: the QP's solution with its equalities only, over the solved columns
-    (:func:`~controller.control.qp.equality_qp_low_rank`; None when singular, and proxsuite solves)."""
-
-    q: np.ndarray
-    a_hat: np.ndarray
-    N_a: np.ndarray
-    d: np.ndarray
-    W: np.ndarray
-    g: np.ndarray
-    model_f: object
-    error_rad: float
-    rows: int  # measurement rows: 4 (tip), 8 (tip and shaft keypoint)
-    z_eq: np.ndarray | None
-
-    @property
-    def H(self) -> np.ndarray:
-        """The QP's Hessian (n, n), formed (the solver's closed form does not need it)."""
-        return low_rank_hessian(self.d, self.W)
+__all__ = ["AdaptiveController"]
 
 
 class AdaptiveController(KinematicController):
@@ -156,16 +64,17 @@ class AdaptiveController(KinematicController):
 
     mode = "adaptive"
 
-    def __init__(self, platform, a_hat, scenario, constraints=None, gains: AdaptationGains = AdaptationGains(),
+    def __init__(self, platform, a_hat, scenario, constraints=None, gains: AdaptationGains | None = None,
                  intrinsics: camera.Intrinsics = camera.DEFAULT_INTRINSICS, profile: str = "typical",
                  prior: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None, adapted: np.ndarray | None = None):
-        """``profile``: the ``MISMATCH_PROFILES`` entry whose half-widths σ set the bounds (nominal ±
-        ``gains.bounds_scale`` σ) and Λ_a; ``prior``: instead, ``(a_min, a_max, σ)`` (88,) each [m, rad],
-        e.g. a rig file's ``parameter_bounds_from_rig`` and ``prior_half_widths``; ``adapted``: a boolean
-        mask (88,) of the parameters to adapt (None: all; see :meth:`set_adapted`)."""
+        """``gains``: default ``AdaptationGains()``; ``profile``: the ``MISMATCH_PROFILES`` entry whose
+        half-widths σ set the bounds (nominal ± ``gains.bounds_scale`` σ) and Λ_a; ``prior``: instead,
+        ``(a_min, a_max, σ)`` (88,) each [m, rad], e.g. a rig file's ``parameter_bounds_from_rig`` and
+        ``prior_half_widths``; ``adapted``: a boolean mask (88,) of the parameters to adapt (None: all; see
+        :meth:`set_adapted`)."""
         constraints = constraints or default_constraints(platform)
         super().__init__(platform, a_hat, scenario, constraints)
-        self.gains = gains
+        self.gains = gains = AdaptationGains() if gains is None else gains
         self.K = intrinsics
         self.a_nominal = platform.a_nominal.copy()
         if prior is None:
@@ -355,7 +264,7 @@ class AdaptiveController(KinematicController):
         if res.status != "solved":
             self.rejected["qp_failed"] += 1
             return False
-        a_dot = _enforce_exactly(res.z, N_q, lyap_q)
+        a_dot = enforce_exactly(res.z, N_q, lyap_q)
         if self.subset is not None:
             a_dot = self.subset.expand(a_dot, p.d.size)
         self.lyapunov_max = max(self.lyapunov_max, float(lyap @ a_dot))

@@ -15,8 +15,8 @@ from functools import partial
 import numpy as np
 
 from controller.bus.messages import FRAMES_HZ
+from controller.control.adaptation_gains import parameter_error_by_kind
 from controller.control.adaptation_subset import ADAPT_SUBSETS, adapted_mask
-from controller.control.adaptive import parameter_error_by_kind
 from controller.control.constraints import collision_spec
 from controller.control.fov_metrics import RunMetrics
 from controller.control.measurement import TipSample

@@ -15,7 +15,8 @@ import math
 import numpy as np
 
 from controller.bus.messages import FRAMES_HZ
-from controller.control.adaptive import AdaptiveController, parameter_error_by_kind
+from controller.control.adaptation_gains import parameter_error_by_kind
+from controller.control.adaptive import AdaptiveController
 from controller.control.approach import limit_rotation_error, limit_tip_error
 from controller.control.constraints import collision_spec
 from controller.control.drill_teleop import (

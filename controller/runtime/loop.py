@@ -32,6 +32,7 @@ from controller.runtime.commands import Command, parse_command, world_twist
 from controller.runtime.core_protocol import ControlCore, CoreOutput
 from controller.runtime.lease import LeaseGate
 from controller.runtime.motion import Motion
+from controller.runtime.realtime import enter_realtime, leave_realtime
 from controller.runtime.recording import Recorder
 from controller.runtime.run_writer import write_event
 from controller.runtime.safety import Supervisor, SupervisorEvent
@@ -319,23 +320,11 @@ class ControlLoop:
 
     # ------------------------------------------------------------------ timing
     def _enter_realtime(self) -> None:
-        """Give the loop thread real-time priority and take start-up objects out of the GC's view.
-
-        ``gc.freeze()`` moves everything allocated at start-up (torch, numba, the model) to the
-        permanent generation, so a full collection cannot stall a tick for tens of ms.
-        """
-        import gc
-
-        gc.freeze()  # O(1): no collection first, which would delay the first tick by up to ~0.1 s
-        self.realtime = enter_realtime(self.rt_priority)
+        self.realtime = enter_realtime(self.rt_priority, freeze_gc=True)
 
     def _leave_realtime(self) -> None:
-        import gc
-
-        gc.unfreeze()
-        if getattr(self, "realtime", False):
-            leave_realtime()
-            self.realtime = False
+        leave_realtime(getattr(self, "realtime", False), unfreeze_gc=True)
+        self.realtime = False
 
     def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:
         """Run ticks at ``rate_hz`` until ``duration_s`` [s] of wall time or ``stop`` is set."""
@@ -389,32 +378,3 @@ class ControlLoop:
         self.finish_recording({"end": "close"})
         self.detach_bus()
         self.driver.close()
-
-
-def enter_realtime(prio: int = 50) -> bool:
-    """SCHED_FIFO for the calling thread at ``prio`` (1 to 99; 0 disables); True if granted.
-
-    Needs root or CAP_SYS_NICE / ``LimitRTPRIO`` (the systemd unit sets it); without it the thread
-    stays at normal priority and the log says so.
-    """
-    import os
-
-    if prio <= 0 or not hasattr(os, "sched_setscheduler"):
-        return False
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))  # this thread only (Linux)
-    except (OSError, ValueError) as e:
-        log.info("loop thread at normal priority (SCHED_FIFO %d refused: %s)", prio, e)
-        return False
-    log.info("loop thread at SCHED_FIFO priority %d", prio)
-    return True
-
-
-def leave_realtime() -> None:
-    """Back to SCHED_OTHER for the calling thread."""
-    import os
-
-    try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-    except OSError:
-        pass

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.control.adaptive import AdaptationGains
+from controller.control.adaptation_gains import AdaptationGains
 from controller.control.scenario import COBOTTA_HOME
 from controller.control.trajectory import CIRCLE_CENTER, Trajectory, Workspace, circle
 from controller.kinematics.platform import (

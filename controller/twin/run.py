@@ -134,7 +134,7 @@ class Twin:
         """Play until ``stop`` is set or ``duration_s`` [s] passed; returns counts."""
         import gc
 
-        from controller.runtime.loop import enter_realtime, leave_realtime
+        from controller.runtime.realtime import enter_realtime, leave_realtime
 
         gc.collect()
         gc.freeze()  # what exists now never gets scanned again: no collection pauses the joint states for tens of ms

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from controller.control.adaptive import AdaptationGains, AdaptiveController
+from controller.control.adaptation_gains import AdaptationGains
+from controller.control.adaptive import AdaptiveController
 from controller.control.measurement import Measurement
 from controller.control.measurement_model import complementary_jacobian, estimated_line, measurement_jacobian
 from controller.control.scenario import Scenario, initial_configuration

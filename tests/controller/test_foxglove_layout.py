@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from controller.control.adaptive import parameter_error_by_kind
+from controller.control.adaptation_gains import parameter_error_by_kind
 from controller.foxglove.channels import FOV_FIELDS, TOPICS
 from controller.foxglove.layout import PLOTS, layout_json
 
