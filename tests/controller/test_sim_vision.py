@@ -52,8 +52,11 @@ def test_replay_source_stamps_frames_in_sim_time():
             tip, frame_t = src.latest()
             if frame_t is not None and (not stamps or frame_t != stamps[-1]):
                 stamps.append(frame_t)
-                # a recent frame, on the driver's clock (the first may be one asked for before the loop)
-                assert len(stamps) == 1 or abs(frame_t - drv.sim.t) < 0.1, (len(stamps), frame_t, drv.sim.t)
+                # on the driver's clock (sim time from 0, not the host's monotonic clock) and never ahead of it;
+                # recent within 0.5 s, which the render, the network and the pipe stay under on a loaded
+                # 2-core machine (the first frame may be one asked for before the loop)
+                assert frame_t <= drv.sim.t + 1e-9, (frame_t, drv.sim.t)
+                assert len(stamps) == 1 or drv.sim.t - frame_t < 0.5, (len(stamps), frame_t, drv.sim.t)
             time.sleep(0.004)
         # frames keep coming (their rate is the pipeline benchmark's figure, python -m bench pipeline)
         assert vision.frames - n0 >= 4 and len(stamps) >= 4, (vision.frames - n0, len(stamps))
