@@ -1,6 +1,6 @@
-"""One adaptation update between its two halves (:class:`PreparedUpdate`, made by
-``AdaptiveController.prepare`` and finished by ``complete``), and the exact enforcement of the QP's
-equality and Lyapunov row on its solution (:func:`enforce_exactly`)."""
+"""One adaptation update between its stages: :class:`PreparedUpdate` (made by ``AdaptiveController.prepare``
+from the frame), :class:`UpdateRows` (its rows at the current q, ``update_rows``), then ``solve_update``;
+and the exact enforcement of the QP's equality and Lyapunov row on its solution (:func:`enforce_exactly`)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 from controller.control._qp_kernels import null_space_part
 from controller.control.qp import low_rank_hessian
 
-__all__ = ["PreparedUpdate", "enforce_exactly"]
+__all__ = ["PreparedUpdate", "UpdateRows", "enforce_exactly"]
 
 
 def enforce_exactly(a_dot, N_a, lyap):
@@ -58,3 +58,14 @@ class PreparedUpdate:
     def H(self) -> np.ndarray:
         """The QP's Hessian (n, n), formed (the solver's closed form does not need it)."""
         return low_rank_hessian(self.d, self.W)
+
+
+@dataclass(frozen=True)
+class UpdateRows:
+    """The inequality rows of an update's QP at the q where they were evaluated: ``C`` (1 + m, n) with the
+    Lyapunov row ``lyap`` (n,) first and the parameter-space VFIs' ``−J_h,a`` below it, ``C ȧ ≤ u``
+    (``u`` (1 + m,): 0, then ``f η max(h, 0)``); n = 88, or 91 with the intrinsics (zero columns)."""
+
+    C: np.ndarray
+    lyap: np.ndarray
+    u: np.ndarray

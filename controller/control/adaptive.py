@@ -33,7 +33,7 @@ import numpy as np
 
 from controller.control.adaptation_gains import AdaptationGains, parameter_error_by_kind
 from controller.control.adaptation_subset import ParameterSubset
-from controller.control.adaptation_update import PreparedUpdate, enforce_exactly
+from controller.control.adaptation_update import PreparedUpdate, UpdateRows, enforce_exactly
 from controller.control.constraints import default_constraints
 from controller.control.intrinsics_adaptation import IntrinsicsBounds, IntrinsicsEstimate
 from controller.control.kinematic import KinematicController
@@ -163,11 +163,11 @@ class AdaptiveController(KinematicController):
         return p is not None and self.complete(t, q, p, target)
 
     def prepare(self, t: float, m: Measurement) -> PreparedUpdate | None:
-        """First half of an update: gate ``m`` and build its measurement terms at the frame's q.
+        """First stage of an update: gate ``m`` and build its measurement terms at the frame's q.
 
         Returns None when ``m`` is rejected (counted). :meth:`complete` finishes it, in the same tick
-        (:meth:`adapt`) or in the next one: the real-time loop splits an update over two ticks so
-        that no tick carries the whole ~1 ms.
+        (:meth:`adapt`); the real-time loop runs its two stages (:meth:`update_rows`, :meth:`solve_update`)
+        in the next two ticks, so that no tick carries more than a third of the update.
         """
         G = self.gains
         if t - m.frame_t > G.max_age_s:
@@ -229,15 +229,22 @@ class AdaptiveController(KinematicController):
         return J_s, e_s, two_point_complementary_jacobian(model_f, d), err
 
     def complete(self, t: float, q: np.ndarray, p: PreparedUpdate, target=None) -> bool:
-        """Second half: the Lyapunov row and parameter-space VFIs at the current ``q``, the QP, â ← â + T ȧ.
+        """Second half: :meth:`update_rows` at the current ``q``, then :meth:`solve_update`; whether â changed.
 
         ``target``: a function ``model -> TaskTarget`` giving the task's current targets (default:
         the scenario's at time ``t``). A prepared update whose â has changed since (another update,
         a reset) is dropped.
         """
+        rows = self.update_rows(t, q, p, target)
+        return rows is not None and self.solve_update(t, p, rows)
+
+    def update_rows(self, t: float, q: np.ndarray, p: PreparedUpdate, target=None) -> UpdateRows | None:
+        """The Lyapunov row and the parameter-space VFIs of ``p`` at ``q`` (``target`` as in :meth:`complete`);
+        None when â has changed since ``p`` was prepared. The live loop evaluates them one tick before
+        :meth:`solve_update` (``ControllerCore``), so that no tick carries more than a third of an update."""
         G = self.gains
         if p.a_hat is not self.a_hat:
-            return False
+            return None
         model_now = p.model_f if np.array_equal(p.q, q) else evaluate_model(self.platform, q, self.a_hat, True)
         task_target = self.scenario.target(t, model_now) if target is None else target(model_now)
         lyap = lyapunov_row(model_now, task_target, self.task.gains)
@@ -248,7 +255,15 @@ class AdaptiveController(KinematicController):
         n_c = p.d.size - 88  # intrinsics columns: neither the task error nor the VFIs depend on ĉ
         if n_c:
             C, lyap = np.pad(C, ((0, 0), (0, n_c))), np.pad(lyap, (0, n_c))
-        u = np.concatenate([[0.0], b_b])
+        return UpdateRows(C, lyap, np.concatenate([[0.0], b_b]))
+
+    def solve_update(self, t: float, p: PreparedUpdate, rows: UpdateRows) -> bool:
+        """The adaptation QP of ``p`` with ``rows`` (:meth:`update_rows`), ``â ← â + T ȧ``; whether â changed
+        (not when â has changed since ``p`` was prepared, nor when the QP fails)."""
+        G = self.gains
+        if p.a_hat is not self.a_hat:
+            return False
+        C, lyap, u = rows.C, rows.lyap, rows.u
         N_a = p.N_a
         T = G.period_s
         lb = np.minimum((self.a_min - self.a_hat) / T, 0)

@@ -2,7 +2,7 @@
 ``fovcam experiment``.
 
 :class:`ControllerCore` runs the task QP every tick and the adaptation update on each new gated
-measurement (mode ``"adaptive"``). Live, an update is split over two ticks (``split_update``);
+measurement (mode ``"adaptive"``). Live, an update is split over three ticks (``split_update``);
 the headless experiment runs it whole. The loop relies only on
 :class:`~controller.runtime.core_protocol.ControlCore`.
 """
@@ -47,9 +47,10 @@ def model_frames(*models) -> np.ndarray:
 class ControllerCore:
     """Task QP every tick, adaptation on each gated measurement (mode "adaptive").
 
-    An adaptation update is spread over two ticks (:meth:`AdaptiveController.prepare` in the tick
-    after the frame's result arrives, ``complete`` in the next), so that no 4 ms tick carries the
-    whole update; the headless experiment runs both halves in one tick.
+    Live, an adaptation update is spread over three ticks (:meth:`AdaptiveController.prepare` in the tick
+    after the frame's result arrives, ``update_rows`` at the next tick's q, ``solve_update`` in the one
+    after), so that no 4 ms tick carries more than a third of it, nor the tick that receives the frame's
+    result any of it; the headless experiment runs the whole update in the tick the result arrives.
     """
 
     n = 16
@@ -62,7 +63,7 @@ class ControllerCore:
         the true parameters (simulation only: true-model metrics; None on hardware), ``a_hat0`` the
         initial estimate (default nominal), ``neutral`` R2's neutral view (see
         :class:`~controller.control.scenario.Scenario`). ``split_update``: spread an adaptation
-        update over two ticks (live) or run it whole in the tick its measurement arrives (headless).
+        update over three ticks (live) or run it whole in the tick its measurement arrives (headless).
         ``prior``: the adaptation's ``(a_min, a_max, σ)`` (88,) each [m, rad] (a rig file's, see
         :class:`~controller.control.adaptive.AdaptiveController`); None: the "typical" profile's."""
         P = platform
@@ -80,7 +81,8 @@ class ControllerCore:
         self.prior = prior
         self.ctrl = AdaptiveController(P, a_hat0, self.scenario, prior=prior)
         self._queued: Measurement | None = None  # newest new measurement, not yet prepared
-        self._prepared = None  # a PreparedUpdate to complete in the next tick
+        self._prepared = None  # a PreparedUpdate whose rows are evaluated in the next tick
+        self._rows = None  # (PreparedUpdate, UpdateRows) to solve in the next tick
         self.mode = "kinematic"
         self.set_mode(mode)
         self.true_metrics = self.a_true is not None
@@ -120,7 +122,7 @@ class ControllerCore:
         if mode not in ("kinematic", "adaptive"):
             raise ValueError(f"mode must be kinematic|adaptive, got {mode!r}")
         self.mode = mode
-        self._queued = self._prepared = None  # an update in flight belongs to the old mode
+        self._queued = self._prepared = self._rows = None  # an update in flight belongs to the old mode
 
     def reset_estimate(self) -> None:
         self.ctrl.reset_estimate()
@@ -141,11 +143,12 @@ class ControllerCore:
         dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
         self._last_t = t
         ctrl = self.ctrl
-        updated = False
+        updated = arrived = False
         if (self.mode == "adaptive" and measurement is not None and frame_t is not None and measurement.visible
                 and ctrl.take_frame(frame_t)):  # before the q lookup: only new frames need it
             self._queued = Measurement(measurement.u, measurement.v, measurement.confidence, frame_t,
                                        self._q_at(frame_t), getattr(measurement, "shaft", None))
+            arrived = True
         v = np.zeros(3) if tip_velocity is None else np.asarray(tip_velocity, dtype=np.float64)
         if tip_target is not None:  # tip_velocity is then the target's velocity (feed-forward)
             self._hold = self.workspace.clamp(tip_target)
@@ -156,15 +159,21 @@ class ControllerCore:
         def current_target(m):  # the task's targets for the Lyapunov row of the adaptation
             return self.scenario.task_target(m, m.translation(0) if hold is None else hold, v, hold_r)
 
-        # live, one half of an adaptation update per tick (~0.5 ms each, not ~1 ms in one tick): finish the
-        # prepared one, else prepare the newest queued measurement; the task QP below uses â as it is
+        # live, one stage of an adaptation update per tick (a third each, not the whole in one tick): solve the
+        # one with rows, else the rows of the prepared one at this q, else prepare the newest measurement
+        # queued in an earlier tick (the tick a frame's result arrives also records and publishes it);
+        # the task QP below uses â as it is
         if not self.split_update and self._queued is not None:  # headless: the whole update now
             updated = ctrl.adapt(t, q, self._queued, current_target)
             self._queued = None
+        elif self._rows is not None:
+            updated = ctrl.solve_update(t, *self._rows)
+            self._rows = None
         elif self._prepared is not None:
-            updated = ctrl.complete(t, q, self._prepared, current_target)
+            rows = ctrl.update_rows(t, q, self._prepared, current_target)
+            self._rows = None if rows is None else (self._prepared, rows)
             self._prepared = None
-        elif self._queued is not None:
+        elif self._queued is not None and not arrived:
             self._prepared = ctrl.prepare(t, self._queued)
             self._queued = None
         model = evaluate_model(self.platform, q, ctrl.a_hat)

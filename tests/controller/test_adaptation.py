@@ -107,6 +107,48 @@ def test_update_split_over_two_ticks_equals_one_update():
     assert not two.complete(0.012, q_later, stale) and np.array_equal(two.a_hat, P.a_nominal)
 
 
+def test_update_in_three_stages_equals_one_update():
+    """The live loop's stages: prepare (tick k), update_rows at tick k+1's q, solve_update (tick k+2) give the
+    update adapt gives at that q; an estimate changed between the rows and the solve (a reset) drops it."""
+    one, q, a_true = _controller(3)
+    three, _, _ = _controller(3)
+    u, v = _true_pixel(q, a_true)
+    q_rows = q + 1e-4
+    m = Measurement(u, v, 1.0, 0.0, q)
+    p = three.prepare(0.004, m)
+    rows = three.update_rows(0.008, q_rows, p)
+    assert rows.C.shape == (rows.u.size, 88) and np.array_equal(rows.C[0], rows.lyap) and rows.u[0] == 0.0
+    assert three.solve_update(0.012, p, rows)
+    assert one.adapt(0.008, q_rows, m)
+    np.testing.assert_array_equal(three.a_hat, one.a_hat)
+    assert three.lyapunov_max <= 1e-12 and three.equality_max < 1e-9
+    p = three.prepare(0.016, Measurement(u, v, 1.0, 0.012, q))
+    rows = three.update_rows(0.020, q_rows, p)
+    three.reset_estimate()
+    assert three.update_rows(0.020, q_rows, p) is None
+    assert not three.solve_update(0.024, p, rows) and np.array_equal(three.a_hat, P.a_nominal)
+
+
+def test_live_core_spreads_an_update_over_three_ticks():
+    """ControllerCore with split_update: the tick after the frame's result arrives prepares, the next evaluates the
+    rows, the third solves (â changes there and not before): the same â as the headless core's one-tick update."""
+    from controller.control.measurement import TipSample
+    from controller.runtime.core import ControllerCore
+
+    _, q, a_true = _controller(4)
+    u, v = _true_pixel(q, a_true)
+    live = ControllerCore(P, q, mode="adaptive", split_update=True)
+    changed = []
+    for k in range(5):
+        before = live.ctrl.a_hat
+        live.step(k * 0.004, q, None, None, TipSample(u, v, 1.0, True) if k == 0 else None, 0.0 if k == 0 else None)
+        changed.append(live.ctrl.a_hat is not before)
+    assert changed == [False, False, False, True, False] and live.ctrl.updates == 1
+    headless = ControllerCore(P, q, mode="adaptive", split_update=False)
+    headless.step(0.004, q, None, None, TipSample(u, v, 1.0, True), 0.0)
+    np.testing.assert_allclose(live.ctrl.a_hat, headless.ctrl.a_hat, rtol=0, atol=1e-12)
+
+
 def test_gating_counts_and_never_updates():
     ctrl, q, a_true = _controller(1, max_age_s=0.1)
     u, v = _true_pixel(q, a_true)

@@ -179,7 +179,7 @@ def test_second_keypoint_needs_the_oracle_one_line():
 
 
 def test_live_core_passes_the_shaft_pixel_through_a_split_update():
-    """ControllerCore (the live loop's, update split over two ticks) hands a TipSample's shaft pixel to the
+    """ControllerCore (the live loop's, update spread over three ticks) hands a TipSample's shaft pixel to the
     adaptation; a sample without one (the U-Net's) gives the paper's update."""
     from controller.control.measurement import TipSample
     from controller.runtime.core import ControllerCore
@@ -187,7 +187,7 @@ def test_live_core_passes_the_shaft_pixel_through_a_split_update():
     q, _, a_true = _config(3, q_noise=0.0)
     u, v, _, shaft = oracle_tracker(evaluate_model(P, q, a_true), shaft_distance=SHAFT_DISTANCE_M)
     core = ControllerCore(P, q, mode="adaptive", split_update=True)
-    for k, sample in enumerate([TipSample(u, v, 1.0, True, shaft), None, TipSample(u, v, 1.0, True), None]):
+    for k, sample in enumerate([TipSample(u, v, 1.0, True, shaft), None, None, TipSample(u, v, 1.0, True), None, None, None]):
         frame_t = None if sample is None else k * 0.004
         core.step(k * 0.004, q, None, None, sample, frame_t)
     sf = core.ctrl.shaft_frames
