@@ -36,7 +36,8 @@ def enforce_exactly(a_dot, N_a, lyap):
 
 @dataclass(frozen=True)
 class PreparedUpdate:
-    """An adaptation update between :meth:`AdaptiveController.prepare` and ``complete``: the frame's
+    """An adaptation update between :meth:`AdaptiveController.prepare` and the stages that finish it
+    (``complete``, or ``update_rows`` then ``solve_update``): the frame's
     joint positions ``q``, the â it was built on, ``N_a`` (4, n), the QP's Hessian as
     ``H = diag(d) + WᵀW`` (``d`` (n,) the damping, ``W = √2 J_ŷ,â`` (rows, n)) and ``g`` (n,), the model at
     the frame, the tip's measurement error [rad] and the number of measurement rows; n = 88, or 91 with

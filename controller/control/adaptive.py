@@ -229,7 +229,7 @@ class AdaptiveController(KinematicController):
         return J_s, e_s, two_point_complementary_jacobian(model_f, d), err
 
     def complete(self, t: float, q: np.ndarray, p: PreparedUpdate, target=None) -> bool:
-        """Second half: :meth:`update_rows` at the current ``q``, then :meth:`solve_update`; whether â changed.
+        """The rest of an update: :meth:`update_rows` at the current ``q``, then :meth:`solve_update`; whether â changed.
 
         ``target``: a function ``model -> TaskTarget`` giving the task's current targets (default:
         the scenario's at time ``t``). A prepared update whose â has changed since (another update,

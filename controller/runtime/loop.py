@@ -14,6 +14,7 @@ the supervisor immediately in the callback thread (latching zero velocity is alw
 from __future__ import annotations
 
 import collections
+import gc
 import logging
 import queue
 import threading
@@ -320,11 +321,19 @@ class ControlLoop:
 
     # ------------------------------------------------------------------ timing
     def _enter_realtime(self) -> None:
-        self.realtime = enter_realtime(self.rt_priority, freeze_gc=True)
+        """Give the loop thread real-time priority and take start-up objects out of the GC's view.
+
+        ``gc.freeze()`` moves everything allocated at start-up (torch, numba, the model) to the
+        permanent generation, so a full collection cannot stall a tick for tens of ms.
+        """
+        gc.freeze()  # O(1): no collection first, which would delay the first tick by up to ~0.1 s
+        self.realtime = enter_realtime(self.rt_priority)
 
     def _leave_realtime(self) -> None:
-        leave_realtime(getattr(self, "realtime", False), unfreeze_gc=True)
-        self.realtime = False
+        gc.unfreeze()
+        if getattr(self, "realtime", False):
+            leave_realtime()
+            self.realtime = False
 
     def run(self, duration_s: float | None = None, stop: threading.Event | None = None) -> dict:
         """Run ticks at ``rate_hz`` until ``duration_s`` [s] of wall time or ``stop`` is set."""

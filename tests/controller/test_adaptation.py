@@ -89,8 +89,8 @@ def test_zero_residual_gives_no_parameter_change():
     assert np.abs(ctrl.a_hat - P.a_nominal).max() < 1e-9
 
 
-def test_update_split_over_two_ticks_equals_one_update():
-    """prepare (tick k) + complete (tick k+1, later q) is the same update as adapt at that q, and a
+def test_prepare_then_complete_at_a_later_q_equals_one_update():
+    """prepare (tick k) + complete (a later tick, later q) is the same update as adapt at that q, and a
     prepared update whose estimate changed in between (a reset) is dropped."""
     one, q, a_true = _controller(2)
     two, _, _ = _controller(2)
