@@ -187,8 +187,12 @@ def _tracker(seconds: float) -> dict | None:
         from controller.tracker import load_tracker
     except ImportError:
         return None
+    from controller.tracker.infer import PHOTO_WEIGHTS
+
     frames, truth = moving_tip_frames()
     full = _with_control_loop(load_tracker(threads=1), frames, seconds, truth)
     roi = _with_control_loop(load_tracker(threads=1, roi=True), frames, seconds, truth)
+    photo = _with_control_loop(load_tracker(PHOTO_WEIGHTS, threads=1, roi=True), frames, seconds, truth)
     return {**roi, "full_frame": full, "ratio_to_full_frame": round(roi["fps"] / full["fps"], 2),
+            "photo_refined": photo,  # lite_photo.pt: the photo-trained network and its refiner (refine.py)
             "target_fps": TRACKER_FPS_TARGET, "paper_fps": 32.0}

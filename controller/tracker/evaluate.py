@@ -10,7 +10,8 @@ crossing the image, apex far outside), ``outside`` and ``far`` (no drill, or sha
 ``rich=True`` draws the training set's domain randomisation (distractors, occluders, motion blur,
 colour fringes, wider exposure) instead of the simulator's appearance. Each frame is rendered at
 1920×1080, JPEG round trip included, and goes through the deployed path ``TipTracker.predict``
-(resize → network → decode → calibrated confidence → full-res centre-adjusted pixels). Errors are
+(resize → network → decode → calibrated confidence → full-res centre-adjusted pixels → the
+refiner's pixel when the weights carry one, :mod:`.refine`). Errors are
 Euclidean in full-resolution pixels over *all* visible-tip frames (whether or not flagged visible).
 
 Metrics: ``within_20px_rate`` = visible frames flagged visible with the pixel within 20 px;
@@ -27,6 +28,7 @@ import numpy as np
 
 from controller.tracker.confidence import CORRECT_PX, expected_calibration_error, is_correct, reliability_bins
 from controller.tracker.dataset import make_bank, sample_frame
+from controller.tracker.refine import frame_reader
 from controller.tracker.render import ABSENT, PARTIAL
 
 NEG_KINDS_EVAL = ("edge", "shaft", "outside", "far")
@@ -76,7 +78,7 @@ def evaluate(frames: int = 500, seed: int = 1000, weights: str | None = None, ne
         t2 = time.perf_counter()
         z = trk.heatmap(x)[0]
         t3 = time.perf_counter()
-        res = trk.decode(z)
+        res = trk.refined(trk.decode(z), frame.shape, frame_reader(frame))  # the second look, if the weights carry one
         t4 = time.perf_counter()
         render_ms.append(1e3 * (t1 - t0))
         net_ms.append(1e3 * (t3 - t2))

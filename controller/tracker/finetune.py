@@ -169,6 +169,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
             "validation_start": start_val, "validation": val,
             "normalisation": {"mean": MEAN, "std": STD, "order": "BGR"},
             "loss": "spatial-softmax cross-entropy with null bin, Gaussian sigma 1 cell; partial crops ignored",
-            "optimizer": "AdamW(wd=1e-4)", "torch": torch.__version__}
-    save_weights(out, model, ck["model"], thr, platt, card, float(ck["mean"]), float(ck["std"]))
+            "optimizer": "AdamW(wd=1e-4)", "torch": torch.__version__,
+            "refiner": "kept from the start weights, not fine-tuned" if ck.get("refiner") else None}
+    save_weights(out, model, ck["model"], thr, platt, card, float(ck["mean"]), float(ck["std"]), ck.get("refiner"))
     return card

@@ -26,8 +26,10 @@ from controller.control.measurement import TipSample
 from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 from controller.tracker import heatmaps, models
 from controller.tracker.confidence import apply_platt
+from controller.tracker.refine import TipRefiner, frame_reader
 
 DEFAULT_WEIGHTS = os.path.join(os.path.dirname(__file__), "weights", "lite.pt")
+PHOTO_WEIGHTS = os.path.join(os.path.dirname(__file__), "weights", "lite_photo.pt")  # photo-trained, with a refiner
 
 
 def has_amx() -> bool:
@@ -67,6 +69,23 @@ def fold_bn(module: nn.Module) -> nn.Module:
     return module
 
 
+def traced(model: nn.Module, size: int, bf16: bool):
+    """A traced, frozen TorchScript copy of ``model`` for (1, 3, size, size) inputs; None if tracing fails."""
+    # TorchScript is deprecated in favour of torch.compile/export, which need a C++ tool chain and
+    # minutes of compilation on this CPU; torch is pinned (2.13.0), where tracing still works.
+    try:
+        x = torch.zeros(1, 3, size, size).contiguous(memory_format=torch.channels_last)
+        with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=bf16), \
+                warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            net = torch.jit.freeze(torch.jit.trace(model, x, check_trace=False))
+            net(x)  # the first calls optimise the graph
+            net(x)
+        return net
+    except Exception:  # noqa: BLE001 - eager is always correct, only slower
+        return None
+
+
 class TipTracker:
     """Load weights and predict the tip in full-resolution frames.
 
@@ -95,22 +114,20 @@ class TipTracker:
         self.bf16 = has_amx() if bf16 is None else bool(bf16)
         self.K, self.size = K, size
         self.scripted = self._script() if script else None
+        entry = ck.get("refiner")  # the second look on a full-resolution crop (refine.py), if the weights carry one
+        self.refiner = None if entry is None else self._refiner(entry, script)
 
     def _script(self, size: int | None = None):
         """Traced, frozen copy of the network for ``size``×``size`` inputs [px] (default: ``self.size``); None if tracing fails."""
-        # TorchScript is deprecated in favour of torch.compile/export, which need a C++ tool chain and
-        # minutes of compilation on this CPU; torch is pinned (2.13.0), where tracing still works.
-        try:
-            x = torch.zeros(1, 3, size or self.size, size or self.size).contiguous(memory_format=torch.channels_last)
-            with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16), \
-                    warnings.catch_warnings():
-                warnings.simplefilter("ignore", DeprecationWarning)
-                traced = torch.jit.freeze(torch.jit.trace(self.model, x, check_trace=False))
-                traced(x)  # the first calls optimise the graph
-                traced(x)
-            return traced
-        except Exception:  # noqa: BLE001 - eager is always correct, only slower
-            return None
+        return traced(self.model, size or self.size, self.bf16)
+
+    def _refiner(self, entry: dict, script: bool) -> TipRefiner:
+        net = models.build(entry["model"])
+        net.load_state_dict(entry["state_dict"])
+        net = fold_bn(net.eval()).to(memory_format=torch.channels_last)
+        crop = int(entry["crop"])
+        return TipRefiner((traced(net, crop, self.bf16) if script else None) or net, crop, int(entry["stride"]),
+                          self.mean, self.std, self.bf16)
 
     def preprocess(self, frame_bgr: np.ndarray) -> torch.Tensor:
         """Full-res BGR uint8 -> (1, 3, 576, 576) normalised channels_last tensor."""
@@ -143,6 +160,16 @@ class TipTracker:
         row = (y + 0.5) * self.K.height / self.size - 0.5
         return TipSample(float(col - self.K.cx), float(row - self.K.cy), float(conf), bool(conf >= self.threshold))
 
+    def refined(self, first: TipSample, shape, read) -> TipSample:
+        """``first`` with the refiner's pixel when the weights carry one (:mod:`.refine`; confidence and
+        ``visible`` are the first network's), else ``first``; ``read`` gives the frame's pixels
+        (:meth:`~controller.tracker.roi.RoiTracker.predict_from`)."""
+        if self.refiner is None:
+            return first
+        u, v = self.refiner.refine(first, shape, read, self.K)
+        return first._replace(u=u, v=v)
+
     def predict(self, frame_bgr: np.ndarray) -> TipSample:
         """One full-resolution BGR frame (K.height × K.width × 3 uint8) -> :class:`~controller.control.measurement.TipSample`."""
-        return self.decode(self.heatmap(self.preprocess(frame_bgr))[0])
+        first = self.decode(self.heatmap(self.preprocess(frame_bgr))[0])
+        return self.refined(first, frame_bgr.shape, frame_reader(frame_bgr))

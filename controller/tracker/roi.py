@@ -14,7 +14,9 @@ Rules, per frame:
   the image; its origin snapped so that the source rectangle starts on whole frame pixels;
 * the window's result is kept when it is visible and its tip lies ≥ ``edge_margin`` 576-px from
   every window edge that is not the image border; otherwise the full frame runs on the **same**
-  frame (no frame is lost to a miss).
+  frame (no frame is lost to a miss);
+* when the weights carry a refiner (:mod:`.refine`), the kept pixel, window or full frame, is the
+  refiner's (``TipTracker.refined``; it reads its own full-resolution crop).
 
 Window pre-processing resizes only the frame sub-rectangle ``[c0, c1) × [r0, r1)`` that maps onto
 the window (``c = (x + ½)·W_f/576 − ½``, README "Coordinates"), INTER_AREA like ``TipTracker``; when
@@ -34,6 +36,7 @@ import numpy as np
 
 from controller.control.measurement import TipSample
 from controller.tracker import heatmaps
+from controller.tracker.refine import frame_reader
 
 NET_STRIDE_TOTAL = 32  # LiteUNet: stride-4 stem × 2³ max-pools
 
@@ -108,7 +111,7 @@ class RoiTracker:
         Returns ``(TipSample in K's centre-adjusted px, edge)``; ``edge`` is True when the tip lies
         within ``edge_margin`` of a window edge that is not the image border.
         """
-        return self._window(frame_bgr.shape, _reader(frame_bgr), centre)
+        return self._window(frame_bgr.shape, frame_reader(frame_bgr), centre)
 
     def _window(self, shape, read, centre) -> tuple[TipSample, bool]:
         trk, w = self.tracker, self.window
@@ -130,7 +133,7 @@ class RoiTracker:
 
     def predict(self, frame_bgr: np.ndarray) -> TipSample:
         """One BGR frame -> :class:`~controller.control.measurement.TipSample` (see the module doc for the rules)."""
-        return self.predict_from(frame_bgr.shape, _reader(frame_bgr))
+        return self.predict_from(frame_bgr.shape, frame_reader(frame_bgr))
 
     def predict_from(self, shape: tuple[int, ...], read) -> TipSample:
         """:meth:`predict` for a frame of ``shape`` (H_f, W_f, 3) whose pixels are produced on demand:
@@ -142,7 +145,7 @@ class RoiTracker:
         if not force:
             r, edge = self._window(shape, read, self._last)
             if r.visible and not edge:
-                res, self.mode = r, "roi"
+                res, self.mode = self.tracker.refined(r, shape, read), "roi"
                 self._since_full += 1
         if res is None:
             res = self.tracker.predict(read(None))
@@ -152,7 +155,3 @@ class RoiTracker:
         self._last = self._to_576(res.u, res.v) if res.visible else None
         return res
 
-
-def _reader(frame_bgr: np.ndarray):
-    """``read(rect)`` over an image in memory (see :meth:`RoiTracker.predict_from`)."""
-    return lambda rect: frame_bgr if rect is None else frame_bgr[rect[1]:rect[3], rect[0]:rect[2]]

@@ -172,14 +172,16 @@ def train_step(model, opt, crops: np.ndarray, tgts: np.ndarray, wts: np.ndarray,
 
 
 def save_weights(out: str, model, model_name: str, threshold: float, platt, card: dict,
-                 mean: float = MEAN, std: float = STD) -> None:
-    """Write the checkpoint ``out`` (.pt: what :class:`~controller.tracker.infer.TipTracker` loads) and its model card (.json beside)."""
+                 mean: float = MEAN, std: float = STD, refiner: dict | None = None) -> None:
+    """Write the checkpoint ``out`` (.pt: what :class:`~controller.tracker.infer.TipTracker` loads) and its model
+    card (.json beside); ``refiner``: a second-look entry to carry (:mod:`.refine`)."""
     import torch
 
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     state = {k: v.detach().clone() for k, v in model.state_dict().items()}
     torch.save({"model": model_name, "state_dict": state, "threshold": float(threshold), "stride": model.stride,
-                "mean": mean, "std": std, "platt": None if platt is None else [float(v) for v in platt]}, out)
+                "mean": mean, "std": std, "platt": None if platt is None else [float(v) for v in platt],
+                **({} if refiner is None else {"refiner": refiner})}, out)
     with open(os.path.splitext(out)[0] + ".json", "w") as f:
         json.dump(card, f, indent=2)
 

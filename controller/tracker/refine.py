@@ -1,0 +1,97 @@
+r"""The second look: a small U-Net on a full-resolution crop around the first network's peak.
+
+The first network (:class:`~controller.tracker.infer.TipTracker`) sees the frame at 576×576, a
+third of the 1920×1080 camera's columns; its peak is near the tip far more often than its
+confidence says so over photographs (README, "Where the misses are"). :class:`TipRefiner` cuts a
+``crop``×``crop`` window of the **full-resolution** frame centred on that peak (zeros outside the
+image: the border is visible to it) and runs a second heatmap network on it (a
+:class:`~controller.tracker.models.LiteUNet`, stride 4: one cell is 4 frame px). Its decoded
+peak replaces the pixel; the confidence and ``visible`` stay the first network's (its own peak
+mass did not separate tips from the hard negatives better, README). A refiner rides in the same
+weights file as the first network (key ``refiner``), so a rig's ``tracker_weights`` names one file;
+training: :mod:`.refine_train`.
+
+Pixels: crop pixel ``(x, y)`` (centres at integers) is frame pixel ``(x0 + x, y0 + y)`` with
+``x0 = round(col) − crop/2`` where ``(col, row)`` is the first network's pixel in the frame's own
+pixels; the result maps back to ``K``'s centre-adjusted (u, v) with the frame's scale, as
+:class:`~controller.tracker.roi.RoiTracker` does.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import torch
+
+from controller.control.measurement import TipSample
+from controller.tracker import heatmaps
+
+CROP = 160  # crop side [full-resolution frame px]
+
+
+def crop_origin(col: float, row: float, crop: int = CROP) -> tuple[int, int]:
+    """Top-left frame pixel (x0, y0) of the ``crop``-px window centred on frame pixel (col, row)."""
+    return int(round(col)) - crop // 2, int(round(row)) - crop // 2
+
+
+def read_crop(read, shape, x0: int, y0: int, crop: int = CROP) -> np.ndarray:
+    """The ``crop``×``crop`` BGR window at frame pixel (x0, y0), zeros where it leaves the frame of
+    ``shape`` (H, W, ...); ``read((c0, r0, c1, r1))`` gives frame sub-rectangles (:meth:`RoiTracker.predict_from`)."""
+    h, w = int(shape[0]), int(shape[1])
+    out = np.zeros((crop, crop, 3), np.uint8)
+    c0, r0, c1, r1 = max(x0, 0), max(y0, 0), min(x0 + crop, w), min(y0 + crop, h)
+    if c1 > c0 and r1 > r0:
+        out[r0 - y0:r1 - y0, c0 - x0:c1 - x0] = read((c0, r0, c1, r1))
+    return out
+
+
+def frame_reader(frame_bgr: np.ndarray):
+    """``read(rect)`` over an image in memory: the sub-rectangle ``(c0, r0, c1, r1)`` [px], or the whole
+    image for None (:meth:`~controller.tracker.roi.RoiTracker.predict_from`)."""
+    return lambda rect: frame_bgr if rect is None else frame_bgr[rect[1]:rect[3], rect[0]:rect[2]]
+
+
+class TipRefiner:
+    """The crop network of a weights file's ``refiner`` entry (see the module doc).
+
+    Args:
+        net: the network (eval mode; :class:`~controller.tracker.infer.TipTracker` folds and traces it),
+            (1, 3, crop, crop) -> (1, 1, crop/stride, crop/stride) logits.
+        crop: crop side [px at the camera's full resolution]; stride: the network's output stride.
+        mean, std: input normalisation (the first network's); bf16: bf16 autocast, as the first network.
+    """
+
+    def __init__(self, net, crop: int, stride: int, mean: float, std: float, bf16: bool = False) -> None:
+        self.net, self.crop, self.stride = net, int(crop), int(stride)
+        self.mean, self.std, self.bf16 = mean, std, bf16
+
+    def logits(self, crops: np.ndarray) -> np.ndarray:
+        """(B, crop, crop, 3) uint8 BGR crops -> (B, crop/stride, crop/stride) float32 logits."""
+        x = torch.from_numpy(np.ascontiguousarray(crops)).permute(0, 3, 1, 2).float()
+        x = ((x - self.mean) / self.std).contiguous(memory_format=torch.channels_last)
+        with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16, enabled=self.bf16):
+            return self.net(x).float().numpy()[:, 0]
+
+    def locate(self, z: np.ndarray) -> tuple[float, float]:
+        """Logits of one crop -> the tip (x, y) [crop px] (:func:`~controller.tracker.heatmaps.decode`)."""
+        gx, gy, _ = heatmaps.decode(z)
+        return heatmaps.grid_to_input(gx, self.stride), heatmaps.grid_to_input(gy, self.stride)
+
+    def refine(self, first: TipSample, shape, read, K) -> tuple[float, float]:
+        """The first network's pixel ``first`` (K's centre-adjusted px) looked at again in the frame of
+        ``shape`` (H_f, W_f, 3) whose pixels ``read`` gives: the refined (u, v) [K's centre-adjusted px].
+        A frame of another size than K's (the vision child's 960×540) is cropped over the same scene
+        and resized to the camera's scale."""
+        h_f, w_f = int(shape[0]), int(shape[1])
+        side = max(int(round(self.crop * w_f / K.width)), 1)  # the crop's side [frame px]
+        col = (first.u + K.cx + 0.5) * w_f / K.width - 0.5  # [frame px]
+        row = (first.v + K.cy + 0.5) * h_f / K.height - 0.5
+        x0, y0 = crop_origin(col, row, side)
+        img = read_crop(read, shape, x0, y0, side)
+        if side != self.crop:
+            img = cv2.resize(img, (self.crop, self.crop), interpolation=cv2.INTER_LINEAR)
+        x, y = self.locate(self.logits(img[None])[0])
+        s = side / self.crop
+        col_k = (x0 + (x + 0.5) * s) * K.width / w_f - 0.5  # crop px -> frame px (corner convention) -> K px
+        row_k = (y0 + (y + 0.5) * s) * K.height / h_f - 0.5
+        return float(col_k - K.cx), float(row_k - K.cy)

@@ -1,0 +1,202 @@
+r"""``fovcam tracker refine``: train the second look (:mod:`.refine`) for a weights file and add it to it.
+
+Data: ``images`` full-resolution frames of data set ``seed`` rendered as the first network's
+training frames are (:func:`~controller.tracker.dataset.sample_frame`, ``default_rng([seed, i])``,
+the frame kinds of :func:`~controller.tracker.dataset.kind_for`, photos of the **training** split,
+:data:`~controller.tracker.dataset.RICH_SHARE` rich randomisation). The first network of
+``weights`` runs on each frame as deployed; its peak gives the crop the refiner will see. Per frame
+two crops of :data:`~controller.tracker.refine.CROP` px: one at that peak, and one at the true tip
+moved by up to ±56 px per axis (visible tips) or at a uniform random point (tip-absent frames).
+Partial tips are left out.
+
+Training: a :class:`~controller.tracker.models.LiteUNet` (started from the first network's weights
+when it is one), spatial-softmax cross-entropy with the null bin (:func:`.train.spatial_ce`; the
+target a Gaussian of σ 1 cell when the tip lies ≥ 3 px inside the crop, else the null bin), the
+eight flips and quarter turns and a gain/offset jitter, AdamW + OneCycle. The last 10 % of the
+frames are validation: the peak crops' error before and after, in full-resolution px.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+
+from controller.tracker import heatmaps
+from controller.tracker.refine import CROP, crop_origin, frame_reader, read_crop
+
+JITTER_PX = 56.0  # the true-tip crop's offset, uniform per axis [full-res px]
+INSIDE_PX = 3.0  # a tip this close to the crop border or closer counts as outside (null target)
+
+
+def peak_crops(weights: str, seed: int, start: int, stop: int, backgrounds: str = "mixed",
+               neg_fraction: float = 0.4, crop: int = CROP):
+    """Crops of frames ``start..stop-1`` (module doc): ``(crops (m, crop, crop, 3) uint8, tips (m, 2)
+    [crop px, NaN: no tip], peak (m,) bool: a peak crop, err (m,) the first network's error [px, NaN],
+    frame (m,) the frame index)``."""
+    import torch
+
+    from controller.tracker.dataset import RICH_SHARE, kind_for, make_bank, sample_frame
+    from controller.tracker.infer import TipTracker
+    from controller.tracker.render import ABSENT, PARTIAL
+
+    torch.set_num_threads(1)
+    trk = TipTracker(weights, threads=1)
+    trk.refiner = None  # the first network's own peak
+    bank, K = make_bank(seed, backgrounds, "train"), trk.K
+    crops, tips, peak, err, index = [], [], [], [], []
+    for i in range(start, stop):
+        rng = np.random.default_rng([seed, i])
+        rich = backgrounds != "procedural" and rng.random() < RICH_SHARE
+        frame, uv, status = sample_frame(rng, bank, kind_for(i, neg_fraction), with_status=True, rich=rich)
+        if status == PARTIAL:
+            continue
+        first = trk.predict(frame)
+        tip = None if status == ABSENT else (uv[0] + K.cx, uv[1] + K.cy)  # (col, row) [px]
+        r2 = np.random.default_rng([seed, i, 1])
+        other = ((tip[0] + r2.uniform(-JITTER_PX, JITTER_PX), tip[1] + r2.uniform(-JITTER_PX, JITTER_PX))
+                 if tip is not None else (r2.uniform(0, K.width), r2.uniform(0, K.height)))
+        for (c, r), is_peak in (((first.u + K.cx, first.v + K.cy), True), (other, False)):
+            x0, y0 = crop_origin(c, r, crop)
+            crops.append(read_crop(frame_reader(frame), frame.shape, x0, y0, crop))
+            tips.append((np.nan, np.nan) if tip is None else (tip[0] - x0, tip[1] - y0))
+            peak.append(is_peak)
+            err.append(np.nan if tip is None else float(np.hypot(first.u - uv[0], first.v - uv[1])))
+            index.append(i)
+    return (np.asarray(crops, np.uint8).reshape(-1, crop, crop, 3), np.asarray(tips, np.float32).reshape(-1, 2),
+            np.asarray(peak, bool), np.asarray(err, np.float32), np.asarray(index, np.int64))
+
+
+def _job(args):
+    import cv2
+
+    cv2.setNumThreads(1)
+    return peak_crops(*args)
+
+
+def build_crops(weights: str, images: int, seed: int, workers: int = 2, backgrounds: str = "mixed", log=None):
+    """:func:`peak_crops` of frames ``0..images-1`` in ``workers`` processes."""
+    chunk = 250
+    jobs = [(weights, seed, a, min(a + chunk, images), backgrounds) for a in range(0, images, chunk)]
+    if workers <= 1:
+        parts = [_job(j) for j in jobs]
+    else:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(workers) as pool:
+            parts = []
+            for r in pool.imap(_job, jobs):
+                parts.append(r)
+                if log:
+                    log(f"cropped {min(len(parts) * chunk, images)}/{images} frames")
+    return tuple(np.concatenate([p[j] for p in parts]) for j in range(5))
+
+
+def targets(tips: np.ndarray, crop: int, stride: int) -> np.ndarray:
+    """Heatmap targets with the null bin (B, (crop/stride)² + 1) for tips (B, 2) [crop px, NaN: none]."""
+    g = crop // stride
+    out = []
+    for x, y in tips:
+        inside = np.isfinite(x) and INSIDE_PX <= min(x, y) and max(x, y) <= crop - 1 - INSIDE_PX
+        xy = (heatmaps.input_to_grid(x, stride), heatmaps.input_to_grid(y, stride)) if inside else None
+        out.append(heatmaps.gaussian_target(g, g, xy, 1.0))
+    return np.stack(out).astype(np.float32)
+
+
+def dihedral(img: np.ndarray, tip, turns: int, flip: bool):
+    """``img`` (n, n, 3) turned ``turns`` quarter turns (np.rot90) then mirrored left-right if ``flip``,
+    and the tip (x, y) [px, pixel centres at integers] with it."""
+    n = img.shape[1]
+    x, y = tip
+    for _ in range(turns):
+        img, x, y = np.rot90(img), y, n - 1 - x
+    if flip:
+        img, x = img[:, ::-1], n - 1 - x
+    return np.ascontiguousarray(img), (x, y)
+
+
+def _located(model, crops: np.ndarray, stride: int) -> np.ndarray:
+    """The refiner's tip (x, y) [crop px] on each crop (eval mode, batches of 64)."""
+    import torch
+
+    from controller.tracker.train import to_tensor
+
+    model.eval()
+    out = []
+    with torch.inference_mode():
+        for a in range(0, len(crops), 64):
+            for z in model(to_tensor(np.asarray(crops[a:a + 64]))).float().numpy()[:, 0]:
+                gx, gy, _ = heatmaps.decode(z)
+                out.append((heatmaps.grid_to_input(gx, stride), heatmaps.grid_to_input(gy, stride)))
+    return np.asarray(out, float).reshape(-1, 2)
+
+
+def train_refiner(weights: str, out: str, images: int = 6000, seed: int = 11, epochs: int = 10, lr: float = 2e-3,
+                  batch: int = 48, threads: int = 2, workers: int = 2, backgrounds: str = "mixed", log=print) -> dict:
+    """Render, crop, train, validate (module doc); write ``out`` (.pt: ``weights`` with the ``refiner``
+    entry) and its model card (``weights``' card with a ``refiner`` section)."""
+    import torch
+
+    from controller.tracker import models
+    from controller.tracker.train import spatial_ce, to_tensor
+
+    t0 = time.time()
+    torch.manual_seed(seed)
+    torch.set_num_threads(threads)
+    crops, tips, peak, err, frame = build_crops(weights, images, seed, workers, backgrounds, log)
+    t_data = time.time() - t0
+    val = frame >= int(0.9 * images)
+    tr = np.flatnonzero(~val)
+    ck = torch.load(weights, map_location="cpu", weights_only=True)
+    model = models.build("lite")
+    if ck["model"] == "lite":
+        model.load_state_dict(ck["state_dict"])
+    model = model.to(memory_format=torch.channels_last)
+    stride = model.stride
+    steps = max(int(epochs * len(tr) / batch), 1)
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+    rng, losses = np.random.default_rng(seed + 1), []
+    for step in range(steps):
+        imgs, pts = [], []
+        for i in tr[rng.integers(0, len(tr), batch)]:
+            img, tip = dihedral(crops[i], tips[i], int(rng.integers(4)), bool(rng.integers(2)))
+            imgs.append(np.clip(img * rng.uniform(0.8, 1.2) + rng.uniform(-20, 20), 0, 255).astype(np.uint8))
+            pts.append(tip)
+        model.train()
+        loss = spatial_ce(model(to_tensor(np.stack(imgs))), torch.from_numpy(targets(np.asarray(pts), CROP, stride)))
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+        losses.append(float(loss.detach()))
+        if (step + 1) % 100 == 0 or step == steps - 1:
+            log(f"step {step + 1}/{steps} loss {np.mean(losses[-100:]):.3f} ({time.time() - t0:.0f} s)")
+    vi = np.flatnonzero(val & peak & np.isfinite(err))  # visible tips' peak crops
+    after = np.hypot(*(_located(model, crops[vi], stride) - tips[vi]).T)
+    before = err[vi]
+    validation = {"n_visible_frames": int(len(vi)),
+                  "median_px": {"first": float(np.median(before)), "refined": float(np.median(after))},
+                  "within_20px_any_confidence": {"first": float((before <= 20).mean()), "refined": float((after <= 20).mean())}}
+    log(f"validation: {validation}")
+    entry = {"model": "lite", "crop": CROP, "stride": stride,
+             "state_dict": {k: v.detach().clone() for k, v in model.eval().state_dict().items()}}
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    torch.save({**ck, "refiner": entry}, out)
+    card_in = os.path.splitext(weights)[0] + ".json"
+    card = json.load(open(card_in)) if os.path.exists(card_in) else {}
+    card["refiner"] = {
+        "what": f"LiteUNet on a {CROP}x{CROP} full-resolution crop at the first network's peak; its peak "
+                "replaces the pixel, the confidence stays the first network's (controller/tracker/refine.py)",
+        "command": f"fovcam tracker refine --weights {os.path.relpath(weights)} --out {os.path.relpath(out)} "
+                   f"--images {images} --seed {seed} --epochs {epochs} --lr {lr:g}",
+        "data": {"seed": seed, "frames": images, "backgrounds": backgrounds, "photo_split": "train",
+                 "crops": int(len(crops)), "validation": "frames from 90 % of the index range on"},
+        "init": ck["model"] == "lite", "epochs": epochs, "steps": steps, "batch": batch, "max_lr": lr,
+        "final_loss": float(np.mean(losses[-100:])), "render_wall_s": round(t_data, 1),
+        "wall_s": round(time.time() - t0, 1), "validation": validation}
+    with open(os.path.splitext(out)[0] + ".json", "w") as f:
+        json.dump(card, f, indent=2)
+    return card
