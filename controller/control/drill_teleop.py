@@ -1,7 +1,7 @@
 """Drill-axis rotation teleop: the operator's drill rates, integrated into the held drill rotation.
 
 The drill axis ``a`` is the tip frame's +z in the world (from the shank toward the bit's tip; at the
-start :data:`~controller.control.scenario.DRILL_AXIS`). The operator commands three *drill rates*
+start :data:`~controller.control.scenario.DRILL_AXIS_START`). The operator commands three *drill rates*
 [rad/s] in a frame with axes ``e_x``, ``e_y`` (the world's, or the camera's: image right, image
 down): ``(tilt_x, tilt_y, spin)``.
 
@@ -27,17 +27,13 @@ import math
 import numpy as np
 
 from controller.kinematics import dq
+from controller.kinematics.axes import drill_axis
 
-__all__ = ["MAX_DRILL_TILT_DEG", "drill_axis", "drill_angular_velocity", "integrate_rotation", "tilt_deg",
+__all__ = ["MAX_DRILL_TILT_DEG", "drill_angular_velocity", "integrate_rotation", "tilt_deg",
            "clamp_tilt"]
 
 #: the drill axis stays within this angle [deg] of its start axis under teleop (tilt is clamped there)
 MAX_DRILL_TILT_DEG = 30.0
-
-
-def drill_axis(r: np.ndarray) -> np.ndarray:
-    """The drill axis (3,) (unit, world) of the drill rotation ``r``: the tip frame's +z."""
-    return dq.rotation_matrix(np.asarray(r, dtype=float))[:, 2]
 
 
 def drill_angular_velocity(rates, frame_R: np.ndarray, axis: np.ndarray) -> np.ndarray:

@@ -16,14 +16,15 @@ import numpy as np
 from controller.control.neutral_view import AutoNeutralView
 from controller.control.task import TaskTarget
 from controller.control.trajectory import Trajectory
+from controller.kinematics.axes import DRILL_AXIS, OPTICAL_AXIS
 from controller.kinematics.camera import FOCUS_DISTANCE_M
 from controller.kinematics.ik import solve_position_axis
-from controller.kinematics.model import OPTICAL_AXIS, evaluate_model
+from controller.kinematics.model import evaluate_model
 from controller.kinematics.platform import Platform
 
-__all__ = ["Scenario", "initial_configuration", "DRILL_AXIS", "VIEW_ELEVATION_DEG"]
+__all__ = ["Scenario", "initial_configuration", "DRILL_AXIS_START", "VIEW_ELEVATION_DEG"]
 
-DRILL_AXIS = np.array([0.0, -0.5, -np.sqrt(3) / 2])  # R1 (on +y) tilts its bit toward the centre
+DRILL_AXIS_START = np.array([0.0, -0.5, -np.sqrt(3) / 2])  # world: R1 (on +y) tilts its bit toward the centre
 VIEW_ELEVATION_DEG = 45.0
 COBOTTA_HOME = np.deg2rad([0.0, 30.0, 100.0, 0.0, 50.0, 0.0])  # DENSO HOME_POSE
 
@@ -44,7 +45,7 @@ def initial_configuration(platform: Platform, a_true, tip_start, q_guess=None) -
     else:
         g1, g2 = np.split(np.asarray(q_guess, dtype=np.float64), 2)
     r1, r2 = platform.r1, platform.r2
-    q1 = solve_position_axis(r1.chain, a_true[:44], g1, tip_start, (0, 0, 1), DRILL_AXIS,
+    q1 = solve_position_axis(r1.chain, a_true[:44], g1, tip_start, DRILL_AXIS, DRILL_AXIS_START,
                              r1.q_min, r1.q_max, iterations=3000, tol=1e-14)
     el = np.deg2rad(VIEW_ELEVATION_DEG)
     u = np.array([0.0, -np.cos(el), np.sin(el)])  # from the tip toward R2 (on −y)

@@ -2,7 +2,7 @@ r"""A second image keypoint: a point on the drill shaft, ``d`` behind the tip al
 
 The paper measures one point (the tip) and names "additional task-space measurements" as future work.
 This module adds the shaft point ``t̂_s = t̂1 − d â`` with ``â = r̂1 k r̂1*`` the drill axis (R1's
-effector +z, world; ``controller.control.drill_teleop.drill_axis``), measured like the tip: the unit line
+effector +z, world; ``controller.kinematics.axes``), measured like the tip: the unit line
 from the optical centre to its pixel. All quaternions are vec4 (scalar first); Jacobians have 88
 columns ``[a1 (44); a2 (44)]``; the model must come from ``evaluate_model(..., parameters=True)``.
 
@@ -81,7 +81,7 @@ def _check_distance(d: float) -> float:
 def shaft_point(model: ModelState, d: float = SHAFT_DISTANCE_M) -> np.ndarray:
     """``t_s = t1 − d a`` (3,) [m], world: the point ``d`` [m] behind R1's tip along its drill axis."""
     d = _check_distance(d)
-    return model.translation(0) - d * model.rotation_matrix(0)[:, 2]
+    return model.translation(0) - d * model.drill_axis()
 
 
 def _axis_parts(model: ModelState, d: float):

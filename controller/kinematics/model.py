@@ -17,9 +17,8 @@ from controller.kinematics._task_kernels import twist_direction_jacobian, twist_
 from controller.kinematics.chain import ChainKinematics
 from controller.kinematics.platform import Platform
 
-__all__ = ["ModelState", "evaluate_model", "OPTICAL_AXIS", "EFFECTOR"]
+__all__ = ["ModelState", "evaluate_model", "EFFECTOR"]
 
-OPTICAL_AXIS = np.array([0.0, 0.0, -1.0])  # camera frame: optical axis is −k (paper)
 EFFECTOR = -1  # frame index meaning "the effector frame" in point specs
 
 class ModelState:
@@ -52,8 +51,12 @@ class ModelState:
         return self.kin[i].R_x
 
     def optical_axis(self) -> np.ndarray:
-        """World direction (3,) of R2's optical axis (−k of the camera frame)."""
+        """World direction (3,) of R2's optical axis (−k of the camera frame, :mod:`.axes`)."""
         return -self.kin[1].R_x[:, 2]
+
+    def drill_axis(self) -> np.ndarray:
+        """World direction (3,) of R1's drill axis (+k of the tip frame, chuck → tip, :mod:`.axes`)."""
+        return self.kin[0].R_x[:, 2]
 
     # -- points and directions with Jacobians ------------------------------------------------
     def points(self, i: int, frames, offsets, parameters: bool = False):

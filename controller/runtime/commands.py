@@ -29,9 +29,10 @@ import numpy as np
 
 from controller.bus.fields import ValidationError, number, string, vector
 from controller.bus.messages import MODES, parse_object
-from controller.control.drill_teleop import MAX_DRILL_TILT_DEG, drill_angular_velocity, drill_axis
+from controller.control.drill_teleop import MAX_DRILL_TILT_DEG, drill_angular_velocity
 from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace, validate_trajectory
 from controller.kinematics import dq
+from controller.kinematics.axes import drill_axis
 
 MAX_COMMAND_BYTES = 16 * 1024 * 1024  # a command payload larger than this is rejected unparsed
 MAX_TELEOP_SPEED = 0.01  # m/s, teleop linear velocity is clamped to this magnitude

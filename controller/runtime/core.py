@@ -22,7 +22,6 @@ from controller.control.constraints import collision_spec
 from controller.control.drill_teleop import (
     MAX_DRILL_TILT_DEG,
     clamp_tilt,
-    drill_axis,
     integrate_rotation,
     tilt_deg,
 )
@@ -30,6 +29,7 @@ from controller.control.measurement import Measurement
 from controller.control.scenario import Scenario
 from controller.control.trajectory import Trajectory, TrajectoryLimits, Workspace
 from controller.kinematics import camera, dq
+from controller.kinematics.axes import drill_axis
 from controller.kinematics.model import evaluate_model
 from controller.kinematics.platform import Platform
 from controller.runtime.core_protocol import CoreOutput
@@ -233,7 +233,7 @@ class ControllerCore:
         out = {
             "tip_pixel_est": camera.project_camera(p_c),
             "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
-            "drill_tilt_deg": tilt_deg(est.rotation_matrix(0)[:, 2], self.drill_axis0),  # drill axis: tip frame's +z
+            "drill_tilt_deg": tilt_deg(est.drill_axis(), self.drill_axis0),
             "focus_distance_m": math.sqrt(float(p_c @ p_c)),
             "tip_position_est": est.translation(0).copy(),
             "tip_pose_est": est.pose(0).copy(),

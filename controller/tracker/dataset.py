@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from controller.kinematics import camera, dq
+from controller.kinematics.axes import drill_axis
 from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
 from controller.tracker.render import ABSENT, PARTIAL, TIP_BACK_M, VISIBLE, Style, TextureBank, render_scene
 
@@ -110,7 +111,7 @@ def sample_poses(rng: np.random.Generator, kind: str = "visible", K: Intrinsics 
             return out
         x_cam, x_tip = out
         tip = dq.translation(x_tip)[1:]
-        kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
+        kdir = drill_axis(dq.rotation(x_tip))
         p0 = camera.project(x_cam, tip, K)
         p1 = camera.project(x_cam, tip - SHAFT_CHECK_M * kdir, K)
         if p0 is not None and p1 is not None and _segment_hits_image(p0, p1, K, margin=8.0):
@@ -192,7 +193,7 @@ def sample_frame(rng: np.random.Generator, bank: TextureBank, kind: str = "visib
         out.append(status)
     if with_axis:
         tip = dq.translation(x_tip)[1:]
-        kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
+        kdir = drill_axis(dq.rotation(x_tip))
         ps = [camera.project(x_cam, tip - d * kdir, K) for d in (0.0, TIP_BACK_M, 2e-3)]
         axis = (np.array(ps, float) if (draw and all(p is not None for p in ps)) else np.full((3, 2), np.nan))
         out.append(axis)

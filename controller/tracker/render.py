@@ -36,6 +36,7 @@ import cv2
 import numpy as np
 
 from controller.kinematics import camera, dq
+from controller.kinematics.axes import drill_axis
 from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M, Intrinsics
 from controller.tracker.camera_effects import camera_effects, window_intrinsics
 from controller.tracker.drill import composite, drill_parts
@@ -143,7 +144,7 @@ def tip_status(x_cam, x_tip, K: Intrinsics = DEFAULT_INTRINSICS, *, back_m: floa
     ``uv`` is the apex pixel when the apex is in the image (visible or partial), else None.
     """
     tip = dq.translation(x_tip)[1:]
-    kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]
+    kdir = drill_axis(dq.rotation(x_tip))
     uv = camera.project(x_cam, tip, K)
     back = camera.project(x_cam, tip - back_m * kdir, K)
     if camera.in_image(uv, K) and camera.in_image(back, K):
@@ -222,7 +223,7 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
     tip = dq.translation(x_tip)[1:]
     if surface_z is None:
         surface_z = float(tip[2] - SURFACE_OFFSET_M)
-    kdir = dq.rotation_matrix(dq.rotation(x_tip))[:, 2]  # +k of the tip frame (chuck -> tip), world
+    kdir = drill_axis(dq.rotation(x_tip))  # world
     R = dq.rotation_matrix(dq.rotation(x_cam))
     c = dq.translation(x_cam)[1:]
     depth_tip = float(-(R.T @ (tip - c))[2])

@@ -16,9 +16,9 @@ from controller.calibration.sim_board import render_board_views
 from controller.cli import main
 from controller.foxglove.view import joint_states
 from controller.kinematics import dq
+from controller.kinematics.axes import OPTICAL_AXIS
 from controller.kinematics.chain import pose_from_xyz_rpy
 from controller.kinematics.ik import IKError, solve_position_axis
-from controller.kinematics.model import OPTICAL_AXIS
 from controller.kinematics.platform import make_platform
 from controller.rig.rig_file import load_rig
 from controller.runtime.recording import Recorder
