@@ -32,20 +32,20 @@ INSIDE_PX = 3.0  # a tip this close to the crop border or closer counts as outsi
 
 
 def peak_crops(weights: str, seed: int, start: int, stop: int, backgrounds: str = "mixed",
-               neg_fraction: float = 0.4, crop: int = CROP):
+               neg_fraction: float = 0.4, crop: int = CROP, n_textures: int | None = None):
     """Crops of frames ``start..stop-1`` (module doc): ``(crops (m, crop, crop, 3) uint8, tips (m, 2)
     [crop px, NaN: no tip], peak (m,) bool: a peak crop, err (m,) the first network's error [px, NaN],
     frame (m,) the frame index)``."""
     import torch
 
-    from controller.tracker.dataset import RICH_SHARE, kind_for, make_bank, sample_frame
+    from controller.tracker.dataset import N_TEXTURES, RICH_SHARE, kind_for, make_bank, sample_frame
     from controller.tracker.infer import TipTracker
     from controller.tracker.render import ABSENT, PARTIAL
 
     torch.set_num_threads(1)
     trk = TipTracker(weights, threads=1)
     trk.refiner = None  # the first network's own peak
-    bank, K = make_bank(seed, backgrounds, "train"), trk.K
+    bank, K = make_bank(seed, backgrounds, "train", n_textures or N_TEXTURES), trk.K
     crops, tips, peak, err, index = [], [], [], [], []
     for i in range(start, stop):
         rng = np.random.default_rng([seed, i])
@@ -76,10 +76,13 @@ def _job(args):
     return peak_crops(*args)
 
 
-def build_crops(weights: str, images: int, seed: int, workers: int = 2, backgrounds: str = "mixed", log=None):
-    """:func:`peak_crops` of frames ``0..images-1`` in ``workers`` processes."""
+def build_crops(weights: str, images: int, seed: int, workers: int = 2, backgrounds: str = "mixed", log=None,
+                n_textures: int | None = None):
+    """:func:`peak_crops` of frames ``0..images-1`` in ``workers`` processes (``n_textures``: the
+    procedural bank's size, default the training sets')."""
     chunk = 250
-    jobs = [(weights, seed, a, min(a + chunk, images), backgrounds) for a in range(0, images, chunk)]
+    jobs = [(weights, seed, a, min(a + chunk, images), backgrounds, 0.4, CROP, n_textures)
+            for a in range(0, images, chunk)]
     if workers <= 1:
         parts = [_job(j) for j in jobs]
     else:
@@ -134,9 +137,11 @@ def _located(model, crops: np.ndarray, stride: int) -> np.ndarray:
 
 
 def train_refiner(weights: str, out: str, images: int = 6000, seed: int = 11, epochs: int = 10, lr: float = 2e-3,
-                  batch: int = 48, threads: int = 2, workers: int = 2, backgrounds: str = "mixed", log=print) -> dict:
+                  batch: int = 48, threads: int = 2, workers: int = 2, backgrounds: str = "mixed", log=print,
+                  n_textures: int | None = None) -> dict:
     """Render, crop, train, validate (module doc); write ``out`` (.pt: ``weights`` with the ``refiner``
-    entry) and its model card (``weights``' card with a ``refiner`` section)."""
+    entry) and its model card (``weights``' card with a ``refiner`` section). ``n_textures``: the
+    procedural texture bank's size (default the training sets' 32; fewer for a quick test)."""
     import torch
 
     from controller.tracker import models
@@ -145,7 +150,7 @@ def train_refiner(weights: str, out: str, images: int = 6000, seed: int = 11, ep
     t0 = time.time()
     torch.manual_seed(seed)
     torch.set_num_threads(threads)
-    crops, tips, peak, err, frame = build_crops(weights, images, seed, workers, backgrounds, log)
+    crops, tips, peak, err, frame = build_crops(weights, images, seed, workers, backgrounds, log, n_textures)
     t_data = time.time() - t0
     val = frame >= int(0.9 * images)
     tr = np.flatnonzero(~val)
@@ -193,6 +198,7 @@ def train_refiner(weights: str, out: str, images: int = 6000, seed: int = 11, ep
         "command": f"fovcam tracker refine --weights {os.path.relpath(weights)} --out {os.path.relpath(out)} "
                    f"--images {images} --seed {seed} --epochs {epochs} --lr {lr:g}",
         "data": {"seed": seed, "frames": images, "backgrounds": backgrounds, "photo_split": "train",
+                 **({} if n_textures is None else {"procedural_textures": n_textures}),
                  "crops": int(len(crops)), "validation": "frames from 90 % of the index range on"},
         "init": ck["model"] == "lite", "epochs": epochs, "steps": steps, "batch": batch, "max_lr": lr,
         "final_loss": float(np.mean(losses[-100:])), "render_wall_s": round(t_data, 1),

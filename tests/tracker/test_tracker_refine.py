@@ -17,7 +17,7 @@ from controller.tracker import heatmaps
 from controller.tracker.dataset import make_bank, sample_frame
 from controller.tracker.infer import DEFAULT_WEIGHTS, PHOTO_WEIGHTS, TipTracker
 from controller.tracker.refine import CROP, TipRefiner, crop_origin, frame_reader, read_crop
-from controller.tracker.refine_train import dihedral, targets
+from controller.tracker.refine_train import dihedral, targets, train_refiner
 from controller.tracker.render import VISIBLE
 from controller.tracker.roi import RoiTracker
 
@@ -135,20 +135,20 @@ def test_refine_cli_rejects_bad_arguments(tmp_path, capsys):
     assert "--images must be >= 20, got 3" in capsys.readouterr().err
 
 
-def test_refine_cli_end_to_end_small(tmp_path):
-    """``fovcam tracker refine`` on 24 frames, one epoch: the weights load with a refiner, the first
-    network and its threshold unchanged, and the card has the refiner's section."""
+def test_train_refiner_end_to_end_small(tmp_path):
+    """``train_refiner`` (what ``fovcam tracker refine`` runs) on 24 frames over a 4-texture bank, one epoch:
+    the weights load with a refiner, the first network and its threshold unchanged, and the card has the
+    refiner's section."""
     out = tmp_path / "w.pt"
-    start = DEFAULT_WEIGHTS
-    assert fovcam(["tracker", "refine", "--weights", start, "--out", str(out), "--images", "24", "--epochs", "1",
-                   "--workers", "1", "--seed", "3", "--backgrounds", "procedural"]) == 0
-    ck, ck0 = torch.load(out, weights_only=True), torch.load(start, weights_only=True)
+    train_refiner(DEFAULT_WEIGHTS, str(out), images=24, seed=3, epochs=1, workers=1, backgrounds="procedural",
+                  n_textures=4, log=lambda m: None)
+    ck, ck0 = torch.load(out, weights_only=True), torch.load(DEFAULT_WEIGHTS, weights_only=True)
     assert ck["threshold"] == ck0["threshold"] and torch.equal(ck["state_dict"]["head.weight"],
                                                                ck0["state_dict"]["head.weight"])
     assert ck["refiner"]["crop"] == CROP and TipTracker(str(out), script=False).refiner is not None
     card = json.loads((tmp_path / "w.json").read_text())["refiner"]
     assert card["data"]["frames"] == 24 and card["data"]["backgrounds"] == "procedural"
-    assert card["validation"]["n_visible_frames"] >= 1
+    assert card["validation"]["n_visible_frames"] >= 1 and card["steps"] == 1
 
 
 def test_save_weights_carries_a_refiner(tmp_path):
