@@ -91,10 +91,10 @@ def _finetune(args: argparse.Namespace) -> int:
 
 
 def _refine(args: argparse.Namespace) -> int:
-    import os
+    from controller.tracker.coco import LabelFileError
 
-    if not os.path.isfile(args.weights):
-        return _fail("refine", f"--weights {args.weights}: no such file")
+    if (msg := _check_files(args)) is not None:
+        return _fail("refine", msg)
     if not args.out.endswith(".pt"):
         return _fail("refine", f"--out must be a .pt file (the card goes beside it as .json), got {args.out!r}")
     for name, v, lo in (("--images", args.images, 20), ("--epochs", args.epochs, 1), ("--batch", args.batch, 2)):
@@ -102,9 +102,12 @@ def _refine(args: argparse.Namespace) -> int:
             return _fail("refine", f"{name} must be >= {lo}, got {v}")
     from controller.tracker.refine_train import train_refiner
 
-    card = train_refiner(args.weights, args.out, images=args.images, seed=args.seed, epochs=args.epochs, lr=args.lr,
-                         batch=args.batch, threads=args.threads, workers=args.workers,
-                         backgrounds=args.backgrounds, log=lambda m: print(m, flush=True))
+    try:
+        card = train_refiner(args.weights, args.out, images=args.images, seed=args.seed, epochs=args.epochs,
+                             lr=args.lr, batch=args.batch, threads=args.threads, workers=args.workers,
+                             backgrounds=args.backgrounds, log=lambda m: print(m, flush=True), data_dirs=args.data)
+    except LabelFileError as e:
+        return _fail("refine", str(e))
     print(json.dumps(card["refiner"]["validation"], indent=2))
     print(f"wrote {args.out} ({card['refiner']['wall_s']:.0f} s)")
     return 0
@@ -204,16 +207,23 @@ def add_parser(subparsers) -> None:
     f.add_argument("--bf16", choices=["auto", "on", "off"], default="auto", help="bf16 autocast (auto: AMX only)")
     f.set_defaults(func=_finetune)
     r = sub.add_parser("refine", help="train the second look (a full-resolution crop network) for weights",
-                       description="Render --images frames of data seed --seed, run the first network of "
-                                   "--weights on each, train a crop network on full-resolution crops at its "
-                                   "peak (controller/tracker/refine.py) and write --weights with it added as "
-                                   "--out (.pt) and the card (.json beside) with a 'refiner' section.")
+                       description="Render --images frames of data seed --seed (or read the labelled images "
+                                   "of every --data folder), run the first network of --weights on each, train "
+                                   "a crop network on full-resolution crops at its peak "
+                                   "(controller/tracker/refine.py) and write --weights with it added as --out "
+                                   "(.pt) and the card (.json beside) with a 'refiner' section. With --data, "
+                                   "every 5th labelled image is held out and training starts from the refiner "
+                                   "--weights carry, if any.")
     r.add_argument("--weights", required=True, help="weights .pt whose first network's peaks are refined")
     r.add_argument("--out", required=True, help="weights file to write (.pt; may be --weights itself)")
+    r.add_argument("--data", action="append", default=None, metavar="DIR",
+                   help="a labelled folder of your camera's images (images + labels.coco.json; repeatable) "
+                        "instead of rendered frames")
     r.add_argument("--images", type=int, default=6000, help="frames to render (default 6000; 10%% validation)")
     r.add_argument("--seed", type=int, default=11, help="data seed (default 11)")
     r.add_argument("--epochs", type=int, default=10, help="passes over the training crops (default 10)")
-    r.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
+    r.add_argument("--lr", type=float, default=None,
+                   help="peak learning rate (default 2e-3; 1e-4 when --data starts from the refiner --weights carry)")
     r.add_argument("--batch", type=int, default=48)
     r.add_argument("--backgrounds", choices=["procedural", "photos", "mixed"], default="mixed")
     r.add_argument("--threads", type=int, default=2, help="torch threads")

@@ -45,6 +45,19 @@ def read_crop(read, shape, x0: int, y0: int, crop: int = CROP) -> np.ndarray:
     return out
 
 
+def camera_crop(read, shape, col: float, row: float, width_k: int, crop: int = CROP):
+    """The refiner's ``crop``×``crop`` input centred on frame pixel (col, row) of a frame of ``shape``
+    (H_f, W_f, ...): a side of ``crop · W_f / width_k`` frame px (the same part of the scene at any frame
+    size; ``width_k`` the camera's full width [px]), resized to ``crop`` when that differs. Returns
+    ``(img, x0, y0, s)``: crop pixel x is frame pixel ``x0 + (x + ½)·s − ½`` (the same in y)."""
+    side = max(int(round(crop * int(shape[1]) / width_k)), 1)
+    x0, y0 = crop_origin(col, row, side)
+    img = read_crop(read, shape, x0, y0, side)
+    if side != crop:
+        img = cv2.resize(img, (crop, crop), interpolation=cv2.INTER_LINEAR)
+    return img, x0, y0, side / crop
+
+
 def frame_reader(frame_bgr: np.ndarray):
     """``read(rect)`` over an image in memory: the sub-rectangle ``(c0, r0, c1, r1)`` [px], or the whole
     image for None (:meth:`~controller.tracker.roi.RoiTracker.predict_from`)."""
@@ -83,15 +96,10 @@ class TipRefiner:
         A frame of another size than K's (the vision child's 960×540) is cropped over the same scene
         and resized to the camera's scale."""
         h_f, w_f = int(shape[0]), int(shape[1])
-        side = max(int(round(self.crop * w_f / K.width)), 1)  # the crop's side [frame px]
         col = (first.u + K.cx + 0.5) * w_f / K.width - 0.5  # [frame px]
         row = (first.v + K.cy + 0.5) * h_f / K.height - 0.5
-        x0, y0 = crop_origin(col, row, side)
-        img = read_crop(read, shape, x0, y0, side)
-        if side != self.crop:
-            img = cv2.resize(img, (self.crop, self.crop), interpolation=cv2.INTER_LINEAR)
+        img, x0, y0, s = camera_crop(read, shape, col, row, K.width, self.crop)
         x, y = self.locate(self.logits(img[None])[0])
-        s = side / self.crop
         col_k = (x0 + (x + 0.5) * s) * K.width / w_f - 0.5  # crop px -> frame px (corner convention) -> K px
         row_k = (y0 + (y + 0.5) * s) * K.height / h_f - 0.5
         return float(col_k - K.cx), float(row_k - K.cy)

@@ -81,6 +81,30 @@ def test_round_trip(folder, tmp_path, capsys):
     assert tuned["median_px"] <= start["median_px"] + 3.0 and tuned["false_detections"] <= start["false_detections"] + 2
 
 
+def test_refine_on_a_labelled_folder(folder, tmp_path):
+    """``fovcam tracker refine --data``: the refiner trained on the lab's own images (full and half size),
+    every 5th held out; the weights load with it and ``eval --data`` scores the refined pixels."""
+    labels = load_labels(folder)
+    out = tmp_path / "ref.pt"
+    assert fovcam(["tracker", "refine", "--data", str(folder), "--weights", DEFAULT_WEIGHTS, "--out", str(out),
+                   "--epochs", "1", "--batch", "16"]) == 0
+    card = json.loads(out.with_suffix(".json").read_text())["refiner"]
+    n_vis = sum(lab.tip is not None for lab in labels.values())
+    assert (card["data"]["images"], card["data"]["visible"]) == (len(labels), n_vis)
+    assert card["data"]["crops"] == 2 * len(labels) and card["init"] == "first network"
+    assert card["validation"]["n_visible_frames"] == sum(
+        labels[name].tip is not None for i, name in enumerate(sorted(labels)) if i in set(split(len(labels))[1]))
+    assert TipTracker(str(out), script=False).refiner is not None and card["max_lr"] == 2e-3
+    res = _eval(folder, tmp_path, out)
+    assert (res["n_visible"], res["n_absent"]) == (n_vis, len(labels) - n_vis) and res["median_px"] < 20.0
+    again = tmp_path / "ref2.pt"  # weights that carry a refiner: it is the start, at the smaller default rate
+    assert fovcam(["tracker", "refine", "--data", str(folder), "--weights", str(out), "--out", str(again),
+                   "--epochs", "1", "--batch", "16"]) == 0
+    card2 = json.loads(again.with_suffix(".json").read_text())["refiner"]
+    assert card2["init"] == "refiner" and card2["max_lr"] == 1e-4
+    assert set(card2["validation"]["median_px"]) == {"first", "start_refiner", "refined"}
+
+
 def test_threshold_recalibrated_with_enough_absent_frames(folder, tmp_path):
     card = finetune([folder], str(tmp_path / "r.pt"), epochs=1, batch=8, min_negatives=2, log=lambda *_: None)
     n_neg = card["val_counts"]["absent"]
