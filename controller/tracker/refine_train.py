@@ -75,7 +75,7 @@ def _first_network(weights: str):
 def peak_crops(weights: str, seed: int, start: int, stop: int, backgrounds: str = "mixed",
                neg_fraction: float = 0.4, crop: int = CROP, n_textures: int | None = None):
     """Crops of rendered frames ``start..stop-1`` (module doc): ``(crops (m, crop, crop, 3) uint8, tips (m, 2)
-    [crop px, NaN: no tip], peak (m,) bool: a peak crop, err (m,) the first network's error [px, NaN],
+    [crop px, NaN: no tip], peak (m,) bool: a peak crop, err (m,) the first network's error [camera px, NaN],
     frame (m,) the frame index)``."""
     from controller.tracker.dataset import N_TEXTURES, RICH_SHARE, kind_for, make_bank, sample_frame
     from controller.tracker.render import ABSENT, PARTIAL
