@@ -139,7 +139,10 @@ def test_replay_round_trip_metrics_and_refused_commands(recorded, endpoint, bus)
         assert replayed[key] == pytest.approx(recorded_metrics[key], abs=1e-12), key
     # the experiment's duration is the configured one; the states span it less one tick
     assert replayed["duration_s"] + 1 / 250 == pytest.approx(recorded_metrics["duration_s"], abs=1e-9)
-    assert other["frames"] >= 50 and other["tip"] >= 100 and other["params"] >= 100 and other["setup"] >= 1
+    # the subscribers saw at least the one whole pass above: its 40 recorded view frames (every 3rd of the
+    # 30 Hz refreshes), 4 s of 32 Hz tips and the updates they carried (a loaded host may show no more)
+    assert other["frames"] >= DURATION * FRAMES_HZ // VIEW_EVERY and other["tip"] >= 100
+    assert other["params"] >= 100 and other["setup"] >= 1
     for r in (reply, lease):
         assert not r.accepted and "replay of run 'exp'" in r.reason and "replay1" in r.reason
 
