@@ -11,10 +11,11 @@ mass did not separate tips from the hard negatives better, README). A refiner ri
 weights file as the first network (key ``refiner``), so a rig's ``tracker_weights`` names one file;
 training: :mod:`.refine_train`.
 
-Pixels: crop pixel ``(x, y)`` (centres at integers) is frame pixel ``(x0 + x, y0 + y)`` with
-``x0 = round(col) − crop/2`` where ``(col, row)`` is the first network's pixel in the frame's own
-pixels; the result maps back to ``K``'s centre-adjusted (u, v) with the frame's scale, as
-:class:`~controller.tracker.roi.RoiTracker` does.
+Pixels: the first network's (u, v) in ``K``'s centre-adjusted pixels is frame pixel (col, row) of a frame of
+any size (:func:`frame_pixel`); crop pixel ``(x, y)`` (centres at integers) is frame pixel
+``(x0 + (x + ½)·s − ½, …)`` with ``x0 = round(col) − side/2`` and ``s = side / crop`` (1 at the camera's
+own size, :func:`camera_crop`); the result maps back to ``K``'s centre-adjusted (u, v) with the frame's
+scale, as :class:`~controller.tracker.roi.RoiTracker` does.
 """
 
 from __future__ import annotations
@@ -27,6 +28,12 @@ from controller.control.measurement import TipSample
 from controller.tracker import heatmaps
 
 CROP = 160  # crop side [full-resolution frame px]
+
+
+def frame_pixel(sample: TipSample, shape, K) -> tuple[float, float]:
+    """(col, row) [px] of the frame of ``shape`` (H_f, W_f, ...) at ``sample``'s (u, v) [K's centre-adjusted px]."""
+    return ((sample.u + K.cx + 0.5) * int(shape[1]) / K.width - 0.5,
+            (sample.v + K.cy + 0.5) * int(shape[0]) / K.height - 0.5)
 
 
 def crop_origin(col: float, row: float, crop: int = CROP) -> tuple[int, int]:
@@ -96,9 +103,7 @@ class TipRefiner:
         A frame of another size than K's (the vision child's 960×540) is cropped over the same scene
         and resized to the camera's scale."""
         h_f, w_f = int(shape[0]), int(shape[1])
-        col = (first.u + K.cx + 0.5) * w_f / K.width - 0.5  # [frame px]
-        row = (first.v + K.cy + 0.5) * h_f / K.height - 0.5
-        img, x0, y0, s = camera_crop(read, shape, col, row, K.width, self.crop)
+        img, x0, y0, s = camera_crop(read, shape, *frame_pixel(first, shape, K), K.width, self.crop)
         x, y = self.locate(self.logits(img[None])[0])
         col_k = (x0 + (x + 0.5) * s) * K.width / w_f - 0.5  # crop px -> frame px (corner convention) -> K px
         row_k = (y0 + (y + 0.5) * s) * K.height / h_f - 0.5

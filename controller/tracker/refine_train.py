@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from controller.tracker import heatmaps
-from controller.tracker.refine import CROP, camera_crop, frame_reader
+from controller.tracker.refine import CROP, camera_crop, frame_pixel, frame_reader
 
 JITTER_PX = 56.0  # the true-tip crop's offset, uniform per axis [full-res px]
 INSIDE_PX = 3.0  # a tip this close to the crop border or closer counts as outside (null target)
@@ -41,8 +41,7 @@ def frame_crops(trk, frame: np.ndarray, tip, rng: np.random.Generator, crop: int
     crop is at the camera's full-resolution scale, :func:`~controller.tracker.refine.camera_crop`)."""
     K = trk.K
     h_f, w_f = frame.shape[:2]
-    first = trk.predict(frame)
-    peak = ((first.u + K.cx + 0.5) * w_f / K.width - 0.5, (first.v + K.cy + 0.5) * h_f / K.height - 0.5)
+    peak = frame_pixel(trk.predict(frame), frame.shape, K)
     j = JITTER_PX * w_f / K.width  # the jitter covers the same part of the scene at any frame size
     other = ((tip[0] + rng.uniform(-j, j), tip[1] + rng.uniform(-j, j)) if tip is not None
              else (rng.uniform(0, w_f), rng.uniform(0, h_f)))
@@ -224,7 +223,6 @@ def train_refiner(weights: str, out: str, images: int = 6000, seed: int = 11, ep
 
     t0 = time.time()
     torch.manual_seed(seed)
-    torch.set_num_threads(threads)
     ck = torch.load(weights, map_location="cpu", weights_only=True)
     if data_dirs:
         from controller.tracker.finetune import split
@@ -242,6 +240,7 @@ def train_refiner(weights: str, out: str, images: int = 6000, seed: int = 11, ep
                   **({} if n_textures is None else {"procedural_textures": n_textures}),
                   "validation": "frames from 90 % of the index range on"}
     t_data = time.time() - t0
+    torch.set_num_threads(threads)  # after the crops: the first network ran on 1 thread in this process
     tr = np.flatnonzero(~val)
     model = models.build("lite")
     start = "refiner" if data_dirs and ck.get("refiner") else ("first network" if ck["model"] == "lite" else None)
