@@ -4,6 +4,7 @@ origin checks (HTTP + WebSocket), streaming body limit, slow-client timeouts."""
 from __future__ import annotations
 
 import contextlib
+import select
 import socket
 import threading
 import time
@@ -175,6 +176,10 @@ def test_slow_headers_get_408_and_the_connection_closes(console):
     s.settimeout(0.1)
     with s:
         for b in b"X-Slow: " + b"a" * 100:  # one byte per 0.1 s: never a complete header block
+            # once the server has answered, stop sending: a byte sent to the socket it has closed makes it
+            # reset the connection, and the reset can throw away the answer before it is read
+            if select.select([s], [], [], 0)[0]:
+                break
             try:
                 s.send(bytes([b]))
             except OSError:
@@ -184,8 +189,7 @@ def test_slow_headers_get_408_and_the_connection_closes(console):
             except TimeoutError:
                 continue
             resp += chunk
-            if not chunk or b"\r\n\r\n" in resp:
-                break
+            break  # the answer has begun (or the connection closed): the rest is read below
         resp += _read_all(s, 2)
     dt = time.monotonic() - t0
     assert resp.startswith(b"HTTP/1.1 408") and b"headers: not complete within 0.5 s" in resp, resp
