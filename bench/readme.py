@@ -57,6 +57,11 @@ def table(res: dict) -> str:
                      + ("" if full is None else f"; full-frame tracker {full['fps']:.1f}"),
                      f"{tr['fps'] / tr['paper_fps']:.2f} of it" + ("" if full is None else f"; {tr['ratio_to_full_frame']:.2f}×"),
                      f"≥ {tr['target_fps']:.0f}", _yes(met["tracker"])))
+        photo = tr.get("photo_refined")
+        if photo is not None:
+            rows.append(("the same with the photo weights and their refiner (lite_photo.pt)", f"{photo['fps']:.1f} frames/s",
+                         f"the paper's {tr['paper_fps']:.0f} Hz", f"{photo['fps'] / tr['paper_fps']:.2f} of it",
+                         f"≥ {tr['target_fps']:.0f}", _yes(photo["fps"] >= tr["target_fps"])))
     full_rt = rd.get("full_frame_realtime_factor")
     rows.append((f"experiment with rendered frames and the U-Net ({rd['duration_s']:.0f} s)",
                  f"{rd['unet_realtime_factor']:.2f}× real time", f"oracle tracker {rd['oracle_realtime_factor']:.1f}×"
