@@ -13,6 +13,10 @@ loss, AdamW. The learning rate warms up over the first 5 % and then follows a co
 run's *progress* = max(step / steps, elapsed / budget), so ``minutes`` ends the run early with the
 schedule complete.
 
+Validation scores the pixel the deployed ``TipTracker`` gives: when the start weights carry a refiner
+(:mod:`.refine`, carried over unchanged), its second look at each validation image, read from disk at
+full resolution.
+
 Confidence and threshold: recalibrated on the validation split (the Platt map of :mod:`.confidence`
 refitted, then :func:`.train.calibrate_threshold`, ≤ 0.5 % false detections) when it holds at least
 :data:`MIN_CALIBRATION_NEGATIVES` tip-absent images; otherwise the start weights' map and threshold
@@ -66,14 +70,32 @@ def lr_at(progress: float, max_lr: float, warmup: float = 0.05) -> float:
     return 0.5 * max_lr * (1.0 + math.cos(math.pi * min((progress - warmup) / (1.0 - warmup), 1.0)))
 
 
-def validate(model, data: LabelledSet, threshold: float, bf16: bool, platt=None) -> tuple[dict, np.ndarray, np.ndarray]:
-    """Score ``model`` on the full 576×576 images of ``data`` (errors in each image's full-res px,
-    confidences through ``platt``, :mod:`.confidence`); returns (metrics at ``threshold``, raw
-    confidences, whether each pixel is within 20 px of a visible tip)."""
+def refined_pixels(refiner, paths, cols, rows) -> tuple[np.ndarray, np.ndarray]:
+    """The refiner's (:class:`~controller.tracker.refine.TipRefiner`) second look at each first-network pixel
+    (``cols``, ``rows`` [px of each image]) in the full-resolution images at ``paths``, read from disk."""
+    import cv2
+
+    from controller.tracker.refine import frame_reader
+
+    out = []
+    for path, c, r in zip(paths, cols, rows, strict=True):
+        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        out.append(refiner.at(frame_reader(img), img.shape, float(c), float(r)))
+    return np.asarray(out, float).reshape(-1, 2).T
+
+
+def validate(model, data: LabelledSet, threshold: float, bf16: bool, platt=None,
+             refiner=None) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Score ``model`` on the full 576×576 images of ``data`` (errors in each image's full-res px, of the
+    pixel ``TipTracker`` would give: the ``refiner``'s second look when there is one; confidences
+    through ``platt``, :mod:`.confidence`); returns (metrics at ``threshold``, raw confidences, whether
+    each pixel is within 20 px of a visible tip)."""
     from controller.tracker.train import confidences
 
     pts, raw = confidences(model, data.images, bf16)
     cols, rows = from_net(pts[:, 0], pts[:, 1], data.sizes[:, 0], data.sizes[:, 1])
+    if refiner is not None:
+        cols, rows = refined_pixels(refiner, data.paths, cols, rows)
     err = np.hypot(cols - data.tips[:, 0], rows - data.tips[:, 1])
     return score(data, cols, rows, apply_platt(raw, platt), threshold), raw, is_correct(err, data.status == 0)
 
@@ -91,7 +113,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
     import torch
 
     from controller.tracker import models
-    from controller.tracker.infer import DEFAULT_WEIGHTS, has_amx
+    from controller.tracker.infer import DEFAULT_WEIGHTS, has_amx, load_refiner
     from controller.tracker.train import (
         MEAN,
         STD,
@@ -115,7 +137,9 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
     tr, va = data.subset(tr_i), data.subset(va_i)
     log(f"{data.counts()} labelled images: train {tr.counts()}, validation {va.counts()}")
     platt0 = ck.get("platt")
-    start_val, _, _ = validate(model, va, float(ck["threshold"]), has_amx(), platt0)
+    refiner = (None if ck.get("refiner") is None  # carried over unchanged: validation scores its pixel
+               else load_refiner(ck["refiner"], float(ck["mean"]), float(ck["std"]), has_amx()))
+    start_val, _, _ = validate(model, va, float(ck["threshold"]), has_amx(), platt0, refiner)
     steps = max(int(round(epochs * len(tr.paths) / batch)), 1)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     rng = np.random.default_rng(seed + 1)
@@ -140,7 +164,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
             log(f"step {step}/{steps} loss {np.mean(losses[-50:]):.3f} ({elapsed:.0f} s)")
     model.eval()
     n_neg = int((va.status == 2).sum())
-    _, va_raw, va_correct = validate(model, va, 0.5, has_amx())
+    _, va_raw, va_correct = validate(model, va, 0.5, has_amx(), refiner=refiner)
     if n_neg >= min_negatives:
         platt = fit_platt(va_raw, va_correct)
         thr = calibrate_threshold(apply_platt(va_raw[va.status == 2], platt), max_fdr)
@@ -152,7 +176,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
         rule = (f"kept from the start weights: only {n_neg} tip-absent validation images "
                 f"(< {min_negatives} needed to recalibrate); label more absent frames")
     log(f"threshold {thr:.3f}: {rule}")
-    val, _, _ = validate(model, va, thr, has_amx(), platt)
+    val, _, _ = validate(model, va, thr, has_amx(), platt, refiner)
     wall = time.time() - t_start
     card = {"model": ck["model"], "params": models.n_params(model), "stride": model.stride,
             "input": [NET_SIZE, NET_SIZE], "crop": CROP, "finetuned_from": os.path.abspath(start),
@@ -170,6 +194,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
             "normalisation": {"mean": MEAN, "std": STD, "order": "BGR"},
             "loss": "spatial-softmax cross-entropy with null bin, Gaussian sigma 1 cell; partial crops ignored",
             "optimizer": "AdamW(wd=1e-4)", "torch": torch.__version__,
-            "refiner": "kept from the start weights, not fine-tuned" if ck.get("refiner") else None}
+            "refiner": "kept from the start weights, not fine-tuned" if ck.get("refiner") else None,
+            "validation_pixel": "the start weights' refiner's (the deployed pixel)" if refiner else "the network's"}
     save_weights(out, model, ck["model"], thr, platt, card, float(ck["mean"]), float(ck["std"]), ck.get("refiner"))
     return card

@@ -86,6 +86,17 @@ def traced(model: nn.Module, size: int, bf16: bool):
         return None
 
 
+def load_refiner(entry: dict, mean: float, std: float, bf16: bool, script: bool = True) -> TipRefiner:
+    """The :class:`~controller.tracker.refine.TipRefiner` of a weights file's ``refiner`` entry (BN folded,
+    channels_last, traced when ``script`` and tracing works); ``mean``, ``std``: the first network's
+    input normalisation."""
+    net = models.build(entry["model"])
+    net.load_state_dict(entry["state_dict"])
+    net = fold_bn(net.eval()).to(memory_format=torch.channels_last)
+    crop = int(entry["crop"])
+    return TipRefiner((traced(net, crop, bf16) if script else None) or net, crop, int(entry["stride"]), mean, std, bf16)
+
+
 class TipTracker:
     """Load weights and predict the tip in full-resolution frames.
 
@@ -115,19 +126,12 @@ class TipTracker:
         self.K, self.size = K, size
         self.scripted = self._script() if script else None
         entry = ck.get("refiner")  # the second look on a full-resolution crop (refine.py), if the weights carry one
-        self.refiner = None if entry is None else self._refiner(entry, script)
+        self.refiner = None if entry is None else load_refiner(entry, self.mean, self.std, self.bf16, script)
 
     def _script(self, size: int | None = None):
         """Traced, frozen copy of the network for ``size``×``size`` inputs [px] (default: ``self.size``); None if tracing fails."""
         return traced(self.model, size or self.size, self.bf16)
 
-    def _refiner(self, entry: dict, script: bool) -> TipRefiner:
-        net = models.build(entry["model"])
-        net.load_state_dict(entry["state_dict"])
-        net = fold_bn(net.eval()).to(memory_format=torch.channels_last)
-        crop = int(entry["crop"])
-        return TipRefiner((traced(net, crop, self.bf16) if script else None) or net, crop, int(entry["stride"]),
-                          self.mean, self.std, self.bf16)
 
     def preprocess(self, frame_bgr: np.ndarray) -> torch.Tensor:
         """Full-res BGR uint8 -> (1, 3, 576, 576) normalised channels_last tensor."""

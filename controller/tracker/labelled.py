@@ -13,7 +13,6 @@ visible over tip-absent images; plus ``within_20px_rate`` = flagged visible *and
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,19 +125,21 @@ def score(data: LabelledSet, cols, rows, conf, threshold: float) -> dict:
 def evaluate_folders(folders, weights: str | None = None, threads: int | None = 1, bf16: bool | None = None,
                      per_image: bool = False) -> dict:
     """Run the deployed ``TipTracker.predict`` on every labelled full-resolution image of ``folders``
-    (re-read from disk, each with its own W × H) and score it (:func:`score`). ``per_image`` adds each
-    image's prediction."""
-    from controller.kinematics.camera import DEFAULT_INTRINSICS
+    (re-read from disk, each with its own W × H, as the vision child gives it frames of another size than
+    the camera's) and score it (:func:`score`) in the image's own pixels. ``per_image`` adds each image's
+    prediction."""
     from controller.tracker.infer import TipTracker
+    from controller.tracker.refine import frame_pixel
 
     data = load_set(folders)
     trk = TipTracker(weights, threads=threads, bf16=bf16)
     cols, rows, conf = [], [], []
-    for path, (w, h) in zip(data.paths, data.sizes, strict=True):
-        trk.K = dataclasses.replace(DEFAULT_INTRINSICS, width=int(w), height=int(h))  # decode to this image's size
-        res = trk.predict(cv2.imread(str(path), cv2.IMREAD_COLOR))
-        cols.append(res.u + trk.K.cx)
-        rows.append(res.v + trk.K.cy)
+    for path in data.paths:
+        img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        res = trk.predict(img)
+        col, row = frame_pixel(res, img.shape, trk.K)  # K px -> this image's px
+        cols.append(col)
+        rows.append(row)
         conf.append(res.confidence)
     out = {"weights": str(weights) if weights else "shipped lite.pt", "data": [str(f) for f in folders],
            **score(data, cols, rows, conf, trk.threshold)}

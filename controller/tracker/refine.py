@@ -11,11 +11,18 @@ mass did not separate tips from the hard negatives better, README). A refiner ri
 weights file as the first network (key ``refiner``), so a rig's ``tracker_weights`` names one file;
 training: :mod:`.refine_train`.
 
+Scale: the crop covers the same share of the field of view at any frame size: ``crop`` px of a
+:data:`SCALE_WIDTH` (1920) px wide frame, the rendered camera's that the refiner learns on, so
+``side = crop · W_f / 1920`` px of a frame ``W_f`` wide (80 px of the vision child's 960×540 frames),
+resized to ``crop``. The rule depends on the frame only, not on a rig's intrinsics, so training on a
+lab's images (``refine --data``), ``eval --data``, fine-tuning's validation and the live tracker crop
+alike.
+
 Pixels: the first network's (u, v) in ``K``'s centre-adjusted pixels is frame pixel (col, row) of a frame of
 any size (:func:`frame_pixel`); crop pixel ``(x, y)`` (centres at integers) is frame pixel
-``(x0 + (x + ½)·s − ½, …)`` with ``x0 = round(col) − side/2`` and ``s = side / crop`` (1 at the camera's
-own size, :func:`camera_crop`); the result maps back to ``K``'s centre-adjusted (u, v) with the frame's
-scale, as :class:`~controller.tracker.roi.RoiTracker` does.
+``(x0 + (x + ½)·s − ½, …)`` with ``x0 = round(col) − side/2`` and ``s = side / crop`` (:func:`camera_crop`,
+:meth:`TipRefiner.at`); the result maps back to ``K``'s centre-adjusted (u, v) with the frame's scale, as
+:class:`~controller.tracker.roi.RoiTracker` does.
 """
 
 from __future__ import annotations
@@ -27,7 +34,8 @@ import torch
 from controller.control.measurement import TipSample
 from controller.tracker import heatmaps
 
-CROP = 160  # crop side [full-resolution frame px]
+CROP = 160  # crop side [px of a SCALE_WIDTH-wide frame]
+SCALE_WIDTH = 1920  # the frame width [px] at which the crop is CROP px of the frame (the rendered camera's)
 
 
 def frame_pixel(sample: TipSample, shape, K) -> tuple[float, float]:
@@ -52,12 +60,12 @@ def read_crop(read, shape, x0: int, y0: int, crop: int = CROP) -> np.ndarray:
     return out
 
 
-def camera_crop(read, shape, col: float, row: float, width_k: int, crop: int = CROP):
+def camera_crop(read, shape, col: float, row: float, crop: int = CROP):
     """The refiner's ``crop``×``crop`` input centred on frame pixel (col, row) of a frame of ``shape``
-    (H_f, W_f, ...): a side of ``crop · W_f / width_k`` frame px (the same part of the scene at any frame
-    size; ``width_k`` the camera's full width [px]), resized to ``crop`` when that differs. Returns
-    ``(img, x0, y0, s)``: crop pixel x is frame pixel ``x0 + (x + ½)·s − ½`` (the same in y)."""
-    side = max(int(round(crop * int(shape[1]) / width_k)), 1)
+    (H_f, W_f, ...): a side of ``crop · W_f /`` :data:`SCALE_WIDTH` frame px (the same part of the scene at
+    any frame size), resized to ``crop`` when that differs. Returns ``(img, x0, y0, s)``: crop pixel x is
+    frame pixel ``x0 + (x + ½)·s − ½`` (the same in y)."""
+    side = max(int(round(crop * int(shape[1]) / SCALE_WIDTH)), 1)
     x0, y0 = crop_origin(col, row, side)
     img = read_crop(read, shape, x0, y0, side)
     if side != crop:
@@ -97,14 +105,18 @@ class TipRefiner:
         gx, gy, _ = heatmaps.decode(z)
         return heatmaps.grid_to_input(gx, self.stride), heatmaps.grid_to_input(gy, self.stride)
 
+    def at(self, read, shape, col: float, row: float) -> tuple[float, float]:
+        """Frame pixel (col, row) of a frame of ``shape`` (H_f, W_f, 3) whose pixels ``read`` gives, looked
+        at again: the refined frame pixel (col, row) [px] (crop and scale: the module doc)."""
+        img, x0, y0, s = camera_crop(read, shape, col, row, self.crop)
+        x, y = self.locate(self.logits(img[None])[0])
+        return x0 + (x + 0.5) * s - 0.5, y0 + (y + 0.5) * s - 0.5
+
     def refine(self, first: TipSample, shape, read, K) -> tuple[float, float]:
         """The first network's pixel ``first`` (K's centre-adjusted px) looked at again in the frame of
-        ``shape`` (H_f, W_f, 3) whose pixels ``read`` gives: the refined (u, v) [K's centre-adjusted px].
-        A frame of another size than K's (the vision child's 960×540) is cropped over the same scene
-        and resized to the camera's scale."""
+        ``shape`` (H_f, W_f, 3) whose pixels ``read`` gives (:meth:`at`): the refined (u, v) [K's
+        centre-adjusted px]. The frame may be of another size than K's (the vision child's 960×540)."""
         h_f, w_f = int(shape[0]), int(shape[1])
-        img, x0, y0, s = camera_crop(read, shape, *frame_pixel(first, shape, K), K.width, self.crop)
-        x, y = self.locate(self.logits(img[None])[0])
-        col_k = (x0 + (x + 0.5) * s) * K.width / w_f - 0.5  # crop px -> frame px (corner convention) -> K px
-        row_k = (y0 + (y + 0.5) * s) * K.height / h_f - 0.5
-        return float(col_k - K.cx), float(row_k - K.cy)
+        col, row = self.at(read, shape, *frame_pixel(first, shape, K))
+        return (float((col + 0.5) * K.width / w_f - 0.5 - K.cx),  # frame px -> K px
+                float((row + 0.5) * K.height / h_f - 0.5 - K.cy))

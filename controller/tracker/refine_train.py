@@ -28,7 +28,7 @@ import time
 import numpy as np
 
 from controller.tracker import heatmaps
-from controller.tracker.refine import CROP, camera_crop, frame_pixel, frame_reader
+from controller.tracker.refine import CROP, SCALE_WIDTH, camera_crop, frame_pixel, frame_reader
 
 JITTER_PX = 56.0  # the true-tip crop's offset, uniform per axis [full-res px]
 INSIDE_PX = 3.0  # a tip this close to the crop border or closer counts as outside (null target)
@@ -37,18 +37,18 @@ INSIDE_PX = 3.0  # a tip this close to the crop border or closer counts as outsi
 def frame_crops(trk, frame: np.ndarray, tip, rng: np.random.Generator, crop: int = CROP) -> list:
     """The two training crops of one frame of any size (module doc) for the first network ``trk`` (its
     refiner off): ``[(img, tip in crop px (NaN: none), is_peak, the first network's error [camera px, NaN])]``;
-    ``tip`` is the frame pixel (col, row) of a visible tip, or None. Crop pixels are camera pixels (the
-    crop is at the camera's full-resolution scale, :func:`~controller.tracker.refine.camera_crop`)."""
-    K = trk.K
+    ``tip`` is the frame pixel (col, row) of a visible tip, or None. Crop pixels and camera pixels are
+    pixels of a :data:`~controller.tracker.refine.SCALE_WIDTH`-wide frame (the crop's scale,
+    :func:`~controller.tracker.refine.camera_crop`)."""
     h_f, w_f = frame.shape[:2]
-    peak = frame_pixel(trk.predict(frame), frame.shape, K)
-    j = JITTER_PX * w_f / K.width  # the jitter covers the same part of the scene at any frame size
+    peak = frame_pixel(trk.predict(frame), frame.shape, trk.K)
+    j = JITTER_PX * w_f / SCALE_WIDTH  # the jitter covers the same part of the scene at any frame size
     other = ((tip[0] + rng.uniform(-j, j), tip[1] + rng.uniform(-j, j)) if tip is not None
              else (rng.uniform(0, w_f), rng.uniform(0, h_f)))
-    err = np.nan if tip is None else float(np.hypot(peak[0] - tip[0], peak[1] - tip[1])) * K.width / w_f
+    err = np.nan if tip is None else float(np.hypot(peak[0] - tip[0], peak[1] - tip[1])) * SCALE_WIDTH / w_f
     out = []
     for (c, r), is_peak in ((peak, True), (other, False)):
-        img, x0, y0, sc = camera_crop(frame_reader(frame), frame.shape, c, r, K.width, crop)
+        img, x0, y0, sc = camera_crop(frame_reader(frame), frame.shape, c, r, crop)
         at = (np.nan, np.nan) if tip is None else ((tip[0] - x0 + 0.5) / sc - 0.5, (tip[1] - y0 + 0.5) / sc - 0.5)
         out.append((img, at, is_peak, err))
     return out

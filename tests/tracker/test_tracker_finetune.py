@@ -13,10 +13,10 @@ import torch
 from controller.cli import main as fovcam
 from controller.kinematics.camera import DEFAULT_INTRINSICS
 from controller.sim.camera import scaled_intrinsics
-from controller.tracker.coco import Label, from_pixel, load_labels, save_labels
+from controller.tracker.coco import Label, from_pixel, load_labels, save_labels, to_pixel
 from controller.tracker.dataset import sample_frame
 from controller.tracker.finetune import finetune, split
-from controller.tracker.infer import DEFAULT_WEIGHTS, TipTracker
+from controller.tracker.infer import DEFAULT_WEIGHTS, PHOTO_WEIGHTS, TipTracker
 from controller.tracker.render import ABSENT, VISIBLE, TextureBank
 
 FRAMES = 40
@@ -115,6 +115,22 @@ def test_threshold_recalibrated_with_enough_absent_frames(folder, tmp_path):
     assert card["validation"]["false_detections"] == 0 and 0.1 <= card["threshold"] <= 0.95  # k = 0 allowed
     assert card["threshold"] > card["validation"]["max_absent_confidence"]
     assert torch.load(tmp_path / "r.pt", weights_only=True)["threshold"] == card["threshold"]
+
+
+def test_finetune_validation_scores_the_refined_pixel(folder, tmp_path):
+    """Start weights that carry a refiner (the shipped photo weights): fine-tuning's validation scores the
+    pixel ``TipTracker`` gives, the refiner's, as ``eval --data`` does on the same validation images."""
+    card = finetune([folder], str(tmp_path / "p.pt"), weights=PHOTO_WEIGHTS, epochs=1, batch=8, log=lambda *_: None)
+    assert card["validation_pixel"].startswith("the start weights' refiner")
+    ev = _eval(folder, tmp_path, PHOTO_WEIGHTS)["images"]
+    va = set(split(len(ev))[1])
+    labels = load_labels(folder)
+    errs = [np.hypot(*np.subtract((r["col"], r["row"]), to_pixel(*labels[os.path.basename(r["image"])].tip)))
+            for i, r in enumerate(ev) if i in va and r["status"] == "visible"]
+    assert len(errs) == card["validation_start"]["n_visible"] >= 4
+    assert abs(card["validation_start"]["median_px"] - float(np.median(errs))) < 0.1
+    plain = finetune([folder], str(tmp_path / "d.pt"), epochs=1, batch=8, log=lambda *_: None)
+    assert plain["validation_pixel"] == "the network's" and plain["refiner"] is None
 
 
 @pytest.mark.parametrize("argv, message", [

@@ -4,6 +4,7 @@ photo frames, and ``fovcam tracker refine`` end to end on a few frames."""
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -16,7 +17,15 @@ from controller.sim.camera import scaled_intrinsics
 from controller.tracker import heatmaps
 from controller.tracker.dataset import make_bank, sample_frame
 from controller.tracker.infer import DEFAULT_WEIGHTS, PHOTO_WEIGHTS, TipTracker
-from controller.tracker.refine import CROP, TipRefiner, crop_origin, frame_reader, read_crop
+from controller.tracker.refine import (
+    CROP,
+    TipRefiner,
+    camera_crop,
+    crop_origin,
+    frame_pixel,
+    frame_reader,
+    read_crop,
+)
 from controller.tracker.refine_train import dihedral, targets, train_refiner
 from controller.tracker.render import VISIBLE
 from controller.tracker.roi import RoiTracker
@@ -32,6 +41,20 @@ def test_read_crop_pads_outside_the_frame_with_zeros():
     assert np.array_equal(corner[3:, 7:], frame[:17, :13]) and not corner[:3].any() and not corner[:, :7].any()
     assert not read_crop(frame_reader(frame), frame.shape, 200, 5, 20).any()  # wholly outside
     assert crop_origin(100.4, 50.6, 160) == (20, -29)
+
+
+def test_camera_crop_covers_the_same_share_of_the_frame_at_any_size():
+    """The crop's side is CROP px of a 1920-wide frame whatever the intrinsics: 80 px of a 960×540 frame
+    resized to CROP, so the half-size crop is the full-size crop at half resolution."""
+    full = np.random.default_rng(1).integers(0, 255, (1080, 1920, 3), dtype=np.uint8)
+    half = cv2.resize(full, (960, 540), interpolation=cv2.INTER_AREA)
+    img_f, x0_f, y0_f, s_f = camera_crop(frame_reader(full), full.shape, 800.0, 400.0)
+    img_h, x0_h, y0_h, s_h = camera_crop(frame_reader(half), half.shape, 400.0, 200.0)
+    assert (s_f, s_h) == (1.0, 0.5) and img_f.shape == img_h.shape == (CROP, CROP, 3)
+    assert (x0_f, y0_f, x0_h, y0_h) == (720, 320, 360, 160)
+    assert np.array_equal(img_h, cv2.resize(half[160:240, 360:440], (CROP, CROP), interpolation=cv2.INTER_LINEAR))
+    assert np.abs(cv2.resize(img_f, (80, 80), interpolation=cv2.INTER_AREA).astype(int)
+                  - half[160:240, 360:440].astype(int)).max() <= 1  # the same part of the scene
 
 
 class _Brightest(torch.nn.Module):
@@ -58,6 +81,8 @@ def test_refine_maps_the_crop_peak_back_to_camera_pixels(scale):
         first = TipSample(col - K.cx + 30.0, row - K.cy - 20.0, 0.9, True)
         u, v = ref.refine(first, frame.shape, frame_reader(frame), K)
         assert abs(u - want[0]) <= 1.0 / scale and abs(v - want[1]) <= 1.0 / scale, (col, row, u, v, want)
+        c, r = ref.at(frame_reader(frame), frame.shape, *frame_pixel(first, frame.shape, K))  # in frame px
+        assert np.allclose(((c + 0.5) / scale - 0.5 - K.cx, (r + 0.5) / scale - 0.5 - K.cy), (u, v), atol=1e-9)
 
 
 def test_dihedral_moves_the_tip_with_the_image():
