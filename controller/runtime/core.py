@@ -118,6 +118,12 @@ class ControllerCore:
         else:
             model_frames(model)
 
+    @property
+    def intrinsics(self):
+        """The camera's :class:`~controller.kinematics.camera.Intrinsics` the controller measures through
+        (the rig's in the hardware mode); the loop's supervisor checks tracked pixels against its image."""
+        return self.ctrl.K
+
     def set_mode(self, mode: str) -> None:
         if mode not in ("kinematic", "adaptive"):
             raise ValueError(f"mode must be kinematic|adaptive, got {mode!r}")

@@ -29,6 +29,7 @@ from controller.bus.messages import Event, Frames, Reply, Setup, State
 from controller.control.drill_teleop import MAX_DRILL_TILT_DEG
 from controller.control.trajectory import Workspace
 from controller.hardware.interface import DriverError, RobotDriver
+from controller.kinematics.camera import DEFAULT_INTRINSICS
 from controller.runtime.commands import Command, parse_command, world_twist
 from controller.runtime.core_protocol import ControlCore, CoreOutput
 from controller.runtime.lease import LeaseGate
@@ -59,7 +60,8 @@ class ControlLoop:
         self.keys, self.workspace = Keys(system), workspace or Workspace()
         n = core.n
         self.supervisor = supervisor or Supervisor(getattr(core, "q_min", np.full(n, -np.inf)),
-                                                   getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt)
+                                                   getattr(core, "q_max", np.full(n, np.inf)), core.q_dot_max, self.dt,
+                                                   intrinsics=getattr(core, "intrinsics", DEFAULT_INTRINSICS))
         self.motion, self.mode = Motion(self.workspace), getattr(core, "mode", "kinematic")
         self.tip_est: np.ndarray | None = None  # the estimated tip [m] after the last tick
         self.camera_pose_est: np.ndarray | None = None  # the estimated camera pose (8,) after the last tick

@@ -19,12 +19,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controller.kinematics.camera import DEFAULT_INTRINSICS
+from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics, in_image
 
 DEADMAN_S = 0.100  # no teleop message for this long -> zero teleop velocity
 STALE_MEASUREMENT_S = 0.25  # a tracker result older than this is not used for adaptation
 MIN_CONFIDENCE = 0.5  # tracker confidence below this pauses adaptation
-PIXEL_LIMIT = (DEFAULT_INTRINSICS.width / 2, DEFAULT_INTRINSICS.height / 2)  # |u|, |v| inside the image [px]
 
 
 @dataclass
@@ -50,7 +49,7 @@ class Supervisor:
     qp_failures: int = 0
     clamped: int = 0
     limit_stops: int = 0
-    pixel_limit: tuple[float, float] = PIXEL_LIMIT
+    intrinsics: Intrinsics = DEFAULT_INTRINSICS  # the camera's: a tracked pixel must lie in its image
     adaptation_paused: dict[str, int] = field(default_factory=lambda: {"missing": 0, "stale": 0, "invisible": 0,
                                                                        "low_confidence": 0, "repeated": 0,
                                                                        "stalled": 0, "invalid": 0})
@@ -131,7 +130,7 @@ class Supervisor:
             reason = "stale"
         elif not getattr(result, "visible", False):
             reason = "invisible"
-        elif not _pixel_ok(result, self.pixel_limit):
+        elif not _pixel_ok(result, self.intrinsics):
             reason = "invalid"
         elif not getattr(result, "confidence", 0.0) >= self.min_confidence:
             reason = "low_confidence"
@@ -190,10 +189,10 @@ class Supervisor:
         return v, ev
 
 
-def _pixel_ok(result, limit: tuple[float, float]) -> bool:
-    """A finite (u, v) inside ``|u| <= limit[0]``, ``|v| <= limit[1]``."""
+def _pixel_ok(result, K: Intrinsics) -> bool:
+    """A finite (u, v) [K's centre-adjusted px] inside the image of ``K`` (:func:`~controller.kinematics.camera.in_image`)."""
     try:
         u, v = float(result.u), float(result.v)
     except (AttributeError, TypeError, ValueError):
         return False
-    return bool(np.isfinite(u) and np.isfinite(v) and abs(u) <= limit[0] and abs(v) <= limit[1])
+    return bool(np.isfinite(u) and np.isfinite(v) and in_image((u, v), K))

@@ -79,3 +79,32 @@ def test_a_zero_teleop_is_a_release_without_a_deadman_warning():
     s.teleop(np.zeros(3), now=10.02)  # the console's message when the keys come up
     assert not s.teleop_active
     assert s.teleop_velocity(10.5) == (None, None)  # no deadman event afterwards
+
+
+def test_measurement_gate_checks_the_pixel_against_the_cameras_own_image():
+    """A tracked pixel must lie in the image of the camera the supervisor is given (a rig's intrinsics,
+    not the default 1920×1080): u = 1100 px is inside a 2448×2048 image and outside the default one."""
+    from controller.kinematics.camera import Intrinsics
+
+    big = Intrinsics(width=2448, height=2048, cx=1224.0, cy=1024.0)
+    for K, u, v, ok in ((big, 1100.0, 900.0, True), (None, 1100.0, 0.0, False), (None, 900.0, 500.0, True),
+                        (big, 1230.0, 0.0, False), (big, -1224.0, -1024.0, True), (big, np.nan, 0.0, False)):
+        s = sup() if K is None else sup(intrinsics=K)
+        r = R()
+        r.u, r.v = u, v
+        assert (s.gate_measurement(r, 0.97, 1.0) is r) == ok, (K, u, v)
+        assert s.adaptation_paused["invalid"] == (0 if ok else 1)
+
+
+def test_the_loop_gates_pixels_with_the_cores_camera():
+    """ControlLoop hands the core's intrinsics (the rig's camera in the hardware mode) to its supervisor."""
+    from controller.cli.stack import sim_core
+    from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
+    from controller.runtime.loop import ControlLoop
+    from controller.sim.world import SimDriver, SimWorld
+
+    w = SimWorld(0, "typical")
+    core = sim_core(w, "kinematic")
+    assert ControlLoop(core, SimDriver(w, 0.004), record=None).supervisor.intrinsics == DEFAULT_INTRINSICS
+    core.ctrl.K = Intrinsics(width=2448, height=2048, cx=1224.0, cy=1024.0)  # what the hardware mode sets
+    assert ControlLoop(core, SimDriver(w, 0.004), record=None).supervisor.intrinsics.width == 2448
