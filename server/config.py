@@ -4,25 +4,18 @@ controller packages (camera facts in :mod:`controller.kinematics.camera`, caps a
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict
 
 from controller.bus.messages import FRAMES_HZ
 from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_ANGULAR_SPEED, MAX_TIP_SPEED, Workspace
-from controller.kinematics.camera import (
-    DEFAULT_INTRINSICS,
-    FOCUS_BAND_M,
-    FOCUS_DISTANCE_M,
-    THETA_SAFE_DEG,
-    THETA_SAFE_RAD,
-)
+from controller.kinematics.camera import DEFAULT_INTRINSICS, DEFAULT_VIEW
 from controller.runtime.commands import MAX_DRILL_TILT_DEG, MAX_TELEOP_ANGULAR, MAX_TELEOP_SPEED
 
 
 def console_camera(rig=None):
-    """The camera the console draws over, ``(Intrinsics, θ_safe [rad])``: the ``[camera]`` table of the
-    rig file ``rig`` (its camera_info's K, size and lens, its real FoV and θ_safe) or the paper's
-    (:data:`~controller.kinematics.camera.DEFAULT_INTRINSICS`, :data:`~controller.kinematics.camera.THETA_SAFE_RAD`).
+    """The camera the console draws over, ``(Intrinsics, ViewLimits)``: the ``[camera]`` table of the
+    rig file ``rig`` (its camera_info's K, size and lens, its real FoV, θ_safe and focus band) or the paper's
+    (:data:`~controller.kinematics.camera.DEFAULT_INTRINSICS`, :data:`~controller.kinematics.camera.DEFAULT_VIEW`).
 
     Only that table is read, with the rig loader's own readers: the whole rig (robots, chains) is the
     controller's, and loading it would bring the kinematics (numba) into the console.
@@ -31,10 +24,11 @@ def console_camera(rig=None):
         RigFileError: the file, its ``[camera]`` keys or its camera_info do not read (one line).
     """
     if rig is None:
-        return DEFAULT_INTRINSICS, THETA_SAFE_RAD
+        return DEFAULT_INTRINSICS, DEFAULT_VIEW
     from pathlib import Path
 
     from controller.rig.camera_info import CameraInfoError, intrinsics_from_camera_info, load_camera_info
+    from controller.rig.camera_view import read_view_limits
     from controller.rig.tables import read_table
 
     cam = read_table(Path(rig), str(rig)).table("camera")
@@ -43,26 +37,23 @@ def console_camera(rig=None):
         K = intrinsics_from_camera_info(load_camera_info(cam.file("intrinsics", must_exist=False)), w, h)
     except CameraInfoError as e:
         raise cam.error("intrinsics", str(e)) from None
-    theta = cam.angle("theta_safe")
-    if not 0 < theta < math.pi / 2:
-        raise cam.error(cam.unit_key("theta_safe", ("rad", "deg")), "must lie in (0, 90°)")
-    return K, theta
+    return K, read_view_limits(cam)
 
 
-def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, THETA_SAFE_RAD)) -> dict:
+def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, DEFAULT_VIEW)) -> dict:
     """The page's constants (see :class:`server.schemas.ConfigOut`); ``rate_hz`` the controller's loop
-    rate when known (measured from its ``state`` period), else None; ``camera`` ``(Intrinsics, θ_safe
-    [rad])`` (:func:`console_camera`)."""
+    rate when known (measured from its ``state`` period), else None; ``camera`` ``(Intrinsics, ViewLimits)``
+    (:func:`console_camera`)."""
     from server.overlays import lens_overlay
 
-    K, theta_safe = camera
+    K, view = camera
     return {
-        "theta_safe_deg": THETA_SAFE_DEG if theta_safe == THETA_SAFE_RAD else math.degrees(theta_safe),
+        "theta_safe_deg": view.theta_safe_deg,
         "image": {"width": K.width, "height": K.height},
         "focal_length_px": {"fx": float(K.fx), "fy": float(K.fy)},
         "real_fov": {"width": K.fov_width, "height": K.fov_height},
-        "focus_distance_m": FOCUS_DISTANCE_M,
-        "focus_band_m": FOCUS_BAND_M,
+        "focus_distance_m": view.focus_distance,
+        "focus_band_m": view.focus_band,
         "max_speed_m_s": MAX_TIP_SPEED,
         "max_accel_m_s2": MAX_TIP_ACCEL,
         "max_teleop_speed_m_s": MAX_TELEOP_SPEED,
@@ -71,7 +62,7 @@ def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, THETA_
         "workspace": {**asdict(Workspace()), "frame": "world"},
         "frames_hz": FRAMES_HZ,
         "rate_hz": rate_hz,
-        "lens_overlay": lens_overlay(K, theta_safe),
+        "lens_overlay": lens_overlay(K, view.theta_safe),
     }
 
 

@@ -22,7 +22,7 @@ CAMERAS = ("synthetic", "render", "unet")
 
 def sim_core(w: SimWorld, mode: str = "adaptive") -> ControllerCore:
     """The controller core on ``w``'s nominal platform, with ``w``'s truth for sim-only metrics."""
-    return ControllerCore(w.platform, w.q0, w.a_true, mode=mode, workspace=w.workspace, prior=w.prior)
+    return ControllerCore(w.platform, w.q0, w.a_true, mode=mode, workspace=w.workspace, prior=w.prior, view=w.view)
 
 
 def sim_sources(w: SimWorld, driver: SimDriver, camera: str = "synthetic", fault_file=None):

@@ -98,8 +98,10 @@ class RunMetrics:
 @dataclass
 class RowMetrics:
     """The same metrics from recorded ``/fov_metrics`` rows (the controller process and ``fovcam runs``):
-    the in-FoV flag, angles [deg] and counters the loop publishes, where :class:`RunMetrics` has the models."""
+    the in-FoV flag, angles [deg] and counters the loop publishes, where :class:`RunMetrics` has the models;
+    ``theta_safe_deg`` the camera's cone half-angle [deg] (a rig's; default the paper's)."""
 
+    theta_safe_deg: float = THETA_SAFE_DEG
     ticks: int = 0
     in_fov: int = 0
     in_fov_known: int = 0
@@ -121,7 +123,7 @@ class RowMetrics:
             self.in_fov += bool(row["in_fov"])
         if row.get("angle_to_axis_deg") is not None:
             self.est_known += 1
-            self.est_kept += row["angle_to_axis_deg"] <= THETA_SAFE_DEG
+            self.est_kept += row["angle_to_axis_deg"] <= self.theta_safe_deg
         a = row.get("angle_to_axis_true_deg")
         if a is not None:
             self.max_angle_true_deg = max(self.max_angle_true_deg, a)
@@ -136,7 +138,7 @@ class RowMetrics:
         return {"ticks": self.ticks,
                 "duration_s": (self.t_last - self.t_first) if self.ticks else 0.0,
                 "duration_ratio": ratio(self.in_fov, self.in_fov_known),
-                "max_deviation_deg": (self.max_angle_true_deg - THETA_SAFE_DEG)
+                "max_deviation_deg": (self.max_angle_true_deg - self.theta_safe_deg)
                 if np.isfinite(self.max_angle_true_deg) else None,
                 "estimated_fov_kept": ratio(self.est_kept, self.est_known),
                 "qp_failures": self.qp_failures, "overruns": self.overruns, "collisions": self.collisions}

@@ -29,8 +29,10 @@ VIEW_ELEVATION_DEG = 45.0
 COBOTTA_HOME = np.deg2rad([0.0, 30.0, 100.0, 0.0, 50.0, 0.0])  # DENSO HOME_POSE
 
 
-def initial_configuration(platform: Platform, a_true, tip_start, q_guess=None) -> np.ndarray:
-    """q (16,) with the true tip at ``tip_start`` (3,) [m] and the true camera looking at it in focus.
+def initial_configuration(platform: Platform, a_true, tip_start, q_guess=None,
+                          focus_distance: float = FOCUS_DISTANCE_M) -> np.ndarray:
+    """q (16,) with the true tip at ``tip_start`` (3,) [m] and the true camera looking at it in focus,
+    ``focus_distance`` [m] away.
 
     ``q_guess``: the IK's start, (16,) [rad, m] or ``(q1, q2)`` (8,) each; default both branches at
     ``[0, 0, COBOTTA_HOME]`` (stage, rail, DENSO's HOME_POSE). A rig file gives its own
@@ -50,7 +52,7 @@ def initial_configuration(platform: Platform, a_true, tip_start, q_guess=None) -
     el = np.deg2rad(VIEW_ELEVATION_DEG)
     u = np.array([0.0, -np.cos(el), np.sin(el)])  # from the tip toward R2 (on −y)
     t_true = evaluate_model(platform, np.concatenate([q1, g2]), a_true).translation(0)
-    q2 = solve_position_axis(r2.chain, a_true[44:], g2, t_true + FOCUS_DISTANCE_M * u, OPTICAL_AXIS, -u,
+    q2 = solve_position_axis(r2.chain, a_true[44:], g2, t_true + focus_distance * u, OPTICAL_AXIS, -u,
                              r2.q_min, r2.q_max, iterations=3000, tol=1e-14)
     return np.concatenate([q1, q2])
 

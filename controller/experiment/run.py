@@ -175,9 +175,10 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     setup = sim_setup(cfg.seed, cfg.mismatch, cfg.rig, cfg.mismatch_scale)
     platform, a_true = setup.platform, setup.a_true
     traj = setup.circle(duration=cfg.duration)
-    q0 = initial_configuration(platform, a_true, traj.position[0], setup.q_guess)
+    view = setup.view  # the FoV cone and focus band (the rig's camera, or the paper's)
+    q0 = initial_configuration(platform, a_true, traj.position[0], setup.q_guess, view.focus_distance)
     core = ControllerCore(platform, q0, a_true, mode=cfg.controller, split_update=False, neutral=cfg.neutral,
-                          workspace=setup.workspace, prior=setup.prior)
+                          workspace=setup.workspace, prior=setup.prior, view=view)
     core.publish_metrics = False  # RunMetrics below measures what Table II needs
     ctrl = core.ctrl
     if cfg.controller == "adaptive":
@@ -194,9 +195,10 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     tracker = make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds, weights,
                            cfg.shaft_distance if cfg.second_keypoint else None, cfg.render)
     pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000, intrinsics=true_camera)
-    metrics = RunMetrics(intrinsics=true_camera, keep_series=cfg.keep_series)  # real FoV: the true pinhole's
+    metrics = RunMetrics(view.theta_safe, (view.focus_distance, view.focus_band), intrinsics=true_camera,
+                         keep_series=cfg.keep_series)  # real FoV: the true pinhole's
     coll_spec = collision_spec(platform)
-    r2_probe, r2_margin = AutoNeutralView(platform, camera.FOCUS_DISTANCE_M), {}  # R2's normalised margins (true)
+    r2_probe, r2_margin = AutoNeutralView(platform, view.focus_distance), {}  # R2's normalised margins (true)
     dt = 1.0 / cfg.rate
     n_ticks = int(round(cfg.duration * cfg.rate))
     obs_samples = []  # (q, â) of every observability_every-th update, the â it was built on

@@ -68,8 +68,9 @@ def _usable(uv) -> bool:
 
 
 def image_annotations(t: float, tracked=None, predicted=None, path=(), K: Intrinsics = DEFAULT_INTRINSICS,
-                      width: int | None = None, height: int | None = None) -> ImageAnnotations:
-    """Overlays at time ``t`` [s]: the real-FoV rectangle and the θ_safe circle (always), the
+                      width: int | None = None, height: int | None = None,
+                      theta_safe: float = THETA_SAFE_RAD) -> ImageAnnotations:
+    """Overlays at time ``t`` [s]: the real-FoV rectangle and the ``theta_safe`` [rad] circle (always), the
     ``tracked`` tip (tracker, green), the ``predicted`` one (estimated model, orange) and the recent
     tracked ``path`` (cyan), each a centre-adjusted (u, v) [px] or None."""
     stamp = timestamp(t)
@@ -79,7 +80,7 @@ def image_annotations(t: float, tracked=None, predicted=None, path=(), K: Intrin
     points = [PointsAnnotation(timestamp=stamp, type=PointsAnnotationType.LineLoop, thickness=2.0,
                                points=[_pt(p, K, width, height) for p in rect], outline_color=RED, fill_color=CLEAR)]
     circles = [CircleAnnotation(timestamp=stamp, position=_pt((0.0, 0.0), K, width, height),
-                                diameter=2 * K.fx * math.tan(THETA_SAFE_RAD) * sx, thickness=2.0,
+                                diameter=2 * K.fx * math.tan(theta_safe) * sx, thickness=2.0,
                                 outline_color=RED, fill_color=CLEAR)]
     path = [p for p in path if _usable(p)]
     if len(path) >= 2:

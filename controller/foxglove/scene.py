@@ -25,7 +25,7 @@ from foxglove.messages import (
 from controller.foxglove.convert import timestamp
 from controller.foxglove.frames import N_PER_BRANCH, WORLD, optical_frame
 from controller.kinematics import dq
-from controller.kinematics.camera import FOCUS_BAND_M, FOCUS_DISTANCE_M, THETA_SAFE_RAD
+from controller.kinematics.camera import DEFAULT_VIEW, ViewLimits
 
 __all__ = ["scene_update", "BRANCH_COLORS"]
 
@@ -66,17 +66,17 @@ def _links(stamp, model: str, frames: np.ndarray, alpha: float) -> SceneEntity:
 
 
 @functools.cache
-def _camera_entities(model: str, alpha: float) -> tuple[SceneEntity, SceneEntity]:
+def _camera_entities(model: str, alpha: float, view: ViewLimits) -> tuple[SceneEntity, SceneEntity]:
     """FoV cone (apex at the camera, half-angle θ_safe, to the far edge of the focus band) and the
-    focus band (the slab |distance − focus| ≤ band), locked to the camera's optical frame (+z
-    forward): the same at every time, so built once (stamp 0)."""
+    focus band (the slab |distance − focus| ≤ band) of ``view``, locked to the camera's optical frame
+    (+z forward): the same at every time, so built once (stamp 0)."""
     stamp = timestamp(0.0)
-    far = FOCUS_DISTANCE_M + FOCUS_BAND_M
-    d_far = 2 * far * math.tan(THETA_SAFE_RAD)
+    far = view.focus_distance + view.focus_band
+    d_far = 2 * far * math.tan(view.theta_safe)
     cone = CylinderPrimitive(pose=_at(far / 2), size=Vector3(x=d_far, y=d_far, z=far), bottom_scale=0.0,
                              top_scale=1.0, color=_rgba(CONE_COLOR, alpha))
-    d_band = 4 * FOCUS_DISTANCE_M * math.tan(THETA_SAFE_RAD)
-    band = CylinderPrimitive(pose=_at(FOCUS_DISTANCE_M), size=Vector3(x=d_band, y=d_band, z=2 * FOCUS_BAND_M),
+    d_band = 4 * view.focus_distance * math.tan(view.theta_safe)
+    band = CylinderPrimitive(pose=_at(view.focus_distance), size=Vector3(x=d_band, y=d_band, z=2 * view.focus_band),
                              bottom_scale=1.0, top_scale=1.0,
                              color=_rgba(BAND_COLOR, alpha))
     frame = optical_frame(model)
@@ -95,17 +95,18 @@ def _stage(stage_radius: float, stage_top_z: float) -> SceneEntity:
 
 
 def scene_update(t: float, frames_est, frames_true=None, path=(), stage_radius: float = 0.05,
-                 stage_top_z: float = 0.10) -> SceneUpdate:
+                 stage_top_z: float = 0.10, view: ViewLimits = DEFAULT_VIEW) -> SceneUpdate:
     """The scene at ``t`` [s] from the frame poses (20, 8) of the estimated and (sim) true model;
-    ``path`` the drill tip's recent positions [m] (k, 3), world frame. With a true model the
-    estimated one is drawn as a ghost (alpha :data:`GHOST_ALPHA`)."""
+    ``path`` the drill tip's recent positions [m] (k, 3), world frame; the stage [m] and the camera's FoV cone
+    and focus band (``view``) of the rig. With a true model the estimated one is drawn as a ghost (alpha
+    :data:`GHOST_ALPHA`)."""
     stamp = timestamp(t)
     entities = [_stage(stage_radius, stage_top_z)]
     ghost = GHOST_ALPHA if frames_true is not None else 1.0
     for model, frames, alpha in (("true", frames_true, 1.0), ("est", frames_est, ghost)):
         if frames is not None:
             entities.append(_links(stamp, model, np.asarray(frames, float), alpha))
-            entities += _camera_entities(model, alpha)
+            entities += _camera_entities(model, alpha, view)
     if len(path) >= 2:
         entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD, id="tip_path", lines=[
             LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_at(0.0), thickness=0.002,

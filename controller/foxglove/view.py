@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controller.kinematics.camera import DEFAULT_INTRINSICS, DEFAULT_VIEW, Intrinsics, ViewLimits
+
 __all__ = ["RunView", "row", "finite", "joint_states", "pose_in_frame", "image", "write_view", "write_tracker",
            "write_event", "JOINT_NAMES", "CALIBRATION_PERIOD_S", "PATH_LEN"]
 
@@ -26,8 +28,13 @@ _LOG_LEVELS = {"debug": "Debug", "info": "Info", "warning": "Warning", "error": 
 class RunView:
     """What the view carries from one message to the next: the drill tip's recent positions [m]
     and tracked pixels (u, v) [px], the camera image's size (w, h) [px] once known, and when the
-    camera model is due again [s]."""
+    camera model is due again [s]; and the rig it draws: the camera's intrinsics ``K`` (full resolution)
+    and ``limits`` (FoV cone, focus band), the ``stage`` (radius, top z) [m]. Defaults: the paper's
+    (``stage`` None: :func:`~controller.foxglove.scene.scene_update`'s)."""
 
+    K: Intrinsics = DEFAULT_INTRINSICS
+    limits: ViewLimits = DEFAULT_VIEW
+    stage: tuple[float, float] | None = None
     tip_path: deque = field(default_factory=lambda: deque(maxlen=PATH_LEN))
     pixel_path: deque = field(default_factory=lambda: deque(maxlen=PATH_LEN))
     image_size: tuple[int, int] | None = None
@@ -116,11 +123,11 @@ def write_view(sink, t: float, frames_est, frames_true=None) -> None:
     if ft is not None and ft.shape != (20, 8):
         ft = None
     sink.write("/tf", t, lambda: frame_transforms(t, fe, ft))
-    sink.write("/scene", t, lambda: scene_update(t, fe, ft, path))
+    sink.write("/scene", t, lambda: scene_update(t, fe, ft, path, *(v.stage or ()), view=v.limits))
     if t >= v.next_calibration_t:
         v.next_calibration_t = t + CALIBRATION_PERIOD_S
         w, h = v.image_size or (None, None)
-        sink.write("/camera/calibration", t, lambda: camera_calibration(t, optical_frame(), width=w, height=h))
+        sink.write("/camera/calibration", t, lambda: camera_calibration(t, optical_frame(), v.K, width=w, height=h))
 
 
 def write_tracker(sink, t: float, u, v, confidence: float, visible: bool, frame_t, predicted=None) -> None:
@@ -137,7 +144,8 @@ def write_tracker(sink, t: float, u, v, confidence: float, visible: bool, frame_
         view.pixel_path.append(tracked)
     path, (w, h) = list(view.pixel_path), view.image_size or (None, None)
     predicted = None if predicted is None else tuple(float(x) for x in predicted)
-    sink.write("/camera/annotations", t, lambda: image_annotations(t, tracked, predicted, path, width=w, height=h))
+    sink.write("/camera/annotations", t, lambda: image_annotations(t, tracked, predicted, path, view.K, w, h,
+                                                                   view.limits.theta_safe))
 
 
 def write_event(sink, event: dict) -> None:

@@ -79,6 +79,33 @@ class Intrinsics:
 DEFAULT_INTRINSICS = Intrinsics()
 
 
+@dataclass(frozen=True)
+class ViewLimits:
+    """What the controller keeps of the camera's view: the FoV cone's half-angle ``theta_safe`` [rad] and
+    the focus band, camera → tip distance ``focus_distance`` ± ``focus_band`` [m]. Default: the paper's
+    (0.55°, 0.405 ± 0.005 m); a rig file's ``[camera]`` table gives its own
+    (``CameraSpec.view``, :mod:`controller.rig.camera_view`)."""
+
+    theta_safe: float = THETA_SAFE_RAD
+    focus_distance: float = FOCUS_DISTANCE_M
+    focus_band: float = FOCUS_BAND_M
+
+    def __post_init__(self) -> None:
+        if not 0 < self.theta_safe < math.pi / 2:
+            raise ValueError(f"ViewLimits.theta_safe must lie in (0, π/2) rad, got {self.theta_safe}")
+        if not 0 < self.focus_band < self.focus_distance:
+            raise ValueError(f"ViewLimits.focus_band must lie in (0, focus_distance = {self.focus_distance}) m, "
+                             f"got {self.focus_band}")
+
+    @property
+    def theta_safe_deg(self) -> float:
+        """``theta_safe`` [deg] (the paper's exactly :data:`THETA_SAFE_DEG` when it is the paper's)."""
+        return THETA_SAFE_DEG if self.theta_safe == THETA_SAFE_RAD else math.degrees(self.theta_safe)
+
+
+DEFAULT_VIEW = ViewLimits()
+
+
 def perturbed(K: Intrinsics, focal_error: float = 0.0, k1: float | None = None) -> Intrinsics:
     """``K`` with fx, fy × ``(1 + focal_error)`` and, when ``k1`` is given, the lens replaced by plumb-bob
     ``k1`` alone (k2 = p1 = p2 = k3 = 0): a true camera that differs from the nominal one."""

@@ -34,8 +34,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
+from controller.kinematics.camera import ViewLimits
 from controller.rig.branch import BranchSpec, read_branch
 from controller.rig.camera_info import (
     CameraInfo,
@@ -44,6 +43,7 @@ from controller.rig.camera_info import (
     load_camera_info,
 )
 from controller.rig.camera_source import CAMERA_SOURCE_KINDS, CameraSourceSpec, read_camera_source
+from controller.rig.camera_view import read_view_limits
 from controller.rig.driver import DRIVER_KINDS, DriverSpec, read_driver
 from controller.rig.tables import RigFileError, Table, read_table
 
@@ -62,8 +62,9 @@ class CameraSpec:
     Attributes:
         info: the camera_info file's contents.
         fov_width_px, fov_height_px: the centred "real FoV" rectangle [px].
-        focus_distance_m, focus_band_m: camera → tip distance in focus and the allowed deviation [m].
-        theta_safe_rad: half-angle of the FoV cone [rad].
+        view: the FoV cone's half-angle θ_safe [rad] and the focus band, camera → tip distance in focus
+            and the allowed deviation [m] (:class:`~controller.kinematics.camera.ViewLimits`: what the
+            controller keeps).
         tracker_weights: the tip tracker's weights file, or None for the default.
         source: where images come from (:class:`~controller.rig.camera_source.CameraSourceSpec`).
     """
@@ -71,9 +72,7 @@ class CameraSpec:
     info: CameraInfo
     fov_width_px: int
     fov_height_px: int
-    focus_distance_m: float
-    focus_band_m: float
-    theta_safe_rad: float
+    view: ViewLimits
     tracker_weights: Path | None
     source: CameraSourceSpec
 
@@ -154,17 +153,11 @@ def _camera(t: Table) -> CameraSpec:
     for key, v, size in (("fov_width_px", w, info.width), ("fov_height_px", h, info.height)):
         if v > size:
             raise t.error(key, f"= {v} exceeds the image ({size} px in {info.path})")
-    dist = t.number("focus_distance_m", positive=True)
-    band = t.number("focus_band_m", positive=True)
-    if band >= dist:
-        raise t.error("focus_band_m", f"= {band!r} must be below focus_distance_m = {dist!r}")
-    theta = t.angle("theta_safe")
-    if not 0 < theta < np.pi / 2:
-        raise t.error(t.unit_key("theta_safe", ("rad", "deg")), "must lie in (0, 90°)")
+    view = read_view_limits(t)
     weights = t.file("tracker_weights", optional=True)
     source = read_camera_source(t.table("source"))
     t.done()
-    return CameraSpec(info, w, h, dist, band, theta, weights, source)
+    return CameraSpec(info, w, h, view, weights, source)
 
 
 def _stage(t: Table) -> StageSpec:

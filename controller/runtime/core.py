@@ -18,7 +18,7 @@ from controller.bus.messages import FRAMES_HZ
 from controller.control.adaptation_gains import parameter_error_by_kind
 from controller.control.adaptive import AdaptiveController
 from controller.control.approach import limit_rotation_error, limit_tip_error
-from controller.control.constraints import collision_spec
+from controller.control.constraints import collision_spec, default_constraints
 from controller.control.drill_teleop import (
     MAX_DRILL_TILT_DEG,
     clamp_tilt,
@@ -58,14 +58,16 @@ class ControllerCore:
     def __init__(self, platform: Platform, q0: np.ndarray, a_true: np.ndarray | None = None, mode: str = "adaptive",
                  workspace: Workspace | None = None, limits: TrajectoryLimits | None = None,
                  split_update: bool = True, a_hat0: np.ndarray | None = None, neutral: str = "centre",
-                 prior: tuple | None = None):
+                 prior: tuple | None = None, view: camera.ViewLimits | None = None):
         """``platform`` the nominal model, ``q0`` (16,) the joint positions at start, ``a_true`` (88,)
         the true parameters (simulation only: true-model metrics; None on hardware), ``a_hat0`` the
         initial estimate (default nominal), ``neutral`` R2's neutral view (see
         :class:`~controller.control.scenario.Scenario`). ``split_update``: spread an adaptation
         update over three ticks (live) or run it whole in the tick its measurement arrives (headless).
         ``prior``: the adaptation's ``(a_min, a_max, σ)`` (88,) each [m, rad] (a rig file's, see
-        :class:`~controller.control.adaptive.AdaptiveController`); None: the "typical" profile's."""
+        :class:`~controller.control.adaptive.AdaptiveController`); None: the "typical" profile's. ``view``: the
+        FoV cone and focus band the task keeps and R2's neutral view's distance
+        (:class:`~controller.kinematics.camera.ViewLimits`, a rig file's; None: the paper's)."""
         P = platform
         self.platform, self.q0 = P, np.asarray(q0, dtype=np.float64)
         self.a_true = None if a_true is None else np.asarray(a_true, dtype=np.float64)
@@ -73,13 +75,15 @@ class ControllerCore:
         self.workspace, self.max_tip_speed, self.max_angular_speed = workspace or Workspace(), limits.max_speed, \
             limits.max_angular_speed
         self.split_update = split_update
+        self.view = view or camera.DEFAULT_VIEW
         self.q_dot_max, self.q_min, self.q_max = P.q_dot_max, P.q_min, P.q_max
         a_hat0 = P.a_nominal if a_hat0 is None else np.asarray(a_hat0, dtype=np.float64)
         est0 = evaluate_model(P, self.q0, a_hat0)
         hold = Trajectory(np.array([0.0, 1.0]), np.stack([est0.translation(0)] * 2))
-        self.scenario = Scenario(hold, est0.pose(0)[:4].copy(), est0.translation(1).copy(), neutral)
+        self.scenario = Scenario(hold, est0.pose(0)[:4].copy(), est0.translation(1).copy(), neutral,
+                                 focus_distance=self.view.focus_distance)
         self.prior = prior
-        self.ctrl = AdaptiveController(P, a_hat0, self.scenario, prior=prior)
+        self.ctrl = AdaptiveController(P, a_hat0, self.scenario, default_constraints(P, self.view), prior=prior)
         self._queued: Measurement | None = None  # newest new measurement, not yet prepared
         self._prepared = None  # a PreparedUpdate whose rows are evaluated in the next tick
         self._rows = None  # (PreparedUpdate, UpdateRows) to solve in the next tick
@@ -103,7 +107,7 @@ class ControllerCore:
         built, telemetry conversions) so the loop's first timed ticks cost what later ones do.
         Nothing of this core's state changes."""
         P, q = self.platform, self.q0
-        ctrl = AdaptiveController(P, P.a_nominal, self.scenario, prior=self.prior)
+        ctrl = AdaptiveController(P, P.a_nominal, self.scenario, default_constraints(P, self.view), prior=self.prior)
         model = evaluate_model(P, q, P.a_nominal)
         ctrl.task.step(model, self.scenario.target(0.0, model))
         uv = camera.project_camera(camera.camera_point(model.rotation_matrix(1), model.translation(1),
@@ -237,7 +241,7 @@ class ControllerCore:
             self._next_frames_t = nxt if t < nxt <= t + period else t + period
         p_c = camera.camera_point(est.rotation_matrix(1), est.translation(1), est.translation(0))
         out = {
-            "tip_pixel_est": camera.project_camera(p_c),
+            "tip_pixel_est": camera.project_camera(p_c, ctrl.K),
             "angle_to_axis_deg": math.degrees(camera.angle_of(p_c)),
             "drill_tilt_deg": tilt_deg(est.drill_axis(), self.drill_axis0),
             "focus_distance_m": math.sqrt(float(p_c @ p_c)),

@@ -29,7 +29,7 @@ from controller.bus.messages import Event, Frames, Reply, Setup, State
 from controller.control.drill_teleop import MAX_DRILL_TILT_DEG
 from controller.control.trajectory import Workspace
 from controller.hardware.interface import DriverError, RobotDriver
-from controller.kinematics.camera import DEFAULT_INTRINSICS
+from controller.kinematics.camera import DEFAULT_INTRINSICS, DEFAULT_VIEW
 from controller.runtime.commands import Command, parse_command, world_twist
 from controller.runtime.core_protocol import ControlCore, CoreOutput
 from controller.runtime.lease import LeaseGate
@@ -222,8 +222,16 @@ class ControlLoop:
     def _open_recorder(self, meta: dict) -> None:
         meta = {"system": self.keys.system, "rate_hz": self.rate_hz, "mode": self.mode,
                 **({"setup": self.setup.to_dict()} if self.setup is not None else {}), **meta}
-        self.recorder = Recorder(self.runs_dir, metadata=meta)
+        self.recorder = Recorder(self.runs_dir, metadata=meta, run_view=self._run_view())
         log.info("recording run %s to %s", self.recorder.run_id, self.recorder.path)
+
+    def _run_view(self):
+        """The Foxglove view of this loop's rig: the core's camera (intrinsics, FoV cone, focus band) and stage."""
+        from controller.foxglove.view import RunView
+
+        c, P = self.core, getattr(self.core, "platform", None)
+        return RunView(K=getattr(c, "intrinsics", DEFAULT_INTRINSICS), limits=getattr(c, "view", DEFAULT_VIEW),
+                       stage=None if P is None else (P.stage_radius, P.stage_top_z))
 
     # ------------------------------------------------------------------ tick
     driver_t = 0.0

@@ -52,11 +52,14 @@ class Recorder:
     """Write one run to ``<directory>/<run_id>.mcap`` from any thread (non-blocking ``write``).
 
     ``view`` (:class:`~controller.foxglove.view.RunView`) carries the Foxglove view's recent tip path
-    and image size from one message to the next.
+    and image size from one message to the next, and the rig it draws (``run_view``: the camera's
+    intrinsics and view limits, the stage; default the paper's). The view limits are also written to the
+    run's metadata (``view``), so that metrics recomputed from its rows use the rig's θ_safe.
     """
 
     def __init__(self, directory: str | Path | None = None, run_id: str | None = None, metadata: dict | None = None,
-                 flush_interval_s: float = 0.5, chunk_size: int = 512 * 1024, max_queue: int = 100_000):
+                 flush_interval_s: float = 0.5, chunk_size: int = 512 * 1024, max_queue: int = 100_000,
+                 run_view=None):
         import foxglove
         from foxglove.mcap import MCAPWriteOptions
 
@@ -72,7 +75,11 @@ class Recorder:
                                           writer_options=MCAPWriteOptions(chunk_size=chunk_size, profile="",
                                                                           compression=None, compression_threads=0))
         self._channels = RunChannels(ctx)
-        meta = {"run_id": self.run_id, "started_wall": f"{time.time():.3f}"}
+        self.view = run_view or RunView()
+        lim = self.view.limits
+        meta = {"run_id": self.run_id, "started_wall": f"{time.time():.3f}",
+                "view": json.dumps({"theta_safe_deg": lim.theta_safe_deg,
+                                    "focus_distance_m": lim.focus_distance, "focus_band_m": lim.focus_band})}
         meta.update({k: v if isinstance(v, str) else json.dumps(v) for k, v in (metadata or {}).items()})
         self._writer.write_metadata("run", meta)
         self._writer.flush()
@@ -80,8 +87,7 @@ class Recorder:
         self._q: queue.SimpleQueue = queue.SimpleQueue()
         self.counts: dict[str, int] = {t: 0 for t in TOPICS}
         self.dropped = 0
-        self.metrics = RowMetrics()
-        self.view = RunView()
+        self.metrics = RowMetrics(lim.theta_safe_deg)
         self._closed = False
         self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name=f"recorder-{self.run_id}", daemon=True)
@@ -190,7 +196,8 @@ class RunFile:
         """Stored metrics if the run finished, else recomputed from ``/fov_metrics``."""
         if "metrics" in self.metadata:
             return {k: json.loads(v) for k, v in self.metadata["metrics"].items()}
-        m = RowMetrics()
+        view = self.metadata.get("run", {}).get("view")
+        m = RowMetrics() if view is None else RowMetrics(float(json.loads(view)["theta_safe_deg"]))
         for topic, _, msg in self.messages:
             if topic == "/fov_metrics":
                 m.update(msg)

@@ -18,6 +18,7 @@ import numpy as np
 from controller.control.adaptation_gains import AdaptationGains
 from controller.control.scenario import COBOTTA_HOME
 from controller.control.trajectory import CIRCLE_CENTER, Trajectory, Workspace, circle
+from controller.kinematics.camera import DEFAULT_VIEW, ViewLimits
 from controller.kinematics.platform import (
     MISMATCH_PROFILES,
     TIP_CIRCLE_PERIOD,
@@ -52,6 +53,7 @@ class SimSetup:
         circle_center: the experiment circle's centre (3,) [m]; circle_radius: its radius [m].
         q_guess: the start-pose IK's start ``(q1, q2)`` (8,) each [rad, m].
         rig: the rig file, or None for the paper's built-in platform.
+        view: the camera's FoV cone and focus band (the rig's ``[camera]``, or the paper's).
     """
 
     platform: Platform
@@ -62,6 +64,7 @@ class SimSetup:
     circle_radius: float
     q_guess: tuple[np.ndarray, np.ndarray]
     rig: Rig | None = None
+    view: ViewLimits = DEFAULT_VIEW
 
     def circle(self, duration: float | None = None) -> Trajectory:
         """The experiment's tip circle (period 30 s), ``duration`` [s] (default one period)."""
@@ -137,4 +140,4 @@ def sim_setup(seed: int = 0, profile: str = "typical", rig=None, scale: float = 
         ws = Workspace(w.center_xy_m, w.radius_m, w.z_min_m, w.z_max_m)
         center, radius = (w.center_xy_m[0], w.center_xy_m[1], w.circle_z_m), w.circle_radius_m
     return SimSetup(P, a_true, (a_min, a_max, scale * prior_half_widths(rig, P)), ws, center, radius,
-                    _guess(rig), rig)
+                    _guess(rig), rig, rig.camera.view)

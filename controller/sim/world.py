@@ -34,8 +34,9 @@ class SimWorld:
     def __init__(self, seed: int = 0, profile: str = "typical", rig=None):
         self.setup = s = sim_setup(seed, profile, rig)
         self.platform, self.a_true, self.prior, self.workspace = s.platform, s.a_true, s.prior, s.workspace
+        self.view = s.view  # the camera's FoV cone and focus band (the rig's)
         self.start_tip = s.circle().position[0]  # where the experiment's circle starts
-        self.q0 = initial_configuration(self.platform, self.a_true, self.start_tip, s.q_guess)
+        self.q0 = initial_configuration(self.platform, self.a_true, self.start_tip, s.q_guess, s.view.focus_distance)
 
 
 class SimDriver:

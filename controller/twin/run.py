@@ -98,7 +98,7 @@ class Twin:
         spec = rig.driver
         self.robot = TwinRobot(w.platform, w.a_true, w.q0, [b.joints for b in spec.branches], opts.command_timeout_s)
         self.K = intrinsics_from_rig(rig)
-        self.focus = (rig.camera.focus_distance_m, rig.camera.focus_band_m)
+        self.focus = (rig.camera.view.focus_distance, rig.camera.view.focus_band)
         self.frame_id = f"{rig.name}_camera_optical_frame"
         self.session = _bus_session(opts, "robot")
         self.truth_session = (open_session(listen=True, endpoint=opts.truth_listen) if opts.truth_listen

@@ -60,8 +60,7 @@ def test_paper_rig_camera_bounds_workspace():
     rig = load_rig(PAPER)
     assert intrinsics_from_rig(rig) == camera.DEFAULT_INTRINSICS
     c = rig.camera
-    assert c.theta_safe_rad == camera.THETA_SAFE_RAD
-    assert (c.focus_distance_m, c.focus_band_m) == (camera.FOCUS_DISTANCE_M, camera.FOCUS_BAND_M)
+    assert c.view == camera.DEFAULT_VIEW  # the paper's θ_safe and focus band, bit for bit
     assert c.tracker_weights.resolve() == WEIGHTS
     # the paper's hardware: ROS 2 robots and camera (the twin plays them; --sim ignores both)
     assert c.source_kind == rig.driver_kind == "ros2" and c.source.compressed

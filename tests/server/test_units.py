@@ -235,12 +235,13 @@ def test_server_imports_only_the_wire_contract():
     controller.runtime.commands), trajectory validation (controller.control.trajectory, numpy-only) and
     controller.kinematics.dq for pose conversion, controller.kinematics.camera and .distortion (numpy-only)
     for the camera facts, and the file formats its pages read and write (controller.calibration on
-    OpenCV, the rig's camera_info and TOML readers, the tracker's COCO labels), never the control core."""
+    OpenCV, the rig's camera_info, camera view-limits and TOML readers, the tracker's COCO labels), never the
+    control core."""
     import re
     from pathlib import Path
 
     allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.kinematics(\.dq|\.camera|\.distortion)?|\.runtime\.commands"
-                         r"|\.control\.trajectory|\.calibration(\.\w+)?|\.rig\.(camera_info|tables)|\.tracker\.coco)?$")
+                         r"|\.control\.trajectory|\.calibration(\.\w+)?|\.rig\.(camera_info|camera_view|tables)|\.tracker\.coco)?$")
     root = Path(__file__).resolve().parents[2] / "server"
     for f in root.rglob("*.py"):
         for m in re.finditer(r"^\s*(?:from|import)\s+(controller[\w.]*)", f.read_text(), re.M):

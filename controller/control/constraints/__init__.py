@@ -6,6 +6,7 @@ from controller.control.constraints.focus import FocusBand
 from controller.control.constraints.fov import FieldOfViewCone
 from controller.control.constraints.joint_limits import JointPositionLimits, JointVelocityLimits
 from controller.control.constraints.robots import RobotCollision
+from controller.kinematics.camera import DEFAULT_VIEW
 
 __all__ = [
     "Constraint", "FieldOfViewCone", "FocusBand", "JointPositionLimits", "JointVelocityLimits",
@@ -13,14 +14,16 @@ __all__ = [
 ]
 
 
-def default_constraints(platform, **gains):
-    """The paper's constraint set with documented default gains [1/s]."""
+def default_constraints(platform, view=None, **gains):
+    """The paper's constraint set with documented default gains [1/s]; the FoV cone and the focus band of
+    ``view`` (a :class:`~controller.kinematics.camera.ViewLimits`; None: the paper's)."""
+    view = view or DEFAULT_VIEW
     return [
         JointPositionLimits(platform, eta=gains.get("joint", 1.0)),
         StageCollision(platform, eta=gains.get("stage", 2.0)),
         RobotCollision(eta=gains.get("robots", 2.0)),
-        FieldOfViewCone(eta=gains.get("fov", 5.0)),
-        FocusBand(eta=gains.get("focus", 2.0)),
+        FieldOfViewCone(view.theta_safe, eta=gains.get("fov", 5.0)),
+        FocusBand(view.focus_distance, view.focus_band, eta=gains.get("focus", 2.0)),
     ]
 
 
