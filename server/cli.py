@@ -24,7 +24,8 @@ def add_parser(subparsers) -> None:
                    help="the Label page's frame folders: its sub-folders (default <runs dir>/frames)")
     p.add_argument("--rig", metavar="FILE", default=None,
                    help="the controller's rig file: the camera overlays are drawn with its [camera] (K, lens, real "
-                        "FoV, θ_safe; default the paper's pinhole camera)")
+                        "FoV, θ_safe, focus band), uploads are checked against its [workspace] and the 3D view draws "
+                        "its stage (default the paper's)")
     p.add_argument("--calibration-out", metavar="FILE", default=None,
                    help="camera_info YAML the Calibrate page's Save writes (default: none, download only)")
     p.add_argument("-v", "--verbose", action="store_true")
@@ -45,10 +46,11 @@ def main(args) -> int:
 
     if args.rig:  # a rig the overlays cannot use is refused before anything starts
         from controller.rig.tables import RigFileError
-        from server.config import console_camera
+        from server.config import console_camera, console_work_area
 
         try:
             console_camera(args.rig)
+            console_work_area(args.rig)
         except RigFileError as e:
             print(f"fovcam server: --rig: {e}", file=sys.stderr)
             return 2

@@ -4,10 +4,18 @@ controller packages (camera facts in :mod:`controller.kinematics.camera`, caps a
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 
 from controller.bus.messages import FRAMES_HZ
-from controller.control.trajectory import MAX_TIP_ACCEL, MAX_TIP_ANGULAR_SPEED, MAX_TIP_SPEED, Workspace
+from controller.control.trajectory import (
+    MAX_TIP_ACCEL,
+    MAX_TIP_ANGULAR_SPEED,
+    MAX_TIP_SPEED,
+    Trajectory,
+    Workspace,
+    circle,
+    rig_circle,
+)
 from controller.kinematics.camera import DEFAULT_INTRINSICS, DEFAULT_VIEW
 from controller.runtime.commands import MAX_DRILL_TILT_DEG, MAX_TELEOP_ANGULAR, MAX_TELEOP_SPEED
 
@@ -40,10 +48,38 @@ def console_camera(rig=None):
     return K, read_view_limits(cam)
 
 
-def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, DEFAULT_VIEW)) -> dict:
+@dataclass(frozen=True)
+class WorkArea:
+    """Where the console lets the tip go: the ``workspace`` uploads are checked against, the experiment's
+    ``circle`` (the "paper circle" upload) and the ``stage`` (radius, top z) [m] its 3D view draws."""
+
+    workspace: Workspace
+    circle: Trajectory
+    stage: tuple[float, float]
+
+
+def console_work_area(rig=None) -> WorkArea:
+    """The :class:`WorkArea` of the rig file ``rig`` (its ``[stage]`` and ``[workspace]``, read by the rig
+    loader's own :func:`~controller.rig.work_area.read_work_area`; without a ``[workspace]`` the paper's
+    workspace and circle, as the controller uses) or the paper's.
+
+    Raises:
+        RigFileError: the file or those tables do not read (one line).
+    """
+    if rig is None:
+        return WorkArea(Workspace(), circle(), (0.05, 0.10))
+    from controller.rig.work_area import read_work_area
+
+    stage, ws = read_work_area(rig)
+    return WorkArea(Workspace() if ws is None else Workspace.from_rig(ws), circle() if ws is None else rig_circle(ws),
+                    (stage.radius_m, stage.top_z_m))
+
+
+def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, DEFAULT_VIEW),
+                workspace: Workspace | None = None) -> dict:
     """The page's constants (see :class:`server.schemas.ConfigOut`); ``rate_hz`` the controller's loop
     rate when known (measured from its ``state`` period), else None; ``camera`` ``(Intrinsics, ViewLimits)``
-    (:func:`console_camera`)."""
+    (:func:`console_camera`); ``workspace`` the tip workspace (:func:`console_work_area`; None: the paper's)."""
     from server.overlays import lens_overlay
 
     K, view = camera
@@ -59,19 +95,20 @@ def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, DEFAUL
         "max_teleop_speed_m_s": MAX_TELEOP_SPEED,
         "max_teleop_angular_rad_s": MAX_TELEOP_ANGULAR,
         "max_drill_tilt_deg": MAX_DRILL_TILT_DEG,
-        "workspace": {**asdict(Workspace()), "frame": "world"},
+        "workspace": {**asdict(workspace or Workspace()), "frame": "world"},
         "frames_hz": FRAMES_HZ,
         "rate_hz": rate_hz,
         "lens_overlay": lens_overlay(K, view.theta_safe),
     }
 
 
-def workspace_info(tip_position: list[float] | None) -> dict:
+def workspace_info(tip_position: list[float] | None, workspace: Workspace | None = None) -> dict:
     """``GET /api/v1/workspace``: where trajectories may go and how fast (see :class:`server.schemas.WorkspaceInfo`).
 
-    ``tip_position`` the current estimated tip [m] (world) from the latest state, None if unseen.
+    ``tip_position`` the current estimated tip [m] (world) from the latest state, None if unseen;
+    ``workspace`` the rig's (:func:`console_work_area`; None: the paper's).
     """
-    ws = Workspace()
+    ws = workspace or Workspace()
     inside = None
     if tip_position is not None:
         import numpy as np

@@ -16,6 +16,7 @@ from server import errors, telemetry
 from server.auth import COOKIE, TokenAuth, load_tokens
 from server.bridge import Bridge
 from server.bus_lease import ControllerLeaseView
+from server.config import console_camera, console_work_area
 from server.guard import Guard
 from server.metrics import RequestMetrics, RouteTemplates, ServerMetrics
 from server.routes import api_router
@@ -44,7 +45,8 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
             from server.scene import Scene
 
             st.scene = await asyncio.to_thread(
-                Scene, st.store, st.frames, settings.scene_hz, settings.frustum_image_hz, settings.viser_port
+                Scene, st.store, st.frames, settings.scene_hz, settings.frustum_image_hz, settings.viser_port,
+                work_area=st.work_area, view=console_camera(settings.rig)[1],
             )
         pump = asyncio.create_task(telemetry.pump(app))
         log.info(
@@ -82,6 +84,7 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
     st.bridge, st.scene = bridge, None
     st.hub, st.run_ratio = telemetry.TelemetryHub(), telemetry.RunRatio()
     st.trajectories = TrajectoryStore()
+    st.work_area = console_work_area(settings.rig)  # the rig's workspace, circle and stage (or the paper's)
     st.planned_path = None  # (N, 3) [m]: the last uploaded or started trajectory, for the camera overlay
     st.metrics = ServerMetrics(app)
     app.add_middleware(Guard, settings=settings, cookie_name=COOKIE)  # inside metrics: refusals counted

@@ -36,7 +36,7 @@ import numpy as np
 
 from controller.control.trajectory import Workspace
 from controller.kinematics import dq
-from controller.kinematics.camera import FOCUS_DISTANCE_M, THETA_SAFE_RAD
+from controller.kinematics.camera import DEFAULT_VIEW
 from server.scene_parts import (
     COLORS,
     ROT_X_PI,
@@ -88,7 +88,11 @@ class Scene:
         image_hz: float = 4.0,
         port: int = 0,
         only_when_watched: bool = True,
+        work_area=None,
+        view=None,
     ):
+        """``work_area``: the rig's stage and workspace (:func:`server.config.console_work_area`), ``view``: its
+        camera's FoV cone and focus distance (:class:`~controller.kinematics.camera.ViewLimits`); None: the paper's."""
         import viser
 
         self.only_when_watched = only_when_watched
@@ -103,9 +107,11 @@ class Scene:
         sc = self.server.scene
         sc.set_up_direction("+z")
         sc.add_grid("/grid", width=1.6, height=1.0, cell_size=0.05, position=(0.15, 0, 0))
-        sc.add_cylinder("/stage", radius=0.05, height=0.10, color=COLORS["stage"], position=(0, 0, 0.05))
+        radius, top = (0.05, 0.10) if work_area is None else work_area.stage
+        sc.add_cylinder("/stage", radius=radius, height=top, color=COLORS["stage"], position=(0, 0, top / 2))
         # the tip workspace (GET /api/v1/workspace): where trajectories may go
-        sc.add_line_segments("/workspace", workspace_segments(Workspace()), COLORS["workspace"], thickness=0.0008)
+        ws = Workspace() if work_area is None else work_area.workspace
+        sc.add_line_segments("/workspace", workspace_segments(ws), COLORS["workspace"], thickness=0.0008)
         self.true = Model(sc, "/true", None)
         self.ghost = Model(sc, "/ghost", 0.3)
         self.ghost_visible = False
@@ -117,7 +123,8 @@ class Scene:
             scale=0.04,  # (true FoV ≈ 1.6°: the red cone) color=(20, 20, 20), wxyz=ROT_X_PI,
             variant="wireframe",
         )
-        v, f = cone_mesh(THETA_SAFE_RAD, FOCUS_DISTANCE_M)
+        view = view or DEFAULT_VIEW
+        v, f = cone_mesh(view.theta_safe, view.focus_distance)
         self.cone = sc.add_mesh_simple(
             "/true/camera/fov_cone", v, f, color=COLORS["cone"], opacity=0.45, wxyz=ROT_X_PI, side="double"
         )

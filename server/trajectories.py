@@ -21,7 +21,7 @@ from typing import NamedTuple
 import numpy as np
 
 from controller.bus.fields import ValidationError
-from controller.control.trajectory import MAX_POINTS, Trajectory
+from controller.control.trajectory import MAX_POINTS, Trajectory, Workspace
 from controller.runtime.commands import in_world, trajectory_frame
 
 PREVIEW_POINTS = 200
@@ -80,9 +80,10 @@ def _frame(frame: str | None, d: dict) -> str:
     return given
 
 
-def from_json(d, frame: str | None = None, tip=None) -> Upload:
+def from_json(d, frame: str | None = None, tip=None, workspace: Workspace | None = None) -> Upload:
     """``{"t": [...] (N,) [s], "position": [[x, y, z], ...] (N, 3) [m], "orientation": optional (N, 4),
-    "frame": optional "world" | "tip"}``; ``tip`` (3,) [m] the current estimated tip (or None)."""
+    "frame": optional "world" | "tip"}``; ``tip`` (3,) [m] the current estimated tip (or None);
+    ``workspace`` the rig's (None: the paper's)."""
     if not isinstance(d, dict):
         raise ValidationError("body", f"must be a JSON object, got {type(d).__name__}")
     unknown = set(d) - {"t", "position", "orientation", "name", "frame"}
@@ -99,21 +100,22 @@ def from_json(d, frame: str | None = None, tip=None) -> Upload:
     pos = _rows(d.get("position"), "position", len(t), 3)
     ori = d.get("orientation")
     ori = None if ori is None else _rows(ori, "orientation", len(t), 4)
-    return _accept(Trajectory(times, pos, ori), _frame(frame, d), tip)
+    return _accept(Trajectory(times, pos, ori), _frame(frame, d), tip, workspace)
 
 
-def from_csv(text: str, frame: str | None = None, tip=None) -> Upload:
+def from_csv(text: str, frame: str | None = None, tip=None, workspace: Workspace | None = None) -> Upload:
     """CSV text ``t,x,y,z[,qw,qx,qy,qz]`` with an optional header row starting with ``t`` and optional
-    ``#`` lines (``# frame: tip``); ``tip`` (3,) [m] the current estimated tip (or None)."""
+    ``#`` lines (``# frame: tip``); ``tip`` (3,) [m] the current estimated tip (or None); ``workspace`` as
+    in :func:`from_json`."""
     lines = text.count("\n") + 1
     if lines > MAX_POINTS + 2 + 5:  # cheap pre-check before parsing a huge upload
         raise ValidationError("t", f"about {lines} rows exceed the limit of {MAX_POINTS} points")
-    return _accept(Trajectory.from_csv(text), _frame(frame, {"csv": text}), tip)
+    return _accept(Trajectory.from_csv(text), _frame(frame, {"csv": text}), tip, workspace)
 
 
-def _accept(traj: Trajectory, frame: str, tip) -> Upload:
+def _accept(traj: Trajectory, frame: str, tip, workspace: Workspace | None) -> Upload:
     tip = None if tip is None else np.asarray(tip, dtype=float)
-    world = in_world(traj, frame, tip)
+    world = in_world(traj, frame, tip, workspace or Workspace())
     if frame == "world":
         return Upload(world, frame, world)  # (orientations normalised)
     if traj.orientation is not None:

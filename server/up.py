@@ -189,7 +189,7 @@ def main(args) -> int:
                 "127.0.0.1",
                 "--port",
                 str(args.port),
-                *(["--rig", args.rig] if args.rig else []),  # the camera overlays with the rig's camera
+                *(["--rig", args.rig] if args.rig else []),  # the rig's camera, workspace and stage
             ],
             env=env,
             start_new_session=True,

@@ -26,7 +26,8 @@ def add_parser(subparsers) -> None:
                                           "environment variable, else its default.", epilog=settings_epilog())
     add_arguments(p)
     p.add_argument("--duration", type=float, default=None, help="stop after S seconds (default: run until signal)")
-    p.add_argument("--load-circle", action="store_true", help="load the paper's circle trajectory at start-up")
+    p.add_argument("--load-circle", action="store_true",
+                   help="load the experiment's circle at start-up (the rig's [workspace] circle; without one the paper's)")
     p.add_argument("-v", "--verbose", action="store_true")
     p.set_defaults(func=main)
 
@@ -107,9 +108,11 @@ def main(args) -> int:
     try:
         loop.attach_bus(session)
         if args.load_circle:
-            from controller.control.trajectory import circle
+            from controller.control.trajectory import circle, rig_circle
+            from controller.rig.work_area import read_work_area
 
-            loop.handle_command("load_trajectory", circle().to_payload())
+            ws = None if s.rig is None else read_work_area(s.rig)[1]
+            loop.handle_command("load_trajectory", (circle() if ws is None else rig_circle(ws)).to_payload())
         log.info("controller up: system %s, %g Hz, keys %s/*", s.system, s.rate_hz, loop.keys.base)
         stats = loop.run(args.duration, stop)
         log.info("controller stopped: %s", stats)

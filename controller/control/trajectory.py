@@ -36,6 +36,11 @@ class Workspace:
     z_min_m: float = 0.10
     z_max_m: float = 0.20
 
+    @classmethod
+    def from_rig(cls, ws) -> Workspace:
+        """The workspace of a rig file's ``[workspace]`` (a :class:`~controller.rig.work_area.WorkspaceSpec`)."""
+        return cls(tuple(ws.center_xy_m), ws.radius_m, ws.z_min_m, ws.z_max_m)
+
     def clamp(self, p: np.ndarray) -> np.ndarray:
         """The point of the workspace closest to ``p`` (3,) [m] (``p`` itself when inside)."""
         p = np.array(p, dtype=float)
@@ -219,6 +224,13 @@ def circle(radius: float = 0.04, period: float = 30.0, center=CIRCLE_CENTER, dur
     c = np.asarray(center, float)
     p = np.stack([c[0] + radius * np.cos(w * t), c[1] + radius * np.sin(w * t), np.full_like(t, c[2])], axis=1)
     return Trajectory(t, p)
+
+
+def rig_circle(ws, duration: float | None = None) -> Trajectory:
+    """The experiment's :func:`circle` in a rig file's ``[workspace]`` (a
+    :class:`~controller.rig.work_area.WorkspaceSpec`): centre ``(*center_xy_m, circle_z_m)``, radius
+    ``circle_radius_m`` [m], ``duration`` [s]."""
+    return circle(radius=ws.circle_radius_m, center=(*ws.center_xy_m, ws.circle_z_m), duration=duration)
 
 
 def validate_trajectory(traj: Trajectory, workspace: Workspace = Workspace(),

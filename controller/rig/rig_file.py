@@ -46,13 +46,12 @@ from controller.rig.camera_source import CAMERA_SOURCE_KINDS, CameraSourceSpec, 
 from controller.rig.camera_view import read_view_limits
 from controller.rig.driver import DRIVER_KINDS, DriverSpec, read_driver
 from controller.rig.tables import RigFileError, Table, read_table
+from controller.rig.work_area import StageSpec, WorkspaceSpec, read_stage, read_workspace
 
 __all__ = ["CAMERA_SOURCE_KINDS", "DRIVER_KINDS", "BRANCH_KEYS", "CameraSpec", "DriverSpec", "Rig", "RigFileError",
            "StageSpec", "WorkspaceSpec", "load_rig"]
 
 BRANCH_KEYS = {"drill": "R1", "camera": "R2"}
-CIRCLE_ABOVE_FLOOR_M = 0.02  # default circle height above the workspace floor (the paper's: 0.12 = 0.10 + 0.02)
-CIRCLE_RADIUS_M = 0.04  # the paper's circle
 
 
 @dataclass(frozen=True)
@@ -80,27 +79,6 @@ class CameraSpec:
     def source_kind(self) -> str:
         """``"sim"``, ``"ros2"`` or ``"opencv"``."""
         return self.source.kind
-
-
-@dataclass(frozen=True)
-class StageSpec:
-    """The work stage: a vertical cylinder of ``radius_m`` about the world z axis, top plane ``top_z_m`` [m]."""
-
-    radius_m: float
-    top_z_m: float
-
-
-@dataclass(frozen=True)
-class WorkspaceSpec:
-    """The tip workspace, a vertical cylinder [m] (the numbers of ``controller.control.trajectory.Workspace``),
-    and the experiment's tip circle: centre ``(*center_xy_m, circle_z_m)``, radius ``circle_radius_m`` [m]."""
-
-    center_xy_m: tuple[float, float]
-    radius_m: float
-    z_min_m: float
-    z_max_m: float
-    circle_z_m: float
-    circle_radius_m: float
 
 
 @dataclass(frozen=True)
@@ -160,27 +138,6 @@ def _camera(t: Table) -> CameraSpec:
     return CameraSpec(info, w, h, view, weights, source)
 
 
-def _stage(t: Table) -> StageSpec:
-    out = StageSpec(t.number("radius_m", positive=True), t.number("top_z_m"))
-    t.done()
-    return out
-
-
-def _workspace(t: Table) -> WorkspaceSpec:
-    c = t.vector("center_xy_m", 2)
-    r, lo, hi = t.number("radius_m", positive=True), t.number("z_min_m"), t.number("z_max_m")
-    if hi <= lo:
-        raise t.error("z_max_m", f"= {hi!r} must be above z_min_m = {lo!r}")
-    cz = t.number("circle_z_m", optional=True, default=lo + CIRCLE_ABOVE_FLOOR_M)
-    if not lo <= cz <= hi:
-        raise t.error("circle_z_m", f"= {cz!r} is outside [z_min_m, z_max_m] = [{lo!r}, {hi!r}]")
-    cr = t.number("circle_radius_m", optional=True, default=CIRCLE_RADIUS_M, positive=True)
-    if cr > r:
-        raise t.error("circle_radius_m", f"= {cr!r} exceeds the workspace radius_m = {r!r}")
-    t.done()
-    return WorkspaceSpec((float(c[0]), float(c[1])), r, lo, hi, cz, cr)
-
-
 def load_rig(path) -> Rig:
     """Read and check a rig TOML file (see the module docstring and ``docs/rig.md``).
 
@@ -199,9 +156,9 @@ def load_rig(path) -> Rig:
     r1, r2 = (read_branch(branches.table(k), k, n) for k, n in BRANCH_KEYS.items())
     branches.done()
     camera = _camera(top.table("camera"))
-    stage = _stage(top.table("stage"))
+    stage = read_stage(top.table("stage"))
     ws = top.table("workspace", optional=True)
-    workspace = None if ws is None else _workspace(ws)
+    workspace = None if ws is None else read_workspace(ws)
     driver = read_driver(top.table("driver"), (r1, r2))
     top.done()
     return Rig(path, name, description, r1, r2, camera, stage, workspace, driver.kind, driver)

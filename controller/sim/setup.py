@@ -137,7 +137,7 @@ def sim_setup(seed: int = 0, profile: str = "typical", rig=None, scale: float = 
     if w is None:
         ws, center, radius = Workspace(), CIRCLE_CENTER, TIP_CIRCLE_RADIUS
     else:
-        ws = Workspace(w.center_xy_m, w.radius_m, w.z_min_m, w.z_max_m)
+        ws = Workspace.from_rig(w)
         center, radius = (w.center_xy_m[0], w.center_xy_m[1], w.circle_z_m), w.circle_radius_m
     return SimSetup(P, a_true, (a_min, a_max, scale * prior_half_widths(rig, P)), ws, center, radius,
                     _guess(rig), rig, rig.camera.view)

@@ -14,7 +14,6 @@ import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Request
 
 from controller.bus.fields import ValidationError
-from controller.control.trajectory import circle
 from controller.runtime.commands import in_world, payload
 from server import trajectories as tj
 from server.auth import Operator, Principal, Viewer, lease_holder
@@ -128,6 +127,7 @@ async def upload_trajectory(request: Request, who: Operator, frame: str | None =
     name = "upload"
     st = request.app.state.store.get("state")
     tip = None if st is None or st.tip_position_est is None else list(st.tip_position_est)
+    ws = request.app.state.work_area.workspace  # the rig's: the controller checks against the same
     try:
         if ctype == "application/json":
             body = await request.body()
@@ -138,16 +138,16 @@ async def upload_trajectory(request: Request, who: Operator, frame: str | None =
             except RecursionError:
                 raise ValidationError("body", "JSON nested too deeply") from None
             name = str(d.get("name") or name) if isinstance(d, dict) else name
-            up = await asyncio.to_thread(tj.from_json, d, frame, tip)
+            up = await asyncio.to_thread(tj.from_json, d, frame, tip, ws)
         elif ctype in ("text/csv", "text/plain"):
-            up = await asyncio.to_thread(tj.from_csv, (await request.body()).decode("utf-8", "replace"), frame, tip)
+            up = await asyncio.to_thread(tj.from_csv, (await request.body()).decode("utf-8", "replace"), frame, tip, ws)
         elif ctype == "multipart/form-data":
             form = await request.form(max_files=1, max_fields=4, max_part_size=limit)
             f = form.get("file")
             if f is None or isinstance(f, str):
                 raise ValidationError("file", "multipart upload needs a 'file' part with the CSV")
             name = f.filename or name
-            up = await asyncio.to_thread(tj.from_csv, (await f.read()).decode("utf-8", "replace"), frame, tip)
+            up = await asyncio.to_thread(tj.from_csv, (await f.read()).decode("utf-8", "replace"), frame, tip, ws)
         else:
             raise HTTPException(
                 415,
@@ -166,12 +166,15 @@ async def upload_trajectory(request: Request, who: Operator, frame: str | None =
     response_model=TrajectoryOut,
     status_code=201,
     responses=errors(401, 403),
-    summary="Upload the paper's circle (r 4 cm around the stage axis at z 0.12 m, 30 s), world frame",
+    summary="Upload the experiment's circle (the paper's: r 4 cm around the stage axis at z 0.12 m, 30 s; "
+    "with a rig file, its [workspace] circle), world frame",
 )
 def upload_paper_circle(request: Request, who: Operator) -> TrajectoryOut:
-    world = in_world(circle(), "world", None)  # the controller's own circle, checked by its own rules
+    wa = request.app.state.work_area
+    world = in_world(wa.circle, "world", None, wa.workspace)  # the controller's own circle, checked by its own rules
     up = tj.Upload(world, "world", world)
-    e = request.app.state.trajectories.add(up, "the paper's circle", who.name)
+    e = request.app.state.trajectories.add(up, "the paper's circle" if request.app.state.settings.rig is None
+                                           else "the rig's circle", who.name)
     show_planned(request.app, up.world.position)
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 

@@ -69,7 +69,8 @@ def get_events(request: Request, _: Viewer, n: int = 100) -> list[dict]:
 def get_config(request: Request, _: Viewer) -> dict:
     s = request.app.state.store.get("state")
     rate = round(1.0 / s.period_s, 1) if s is not None and s.period_s > 0 else None
-    return wire_config(rate, console_camera(request.app.state.settings.rig))
+    st = request.app.state
+    return wire_config(rate, console_camera(st.settings.rig), st.work_area.workspace)
 
 
 @router.get(
@@ -80,7 +81,7 @@ def get_config(request: Request, _: Viewer) -> dict:
 )
 def get_workspace(request: Request, _: Viewer) -> dict:
     s = request.app.state.store.get("state")
-    return workspace_info(None if s is None else s.tip_position_est)
+    return workspace_info(None if s is None else s.tip_position_est, request.app.state.work_area.workspace)
 
 
 @router.get(

@@ -241,7 +241,7 @@ def test_server_imports_only_the_wire_contract():
     from pathlib import Path
 
     allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.kinematics(\.dq|\.camera|\.distortion)?|\.runtime\.commands"
-                         r"|\.control\.trajectory|\.calibration(\.\w+)?|\.rig\.(camera_info|camera_view|tables)|\.tracker\.coco)?$")
+                         r"|\.control\.trajectory|\.calibration(\.\w+)?|\.rig\.(camera_info|camera_view|tables|work_area)|\.tracker\.coco)?$")
     root = Path(__file__).resolve().parents[2] / "server"
     for f in root.rglob("*.py"):
         for m in re.finditer(r"^\s*(?:from|import)\s+(controller[\w.]*)", f.read_text(), re.M):

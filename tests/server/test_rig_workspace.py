@@ -1,0 +1,45 @@
+"""The console checks uploads against the rig's [workspace] (the controller's own), serves it in its config and
+workspace endpoints, and uploads the rig's circle; without a rig, the paper's."""
+
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+from tests.server.harness import OP1, REPO, VIEWER, auth, light_console
+
+
+def _rig(folder: Path) -> Path:
+    """The paper's rig with the tip workspace moved and lowered: centre (0.30, 0), radius 5 cm, z 0.02–0.08 m."""
+    text = (REPO / "rigs" / "paper.toml").read_text()
+    for old, new in (("center_xy_m = [0.0, 0.0]", "center_xy_m = [0.30, 0.0]"), ("radius_m = 0.08", "radius_m = 0.05"),
+                     ("z_min_m = 0.10", "z_min_m = 0.02"), ("z_max_m = 0.20", "z_max_m = 0.08"),
+                     ("circle_z_m = 0.12", "circle_z_m = 0.05"),
+                     ('"robots/', f'"{REPO}/rigs/robots/'), ('"cameras/', f'"{REPO}/rigs/cameras/'),
+                     ('"../controller/', f'"{REPO}/controller/')):
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    (folder / "moved.toml").write_text(text)
+    return folder / "moved.toml"
+
+
+def _line(z: float, x: float = 0.30) -> dict:
+    return {"t": [0.0, 10.0], "position": [[x, 0.0, z], [x + 0.01, 0.0, z]]}
+
+
+def test_uploads_are_checked_against_the_rigs_workspace(tmp_path):
+    with light_console(rig=_rig(tmp_path)) as c, httpx.Client(base_url=c.url, timeout=20) as h:
+        cfg = h.get("/api/v1/config", headers=auth(VIEWER)).json()["workspace"]
+        ws = h.get("/api/v1/workspace", headers=auth(VIEWER)).json()
+        for w in (cfg, ws):
+            assert w["center_xy"] == [0.30, 0.0] and (w["radius_m"], w["z_min_m"], w["z_max_m"]) == (0.05, 0.02, 0.08)
+        assert h.post("/api/v1/trajectories", json=_line(0.05), headers=auth(OP1)).status_code == 201  # the rig's
+        r = h.post("/api/v1/trajectories", json=_line(0.12), headers=auth(OP1))  # at the paper's circle height
+        assert r.status_code == 422 and "outside workspace [0.02, 0.08] m" in r.text, r.text
+        r = h.post("/api/v1/trajectories/paper-circle", headers=auth(OP1))
+        assert r.status_code == 201, r.text
+        p = r.json()["preview"]
+        assert np.allclose(p["bbox_min_m"], [0.26, -0.04, 0.05], atol=1e-6) and p["duration_s"] == 30.0
+    with light_console() as c, httpx.Client(base_url=c.url, timeout=20) as h:
+        assert h.post("/api/v1/trajectories", json=_line(0.05), headers=auth(OP1)).status_code == 422
+        assert h.get("/api/v1/workspace", headers=auth(VIEWER)).json()["z_min_m"] == 0.10
