@@ -38,7 +38,8 @@ def sim_sources(w: SimWorld, driver: SimDriver, camera: str = "synthetic", fault
 
     rig = w.setup.rig  # its [camera] tracker_weights, as in the hardware mode (None: the shipped weights)
     vision = VisionProcess(driver, w.platform, w.a_true, tracker=camera == "unet",
-                           weights=rig.camera.tracker_weights if rig is not None else None)
+                           weights=rig.camera.tracker_weights if rig is not None else None,
+                           focus_m=w.view.focus_distance)  # the rig camera's focus: its frames are sharp there
     return (vision.tracker() if camera == "unet" else OracleTrackerSource(driver, fault_file=fault_file)), vision
 
 

@@ -14,6 +14,8 @@ without a confident tip give no measurement. Two ways to render (``render``):
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 __all__ = ["RENDER_MODES", "unet_tracker"]
@@ -22,11 +24,12 @@ RENDER_MODES = ("window", "full")
 
 
 def unet_tracker(seed: int, weights: str | None = None, threads: int = 1, backgrounds: str = "procedural",
-                 render: str = "window"):
+                 render: str = "window", focus_m: float | None = None):
     """A tracker callable ``true_model -> (u, v, confidence) | None`` for MeasurementPipeline.
 
     ``backgrounds``: "procedural" (a specimen texture of the seed) or "photos" (a photo of the held-out
     split, :mod:`controller.tracker.photos`, never seen in training). ``render``: see the module doc.
+    ``focus_m``: the camera's focus distance [m] the frames are sharp at (None: the paper's).
     The callable's ``tracker`` attribute is the network (a RoiTracker's ``counts`` say how many frames
     ran on the window)."""
     from controller.kinematics.camera import DEFAULT_INTRINSICS as K
@@ -40,6 +43,8 @@ def unet_tracker(seed: int, weights: str | None = None, threads: int = 1, backgr
     net = load_tracker(weights, threads=threads, roi=window)
     rng = np.random.default_rng(seed + 7)
     style = Style.random(rng, 4)  # one specimen and lighting per run, noise and blur per frame
+    if focus_m is not None:
+        style = replace(style, focus_m=float(focus_m))
     bank = PhotoBank.get("held_out", seed + 7919, 4) if backgrounds == "photos" else TextureBank.get(seed + 7919, 4)
 
     def track(true_model):

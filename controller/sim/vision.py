@@ -28,9 +28,11 @@ import os
 import queue
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 
+from controller.kinematics.camera import FOCUS_DISTANCE_M
 from controller.tracker.process import ResultsFeed, VisionResults, stop_child, wait_child_ready
 
 __all__ = ["VisionProcess"]
@@ -43,7 +45,7 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
     lower_priority(opts["nice"])
     seed = opts["seed"]
     bank, rng = TextureBank.get(seed + 7919, 4), np.random.default_rng(seed)
-    style = Style.random(rng, 4)
+    style = replace(Style.random(rng, 4), focus_m=opts["focus_m"])  # in focus at the camera's focus distance
     net = None
     if opts["tracker"]:
         from controller.tracker import load_tracker
@@ -101,12 +103,13 @@ class VisionProcess(ResultsFeed):
         source: ``"render"`` or ``"replay"`` (see the module doc); ``replay_frames``: frames rendered
             at the driver's current pose for ``replay``.
         nice: the child's CPU priority: ``"idle"`` (SCHED_IDLE) or a niceness (0: the parent's);
-        ``jpeg_width``: console JPEG width [px].
+        ``jpeg_width``: console JPEG width [px]; ``focus_m``: the camera's focus distance [m], where the
+        rendered frames are sharp (a rig's ``[camera] focus_distance_m``).
     """
 
     def __init__(self, driver, platform, a_true, rate_hz: float = 32.0, scale: float = 0.5, seed: int = 0,
                  tracker: bool = True, source: str = "render", replay_frames: int = 32, nice: int | str = "idle",
-                 jpeg_width: int = 960, weights=None):
+                 jpeg_width: int = 960, weights=None, focus_m: float = FOCUS_DISTANCE_M):
         if nice != "idle" and not isinstance(nice, int):
             raise ValueError(f"nice must be 'idle' or an int, got {nice!r}")
         if source not in ("render", "replay"):
@@ -115,7 +118,7 @@ class VisionProcess(ResultsFeed):
         self.period = 1.0 / rate_hz
         opts = {"rate_hz": rate_hz, "scale": scale, "seed": seed, "tracker": tracker, "source": source,
                 "replay_frames": replay_frames, "nice": nice, "jpeg_width": jpeg_width,
-                "weights": None if weights is None else str(weights)}
+                "weights": None if weights is None else str(weights), "focus_m": float(focus_m)}
         if source == "replay":
             m = self._true_model()
             opts["poses"] = (m.pose(1).copy(), m.pose(0).copy())

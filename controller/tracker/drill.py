@@ -12,7 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from controller.kinematics.camera import FOCUS_DISTANCE_M, Intrinsics
+from controller.kinematics.camera import Intrinsics
 
 __all__ = ["blur_rows", "composite", "drill_parts", "drill_sprite", "sprite_geometry"]
 
@@ -29,8 +29,8 @@ def drill_parts(style, p0: np.ndarray, e: np.ndarray, a: float, g: float, ddepth
     n = np.array([-e[1], e[0]])
     corners = np.array([[0, 0], [K.width, 0], [0, K.height], [K.width, K.height]], float)
     s_max = min(max(float(((corners - p0) @ e).max()), 0.0) + 20.0, a * (style.bit_len_m + 0.02))
-    d_tip = abs(depth_tip - FOCUS_DISTANCE_M) * 1e3
-    d_far = abs(depth_tip + ddepth * s_max / a - FOCUS_DISTANCE_M) * 1e3
+    d_tip = abs(depth_tip - style.focus_m) * 1e3
+    d_far = abs(depth_tip + ddepth * s_max / a - style.focus_m) * 1e3
     sig0 = 0.5 + style.dof_px_per_mm * d_tip
     sig1 = 0.5 + style.dof_px_per_mm * d_far
     phase = float(rng.uniform(0, 2 * np.pi))

@@ -14,7 +14,7 @@ Pipeline per frame (≈ 20–30 ms at 1920×1080 on one core):
 
 1. background at ½ or ¼ resolution: the plane's homography applied to a periodic texture from a
    pre-generated bank (:class:`TextureBank`), optional soft drill shadow, depth-of-field blur
-   (σ grows with |depth − 0.405 m|), bilinear upsampling;
+   (σ grows with |depth − focus|, ``Style.focus_m``, the paper's 0.405 m by default), bilinear upsampling;
 2. drill (:mod:`controller.tracker.drill`): a "sprite" in bit coordinates (rows along the projected
    axis, columns across) with metallic shading, a specular streak, helical flutes, cone tip and
    chuck, per-row DoF blur, warped affinely so that its apex lands exactly on
@@ -70,6 +70,7 @@ class Style:
     flute_pitch_m: float = 2.5e-3
     flute_depth: float = 0.35
     dof_px_per_mm: float = 0.4  # blur σ [full-res px] per mm of defocus
+    focus_m: float = FOCUS_DISTANCE_M  # the camera's focus distance [m] (a rig's [camera] focus_distance_m)
     shadow: tuple[float, float] | None = None  # shadow offset [px] (col, row) or None
     gain: float = 1.0
     tint: tuple[float, float, float] = (1.0, 1.0, 1.0)
@@ -230,7 +231,7 @@ def render_scene(x_cam, x_tip, style: Style, bank: TextureBank, *, surface_z: fl
     uv = camera.project(x_cam, tip, K)
     axis_z = -R[2, 2]  # world z of the optical axis direction
     depth_bg = (surface_z - c[2]) / axis_z if axis_z < -1e-6 else 1.0  # along the axis [m]
-    sig_bg = 0.3 + style.dof_px_per_mm * abs(depth_bg - FOCUS_DISTANCE_M) * 1e3
+    sig_bg = 0.3 + style.dof_px_per_mm * abs(depth_bg - style.focus_m) * 1e3
     q = 2 if sig_bg < 6.0 else 4  # background resolution divisor: blurrier -> coarser
     p0 = None  # the apex [image px] when the drill is drawn
     if draw_drill and uv is not None:

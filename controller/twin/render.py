@@ -18,7 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from controller.kinematics.camera import Intrinsics
+from controller.kinematics.camera import FOCUS_DISTANCE_M, Intrinsics
 
 __all__ = ["TwinCamera", "render_jpeg"]
 
@@ -46,7 +46,8 @@ def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
     lower_priority(opts["nice"])
     seed = opts["seed"]
     bank, rng = TextureBank.get(seed + 7919, 4), np.random.default_rng(seed)
-    style = replace(Style.random(rng, 4), jpeg_quality=None)  # one specimen and lighting per session
+    style = replace(Style.random(rng, 4), jpeg_quality=None, focus_m=opts["focus_m"])  # one specimen and lighting
+    # per session, sharp at the camera's focus distance
     res.put(("ready", None))
     while True:
         item = req.get()
@@ -63,15 +64,17 @@ class TwinCamera:
         K: the rig's intrinsics (full resolution). scale: render scale in (0, 1].
         seed: specimen, lighting and noise. quality: JPEG quality. nice: the child's CPU priority
             (``"idle"``: SCHED_IDLE, like the controller's vision child; or a niceness).
+        focus_m: the camera's focus distance [m], where the frames are sharp (the rig's ``focus_distance_m``).
     """
 
     def __init__(self, K: Intrinsics, on_frame: Callable[[float, bytes], None], scale: float = 0.5, seed: int = 0,
-                 quality: int = 85, nice: int | str = "idle") -> None:
+                 quality: int = 85, nice: int | str = "idle", focus_m: float = FOCUS_DISTANCE_M) -> None:
         if not 0.0 < scale <= 1.0:
             raise ValueError(f"render scale must be in (0, 1], got {scale!r}")
         ctx = mp.get_context("spawn")
         self._req, self._res = ctx.Queue(maxsize=1), ctx.Queue(maxsize=2)
-        opts = {"K": K, "scale": float(scale), "seed": int(seed), "quality": int(quality), "nice": nice}
+        opts = {"K": K, "scale": float(scale), "seed": int(seed), "quality": int(quality), "nice": nice,
+                "focus_m": float(focus_m)}
         self._proc = ctx.Process(target=_worker, args=(self._req, self._res, opts), daemon=True, name="fovcam-twin-camera")
         self._proc.start()
         self.on_frame = on_frame

@@ -110,7 +110,8 @@ class Twin:
                                                            congestion_control=zenoh.CongestionControl.DROP)
         self._subs = [self.session.declare_subscriber(b.command_key, self._on_command(i))
                       for i, b in enumerate(spec.branches)]
-        self.camera = TwinCamera(self.K, self._publish_frame, opts.render_scale, opts.seed)
+        self.camera = TwinCamera(self.K, self._publish_frame, opts.render_scale, opts.seed,
+                                 focus_m=rig.camera.view.focus_distance)
         self.ticks = 0
         self.images = 0
 

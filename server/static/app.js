@@ -123,9 +123,9 @@ function wire() {
     const fd = new FormData(); fd.append("file", f);
     await upload(() => api("POST", "/trajectories" + ($("traj-frame").value ? `?frame=${$("traj-frame").value}` : ""), fd, true));
   };
-  $("demo-circle").onclick = async () => {  // one click: the paper's circle, previewed, then started
+  $("demo-circle").onclick = async () => {  // one click: the experiment's circle (the rig's), previewed, then started
     if (await upload(() => api("POST", "/trajectories/paper-circle"))) {
-      await command("POST", `/trajectories/${trajId}/start`, undefined, "start the paper's circle");
+      await command("POST", `/trajectories/${trajId}/start`, undefined, "start the circle");
     }
   };
   async function upload(send) {

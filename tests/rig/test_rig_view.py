@@ -121,3 +121,23 @@ def test_the_foxglove_view_draws_the_rigs_camera(tmp_path):
     assert cone["size"]["x"] / cone["size"]["z"] == pytest.approx(2 * math.tan(VIEW.theta_safe))
     assert cone["size"]["z"] == pytest.approx(0.304)  # to the band's far edge
     assert ents["stage"]["cylinders"][0]["size"]["x"] == pytest.approx(0.14)  # the rig's stage, not the paper's 0.05 m
+
+
+def test_rendered_frames_are_sharp_at_the_rigs_focus_distance(near):
+    """The simulated camera (sim vision child, twin, rendered experiment) is in focus at the rig's 0.30 m, where
+    its start pose puts it: with the paper's 0.405 m focus the same frame is 10 cm out of focus."""
+    from dataclasses import replace
+
+    import cv2
+
+    from controller.tracker.render import Style, TextureBank, render_scene
+
+    w = SimWorld(0, "typical", rig=near)
+    m = evaluate_model(w.platform, w.q0, w.a_true)
+    bank, style = TextureBank.get(7919, 4), replace(Style(), noise=0.0, jpeg_quality=None)
+
+    def sharpness(s):
+        img = render_scene(m.pose(1), m.pose(0), s, bank, rng=np.random.default_rng(0))[0]
+        return float(cv2.Laplacian(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), cv2.CV_64F).var())
+
+    assert sharpness(replace(style, focus_m=0.30)) > 3 * sharpness(style)  # measured 3.9 against 0.94
