@@ -25,27 +25,18 @@ def console_camera(rig=None):
     rig file ``rig`` (its camera_info's K, size and lens, its real FoV, θ_safe and focus band) or the paper's
     (:data:`~controller.kinematics.camera.DEFAULT_INTRINSICS`, :data:`~controller.kinematics.camera.DEFAULT_VIEW`).
 
-    Only that table is read, with the rig loader's own readers: the whole rig (robots, chains) is the
-    controller's, and loading it would bring the kinematics (numba) into the console.
+    Only that table is read (:func:`~controller.rig.camera_view.read_camera_view`, the rig loader's own
+    readers): the whole rig (robots, chains) is the controller's, and loading it would bring the kinematics
+    (numba) into the console.
 
     Raises:
         RigFileError: the file, its ``[camera]`` keys or its camera_info do not read (one line).
     """
     if rig is None:
         return DEFAULT_INTRINSICS, DEFAULT_VIEW
-    from pathlib import Path
+    from controller.rig.camera_view import read_camera_view
 
-    from controller.rig.camera_info import CameraInfoError, intrinsics_from_camera_info, load_camera_info
-    from controller.rig.camera_view import read_view_limits
-    from controller.rig.tables import read_table
-
-    cam = read_table(Path(rig), str(rig)).table("camera")
-    w, h = cam.integer("fov_width_px", positive=True), cam.integer("fov_height_px", positive=True)
-    try:
-        K = intrinsics_from_camera_info(load_camera_info(cam.file("intrinsics", must_exist=False)), w, h)
-    except CameraInfoError as e:
-        raise cam.error("intrinsics", str(e)) from None
-    return K, read_view_limits(cam)
+    return read_camera_view(rig)
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--endpoint", default=None, help="Zenoh endpoint to connect to (default $FOVCAM_ZENOH_ENDPOINT "
                                                      "or tcp/127.0.0.1:7447)")
     p.add_argument("--zenoh-config", default=None, metavar="FILE", help="Zenoh JSON5 config file (client of a router)")
+    p.add_argument("--rig", default=None, metavar="FILE",
+                   help="the controller's rig file: the camera calibration, FoV cone, focus band, θ_safe circle and stage "
+                        "are drawn with its [camera] and [stage] (default the paper's)")
     p.add_argument("-v", "--verbose", action="store_true")
     p.set_defaults(func=main)
 
@@ -48,6 +51,18 @@ def main(args) -> int:
         loopback = ipaddress.ip_address(args.host).is_loopback
     except ValueError:
         return _fail(f"--host must be an IP address, got {args.host!r}")
+    view = None
+    if args.rig:
+        from controller.foxglove.view import RunView
+        from controller.rig.camera_view import read_camera_view
+        from controller.rig.tables import RigFileError
+        from controller.rig.work_area import read_work_area
+
+        try:
+            (K, limits), (stage, _) = read_camera_view(args.rig), read_work_area(args.rig)
+        except RigFileError as e:
+            return _fail(f"--rig: {e}")
+        view = RunView(K=K, limits=limits, stage=(stage.radius_m, stage.top_z_m))
     import signal
     import threading
 
@@ -65,7 +80,7 @@ def main(args) -> int:
         signal.signal(sig, lambda *_: stop.set())
     try:
         try:
-            bridge = FoxgloveBridge(session, args.system, args.host, args.port)
+            bridge = FoxgloveBridge(session, args.system, args.host, args.port, view=view)
         except RuntimeError as e:  # the port is taken, the address is not this machine's
             return _fail(f"cannot serve on {args.host}:{args.port}: {e}")
         if not loopback:

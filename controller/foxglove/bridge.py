@@ -43,8 +43,8 @@ DEFAULT_PORT = 8765  # Foxglove's default WebSocket port
 class LiveSink:
     """A sink for :mod:`.view` that logs at once (callables built on the caller's thread), one at a time."""
 
-    def __init__(self, channels: RunChannels):
-        self.channels, self.view = channels, RunView()
+    def __init__(self, channels: RunChannels, view: RunView | None = None):
+        self.channels, self.view = channels, view or RunView()
         self._lock = threading.Lock()
 
     def write(self, topic: str, t: float, msg) -> None:
@@ -53,14 +53,16 @@ class LiveSink:
 
 
 class FoxgloveBridge:
-    """Subscribe to ``fovcam/<system>/...`` on ``session`` and serve it on ``host:port`` (0: any free port)."""
+    """Subscribe to ``fovcam/<system>/...`` on ``session`` and serve it on ``host:port`` (0: any free port);
+    ``view``: the rig it draws (:class:`~controller.foxglove.view.RunView`; None: the paper's)."""
 
-    def __init__(self, session, system: str = "sim", host: str = "127.0.0.1", port: int = DEFAULT_PORT):
+    def __init__(self, session, system: str = "sim", host: str = "127.0.0.1", port: int = DEFAULT_PORT,
+                 view: RunView | None = None):
         import foxglove
 
         self.keys = Keys(system)
         ctx = foxglove.Context()
-        self.sink = LiveSink(RunChannels(ctx))
+        self.sink = LiveSink(RunChannels(ctx), view)
         self.server = foxglove.start_server(name=f"fovcam {system}", host=host, port=port, context=ctx,
                                             capabilities=[])
         self._next_state_t = float("-inf")

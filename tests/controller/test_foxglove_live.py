@@ -114,6 +114,25 @@ def test_client_subscribes_to_camera_and_transforms(controller_bus, endpoint):
     assert len(tf) == 44 and {tip_frame("est"), tip_frame("true"), optical_frame("est")} <= children
 
 
+def test_the_bridge_draws_the_rigs_camera(controller_bus, endpoint):
+    """``fovcam foxglove --rig``'s view: the live calibration is the rig camera's (here a 640×480 one)."""
+    from controller.foxglove.view import RunView
+    from controller.kinematics.camera import Intrinsics
+
+    K = Intrinsics(width=640, height=480, fx=800.0, fy=806.0, cx=322.0, cy=238.0, fov_width=400, fov_height=300)
+    viewer = open_session(listen=False, endpoint=endpoint, role="viewer", system="fx")
+    bridge = FoxgloveBridge(viewer, "fx", port=0, view=RunView(K=K))
+    try:
+        _, _, got = _receive(bridge.port, ("/camera/calibration",), want=1)
+    finally:
+        bridge.close()
+        viewer.close()
+    cal = got["/camera/calibration"][-1]
+    s = cal["width"] / 640  # 1 before the first image, the image's scale after it
+    assert cal["width"] / cal["height"] == 640 / 480 and cal["K"][0] == pytest.approx(800.0 * s)
+    assert cal["K"][2] == pytest.approx(322.0 * s) and cal["K"][5] == pytest.approx(238.0 * cal["height"] / 480)
+
+
 def _lan_address() -> str:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.connect(("192.0.2.1", 9))  # no packet is sent: this only picks the outgoing interface's address
@@ -145,7 +164,9 @@ def test_bridge_binds_loopback_only_by_default(endpoint, bus):  # noqa: F811
 
 def test_bad_options_one_line_exit_2():
     for argv, msg in ((["--port", "70000"], "--port must be in [0, 65535], got 70000"),
-                      (["--host", "example.org"], "--host must be an IP address, got 'example.org'")):
+                      (["--host", "example.org"], "--host must be an IP address, got 'example.org'"),
+                      (["--rig", "/nonexistent.toml"], "--rig: /nonexistent.toml: ")):
         out = subprocess.run([sys.executable, "-m", "controller.cli", "foxglove", *argv], capture_output=True,
                              text=True, timeout=60)
-        assert out.returncode == 2 and out.stderr.strip() == f"fovcam foxglove: {msg}", out.stderr
+        err = out.stderr.strip()
+        assert out.returncode == 2 and err.startswith(f"fovcam foxglove: {msg}") and "\n" not in err, out.stderr
