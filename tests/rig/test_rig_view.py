@@ -16,21 +16,14 @@ from controller.kinematics.camera import DEFAULT_VIEW, ViewLimits
 from controller.kinematics.model import evaluate_model
 from controller.rig import RigFileError, load_rig
 from controller.sim.world import SimWorld
+from tests.rig_variant import PAPER, paper_rig_variant
 
-ROOT = Path(__file__).resolve().parents[2]
-PAPER = ROOT / "rigs" / "paper.toml"
 VIEW = ViewLimits(np.deg2rad(0.8), 0.30, 0.004)  # the test rig's: nearer, a thinner band, a wider cone
 
 
 def _rig(folder: Path, focus="focus_distance_m = 0.30", band="focus_band_m = 0.004", theta="theta_safe_deg = 0.8"):
-    text = PAPER.read_text()
-    for old, new in (("focus_distance_m = 0.405", focus), ("focus_band_m = 0.005", band),
-                     ("theta_safe_deg = 0.55", theta), ('"robots/', f'"{ROOT}/rigs/robots/'),
-                     ('"cameras/', f'"{ROOT}/rigs/cameras/'), ('"../controller/', f'"{ROOT}/controller/')):
-        assert old in text, old
-        text = text.replace(old, new)
-    (folder / "near.toml").write_text(text)
-    return folder / "near.toml"
+    return paper_rig_variant(folder / "near.toml", ("focus_distance_m = 0.405", focus), ("focus_band_m = 0.005", band),
+                             ("theta_safe_deg = 0.55", theta))
 
 
 @pytest.fixture

@@ -16,7 +16,8 @@ from controller.kinematics.camera import THETA_SAFE_RAD, Intrinsics
 from controller.kinematics.distortion import undistort_pixels
 from controller.rig.camera_info import camera_info_from_intrinsics, write_camera_info
 from server.overlays import OUTLINE_SAMPLES, fov_outline, lens_overlay, safe_cone_outline
-from tests.server.harness import OP1, REPO, VIEWER, auth, console_page, light_console
+from tests.rig_variant import paper_rig_variant
+from tests.server.harness import OP1, VIEWER, auth, console_page, light_console
 from tests.server.test_browser import CHROMIUM
 
 LENS = Intrinsics(width=640, height=480, fx=800.0, fy=806.0, cx=322.0, cy=238.0, fov_width=400, fov_height=300,
@@ -56,14 +57,9 @@ THETA_SAFE_DEG = 8.0  # the test rig's (the paper's 0.55° is an 8 px circle on 
 
 def _rig(folder: Path, camera_info: str) -> Path:
     """The paper's rig with this 640x480 camera: its camera_info, a 400x300 px real FoV, θ_safe 8°."""
-    text = (REPO / "rigs" / "paper.toml").read_text()
-    for old, new in (('"cameras/paper_camera_info.yaml"', f'"{camera_info}"'), ("fov_width_px = 1150", "fov_width_px = 400"),
-                     ("fov_height_px = 750", "fov_height_px = 300"), ("theta_safe_deg = 0.55", f"theta_safe_deg = {THETA_SAFE_DEG}"),
-                     ('"robots/', f'"{REPO}/rigs/robots/'), ('"../controller/', f'"{REPO}/controller/')):
-        assert old in text, old
-        text = text.replace(old, new)
-    (folder / "lens.toml").write_text(text)
-    return folder / "lens.toml"
+    return paper_rig_variant(folder / "lens.toml", ('"cameras/paper_camera_info.yaml"', f'"{camera_info}"'),
+                             ("fov_width_px = 1150", "fov_width_px = 400"), ("fov_height_px = 750", "fov_height_px = 300"),
+                             ("theta_safe_deg = 0.55", f"theta_safe_deg = {THETA_SAFE_DEG}"))
 
 
 @pytest.fixture

@@ -6,21 +6,15 @@ from pathlib import Path
 import httpx
 import numpy as np
 
-from tests.server.harness import OP1, REPO, VIEWER, auth, light_console
+from tests.rig_variant import paper_rig_variant
+from tests.server.harness import OP1, VIEWER, auth, light_console
 
 
 def _rig(folder: Path) -> Path:
     """The paper's rig with the tip workspace moved and lowered: centre (0.30, 0), radius 5 cm, z 0.02–0.08 m."""
-    text = (REPO / "rigs" / "paper.toml").read_text()
-    for old, new in (("center_xy_m = [0.0, 0.0]", "center_xy_m = [0.30, 0.0]"), ("radius_m = 0.08", "radius_m = 0.05"),
-                     ("z_min_m = 0.10", "z_min_m = 0.02"), ("z_max_m = 0.20", "z_max_m = 0.08"),
-                     ("circle_z_m = 0.12", "circle_z_m = 0.05"),
-                     ('"robots/', f'"{REPO}/rigs/robots/'), ('"cameras/', f'"{REPO}/rigs/cameras/'),
-                     ('"../controller/', f'"{REPO}/controller/')):
-        assert old in text, old
-        text = text.replace(old, new, 1)
-    (folder / "moved.toml").write_text(text)
-    return folder / "moved.toml"
+    return paper_rig_variant(folder / "moved.toml", ("center_xy_m = [0.0, 0.0]", "center_xy_m = [0.30, 0.0]"),
+                             ("radius_m = 0.08", "radius_m = 0.05"), ("z_min_m = 0.10", "z_min_m = 0.02"),
+                             ("z_max_m = 0.20", "z_max_m = 0.08"), ("circle_z_m = 0.12", "circle_z_m = 0.05"))
 
 
 def _line(z: float, x: float = 0.30) -> dict:
