@@ -28,7 +28,7 @@ def summary(rig, platform) -> list[str]:
     c = rig.camera
     lines.append(f"  camera: {c.info.camera_name} {c.info.width}x{c.info.height} px, fx {c.info.fx:.6g} px, "
                  f"real FoV {c.fov_width_px}x{c.fov_height_px} px, focus {c.view.focus_distance:g} ± "
-                 f"{c.view.focus_band:g} m; source {c.source_kind}")
+                 f"{c.view.focus_band:g} m, θ_safe {c.view.theta_safe_deg:g}°; source {c.source_kind}")
     lines.append(f"  stage: radius {rig.stage.radius_m:g} m, top z {rig.stage.top_z_m:g} m; driver {rig.driver_kind}")
     return lines
 
