@@ -110,14 +110,20 @@ class ExperimentConfig:
 def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera.Intrinsics]:
     """The true camera and the controller's camera model of an experiment.
 
-    True: the nominal camera (``DEFAULT_INTRINSICS``) with fx, fy × ``(1 + true_focal_error)`` and plumb-bob
-    ``k1 = true_k1``. The controller's: ``controller_intrinsics`` (a camera_info YAML, the nominal real-FoV
-    rectangle) or the nominal pinhole.
+    True: the nominal camera (the rig's ``[camera]``, else ``DEFAULT_INTRINSICS``) with fx, fy ×
+    ``(1 + true_focal_error)`` and plumb-bob ``k1 = true_k1``. The controller's: ``controller_intrinsics`` (a
+    camera_info YAML, the nominal real-FoV rectangle) or the nominal camera.
 
     Raises:
         CameraInfoError: a ``controller_intrinsics`` file that does not read (one line).
+        RigFileError: the rig's ``[camera]`` does not read (one line).
     """
-    nominal = camera.DEFAULT_INTRINSICS
+    if cfg.rig is None:
+        nominal = camera.DEFAULT_INTRINSICS
+    else:
+        from controller.rig.camera_view import read_camera_view
+
+        nominal = read_camera_view(cfg.rig)[0]
     true = camera.perturbed(nominal, cfg.true_focal_error, cfg.true_k1)
     if cfg.controller_intrinsics is None:
         return true, nominal
@@ -145,7 +151,7 @@ def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.D
     from controller.sim.unet_tracker import unet_tracker
 
     return unet_tracker(seed, weights=None if weights is None else str(weights), backgrounds=backgrounds, render=render,
-                        focus_m=focus_m)
+                        focus_m=focus_m, K=true_camera)
 
 
 def _record_tick(rec, k, t, rate, q, q_dot, progress, true_model, est, tip, frame_t, ctrl, a_true, updated,
@@ -161,7 +167,7 @@ def _record_tick(rec, k, t, rate, q, q_dot, progress, true_model, est, tip, fram
         "collision": metrics.last_collision, "qp_failures": metrics.qp_failures, "progress": progress,
         "measurement_error_deg": None if ctrl.last_error_rad is None else math.degrees(ctrl.last_error_rad),
         "motion": "running"}, tip_pose_est=est.pose(0), tip_pose_true=true_model.pose(0), camera_pose=est.pose(1),
-        tip=tip, frame_t=frame_t, tip_pixel_est=camera.project_camera(p_c),
+        tip=tip, frame_t=frame_t, tip_pixel_est=camera.project_camera(p_c, ctrl.K),
         frames_est=None if frames is None else frames[:20], frames_true=None if frames is None else frames[20:],
         a_hat=ctrl.a_hat if updated else None,
         error=parameter_error_by_kind(ctrl.a_hat, a_true) if updated else None)
@@ -183,8 +189,8 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
                           workspace=setup.workspace, prior=setup.prior, view=view)
     core.publish_metrics = False  # RunMetrics below measures what Table II needs
     ctrl = core.ctrl
+    ctrl.K = controller_camera  # the measured line through the controller's camera model (the recording's overlay too)
     if cfg.controller == "adaptive":
-        ctrl.K = controller_camera  # the measured line through the controller's camera model
         ctrl.shaft_distance = cfg.shaft_distance  # what the oracle's shaft pixel means (with second_keypoint)
         if cfg.adapt != "all":
             ctrl.set_adapted(adapted_mask(cfg.adapt))

@@ -24,15 +24,16 @@ RENDER_MODES = ("window", "full")
 
 
 def unet_tracker(seed: int, weights: str | None = None, threads: int = 1, backgrounds: str = "procedural",
-                 render: str = "window", focus_m: float | None = None):
+                 render: str = "window", focus_m: float | None = None, K=None):
     """A tracker callable ``true_model -> (u, v, confidence) | None`` for MeasurementPipeline.
 
     ``backgrounds``: "procedural" (a specimen texture of the seed) or "photos" (a photo of the held-out
     split, :mod:`controller.tracker.photos`, never seen in training). ``render``: see the module doc.
-    ``focus_m``: the camera's focus distance [m] the frames are sharp at (None: the paper's).
+    ``focus_m``: the camera's focus distance [m] the frames are sharp at (None: the paper's); ``K``: the
+    camera's :class:`~controller.kinematics.camera.Intrinsics` (None: the paper's), rendered and decoded.
     The callable's ``tracker`` attribute is the network (a RoiTracker's ``counts`` say how many frames
     ran on the window)."""
-    from controller.kinematics.camera import DEFAULT_INTRINSICS as K
+    from controller.kinematics.camera import DEFAULT_INTRINSICS
     from controller.tracker import load_tracker
     from controller.tracker.photos import PhotoBank
     from controller.tracker.render import Style, TextureBank, render_scene
@@ -40,7 +41,8 @@ def unet_tracker(seed: int, weights: str | None = None, threads: int = 1, backgr
     if render not in RENDER_MODES:
         raise ValueError(f"render must be one of {RENDER_MODES}, got {render!r}")
     window = render == "window"
-    net = load_tracker(weights, threads=threads, roi=window)
+    K = K or DEFAULT_INTRINSICS
+    net = load_tracker(weights, threads=threads, roi=window, K=K)
     rng = np.random.default_rng(seed + 7)
     style = Style.random(rng, 4)  # one specimen and lighting per run, noise and blur per frame
     if focus_m is not None:

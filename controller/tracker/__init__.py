@@ -40,14 +40,16 @@ def render_frame(x_cam, x_tip, *, intrinsics: Intrinsics = DEFAULT_INTRINSICS, s
     return render_scene(x_cam, x_tip, style, bank, surface_z=surface_z, K=intrinsics, rng=rng)
 
 
-def load_tracker(weights: str | None = None, threads: int | None = 1, bf16: bool | None = None, roi: bool = False):
-    """Load a :class:`~controller.tracker.infer.TipTracker` (default: shipped lite weights). Imports torch.
+def load_tracker(weights: str | None = None, threads: int | None = 1, bf16: bool | None = None, roi: bool = False,
+                 K=None):
+    """Load a :class:`~controller.tracker.infer.TipTracker` (default: shipped lite weights; ``K``: the camera's
+    intrinsics its pixels are in, default the paper's). Imports torch.
 
     ``roi=True`` wraps it in a :class:`~controller.tracker.roi.RoiTracker` (192×192 576-px window around
     the last tip, full frame on a miss, at a window edge and every 16th frame; same ``predict``)."""
     from controller.tracker.infer import TipTracker
 
-    trk = TipTracker(weights, threads=threads, bf16=bf16)
+    trk = TipTracker(weights, threads=threads, bf16=bf16, **({} if K is None else {"K": K}))
     if roi:
         from controller.tracker.roi import RoiTracker
 

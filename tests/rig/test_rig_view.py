@@ -134,3 +134,24 @@ def test_rendered_frames_are_sharp_at_the_rigs_focus_distance(near):
         return float(cv2.Laplacian(cv2.cvtColor(img, cv2.COLOR_BGR2GRAY), cv2.CV_64F).var())
 
     assert sharpness(replace(style, focus_m=0.30)) > 3 * sharpness(style)  # measured 3.9 against 0.94
+
+
+def test_the_experiment_runs_on_the_rigs_camera(tmp_path):
+    """A rig whose camera is 1280×720 with the same angle of view: the experiment's true and controller
+    cameras are that one, the oracle's pixels are in it, and the exact model keeps the tip in its real FoV."""
+    from controller.experiment.run import experiment_cameras
+    from controller.kinematics.camera import DEFAULT_INTRINSICS, Intrinsics
+    from controller.rig.camera_info import camera_info_from_intrinsics, write_camera_info
+
+    s = 1280 / 1920
+    K = Intrinsics(width=1280, height=720, fx=DEFAULT_INTRINSICS.fx * s, fy=DEFAULT_INTRINSICS.fy * s, cx=640.0,
+                   cy=360.0, fov_width=766, fov_height=500)
+    write_camera_info(camera_info_from_intrinsics(K, "small"), tmp_path / "small.yaml")
+    rig = paper_rig_variant(tmp_path / "small.toml", ('"cameras/paper_camera_info.yaml"', '"small.yaml"'),
+                            ("fov_width_px = 1150", "fov_width_px = 766"), ("fov_height_px = 750", "fov_height_px = 500"))
+    cfg = ExperimentConfig(controller="adaptive", duration=4.0, seed=0, mismatch="none", rig=str(rig))
+    true, ctrl = experiment_cameras(cfg)
+    assert (true.width, true.fx, ctrl.fov_width) == (1280, K.fx, 766)
+    res = run_experiment(cfg)
+    u = np.asarray(res["series"]["u"])
+    assert res["duration_ratio"] == 1.0 and np.nanmax(np.abs(u)) < 766 / 2
