@@ -135,10 +135,10 @@ def experiment_cameras(cfg: ExperimentConfig) -> tuple[camera.Intrinsics, camera
 
 def make_tracker(name: str, seed: int, true_camera: camera.Intrinsics = camera.DEFAULT_INTRINSICS,
                  backgrounds: str = "procedural", weights=None, shaft_distance: float | None = None,
-                 render: str = "window", focus_m: float | None = None):
+                 render: str = "window", focus_m: float = camera.FOCUS_DISTANCE_M):
     """The experiment's tracker: the oracle, or the U-Net (``weights``: the rig's ``tracker_weights``; None: shipped;
     ``render``: what is rendered for it, :mod:`controller.sim.unet_tracker`; ``focus_m``: the camera's focus
-    distance [m] its frames are sharp at, None: the paper's).
+    distance [m] its frames are sharp at).
 
     ``shaft_distance`` [m]: the oracle also reports the shaft keypoint that far behind the tip (oracle only).
     """
@@ -201,8 +201,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     sim = SimPlatform(platform, a_true, q0, intrinsics=true_camera, vibration=cfg.vibration)
     weights = None if setup.rig is None else setup.rig.camera.tracker_weights
     tracker = make_tracker(cfg.tracker, cfg.seed, true_camera, cfg.backgrounds, weights,
-                           cfg.shaft_distance if cfg.second_keypoint else None, cfg.render,
-                           None if setup.rig is None else view.focus_distance)
+                           cfg.shaft_distance if cfg.second_keypoint else None, cfg.render, view.focus_distance)
     pipeline = MeasurementPipeline(cfg.pipeline, tracker, seed=cfg.seed + 1000, intrinsics=true_camera)
     metrics = RunMetrics(view.theta_safe, (view.focus_distance, view.focus_band), intrinsics=true_camera,
                          keep_series=cfg.keep_series)  # real FoV: the true pinhole's

@@ -18,22 +18,23 @@ from dataclasses import replace
 
 import numpy as np
 
+from controller.kinematics.camera import DEFAULT_INTRINSICS, FOCUS_DISTANCE_M
+
 __all__ = ["RENDER_MODES", "unet_tracker"]
 
 RENDER_MODES = ("window", "full")
 
 
 def unet_tracker(seed: int, weights: str | None = None, threads: int = 1, backgrounds: str = "procedural",
-                 render: str = "window", focus_m: float | None = None, K=None):
+                 render: str = "window", focus_m: float = FOCUS_DISTANCE_M, K=None):
     """A tracker callable ``true_model -> (u, v, confidence) | None`` for MeasurementPipeline.
 
     ``backgrounds``: "procedural" (a specimen texture of the seed) or "photos" (a photo of the held-out
     split, :mod:`controller.tracker.photos`, never seen in training). ``render``: see the module doc.
-    ``focus_m``: the camera's focus distance [m] the frames are sharp at (None: the paper's); ``K``: the
+    ``focus_m``: the camera's focus distance [m] the frames are sharp at (default the paper's); ``K``: the
     camera's :class:`~controller.kinematics.camera.Intrinsics` (None: the paper's), rendered and decoded.
     The callable's ``tracker`` attribute is the network (a RoiTracker's ``counts`` say how many frames
     ran on the window)."""
-    from controller.kinematics.camera import DEFAULT_INTRINSICS
     from controller.tracker import load_tracker
     from controller.tracker.photos import PhotoBank
     from controller.tracker.render import Style, TextureBank, render_scene
@@ -44,9 +45,8 @@ def unet_tracker(seed: int, weights: str | None = None, threads: int = 1, backgr
     K = K or DEFAULT_INTRINSICS
     net = load_tracker(weights, threads=threads, roi=window, K=K)
     rng = np.random.default_rng(seed + 7)
-    style = Style.random(rng, 4)  # one specimen and lighting per run, noise and blur per frame
-    if focus_m is not None:
-        style = replace(style, focus_m=float(focus_m))
+    style = replace(Style.random(rng, 4), focus_m=float(focus_m))  # one specimen and lighting per run, noise
+    # and blur per frame, sharp at the camera's focus distance
     bank = PhotoBank.get("held_out", seed + 7919, 4) if backgrounds == "photos" else TextureBank.get(seed + 7919, 4)
 
     def track(true_model):

@@ -132,7 +132,6 @@ class TipTracker:
         """Traced, frozen copy of the network for ``size``×``size`` inputs [px] (default: ``self.size``); None if tracing fails."""
         return traced(self.model, size or self.size, self.bf16)
 
-
     def preprocess(self, frame_bgr: np.ndarray) -> torch.Tensor:
         """Full-res BGR uint8 -> (1, 3, 576, 576) normalised channels_last tensor."""
         return self.to_input(cv2.resize(frame_bgr, (self.size, self.size), interpolation=cv2.INTER_AREA))
