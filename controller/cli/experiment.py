@@ -179,17 +179,14 @@ def _run_one(cfg, record=False):
 
     if not record:
         return run_experiment(cfg)
-    from controller.foxglove.view import RunView
-    from controller.rig import load_rig
+    from controller.cli.rig import run_view
     from controller.runtime.recording import Recorder, new_run_id
 
-    rig = load_rig(cfg.rig) if cfg.rig else None  # its FoV cone and focus band (the experiment's camera is the paper's)
     rec = Recorder(run_id=new_run_id(f"experiment-{cfg.controller}-s{cfg.seed}"),
                    metadata={"source": "fovcam experiment", "controller": cfg.controller, "seed": cfg.seed,
                              "mismatch": cfg.mismatch, "rate_hz": cfg.rate, "duration_s": cfg.duration,
                              **({"rig": cfg.rig} if cfg.rig else {})},
-                   run_view=None if rig is None else RunView(limits=rig.camera.view,
-                                                             stage=(rig.stage.radius_m, rig.stage.top_z_m)))
+                   run_view=run_view(cfg.rig) if cfg.rig else None)  # the rig's camera, view limits and stage
     return run_experiment(cfg, recorder=rec)
 
 

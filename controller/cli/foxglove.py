@@ -53,16 +53,13 @@ def main(args) -> int:
         return _fail(f"--host must be an IP address, got {args.host!r}")
     view = None
     if args.rig:
-        from controller.foxglove.view import RunView
-        from controller.rig.camera_view import read_camera_view
+        from controller.cli.rig import run_view
         from controller.rig.tables import RigFileError
-        from controller.rig.work_area import read_work_area
 
         try:
-            (K, limits), (stage, _) = read_camera_view(args.rig), read_work_area(args.rig)
+            view = run_view(args.rig)
         except RigFileError as e:
             return _fail(f"--rig: {e}")
-        view = RunView(K=K, limits=limits, stage=(stage.radius_m, stage.top_z_m))
     import signal
     import threading
 

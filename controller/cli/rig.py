@@ -17,6 +17,18 @@ def add_parser(subparsers) -> None:
     check.set_defaults(func=check_main)
 
 
+def run_view(path):
+    """The Foxglove view (:class:`~controller.foxglove.view.RunView`) of the rig file ``path``: its camera's
+    intrinsics and view limits, its stage. Only ``[camera]`` and ``[stage]`` are read (light readers, no
+    kinematics); :class:`~controller.rig.tables.RigFileError` (one line) on a bad key."""
+    from controller.foxglove.view import RunView
+    from controller.rig.camera_view import read_camera_view
+    from controller.rig.work_area import read_work_area
+
+    (K, limits), (stage, _) = read_camera_view(path), read_work_area(path)
+    return RunView(K=K, limits=limits, stage=(stage.radius_m, stage.top_z_m))
+
+
 def summary(rig, platform) -> list[str]:
     """A few lines describing a checked rig."""
     lines = [f"rig {rig.name!r} ({rig.path}): ok"]
