@@ -42,11 +42,13 @@ def console_camera(rig=None):
 @dataclass(frozen=True)
 class WorkArea:
     """Where the console lets the tip go: the ``workspace`` uploads are checked against, the experiment's
-    ``circle`` (the "paper circle" upload) and the ``stage`` (radius, top z) [m] its 3D view draws."""
+    ``circle`` (the "paper circle" upload) and its ``circle_name``, and the ``stage`` (radius, top z) [m] its
+    3D view draws."""
 
     workspace: Workspace
     circle: Trajectory
     stage: tuple[float, float]
+    circle_name: str = "the paper's circle"
 
 
 def console_work_area(rig=None) -> WorkArea:
@@ -62,8 +64,10 @@ def console_work_area(rig=None) -> WorkArea:
     from controller.rig.work_area import read_work_area
 
     stage, ws = read_work_area(rig)
-    return WorkArea(Workspace() if ws is None else Workspace.from_rig(ws), circle() if ws is None else rig_circle(ws),
-                    (stage.radius_m, stage.top_z_m))
+    st = (stage.radius_m, stage.top_z_m)
+    if ws is None:
+        return WorkArea(Workspace(), circle(), st)
+    return WorkArea(Workspace.from_rig(ws), rig_circle(ws), st, "the rig's circle")
 
 
 def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, DEFAULT_VIEW),

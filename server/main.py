@@ -46,7 +46,7 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
 
             st.scene = await asyncio.to_thread(
                 Scene, st.store, st.frames, settings.scene_hz, settings.frustum_image_hz, settings.viser_port,
-                work_area=st.work_area, view=console_camera(settings.rig)[1],
+                work_area=st.work_area, view=st.camera[1],
             )
         pump = asyncio.create_task(telemetry.pump(app))
         log.info(
@@ -84,6 +84,7 @@ def create_app(settings: Settings | None = None, *, bridge: Bridge | None = None
     st.bridge, st.scene = bridge, None
     st.hub, st.run_ratio = telemetry.TelemetryHub(), telemetry.RunRatio()
     st.trajectories = TrajectoryStore()
+    st.camera = console_camera(settings.rig)  # the rig's (Intrinsics, ViewLimits), read once (or the paper's)
     st.work_area = console_work_area(settings.rig)  # the rig's workspace, circle and stage (or the paper's)
     st.planned_path = None  # (N, 3) [m]: the last uploaded or started trajectory, for the camera overlay
     st.metrics = ServerMetrics(app)

@@ -34,9 +34,9 @@ import time
 
 import numpy as np
 
-from controller.control.trajectory import Workspace
 from controller.kinematics import dq
 from controller.kinematics.camera import DEFAULT_VIEW
+from server.config import console_work_area
 from server.scene_parts import (
     COLORS,
     ROT_X_PI,
@@ -107,11 +107,12 @@ class Scene:
         sc = self.server.scene
         sc.set_up_direction("+z")
         sc.add_grid("/grid", width=1.6, height=1.0, cell_size=0.05, position=(0.15, 0, 0))
-        radius, top = (0.05, 0.10) if work_area is None else work_area.stage
+        work_area = work_area or console_work_area()
+        radius, top = work_area.stage
         sc.add_cylinder("/stage", radius=radius, height=top, color=COLORS["stage"], position=(0, 0, top / 2))
         # the tip workspace (GET /api/v1/workspace): where trajectories may go
-        ws = Workspace() if work_area is None else work_area.workspace
-        sc.add_line_segments("/workspace", workspace_segments(ws), COLORS["workspace"], thickness=0.0008)
+        sc.add_line_segments("/workspace", workspace_segments(work_area.workspace), COLORS["workspace"],
+                             thickness=0.0008)
         self.true = Model(sc, "/true", None)
         self.ghost = Model(sc, "/ghost", 0.3)
         self.ghost_visible = False

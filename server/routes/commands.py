@@ -173,8 +173,7 @@ def upload_paper_circle(request: Request, who: Operator) -> TrajectoryOut:
     wa = request.app.state.work_area
     world = in_world(wa.circle, "world", None, wa.workspace)  # the controller's own circle, checked by its own rules
     up = tj.Upload(world, "world", world)
-    e = request.app.state.trajectories.add(up, "the paper's circle" if request.app.state.settings.rig is None
-                                           else "the rig's circle", who.name)
+    e = request.app.state.trajectories.add(up, wa.circle_name, who.name)
     show_planned(request.app, up.world.position)
     return TrajectoryOut(id=e["id"], name=e["name"], owner=e["owner"], preview=e["preview"])
 

@@ -6,7 +6,7 @@ from fastapi import APIRouter, HTTPException, Request
 from fastapi.responses import JSONResponse
 
 from server.auth import Viewer
-from server.config import console_camera, wire_config, workspace_info
+from server.config import wire_config, workspace_info
 from server.schemas import (
     ConfigOut,
     EventOut,
@@ -70,7 +70,7 @@ def get_config(request: Request, _: Viewer) -> dict:
     s = request.app.state.store.get("state")
     rate = round(1.0 / s.period_s, 1) if s is not None and s.period_s > 0 else None
     st = request.app.state
-    return wire_config(rate, console_camera(st.settings.rig), st.work_area.workspace)
+    return wire_config(rate, st.camera, st.work_area.workspace)
 
 
 @router.get(

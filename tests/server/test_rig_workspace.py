@@ -33,6 +33,7 @@ def test_uploads_are_checked_against_the_rigs_workspace(tmp_path):
         r = h.post("/api/v1/trajectories/paper-circle", headers=auth(OP1))
         assert r.status_code == 201, r.text
         p = r.json()["preview"]
+        assert r.json()["name"] == "the rig's circle"
         assert np.allclose(p["bbox_min_m"], [0.26, -0.04, 0.05], atol=1e-6) and p["duration_s"] == 30.0
     with light_console() as c, httpx.Client(base_url=c.url, timeout=20) as h:
         assert h.post("/api/v1/trajectories", json=_line(0.05), headers=auth(OP1)).status_code == 422
