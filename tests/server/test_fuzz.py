@@ -42,7 +42,8 @@ CHECKS = [
     response_headers_conformance,
 ]
 SKIP = {("GET", "/api/v1/camera.mjpeg")}
-EXAMPLES = 30  # per operation and generation mode (operations without inputs give one request)
+EXAMPLES = 16  # per operation and generation mode (operations without inputs give one request): 1 406 requests in all
+# (2 582 at 30 per operation took 75 s of the 20-minute `make test`; the issue asks for ≥ 1 000)
 MIN_REQUESTS = 1000
 
 
