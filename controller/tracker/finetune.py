@@ -84,20 +84,27 @@ def refined_pixels(refiner, paths, cols, rows) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(out, float).reshape(-1, 2).T
 
 
-def validate(model, data: LabelledSet, threshold: float, bf16: bool, platt=None,
-             refiner=None) -> tuple[dict, np.ndarray, np.ndarray]:
-    """Score ``model`` on the full 576×576 images of ``data`` (errors in each image's full-res px, of the
-    pixel ``TipTracker`` would give: the ``refiner``'s second look when there is one; confidences
-    through ``platt``, :mod:`.confidence`); returns (metrics at ``threshold``, raw confidences, whether
-    each pixel is within 20 px of a visible tip)."""
+def predictions(model, data: LabelledSet, bf16: bool, refiner=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``model`` on the full 576×576 images of ``data``: the pixel ``TipTracker`` would give (each image's
+    full-res ``cols``, ``rows`` [px]; the ``refiner``'s second look when there is one) and the raw confidences."""
     from controller.tracker.train import confidences
 
     pts, raw = confidences(model, data.images, bf16)
     cols, rows = from_net(pts[:, 0], pts[:, 1], data.sizes[:, 0], data.sizes[:, 1])
     if refiner is not None:
         cols, rows = refined_pixels(refiner, data.paths, cols, rows)
+    return cols, rows, raw
+
+
+def validate(model, data: LabelledSet, threshold: float, bf16: bool, platt=None,
+             refiner=None) -> tuple[dict, np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray]]:
+    """Score ``model`` on ``data`` (:func:`predictions`; confidences through ``platt``, :mod:`.confidence`);
+    returns (metrics at ``threshold``, raw confidences, whether each pixel is within 20 px of a visible tip,
+    the pixels (cols, rows), for :func:`~controller.tracker.labelled.score` at another threshold)."""
+    cols, rows, raw = predictions(model, data, bf16, refiner)
     err = np.hypot(cols - data.tips[:, 0], rows - data.tips[:, 1])
-    return score(data, cols, rows, apply_platt(raw, platt), threshold), raw, is_correct(err, data.status == 0)
+    return (score(data, cols, rows, apply_platt(raw, platt), threshold), raw, is_correct(err, data.status == 0),
+            (cols, rows))
 
 
 def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, minutes: float | None = None,
@@ -139,7 +146,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
     platt0 = ck.get("platt")
     refiner = (None if ck.get("refiner") is None  # carried over unchanged: validation scores its pixel
                else load_refiner(ck["refiner"], float(ck["mean"]), float(ck["std"]), has_amx()))
-    start_val, _, _ = validate(model, va, float(ck["threshold"]), has_amx(), platt0, refiner)
+    start_val = validate(model, va, float(ck["threshold"]), has_amx(), platt0, refiner)[0]
     steps = max(int(round(epochs * len(tr.paths) / batch)), 1)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     rng = np.random.default_rng(seed + 1)
@@ -164,7 +171,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
             log(f"step {step}/{steps} loss {np.mean(losses[-50:]):.3f} ({elapsed:.0f} s)")
     model.eval()
     n_neg = int((va.status == 2).sum())
-    _, va_raw, va_correct = validate(model, va, 0.5, has_amx(), refiner=refiner)
+    _, va_raw, va_correct, va_px = validate(model, va, 0.5, has_amx(), refiner=refiner)
     if n_neg >= min_negatives:
         platt = fit_platt(va_raw, va_correct)
         thr = calibrate_threshold(apply_platt(va_raw[va.status == 2], platt), max_fdr)
@@ -176,7 +183,7 @@ def finetune(data_dirs, out: str, weights: str | None = None, epochs: int = 30, 
         rule = (f"kept from the start weights: only {n_neg} tip-absent validation images "
                 f"(< {min_negatives} needed to recalibrate); label more absent frames")
     log(f"threshold {thr:.3f}: {rule}")
-    val, _, _ = validate(model, va, thr, has_amx(), platt, refiner)
+    val = score(va, *va_px, apply_platt(va_raw, platt), thr)  # the same pixels at the threshold taken
     wall = time.time() - t_start
     card = {"model": ck["model"], "params": models.n_params(model), "stride": model.stride,
             "input": [NET_SIZE, NET_SIZE], "crop": CROP, "finetuned_from": os.path.abspath(start),
