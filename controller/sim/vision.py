@@ -39,9 +39,11 @@ __all__ = ["VisionProcess"]
 
 
 def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
+    from controller.runtime.parent_watch import exit_with_parent
     from controller.tracker.process import console_jpeg, lower_priority, track
     from controller.tracker.render import Style, TextureBank, render_scene
 
+    exit_with_parent()  # a parent killed outright must not leave this child running
     lower_priority(opts["nice"])
     seed = opts["seed"]
     bank, rng = TextureBank.get(seed + 7919, 4), np.random.default_rng(seed)

@@ -284,7 +284,9 @@ def build_set(n: int, seed: int, neg_fraction: float = 0.35, n_textures: int = N
     else:
         import multiprocessing as mp
 
-        with mp.get_context("spawn").Pool(workers) as pool:
+        from controller.runtime.parent_watch import exit_with_parent
+
+        with mp.get_context("spawn").Pool(workers, initializer=exit_with_parent) as pool:
             parts = []
             for r in pool.imap(_render_job, jobs):
                 parts.append(r)

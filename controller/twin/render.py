@@ -40,9 +40,11 @@ def render_jpeg(x_cam, x_tip, style, bank, K: Intrinsics, scale: float, rng, qua
 
 
 def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
+    from controller.runtime.parent_watch import exit_with_parent
     from controller.tracker.process import lower_priority
     from controller.tracker.render import Style, TextureBank
 
+    exit_with_parent()  # a parent killed outright must not leave this child running
     lower_priority(opts["nice"])
     seed = opts["seed"]
     bank, rng = TextureBank.get(seed + 7919, 4), np.random.default_rng(seed)

@@ -3,34 +3,16 @@
 separate processes on an authenticated bus. A REST client takes the lease, switches to adaptive, uploads
 the paper's circle as CSV and starts it; over 60 s after the first 5 the twin's truth must show the real
 tip in the real FoV ≥ 99 % of the time. Then the twin is killed (SIGKILL): the controller's watchdog
-must fault and command zero within 100 ms."""
+must fault and command zero within 100 ms, and the twin's camera renderer must end with it."""
 
 from __future__ import annotations
 
-import os
+import time
 
 import pytest
 
 from bench.hil_fov import HilRig, bus_secrets
-
-
-def descendants(pid: int) -> set[int]:
-    """``pid`` and every process below it (Linux /proc)."""
-    parent = {}
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                with open(f"/proc/{d}/stat") as f:
-                    parent[int(d)] = int(f.read().rpartition(")")[2].split()[1])
-            except OSError:
-                pass
-    out, todo = {pid}, [pid]
-    while todo:
-        p = todo.pop()
-        kids = [c for c, pp in parent.items() if pp == p and c not in out]
-        out.update(kids)
-        todo += kids
-    return out
+from tests.procs import alive, descendants
 
 
 @pytest.mark.slow
@@ -46,7 +28,14 @@ def test_twin_hardware_mode_adaptive_circle_and_twin_kill(tmp_path):
         assert r["mode_at_end"] == "adaptive" and r["motion_at_end"] == "running", (r, rig.tail())
         assert not r["faults_during_run"], r
         assert r["real_fov_ratio"] >= 0.99, (r, rig.tail())
+        twin_tree = descendants(rig.procs["twin"].pid)  # the twin and its camera renderer
+        assert len(twin_tree) >= 2, twin_tree
         k = rig.kill_twin()
         print("twin SIGKILL:", k)
         assert k["moving_before"]
         assert k["fault_ms"] <= 100.0 and k["zero_command_ms"] <= 100.0, k
+        # the renderer notices and ends too (controller/runtime/parent_watch.py): nothing of the twin is left
+        deadline = time.monotonic() + 5
+        while (left := {p for p in twin_tree - {rig.procs["twin"].pid} if alive(p)}) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not left, f"the killed twin's children still run: {left}"

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.procs import descendants
 from tests.server.harness import free_port
 from tests.server.test_browser import CHROMIUM, api_client, fovcam_up, launch  # noqa: F401 - fixture
 
@@ -80,19 +81,6 @@ def tcp_listeners(pids: set[int]) -> set[int]:
             if f[3] == "0A" and f[9] in inodes:
                 ports.add(int(f[1].rsplit(":", 1)[1], 16))
     return ports
-
-
-def descendants(pid: int) -> set[int]:
-    out, todo = set(), [pid]
-    while todo:
-        p = todo.pop()
-        out.add(p)
-        try:
-            kids = Path(f"/proc/{p}/task/{p}/children").read_text().split()
-        except OSError:
-            kids = []
-        todo += [int(k) for k in kids]
-    return out
 
 
 def test_other_pages_cannot_act_for_the_operator(fovcam_up):  # noqa: F811

@@ -13,6 +13,7 @@ import httpx
 import pytest
 
 from tests.controller.zenoh_util import authenticated_bus
+from tests.procs import alive
 from tests.server.harness import REPO, free_port
 
 
@@ -45,13 +46,6 @@ def _start_up(tmp_path, record: bool = False) -> tuple[subprocess.Popen, int, st
     return p, port, line
 
 
-def _alive(pid: int) -> bool:
-    try:
-        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
-
-
 def _group_members(pgids: set[int]) -> set[int]:
     """Live pids whose process group is one of ``pgids`` (children and grandchildren of ``fovcam up``)."""
     out = set()
@@ -80,7 +74,7 @@ def _exit_times(pids: dict[int, str], timeout_s: float) -> dict[str, float]:
     t0, left, out = time.monotonic(), dict(pids), {}
     while left:
         assert time.monotonic() - t0 < timeout_s, f"still running after {timeout_s} s: {left}"
-        for pid in [pid for pid in left if not _alive(pid)]:
+        for pid in [pid for pid in left if not alive(pid)]:
             out[left.pop(pid)] = time.monotonic() - t0
         time.sleep(0.005)
     return out
