@@ -152,6 +152,26 @@ def test_texture_bank_has_32_diverse_textures():
     assert np.ptp(means, axis=0).max() > 40  # colours differ across the bank
 
 
+def test_texture_planes_compose_as_the_interleaved_image():
+    """make_texture composes one colour plane at a time (textures._blend): bit for bit what the
+    interleaved (n, n, 3) expressions give, with their float32 weights and float64 colours."""
+    from controller.tracker.textures import _blend, make_texture
+
+    rng = np.random.default_rng(0)
+    img = rng.uniform(0, 255, (16, 16, 3))
+    w = rng.random((16, 16), dtype=np.float32)
+    pores, vessels = (1 - 0.6 * w, {"colour": np.array([40, 50, 90]) * 0.6, "w": w}), (1 - w, {"colour": np.array([50, 45, 150]), "w": w})
+    glints = (1 - w, {"add": 250.0 * w})  # a float32 term, the same for every channel
+    for keep, terms in (pores, vessels, glints):
+        add = terms["add"][..., None] if "add" in terms else terms["colour"] * terms["w"][..., None]
+        want = img * keep[..., None] + add
+        planes = np.ascontiguousarray(np.moveaxis(img, -1, 0))
+        _blend(planes, keep, **terms)
+        assert np.array_equal(np.moveaxis(planes, 0, -1), want)
+    tex = make_texture(np.random.default_rng(1), 64, "tissue")
+    assert tex.shape == (64, 64, 3) and tex.dtype == np.uint8 and tex.flags.c_contiguous
+
+
 @pytest.mark.parametrize("scale", [1.0, 0.5])
 def test_window_render_is_the_whole_frames_crop(bank, scale):
     """``render_scene(window=...)`` gives the whole frame's pixels there (noise and JPEG off: up to the
