@@ -149,16 +149,18 @@ async def _measure(topo: Topology, seconds: float, ws_viewers: int, mjpeg_viewer
 
 
 def run(seconds: float = 60, ws_viewers: int = 50, mjpeg_viewers: int = 10, warmup_s: float = 10.0,
-        baseline_s: float = 10.0, viser: bool = True, reference: bool = True) -> dict:
+        baseline_s: float = 10.0, viser: bool = True, reference: bool = True, workdir: Path | None = None) -> dict:
     """The load figure over ``seconds`` [s] after a ``baseline_s`` [s] window without viewers and
     ``warmup_s`` [s] of connected viewers (plus ~10 s start-up); ``reference``: first run
-    :func:`bench.loop_bench.null_loop` for ``seconds`` on the idle machine."""
+    :func:`bench.loop_bench.null_loop` for ``seconds`` on the idle machine. ``workdir``: where the
+    processes' configs and logs go (default a new ``fovcam-load-*`` folder in the temp dir, kept to read)."""
     from bench.console_bench import REFERENCE_WORK_S
     from bench.loop_bench import null_loop
 
     # the machine's own floor, before anything starts (same period, about the controller's work per tick)
     reference = null_loop(seconds, 250.0, REFERENCE_WORK_S) if reference else None
-    with Topology(Path(tempfile.mkdtemp(prefix="fovcam-load-")), servers=1, viser=viser) as topo:
+    workdir = Path(tempfile.mkdtemp(prefix="fovcam-load-")) if workdir is None else Path(workdir)
+    with Topology(workdir, servers=1, viser=viser) as topo:
         res = asyncio.run(_measure(topo, seconds, ws_viewers, mjpeg_viewers, warmup_s, baseline_s))
         nice = topo.controller_nice
     res.update(

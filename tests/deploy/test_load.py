@@ -22,8 +22,9 @@ OVERRUN_FRACTION_MAX = 0.05  # of the window's ticks (idle 2-core machine, 60 s 
 
 
 @pytest.mark.timeout(240)
-def test_50_websockets_10_mjpeg_through_the_router():
-    r = run(seconds=SECONDS, ws_viewers=50, mjpeg_viewers=10, warmup_s=5.0, baseline_s=5.0, reference=False)
+def test_50_websockets_10_mjpeg_through_the_router(tmp_path):
+    r = run(seconds=SECONDS, ws_viewers=50, mjpeg_viewers=10, warmup_s=5.0, baseline_s=5.0, reference=False,
+            workdir=tmp_path)  # the logs in pytest's tmp_path, not a new folder in /tmp each run
     print("\nload: " + json.dumps(r))
     assert r["ws_viewers_connected"] == 50 and r["mjpeg_viewers_connected"] == 10
     assert r["viewer_errors_at_close"] == 0
