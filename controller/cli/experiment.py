@@ -262,7 +262,7 @@ def run(args) -> int:
         if len(cfgs) > 1 and args.jobs > 1:
             import multiprocessing as mp
 
-            from controller.runtime.parent_watch import exit_with_parent
+            from controller.tracker.parent_watch import exit_with_parent
 
             with mp.get_context("spawn").Pool(min(args.jobs, len(cfgs)), initializer=exit_with_parent) as pool:
                 results = pool.starmap(_run_one, [(c, args.record) for c in cfgs])

@@ -160,7 +160,7 @@ def run_study(axis: str, values: Iterable[float] | None = None, seeds: int = 5, 
     if jobs > 1 and len(unique) > 1:
         import multiprocessing as mp
 
-        from controller.runtime.parent_watch import exit_with_parent
+        from controller.tracker.parent_watch import exit_with_parent
 
         with mp.get_context("spawn").Pool(min(jobs, len(unique)), initializer=exit_with_parent) as pool:
             done = dict(zip(unique, pool.map(runner, unique), strict=True))

@@ -39,7 +39,7 @@ __all__ = ["VisionProcess"]
 
 
 def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
-    from controller.runtime.parent_watch import exit_with_parent
+    from controller.tracker.parent_watch import exit_with_parent
     from controller.tracker.process import console_jpeg, lower_priority, track
     from controller.tracker.render import Style, TextureBank, render_scene
 

@@ -284,7 +284,7 @@ def build_set(n: int, seed: int, neg_fraction: float = 0.35, n_textures: int = N
     else:
         import multiprocessing as mp
 
-        from controller.runtime.parent_watch import exit_with_parent
+        from controller.tracker.parent_watch import exit_with_parent
 
         with mp.get_context("spawn").Pool(workers, initializer=exit_with_parent) as pool:
             parts = []

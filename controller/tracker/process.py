@@ -113,8 +113,8 @@ def _reduction(K: Intrinsics) -> int:
 def _decode_worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
     import cv2
 
-    from controller.runtime.parent_watch import exit_with_parent
     from controller.tracker.capture import next_frame, open_capture
+    from controller.tracker.parent_watch import exit_with_parent
 
     exit_with_parent()  # a parent killed outright must not leave this child running
     lower_priority(opts["nice"])

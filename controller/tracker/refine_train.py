@@ -130,7 +130,7 @@ def build_crops(weights: str, images: int, seed: int, workers: int = 2, backgrou
     else:
         import multiprocessing as mp
 
-        from controller.runtime.parent_watch import exit_with_parent
+        from controller.tracker.parent_watch import exit_with_parent
 
         with mp.get_context("spawn").Pool(workers, initializer=exit_with_parent) as pool:
             parts = []

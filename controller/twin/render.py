@@ -40,7 +40,7 @@ def render_jpeg(x_cam, x_tip, style, bank, K: Intrinsics, scale: float, rng, qua
 
 
 def _worker(req, res, opts: dict) -> None:  # pragma: no cover - child process
-    from controller.runtime.parent_watch import exit_with_parent
+    from controller.tracker.parent_watch import exit_with_parent
     from controller.tracker.process import lower_priority
     from controller.tracker.render import Style, TextureBank
 

@@ -1,5 +1,5 @@
 """A spawned child (the twin's camera, the vision child, the decoder, pool workers) ends when its parent
-is killed outright (controller/runtime/parent_watch.py), and not before."""
+is killed outright (controller/tracker/parent_watch.py), and not before."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from controller.runtime.parent_watch import exit_with_parent
+from controller.tracker.parent_watch import exit_with_parent
 from tests.procs import alive
 
 REPO = Path(__file__).resolve().parents[2]

@@ -34,7 +34,7 @@ def test_twin_hardware_mode_adaptive_circle_and_twin_kill(tmp_path):
         print("twin SIGKILL:", k)
         assert k["moving_before"]
         assert k["fault_ms"] <= 100.0 and k["zero_command_ms"] <= 100.0, k
-        # the renderer notices and ends too (controller/runtime/parent_watch.py): nothing of the twin is left
+        # the renderer notices and ends too (controller/tracker/parent_watch.py): nothing of the twin is left
         deadline = time.monotonic() + 5
         while (left := {p for p in twin_tree - {rig.procs["twin"].pid} if alive(p)}) and time.monotonic() < deadline:
             time.sleep(0.05)
