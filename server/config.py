@@ -17,6 +17,7 @@ from controller.control.trajectory import (
     rig_circle,
 )
 from controller.kinematics.camera import DEFAULT_INTRINSICS, DEFAULT_VIEW
+from controller.kinematics.stage import STAGE_RADIUS, STAGE_TOP_Z
 from controller.runtime.commands import MAX_DRILL_TILT_DEG, MAX_TELEOP_ANGULAR, MAX_TELEOP_SPEED
 
 
@@ -60,7 +61,7 @@ def console_work_area(rig=None) -> WorkArea:
         RigFileError: the file or those tables do not read (one line).
     """
     if rig is None:
-        return WorkArea(Workspace(), circle(), (0.05, 0.10))
+        return WorkArea(Workspace(), circle(), (STAGE_RADIUS, STAGE_TOP_Z))
     from controller.rig.work_area import read_work_area
 
     stage, ws = read_work_area(rig)

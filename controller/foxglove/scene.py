@@ -26,6 +26,7 @@ from controller.foxglove.convert import timestamp
 from controller.foxglove.frames import N_PER_BRANCH, WORLD, optical_frame
 from controller.kinematics import dq
 from controller.kinematics.camera import DEFAULT_VIEW, ViewLimits
+from controller.kinematics.stage import STAGE_RADIUS, STAGE_TOP_Z
 
 __all__ = ["scene_update", "BRANCH_COLORS"]
 
@@ -94,8 +95,8 @@ def _stage(stage_radius: float, stage_top_z: float) -> SceneEntity:
     return SceneEntity(timestamp=timestamp(0.0), frame_id=WORLD, id="stage", cylinders=[stage])
 
 
-def scene_update(t: float, frames_est, frames_true=None, path=(), stage_radius: float = 0.05,
-                 stage_top_z: float = 0.10, view: ViewLimits = DEFAULT_VIEW) -> SceneUpdate:
+def scene_update(t: float, frames_est, frames_true=None, path=(), stage_radius: float = STAGE_RADIUS,
+                 stage_top_z: float = STAGE_TOP_Z, view: ViewLimits = DEFAULT_VIEW) -> SceneUpdate:
     """The scene at ``t`` [s] from the frame poses (20, 8) of the estimated and (sim) true model;
     ``path`` the drill tip's recent positions [m] (k, 3), world frame; the stage [m] and the camera's FoV cone
     and focus band (``view``) of the rig. With a true model the estimated one is drawn as a ghost (alpha

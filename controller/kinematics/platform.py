@@ -41,6 +41,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from controller.kinematics.chain import DHChain
+from controller.kinematics.stage import STAGE_RADIUS, STAGE_TOP_Z
 
 __all__ = [
     "Branch", "Platform", "PARAMETER_KINDS", "MISMATCH_PROFILES", "make_platform", "mismatch",
@@ -56,8 +57,6 @@ COBOTTA_Q_MIN = np.deg2rad([-150.0, -60.0, 18.0, -170.0, -95.0, -170.0])
 COBOTTA_Q_MAX = np.deg2rad([150.0, 100.0, 140.0, 170.0, 135.0, 170.0])
 COBOTTA_Q_DOT_MAX = np.array([0.4032, 0.3922, 0.7257, 0.7391, 0.7391, 1.1093])  # rad/s
 
-STAGE_RADIUS = 0.05  # m
-STAGE_TOP_Z = 0.10  # m
 TIP_CIRCLE_RADIUS = 0.04  # m
 TIP_CIRCLE_Z = 0.12  # m
 TIP_CIRCLE_PERIOD = 30.0  # s
