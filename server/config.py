@@ -65,10 +65,8 @@ def console_work_area(rig=None) -> WorkArea:
     from controller.rig.work_area import read_work_area
 
     stage, ws = read_work_area(rig)
-    st = (stage.radius_m, stage.top_z_m)
-    if ws is None:
-        return WorkArea(Workspace(), circle(), st)
-    return WorkArea(Workspace.from_rig(ws), rig_circle(ws), st, "the rig's circle")
+    return WorkArea(Workspace.from_rig(ws), rig_circle(ws), (stage.radius_m, stage.top_z_m),
+                    "the paper's circle" if ws is None else "the rig's circle")
 
 
 def wire_config(rate_hz: float | None = None, camera=(DEFAULT_INTRINSICS, DEFAULT_VIEW),

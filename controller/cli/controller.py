@@ -108,11 +108,11 @@ def main(args) -> int:
     try:
         loop.attach_bus(session)
         if args.load_circle:
-            from controller.control.trajectory import circle, rig_circle
+            from controller.control.trajectory import rig_circle
             from controller.rig.work_area import read_work_area
 
             ws = None if s.rig is None else read_work_area(s.rig)[1]
-            loop.handle_command("load_trajectory", (circle() if ws is None else rig_circle(ws)).to_payload())
+            loop.handle_command("load_trajectory", rig_circle(ws).to_payload())
         log.info("controller up: system %s, %g Hz, keys %s/*", s.system, s.rate_hz, loop.keys.base)
         stats = loop.run(args.duration, stop)
         log.info("controller stopped: %s", stats)

@@ -112,8 +112,7 @@ def hardware_stack(rig: Rig, session, timeout_s: float = START_TIMEOUT_S):
         driver.close()
         raise
     a_min, a_max = parameter_bounds_from_rig(rig, P)
-    w = rig.workspace
-    ws = Workspace() if w is None else Workspace.from_rig(w)
+    ws = Workspace.from_rig(rig.workspace)  # the paper's without a [workspace]
     core = ControllerCore(P, q0, None, mode="kinematic", workspace=ws, prior=(a_min, a_max, prior_half_widths(rig, P)),
                           view=rig.camera.view)  # the rig camera's FoV cone and focus band
     core.ctrl.K = intrinsics_from_rig(rig)  # the measured line through the rig's camera (its lens undistorted)

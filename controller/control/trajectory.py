@@ -38,8 +38,9 @@ class Workspace:
 
     @classmethod
     def from_rig(cls, ws) -> Workspace:
-        """The workspace of a rig file's ``[workspace]`` (a :class:`~controller.rig.work_area.WorkspaceSpec`)."""
-        return cls(tuple(ws.center_xy_m), ws.radius_m, ws.z_min_m, ws.z_max_m)
+        """The workspace of a rig file's ``[workspace]`` (a :class:`~controller.rig.work_area.WorkspaceSpec`;
+        None, a rig without one: the paper's)."""
+        return cls() if ws is None else cls(tuple(ws.center_xy_m), ws.radius_m, ws.z_min_m, ws.z_max_m)
 
     def clamp(self, p: np.ndarray) -> np.ndarray:
         """The point of the workspace closest to ``p`` (3,) [m] (``p`` itself when inside)."""
@@ -229,7 +230,9 @@ def circle(radius: float = 0.04, period: float = 30.0, center=CIRCLE_CENTER, dur
 def rig_circle(ws, duration: float | None = None) -> Trajectory:
     """The experiment's :func:`circle` in a rig file's ``[workspace]`` (a
     :class:`~controller.rig.work_area.WorkspaceSpec`): centre ``(*center_xy_m, circle_z_m)``, radius
-    ``circle_radius_m`` [m], ``duration`` [s]."""
+    ``circle_radius_m`` [m], ``duration`` [s]; None (a rig without one): the paper's circle."""
+    if ws is None:
+        return circle(duration=duration)
     return circle(radius=ws.circle_radius_m, center=(*ws.center_xy_m, ws.circle_z_m), duration=duration)
 
 

@@ -38,3 +38,20 @@ def test_uploads_are_checked_against_the_rigs_workspace(tmp_path):
     with light_console() as c, httpx.Client(base_url=c.url, timeout=20) as h:
         assert h.post("/api/v1/trajectories", json=_line(0.05), headers=auth(OP1)).status_code == 422
         assert h.get("/api/v1/workspace", headers=auth(VIEWER)).json()["z_min_m"] == 0.10
+
+
+def test_a_rig_without_a_workspace_gets_the_papers(tmp_path):
+    """The one rule for a rig without [workspace] (Workspace.from_rig, rig_circle): the paper's workspace and
+    circle, which the console's work area takes too."""
+    from controller.control.trajectory import Workspace, circle, rig_circle
+    from server.config import console_work_area
+
+    assert Workspace.from_rig(None) == Workspace()
+    paper = circle()
+    assert np.array_equal(rig_circle(None).position, paper.position) and rig_circle(None, 10.0).duration == 10.0
+    lines = ("[workspace]", "center_xy_m = [0.0, 0.0]", "radius_m = 0.08", "z_min_m = 0.10", "z_max_m = 0.20",
+             "circle_z_m = 0.12")
+    rig = paper_rig_variant(tmp_path / "no_ws.toml", *((x, "# " + x) for x in lines))  # [workspace] commented out
+    wa = console_work_area(rig)
+    assert wa.workspace == Workspace() and wa.circle_name == "the paper's circle"
+    assert np.array_equal(wa.circle.position, paper.position)
