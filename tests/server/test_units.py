@@ -234,13 +234,13 @@ def test_server_imports_only_the_wire_contract():
     """docs/architecture.md: the server imports the wire contract (controller.bus, command payloads in
     controller.runtime.commands), trajectory validation (controller.control.trajectory, numpy-only) and
     controller.kinematics.dq for pose conversion, controller.kinematics.camera and .distortion (numpy-only)
-    for the camera facts, and the file formats its pages read and write (controller.calibration on
+    for the camera facts, .stage (two constants) for the paper's work stage, and the file formats its pages read and write (controller.calibration on
     OpenCV, the rig's camera_info, camera view-limits and TOML readers, the tracker's COCO labels), never the
     control core."""
     import re
     from pathlib import Path
 
-    allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.kinematics(\.dq|\.camera|\.distortion)?|\.runtime\.commands"
+    allowed = re.compile(r"^controller(\.bus(\.\w+)?|\.kinematics(\.dq|\.camera|\.distortion|\.stage)?|\.runtime\.commands"
                          r"|\.control\.trajectory|\.calibration(\.\w+)?|\.rig\.(camera_info|camera_view|tables|work_area)|\.tracker\.coco)?$")
     root = Path(__file__).resolve().parents[2] / "server"
     for f in root.rglob("*.py"):
