@@ -46,6 +46,10 @@ def table(res: dict) -> str:
         rows.append((f"headless {ex['duration_s']:.0f} s experiment, {name}", f"{e['realtime_factor']:.1f}× real time",
                      f"simulator alone {floor:.1f}×", f"{e['share_of_sim_only']:.2f} of it", f"≥ {e['target']:.0f}×",
                      _yes(met[f"experiment_{name}"])))
+        if "tick" in e:  # bench.tick_floor: what of the tick is compiled arithmetic, what is Python around it
+            k = e["tick"]
+            rows.append((f"{name} tick: compiled arithmetic / wall", f"{k['arithmetic_us_per_tick']:.1f} / "
+                         f"{k['wall_us_per_tick']:.0f} µs", "", f"{k['arithmetic_share']:.3f} of it", "", ""))
     if "sweep" in res:
         s = res["sweep"]
         rows.append((f"sweep of {s['seeds']} seeds × {s['duration_s']:.0f} s, adaptive", f"{s['jobs_2_wall_s']:.1f} s with --jobs 2",

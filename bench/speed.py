@@ -8,7 +8,8 @@ ratio and the target: ``python -m bench speed`` → ``bench/results/speed.json``
   36 parameters, 36 VFIs); target ≤ 1.2× the reference, median and p99.
 - ``tick_with_update``: a control tick that carries an update (task QP too), beside the same reference.
 - ``experiment``: the 60 s headless experiment (oracle tracker), real-time factor per controller, beside
-  the simulator's own stepping alone (the floor any controller sits on); targets 100× / 60×.
+  the simulator's own stepping alone (the floor any controller sits on); targets 100× / 60×. Per controller,
+  ``tick``: a tick's compiled arithmetic beside its wall time (:mod:`bench.tick_floor`).
 - ``sweep``: a 4-seed, 20 s adaptive sweep with ``--jobs 1`` and ``--jobs 2`` (scaling).
 - ``tracker``: the deployed U-Net's frames/s (window around the last tip), frame in, pixel out, on a
   moving tip while the 250 Hz loop runs in the same process, beside the full-frame tracker on the same
@@ -126,6 +127,12 @@ def run(quick: bool = False) -> dict:
     res["experiment"] = {"duration_s": seconds, "sim_only_realtime_factor": round(floor, 1),
                          **{c: {"realtime_factor": round(v, 1), "target": REALTIME_TARGETS[c],
                                 "share_of_sim_only": round(v / floor, 3)} for c, v in rt.items()}}
+    from bench import tick_floor
+
+    for c in ("kinematic", "adaptive"):  # where the tick's time goes: its compiled arithmetic against its wall time
+        f = tick_floor.run(c)
+        res["experiment"][c]["tick"] = {k: f[k] for k in ("arithmetic_us_per_tick", "wall_us_per_tick",
+                                                          "arithmetic_share", "kernels")}
     if not quick:
         w1, w2 = _sweep_wall(1), _sweep_wall(2)
         res["sweep"] = {"seeds": 4, "duration_s": 20.0, "jobs_1_wall_s": round(w1, 2), "jobs_2_wall_s": round(w2, 2),

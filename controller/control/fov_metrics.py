@@ -45,9 +45,10 @@ class RunMetrics:
         self.cycle_s: list[float] = []
         self.series: dict[str, list] = {k: [] for k in ("t", "u", "v", "angle_deg", "est_angle_deg", "focus_m")}
 
-    def add(self, t: float, true_model, est_model, qp_status: str, rows, true_collision_h, cycle_s: float) -> None:
-        """One tick: ``rows`` the controller's VFI rows (margins), ``true_collision_h`` (m,) the true
-        model's collision values (a collision when any is < 0), ``cycle_s`` the controller's time [s]."""
+    def add(self, t: float, true_model, est_model, qp_status: str, minima, true_collision_h, cycle_s: float) -> None:
+        """One tick: ``minima`` the controller's smallest VFI value per family, ``[(family, min h)]``
+        (``TaskController.last_minima``: the margins), ``true_collision_h`` (m,) the true model's collision
+        values (a collision when any is < 0), ``cycle_s`` the controller's time [s]."""
         self.ticks += 1
         p_c = camera.camera_point(true_model.rotation_matrix(1), true_model.translation(1), true_model.translation(0))
         uv = camera.project_camera(p_c, self.K)
@@ -66,10 +67,9 @@ class RunMetrics:
         self.last_in_fov, self.last_collision = in_fov, collision
         self.last_angle_deg, self.last_est_angle_deg = math.degrees(ang), math.degrees(est_ang)
         margins = self.margins
-        for r in rows:
-            m = float(r.h.min())
-            if m < margins.get(r.family, math.inf):
-                margins[r.family] = m
+        for family, m in minima:
+            if m < margins.get(family, math.inf):
+                margins[family] = m
         self.cycle_s.append(cycle_s)
         if self.keep_series:
             s = self.series

@@ -234,10 +234,21 @@ class ActiveSetQP(DenseQP):
             Cc, uc = self._empty_in if C is None else (C, u)
             self._check_shapes(self._empty_eq[0], Cc)
             lo, hi = self._box_free if lb is None else (lb, ub)
-            z, ok, changes = active_set_qp(H, g, Cc, uc, lo, hi, self.tol, self.max_changes)
-            if ok:
-                self.solves += 1
-                self.fast += 1
-                self.constrained += changes > 0
-                return QPResult(z, "solved", changes)
+            res = self.record(*active_set_qp(H, g, Cc, uc, lo, hi, self.tol, self.max_changes))
+            if res is not None:
+                return res
+        return self.solve_general(H, g, A=A, b=b, C=C, u=u, l=l, lb=lb, ub=ub)
+
+    def record(self, z, ok: bool, changes: int) -> QPResult | None:
+        """Count a working-set result ``(z, ok, changes)`` of ``active_set_qp`` (run here or inside a
+        compiled tick, ``_tick_kernels``): its QPResult when ``ok``, else None (then :meth:`solve_general`)."""
+        if not ok:
+            return None
+        self.solves += 1
+        self.fast += 1
+        self.constrained += changes > 0
+        return QPResult(z, "solved", changes)
+
+    def solve_general(self, H, g, A=None, b=None, C=None, u=None, l=None, lb=None, ub=None) -> QPResult:
+        """proxsuite on the problem (:meth:`DenseQP.solve`), for the problems the working set gave up on."""
         return super().solve(H, g, A=A, b=b, C=C, u=u, l=l, lb=lb, ub=ub)

@@ -18,7 +18,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from controller.control.constraints import JointVelocityLimits, stack_rows
+from controller.control._tick_kernels import task_tick
+from controller.control.constraints import (
+    FieldOfViewCone,
+    FocusBand,
+    JointPositionLimits,
+    JointVelocityLimits,
+    RobotCollision,
+    StageCollision,
+    VFIRows,
+    stack_rows,
+)
 from controller.control.qp import ActiveSetQP
 from controller.kinematics import dq
 from controller.kinematics._task_kernels import task_objective
@@ -95,7 +105,10 @@ class TaskController:
         self._w_t1, self._w_r1, self._w2 = gains.beta * gains.alpha, gains.beta * (1 - gains.alpha), 1 - gains.beta
         self._lam2_1, self._lam2_2 = gains.beta * lam2, (1 - gains.beta) * lam2
         self.qp = ActiveSetQP(16, self.n_in)
-        self.last_rows = None
+        self._fused = _fused_families(constraints)  # the default set: the whole tick in one compiled call
+        self._weights = np.array([gains.eta_q, self._w_t1, self._w_r1, self._w2, self._lam2_1, self._lam2_2])
+        self._no_axis = (np.zeros((8, 8)), np.zeros(8))
+        self._last_rows = self._last_h = None
         self.retries = 0  # failed solves tried again (fresh solver, violated rows held: see step)
         self.relaxed = 0  # of them, solved with the violated rows held where they are
 
@@ -108,14 +121,56 @@ class TaskController:
         H, g = task_objective(t1, J_t1[:, :8], k1.x[:4], k1.J_x[:4], t2, J_t2[:, 8:], target.t1, target.r1,
                               target.t1_dot, target.t2, target.t2_dot, G.eta_q, self._w_t1, self._w_r1, self._w2,
                               self._lam2_1, self._lam2_2)
-        if target.l2 is not None:  # R2's neutral axis (auto view), weight (1 − β) · lever²
-            l, J_l, _ = model.axis()
-            J_l = J_l[:, 8:]
-            w = self._w2 * target.l2_lever**2
-            e = G.eta_q * (l - target.l2) - target.l2_dot
-            H[8:, 8:] += 2.0 * w * (J_l.T @ J_l)
-            g[8:] += 2.0 * w * (J_l.T @ e)
+        if target.l2 is not None:  # R2's neutral axis (auto view)
+            H2, g2 = self._axis_term(model, target)
+            H[8:, 8:] += H2
+            g[8:] += g2
         return H, g
+
+    def _axis_term(self, model: ModelState, target: TaskTarget) -> tuple[np.ndarray, np.ndarray]:
+        """R2's neutral-axis cost, weight (1 − β) · lever²: its (8, 8) and (8,) parts of H and g."""
+        l, J_l, _ = model.axis()
+        J_l = J_l[:, 8:]
+        w = self._w2 * target.l2_lever**2
+        e = self.gains.eta_q * (l - target.l2) - target.l2_dot
+        return 2.0 * w * (J_l.T @ J_l), 2.0 * w * (J_l.T @ e)
+
+    @property
+    def last_rows(self) -> list[VFIRows] | None:
+        """The last step's rows per family (the fused step keeps them stacked until they are asked for)."""
+        if self._last_rows is None and self._last_h is not None:
+            h, C = self._last_h
+            rows, r = [], 0
+            for c in self.constraints:
+                sl = slice(r, r + c.n_rows)
+                rows.append(VFIRows(c.family, h[sl], -C[sl], None, np.full(c.n_rows, c.eta)))
+                r += c.n_rows
+            self._last_rows = rows
+        return self._last_rows
+
+    def last_minima(self) -> list[tuple[str, float]]:
+        """The last step's smallest ``h`` per family, ``[(family, min h)]`` (the run metrics' margins)."""
+        if self._last_rows is None and self._last_h is not None:
+            families, starts = self._fused[-2:]
+            return list(zip(families, np.minimum.reduceat(self._last_h[0], starts).tolist(), strict=True))
+        return [(r.family, float(r.h.min())) for r in self.last_rows or ()]
+
+    def _rows_fused(self, model: ModelState, target: TaskTarget):
+        """(H, g, C, u, the working set's QPResult or None when it gave up) of the default families, in one
+        compiled call (:func:`~controller.control._tick_kernels.task_tick`)."""
+        jl, stage, robots, fov, focus, eta_rows, _, _ = self._fused
+        k1, k2 = model.kin
+        H2, g2 = self._no_axis if target.l2 is None else self._axis_term(model, target)
+        targets = np.zeros((5, 4))
+        targets[0, :3], targets[1], targets[2, :3], targets[3, :3], targets[4, :3] = (
+            target.t1, target.r1, target.t1_dot, target.t2, target.t2_dot)
+        z, ok, changes, H, g, h, C, u = task_tick(
+            model.q, (k1.frames_R, k2.frames_R), (k1.frames_p, k2.frames_p), (k1.t, k2.t), (k1.R_x, k2.R_x), k1.x,
+            k1.J_x, (k1.joint_twists, k2.joint_twists), (k1.twists, k2.twists), targets, self._weights, H2, g2,
+            target.l2 is not None, jl.q_min, jl.q_max, stage.spec, robots.spec, fov.cos_safe, focus.D_min,
+            focus.D_max, eta_rows, self.lb, self.ub, self.qp.tol, self.qp.max_changes)
+        self._last_rows, self._last_h = None, (h, C)
+        return H, g, C, u, self.qp.record(z, ok, changes)
 
     def step(self, model: ModelState, target: TaskTarget) -> TaskResult:
         """One tick: rows and cost at the current (q, â), solved; zero velocity on failure.
@@ -124,11 +179,16 @@ class TaskController:
         every violated row (``h < 0``: its VFI asks the distance back at ``η|h|``, which the velocity caps
         may not allow) held where it is instead (``J q̇ ≥ 0``), a problem that ``q̇ = 0`` satisfies; only when
         that fails too is the result "failed" (``retries``, ``relaxed`` count them; ``TaskResult.relaxed``)."""
-        H, g = self.objective(model, target)
-        rows = [c.rows(model) for c in self.constraints]
-        self.last_rows = rows
-        C, u = stack_rows(rows)
-        res = self.qp.solve(H, g, C=C, u=u, lb=self.lb, ub=self.ub)
+        if self._fused is not None:
+            H, g, C, u, res = self._rows_fused(model, target)
+            if res is None:  # the working set gave up: the general solver, as ActiveSetQP.solve does
+                res = self.qp.solve_general(H, g, C=C, u=u, lb=self.lb, ub=self.ub)
+        else:
+            H, g = self.objective(model, target)
+            rows = [c.rows(model) for c in self.constraints]
+            self._last_rows, self._last_h = rows, None
+            C, u = stack_rows(rows)
+            res = self.qp.solve(H, g, C=C, u=u, lb=self.lb, ub=self.ub)
         relaxed = False
         if res.status != "solved":
             self.retries += 1
@@ -138,3 +198,15 @@ class TaskController:
             self.relaxed += relaxed
         q_dot = np.minimum(np.maximum(res.z, self.lb), self.ub) if res.status == "solved" else np.zeros(16)
         return TaskResult(q_dot, res.status, res.iterations, relaxed)
+
+
+def _fused_families(constraints) -> tuple | None:
+    """The families, the rows' gains (50,), the family names and their first rows for :func:`task_tick`
+    when ``constraints`` is the default set (:func:`~controller.control.constraints.default_constraints`'s
+    types, in its order), else None."""
+    kinds = (JointPositionLimits, StageCollision, RobotCollision, FieldOfViewCone, FocusBand)
+    if len(constraints) != len(kinds) or not all(type(c) is k for c, k in zip(constraints, kinds, strict=True)):
+        return None
+    eta_rows = np.concatenate([np.full(c.n_rows, c.eta) for c in constraints])
+    starts = np.cumsum([0] + [c.n_rows for c in constraints[:-1]])
+    return (*constraints, eta_rows, [c.family for c in constraints], starts)

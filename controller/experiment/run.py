@@ -226,7 +226,7 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         status = "solved" if out.status == "ok" else "failed"
         true_model = sim.true_model()
         h_coll = true_model.collision_rows(coll_spec)[0]
-        metrics.add(t, sim.viewed_model(t), core.last_model, status, ctrl.task.last_rows, h_coll, cycle)
+        metrics.add(t, sim.viewed_model(t), core.last_model, status, ctrl.task.last_minima(), h_coll, cycle)
         for fam, x in r2_probe.normalised_margins(true_model, h_coll).items():
             r2_margin[fam] = min(x, r2_margin.get(fam, math.inf))
         if recorder is not None:

@@ -37,6 +37,7 @@ radial actuator limits         ±0.10 m,       linear rail stroke around d0
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -112,21 +113,27 @@ class Platform:
     def branches(self) -> tuple[Branch, Branch]:
         return (self.r1, self.r2)
 
-    @property
+    # the joined (16,) / (88,) arrays, made once (read-only: a tick reads them, never writes them)
+    @cached_property
     def a_nominal(self) -> np.ndarray:
-        return np.concatenate([self.r1.a_nominal, self.r2.a_nominal])
+        return _read_only(np.concatenate([self.r1.a_nominal, self.r2.a_nominal]))
 
-    @property
+    @cached_property
     def q_min(self) -> np.ndarray:
-        return np.concatenate([self.r1.q_min, self.r2.q_min])
+        return _read_only(np.concatenate([self.r1.q_min, self.r2.q_min]))
 
-    @property
+    @cached_property
     def q_max(self) -> np.ndarray:
-        return np.concatenate([self.r1.q_max, self.r2.q_max])
+        return _read_only(np.concatenate([self.r1.q_max, self.r2.q_max]))
 
-    @property
+    @cached_property
     def q_dot_max(self) -> np.ndarray:
-        return np.concatenate([self.r1.q_dot_max, self.r2.q_dot_max])
+        return _read_only(np.concatenate([self.r1.q_dot_max, self.r2.q_dot_max]))
+
+
+def _read_only(x: np.ndarray) -> np.ndarray:
+    x.setflags(write=False)
+    return x
 
 
 def make_platform() -> Platform:
