@@ -26,6 +26,7 @@ BENCHES = {
     "hil": "bench.hil_bench",
     "hil_fov": "bench.hil_fov",
     "speed": "bench.speed",
+    "tick_floor": "bench.tick_floor",
 }
 
 

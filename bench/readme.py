@@ -48,8 +48,9 @@ def table(res: dict) -> str:
                      _yes(met[f"experiment_{name}"])))
         if "tick" in e:  # bench.tick_floor: what of the tick is compiled arithmetic, what is Python around it
             k = e["tick"]
-            rows.append((f"{name} tick: compiled arithmetic / wall", f"{k['arithmetic_us_per_tick']:.1f} / "
-                         f"{k['wall_us_per_tick']:.0f} µs", "", f"{k['arithmetic_share']:.3f} of it", "", ""))
+            rows.append((f"its {name} tick", f"{k['wall_us_per_tick']:.0f} µs",
+                         f"its kernels alone, in a compiled loop: {k['arithmetic_us_per_tick']:.1f} µs",
+                         f"{k['wall_us_per_tick'] / k['arithmetic_us_per_tick']:.1f}×", "", ""))
     if "sweep" in res:
         s = res["sweep"]
         rows.append((f"sweep of {s['seeds']} seeds × {s['duration_s']:.0f} s, adaptive", f"{s['jobs_2_wall_s']:.1f} s with --jobs 2",

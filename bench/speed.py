@@ -5,7 +5,8 @@ ratio and the target: ``python -m bench speed`` → ``bench/results/speed.json``
 - ``adaptation_update``: one adaptation update (both halves: measurement terms, Lyapunov row,
   parameter-space VFIs, the 88-variable QP), ours with the closed-form QP path and ours with every
   QP sent to proxsuite (the previous path), beside the tro2022 reference's full step (6 DoF,
-  36 parameters, 36 VFIs); target ≤ 1.2× the reference, median and p99.
+  36 parameters, 36 VFIs), one reference step timed right after each of our updates (interleaved: a
+  slow moment of the host falls on both); target ≤ 1.2× the reference, median and p99.
 - ``tick_with_update``: a control tick that carries an update (task QP too), beside the same reference.
 - ``experiment``: the 60 s headless experiment (oracle tracker), real-time factor per controller, beside
   the simulator's own stepping alone (the floor any controller sits on); targets 100× / 60×. Per controller,
@@ -33,15 +34,17 @@ TRACKER_FPS_TARGET = 64.0
 RENDERED_RT_TARGET = 2.0
 
 
-def _updates(closed_form: bool, n_updates: int = 300, seed: int = 2):
-    """(times [ms] of ``n_updates`` adaptation updates along the experiment's circle, oracle pixels; the controller)."""
+def _updates(closed_form: bool, n_updates: int = 300, seed: int = 2, reference=None):
+    """(times [ms] of ``n_updates`` adaptation updates along the experiment's circle, oracle pixels; the
+    controller; the reference's times [ms], one call right after each update, or None without ``reference``):
+    the two interleaved, so that the host's slow moments fall on both."""
     from controller.control.measurement import Measurement
     from controller.kinematics.camera import project
 
     ctrl, sim = bench_setup(True, seed)
     if not closed_form:
         ctrl.qp.tol = -np.inf  # no closed-form solution is ever accepted: every QP goes to proxsuite
-    out = []
+    out, ref = [], []
     for k in range(8 * (n_updates + 10)):
         t, q = k * 0.004, sim.q.copy()
         if k % 8 == 0:
@@ -50,20 +53,21 @@ def _updates(closed_form: bool, n_updates: int = 300, seed: int = 2):
             t0 = time.perf_counter()
             ctrl.adapt(t, q, Measurement(uv[0], uv[1], 1.0, t, q))
             out.append((time.perf_counter() - t0) * 1e3)
+            if reference is not None:
+                t0 = time.perf_counter()
+                reference()
+                ref.append((time.perf_counter() - t0) * 1e3)
         res, _ = ctrl.step(t, q)
         sim.step(res.q_dot, 0.004)
-    return np.array(out[10:]), ctrl
+    return np.array(out[10:]), ctrl, (np.array(ref[10:]) if reference is not None else None)
 
 
-def _reference() -> dict | str:
+def _reference_call():
+    """(the tro2022 reference's step, its parameter and VFI counts), or a string saying why it is unavailable."""
     try:
         from bench.reference_adaptive import build
-        from bench.timing import time_us
 
-        call, n_params, n_vfis = build()
-        ref = time_us(call, repeat=300, warmup=20)
-        return {"median_ms": round(ref["median_us"] / 1e3, 4), "p99_ms": round(ref["p99_us"] / 1e3, 4),
-                "dof": 6, "parameters": n_params, "vfis": n_vfis}
+        return build()
     except Exception as e:  # noqa: BLE001  (the reference is a bench-only dependency)
         return f"unavailable: {type(e).__name__}: {e}"
 
@@ -109,10 +113,13 @@ def _sweep_wall(jobs: int) -> float:
 def run(quick: bool = False) -> dict:
     from controller.experiment.run import ExperimentConfig, run_experiment
 
-    ref = _reference()
+    built = _reference_call()
+    call = built[0] if isinstance(built, tuple) else None
+    fast, ctrl, ref_ms = _updates(True, 100 if quick else 300, reference=call)
+    ref = built if call is None else {**_stats(ref_ms), "dof": 6, "parameters": built[1], "vfis": built[2],
+                                      "interleaved": True}
     res: dict = {"reference_tro2022_step": ref}
-    fast, ctrl = _updates(True, 100 if quick else 300)
-    slow, _ = _updates(False, 100 if quick else 300)
+    slow, _, _ = _updates(False, 100 if quick else 300)
     up = res["adaptation_update"] = {"closed_form": {**_stats(fast), "fast_share": round(ctrl.qp.fast / ctrl.qp.solves, 3)},
                                      "proxsuite_only": _stats(slow)}
     up["ratio_to_reference"] = _ratio(up["closed_form"], ref)
@@ -130,7 +137,7 @@ def run(quick: bool = False) -> dict:
     from bench import tick_floor
 
     for c in ("kinematic", "adaptive"):  # where the tick's time goes: its compiled arithmetic against its wall time
-        f = tick_floor.run(c)
+        f = tick_floor.tick(c)
         res["experiment"][c]["tick"] = {k: f[k] for k in ("arithmetic_us_per_tick", "wall_us_per_tick",
                                                           "arithmetic_share", "kernels")}
     if not quick:

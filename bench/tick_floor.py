@@ -7,7 +7,8 @@ compiled loop (no Python between calls) and from Python. ``arithmetic_us_per_tic
 calls per tick × compiled time: what one tick would cost if nothing but its kernels ran; the rest of
 ``wall_us_per_tick`` is the Python that orchestrates them (calls, small numpy operations, objects).
 
-``python -m bench.tick_floor [kinematic|adaptive]`` prints the JSON; :mod:`bench.speed` adds it to its figures.
+``python -m bench.tick_floor [kinematic|adaptive]`` prints one controller's JSON, ``python -m bench tick_floor``
+both; :mod:`bench.speed` adds them to its figures.
 """
 
 from __future__ import annotations
@@ -84,7 +85,8 @@ def _time_kernel(f, args, reps: int) -> tuple[float, float]:
     return compiled, (time.perf_counter() - t0) / reps
 
 
-def run(controller: str = "kinematic", seconds: float = 2.0, reps: int = 2000) -> dict:
+def tick(controller: str = "kinematic", seconds: float = 2.0, reps: int = 2000) -> dict:
+    """One controller's tick: its kernels' compiled time per tick beside the tick's wall time, seed 2."""
     from controller.experiment.run import ExperimentConfig, run_experiment
 
     def experiment():
@@ -108,5 +110,9 @@ def run(controller: str = "kinematic", seconds: float = 2.0, reps: int = 2000) -
             "realtime_factor_of_arithmetic": round(0.004 / total, 0), "kernels": rows}
 
 
+def run() -> dict:
+    return {c: tick(c) for c in ("kinematic", "adaptive")}
+
+
 if __name__ == "__main__":
-    print(json.dumps(run(*(sys.argv[1:2] or ["kinematic"])), indent=1))
+    print(json.dumps(tick(*(sys.argv[1:2] or ["kinematic"])), indent=1))
