@@ -49,36 +49,50 @@ class RunMetrics:
         """One tick: ``minima`` the controller's smallest VFI value per family, ``[(family, min h)]``
         (``TaskController.last_minima``: the margins), ``true_collision_h`` (m,) the true model's collision
         values (a collision when any is < 0), ``cycle_s`` the controller's time [s]."""
-        self.ticks += 1
+        self.add_controller(t, est_model, qp_status, minima, cycle_s)
         p_c = camera.camera_point(true_model.rotation_matrix(1), true_model.translation(1), true_model.translation(0))
-        uv = camera.project_camera(p_c, self.K)
-        ang = camera.angle_of(p_c)
+        self.add_truth(camera.project_camera(p_c, self.K), camera.angle_of(p_c), math.sqrt(float(p_c @ p_c)),
+                       bool(true_collision_h.min() < 0))
+
+    def add_controller(self, t: float, est_model, qp_status: str, minima, cycle_s: float) -> None:
+        """What of a tick :meth:`add` takes from the controller (its model, QP status, margins, time)."""
+        self.ticks += 1
         est_ang = camera.angle_of(camera.camera_point(est_model.rotation_matrix(1), est_model.translation(1),
                                                       est_model.translation(0)))
-        dist = math.sqrt(float(p_c @ p_c))
-        in_fov = camera.in_real_fov(uv, self.K)
-        self.in_fov += in_fov
         self.est_kept += est_ang <= self.theta_safe + ANGLE_TOL_RAD
-        self.focus_kept += abs(dist - self.focus[0]) <= self.focus[1] + DIST_TOL_M
-        self.max_angle = max(self.max_angle, ang)
         self.qp_failures += qp_status != "solved"
-        collision = bool(true_collision_h.min() < 0)
-        self.collisions += collision
-        self.last_in_fov, self.last_collision = in_fov, collision
-        self.last_angle_deg, self.last_est_angle_deg = math.degrees(ang), math.degrees(est_ang)
+        self.last_est_angle_deg = math.degrees(est_ang)
         margins = self.margins
         for family, m in minima:
             if m < margins.get(family, math.inf):
                 margins[family] = m
         self.cycle_s.append(cycle_s)
         if self.keep_series:
+            self.series["t"].append(t)
+            self.series["est_angle_deg"].append(self.last_est_angle_deg)
+
+    def add_truth(self, uv, ang: float, dist: float, collision: bool) -> None:
+        """What of a tick :meth:`add` takes from the truth: the tip's pixel ``uv`` [px] (None behind the
+        camera), its angle from the optical axis [rad] and distance [m] in the true camera, a collision."""
+        in_fov = camera.in_real_fov(uv, self.K)
+        self.in_fov += in_fov
+        self.focus_kept += abs(dist - self.focus[0]) <= self.focus[1] + DIST_TOL_M
+        self.max_angle = max(self.max_angle, ang)
+        self.collisions += collision
+        self.last_in_fov, self.last_collision, self.last_angle_deg = in_fov, collision, math.degrees(ang)
+        if self.keep_series:
             s = self.series
-            s["t"].append(t)
             s["u"].append(np.nan if uv is None else uv[0])
             s["v"].append(np.nan if uv is None else uv[1])
             s["angle_deg"].append(self.last_angle_deg)
-            s["est_angle_deg"].append(self.last_est_angle_deg)
             s["focus_m"].append(dist)
+
+    def add_truths(self, u, v, ang, dist, collision) -> None:
+        """:meth:`add_truth` for a run's ticks at once, in order: arrays (ticks,) of the pixel [px] (NaN
+        behind the camera), angle [rad], distance [m] and collision flags (``experiment._truth_kernels``)."""
+        for k in range(len(ang)):
+            uv = None if math.isnan(u[k]) else (float(u[k]), float(v[k]))
+            self.add_truth(uv, float(ang[k]), float(dist[k]), bool(collision[k]))
 
     def summary(self) -> dict:
         n = max(self.ticks, 1)

@@ -153,10 +153,18 @@ class AutoNeutralView:
 
         ``h_platform``: the model's ``collision_rows(collision_spec(platform))[0]`` when the caller has them
         (R2's rows are taken from there instead of evaluated again)."""
-        q2 = model.q[8:]
         h_c = model.collision_rows(self.spec)[0] if h_platform is None else h_platform[self._in_platform_spec]
-        x = np.concatenate([q2 - self.q_min, self.q_max - q2, h_c]) / self.scale
-        return {f: float(x[rows].min()) for f, rows in self._family_rows.items()}
+        return self._margins(model.q[8:], h_c)
+
+    def normalised_margins_over(self, qs: np.ndarray, h_platform: np.ndarray) -> dict[str, float]:
+        """:meth:`normalised_margins`, the smallest over a run's ticks: ``qs`` (ticks, 16) and their
+        ``h_platform`` (ticks, m) (``experiment._truth_kernels.true_views``)."""
+        return self._margins(qs[:, 8:], h_platform[:, self._in_platform_spec])
+
+    def _margins(self, q2: np.ndarray, h_c: np.ndarray) -> dict[str, float]:
+        """The smallest ``h / scale`` per family of R2's rows at ``q2`` (…, 8) with collision rows ``h_c`` (…, k)."""
+        x = np.concatenate([q2 - self.q_min, self.q_max - q2, h_c], axis=-1) / self.scale
+        return {f: float(x[..., rows].min()) for f, rows in self._family_rows.items()}
 
     def advance(self, t: float, model) -> None:
         """One tick at time ``t`` [s] on the estimated ``model``: ``n_d`` turns at the angular velocity ``ω``

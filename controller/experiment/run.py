@@ -23,6 +23,7 @@ from controller.control.measurement import TipSample
 from controller.control.neutral_view import AutoNeutralView
 from controller.control.scenario import initial_configuration
 from controller.control.shaft_keypoint import SHAFT_DISTANCE_M
+from controller.experiment._truth_kernels import true_views
 from controller.kinematics import camera
 from controller.kinematics.platform import MISMATCH_PROFILES
 from controller.runtime.core import ControllerCore, model_frames
@@ -173,6 +174,12 @@ def _record_tick(rec, k, t, rate, q, q_dot, progress, true_model, est, tip, fram
         error=parameter_error_by_kind(ctrl.a_hat, a_true) if updated else None)
 
 
+def _chain_spec(platform) -> tuple:
+    """(joint types, joint columns) of R1's chain, then of R2's, for :func:`true_views`."""
+    c1, c2 = platform.r1.chain, platform.r2.chain
+    return c1.joint_types, c1.joint_columns, c2.joint_types, c2.joint_columns
+
+
 def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     """Run one experiment; returns the JSON dict (and ``series`` when ``keep_series``).
 
@@ -209,6 +216,9 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
     r2_probe, r2_margin = AutoNeutralView(platform, view.focus_distance), {}  # R2's normalised margins (true)
     dt = 1.0 / cfg.rate
     n_ticks = int(round(cfg.duration * cfg.rate))
+    # the truth the metrics read depends on q alone: kept and evaluated in one pass after the run, unless a
+    # recorder needs it each tick or the camera vibrates (its view then depends on t too)
+    qs = None if recorder is not None or sim.vibration.active else np.empty((n_ticks, 16))
     obs_samples = []  # (q, â) of every observability_every-th update, the â it was built on
     wall0 = time.perf_counter()
     for k in range(n_ticks):
@@ -224,17 +234,26 @@ def run_experiment(cfg: ExperimentConfig, progress=None, recorder=None) -> dict:
         if cfg.observability_every and ctrl.updates != updates and updates % cfg.observability_every == 0:
             obs_samples.append((meas.q, a_before))
         status = "solved" if out.status == "ok" else "failed"
-        true_model = sim.true_model()
-        h_coll = true_model.collision_rows(coll_spec)[0]
-        metrics.add(t, sim.viewed_model(t), core.last_model, status, ctrl.task.last_minima(), h_coll, cycle)
-        for fam, x in r2_probe.normalised_margins(true_model, h_coll).items():
-            r2_margin[fam] = min(x, r2_margin.get(fam, math.inf))
+        if qs is not None:
+            qs[k] = q
+            metrics.add_controller(t, core.last_model, status, ctrl.task.last_minima(), cycle)
+        else:
+            true_model = sim.true_model()
+            h_coll = true_model.collision_rows(coll_spec)[0]
+            metrics.add(t, sim.viewed_model(t), core.last_model, status, ctrl.task.last_minima(), h_coll, cycle)
+            for fam, x in r2_probe.normalised_margins(true_model, h_coll).items():
+                r2_margin[fam] = min(x, r2_margin.get(fam, math.inf))
         if recorder is not None:
             _record_tick(recorder, k, t, cfg.rate, q, out.q_dot, k / n_ticks, true_model, core.last_model, tip,
                          None if meas is None else meas.frame_t, ctrl, a_true, ctrl.updates != updates, metrics)
         sim.step(out.q_dot, dt)
         if progress is not None and k % int(cfg.rate) == 0:
             progress(t)
+    if qs is not None and n_ticks:  # the run's truth in one pass (the per-tick path's numbers, to the bit)
+        _, dist, ang, u, v, h = true_views(qs, sim.a_true, *_chain_spec(platform), coll_spec, true_camera.fx,
+                                           true_camera.fy)
+        metrics.add_truths(u, v, ang, dist, h.min(axis=1) < 0)
+        r2_margin = r2_probe.normalised_margins_over(qs, h)
     wall = time.perf_counter() - wall0
     out = {
         "controller": cfg.controller,
