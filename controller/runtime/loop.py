@@ -246,6 +246,7 @@ class ControlLoop:
                 except queue.Empty:
                     break
             goal = self.motion.target(self.dt, self.tip_est)
+            status = self.motion.status  # what this tick runs: a start applied later is the next tick's
             approach, self.motion.last_approach = self.motion.last_approach, None
         if approach is not None:
             self.emit("info", "approach", f"approach to the trajectory: {1e3 * approach.distance_m:.1f} mm in "
@@ -286,7 +287,7 @@ class ControlLoop:
         q_dot, ev = sup.filter(js.q, out.q_dot, out.status, out.detail)
         self._sup_event(ev)
         self._send(q_dot)
-        state = publish_tick(self, t, js, q_dot, target, progress, out.metrics, result, frame_t)
+        state = publish_tick(self, t, js, q_dot, target, progress, out.metrics, result, frame_t, status)
         self.tick += 1
         return state
 

@@ -35,11 +35,13 @@ class TelemetryBook:
         return self.fov_in / self.fov_known if self.fov_known else None
 
 
-def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t) -> State:
+def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t, status: str) -> State:
     """Build this tick's :class:`State`; publish state/frames/params/tip/camera and record the run channels.
 
     ``loop`` is the :class:`~controller.runtime.loop.ControlLoop`: its ``publishers``, ``recorder``,
-    counters and ``telemetry`` book.
+    counters and ``telemetry`` book. ``status``: the motion status the tick ran with, read with its target
+    (a command thread may have changed the loop's since: a ``start`` applied mid-tick would otherwise
+    publish "running" beside this tick's empty target).
     """
     sup, rec, pubs, book = loop.supervisor, loop.recorder, loop.publishers, loop.telemetry
     metrics = State.from_metrics(m)
@@ -53,7 +55,7 @@ def publish_tick(loop, t, js, q_dot, target, progress, m: dict, result, frame_t)
         book.lateness_p99_s = lat[int(0.99 * (len(lat) - 1))] if lat else 0.0
     state = State(
         t=t, q=js.q.tolist(), q_dot=q_dot.tolist(), mode=loop.mode,
-        motion="teleop" if sup.teleop_active and loop.motion.status != "running" else loop.motion.status,
+        motion="teleop" if sup.teleop_active and status != "running" else status,
         estop=sup.estop, progress=float(progress), tip_target=_vec(target, 3),
         fov_ratio_so_far=book.fov_ratio(), period_s=loop.period_s, lateness_p99_s=book.lateness_p99_s,
         overruns=loop.overruns, qp_failures=sup.qp_failures, adaptation_paused=sup.adaptation_paused_total,

@@ -212,3 +212,24 @@ def test_orientation_too_fast_is_refused_with_the_cap(world, tmp_path):
                                                        orientation=ori))
     assert not r.accepted and "orientation[1]" in r.reason and "0.2 rad/s" in r.reason
     loop.close()
+
+
+def test_a_start_applied_mid_tick_is_published_by_the_tick_that_runs_it(world, tmp_path):
+    """``start`` is applied in the command's thread, at once; a tick whose target was read before it
+    publishes the status it ran with (not "running" beside an empty target), and the next one runs it."""
+    loop = make_loop(world, tmp_path)
+    loop.step()
+    cmd(loop, "load_trajectory", **{k: v for k, v in circle().to_payload().items() if k not in ("schema", "version")})
+    step = loop.core.step
+
+    def racing_step(*a, **k):  # the command thread's start lands while this tick computes
+        loop.core.step = step
+        cmd(loop, "start")
+        return step(*a, **k)
+
+    loop.core.step = racing_step
+    s = loop.step()
+    assert s.motion == "loaded" and s.tip_target is None
+    s = loop.step()
+    assert s.motion == "running" and s.tip_target is not None
+    loop.close()
