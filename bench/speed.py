@@ -9,15 +9,18 @@ ratio and the target: ``python -m bench speed`` → ``bench/results/speed.json``
   slow moment of the host falls on both); target ≤ 1.2× the reference, median and p99.
 - ``tick_with_update``: a control tick that carries an update (task QP too), beside the same reference.
 - ``experiment``: the 60 s headless experiment (oracle tracker), real-time factor per controller, beside
-  the simulator's own stepping alone (the floor any controller sits on); targets 100× / 60×. Per controller,
+  the simulator's own stepping alone (the floor any controller sits on), each the fastest of ``REPEATS``
+  interleaved runs; targets 100× / 60×. Per controller,
   ``tick``: a tick's compiled arithmetic beside its wall time (:mod:`bench.tick_floor`).
-- ``sweep``: a 4-seed, 20 s adaptive sweep with ``--jobs 1`` and ``--jobs 2`` (scaling).
+- ``sweep``: a 4-seed adaptive sweep of the 60 s experiment with ``--jobs 1`` and ``--jobs 2`` (scaling; the
+  pool's start, ~1.5 s a worker, is in it).
 - ``tracker``: the deployed U-Net's frames/s (window around the last tip), frame in, pixel out, on a
   moving tip while the 250 Hz loop runs in the same process, beside the full-frame tracker on the same
   frames, with both one's errors; target 64 (twice the paper's 32 Hz).
 - ``rendered``: ``fovcam experiment --tracker unet`` (``--render window``: the deployed window tracker,
   rendering only what it reads) beside ``--render full`` (whole frames, full-frame tracker: the previous
-  path) and the oracle run of the same seed and length, with each run's real-FoV ratio; target ≥ 2× real time.
+  path) and the oracle run of the same seed and length, with each run's real-FoV ratio, each the fastest of
+  ``REPEATS`` interleaved runs (the same numbers each time: only the time differs); target ≥ 2× real time.
 """
 
 from __future__ import annotations
@@ -32,6 +35,8 @@ ADAPT_RATIO_TARGET = 1.2
 REALTIME_TARGETS = {"kinematic": 100.0, "adaptive": 60.0}
 TRACKER_FPS_TARGET = 64.0
 RENDERED_RT_TARGET = 2.0
+SWEEP_S = 60.0  # each seed's run in the sweep figure [s]: the experiment's own length
+REPEATS = 3  # the experiment figures: each run this many times, interleaved, its fastest kept
 
 
 def _updates(closed_form: bool, n_updates: int = 300, seed: int = 2, reference=None):
@@ -94,13 +99,25 @@ def _sim_floor(seconds: float = 60.0, rate: float = 250.0) -> float:
     return seconds / (time.perf_counter() - t0)
 
 
-def _sweep_wall(jobs: int) -> float:
-    """Wall time [s] of a 4-seed, 20 s adaptive sweep as ``fovcam experiment --sweep 4 --jobs J`` runs it."""
+def _best_of(repeats: int, runs: dict) -> dict:
+    """Each of ``runs`` (name → a call returning a result with ``realtime_factor``) ``repeats`` times, the
+    names interleaved (a slow stretch of the host falls on all of them), and each one's fastest result."""
+    best: dict = {}
+    for _ in range(repeats):
+        for name, call in runs.items():
+            r = call()
+            if name not in best or r["realtime_factor"] > best[name]["realtime_factor"]:
+                best[name] = r
+    return best
+
+
+def _sweep_wall(jobs: int, seconds: float = SWEEP_S) -> float:
+    """Wall time [s] of a 4-seed adaptive sweep of ``seconds`` as ``fovcam experiment --sweep 4 --jobs J`` runs it."""
     import multiprocessing as mp
 
     from controller.experiment.run import ExperimentConfig, run_experiment
 
-    cfgs = [ExperimentConfig(controller="adaptive", duration=20.0, seed=s, keep_series=False) for s in range(4)]
+    cfgs = [ExperimentConfig(controller="adaptive", duration=seconds, seed=s, keep_series=False) for s in range(4)]
     t0 = time.perf_counter()
     if jobs == 1:
         [run_experiment(c) for c in cfgs]
@@ -128,10 +145,11 @@ def run(quick: bool = False) -> dict:
     res["tick_with_update"] = {**_stats(tick), "ratio_to_reference": _ratio(_stats(tick), ref)}
     res["adaptation_target_ratio"] = ADAPT_RATIO_TARGET
     seconds = 20.0 if quick else 60.0
-    floor = _sim_floor(seconds)
-    rt = {c: run_experiment(ExperimentConfig(controller=c, duration=seconds, seed=2, keep_series=False))["realtime_factor"]
-          for c in ("kinematic", "adaptive")}
-    res["experiment"] = {"duration_s": seconds, "sim_only_realtime_factor": round(floor, 1),
+    rt = _best_of(REPEATS, {"sim": lambda: {"realtime_factor": _sim_floor(seconds)}, **{
+        c: lambda c=c: run_experiment(ExperimentConfig(controller=c, duration=seconds, seed=2, keep_series=False))
+        for c in ("kinematic", "adaptive")}})
+    floor, rt = rt.pop("sim")["realtime_factor"], {c: r["realtime_factor"] for c, r in rt.items()}
+    res["experiment"] = {"duration_s": seconds, "repeats": REPEATS, "sim_only_realtime_factor": round(floor, 1),
                          **{c: {"realtime_factor": round(v, 1), "target": REALTIME_TARGETS[c],
                                 "share_of_sim_only": round(v / floor, 3)} for c, v in rt.items()}}
     from bench import tick_floor
@@ -142,14 +160,15 @@ def run(quick: bool = False) -> dict:
                                                           "arithmetic_share", "kernels")}
     if not quick:
         w1, w2 = _sweep_wall(1), _sweep_wall(2)
-        res["sweep"] = {"seeds": 4, "duration_s": 20.0, "jobs_1_wall_s": round(w1, 2), "jobs_2_wall_s": round(w2, 2),
+        res["sweep"] = {"seeds": 4, "duration_s": SWEEP_S, "jobs_1_wall_s": round(w1, 2), "jobs_2_wall_s": round(w2, 2),
                         "speedup": round(w1 / w2, 2)}
     res["tracker"] = _tracker(5.0 if quick else 15.0)
     sec = 3.0 if quick else 10.0
-    runs = {name: run_experiment(ExperimentConfig(controller="adaptive", duration=sec, seed=0, keep_series=False, **kw))
-            for name, kw in (("window", {"tracker": "unet"}), ("full", {"tracker": "unet", "render": "full"}),
-                             ("oracle", {}))}
-    res["rendered"] = {"duration_s": sec, "unet_realtime_factor": round(runs["window"]["realtime_factor"], 2),
+    runs = _best_of(REPEATS, {
+        name: lambda kw=kw: run_experiment(ExperimentConfig(controller="adaptive", duration=sec, seed=0, keep_series=False,
+                                                            **kw))
+        for name, kw in (("window", {"tracker": "unet"}), ("full", {"tracker": "unet", "render": "full"}), ("oracle", {}))})
+    res["rendered"] = {"duration_s": sec, "repeats": REPEATS, "unet_realtime_factor": round(runs["window"]["realtime_factor"], 2),
                        "full_frame_realtime_factor": round(runs["full"]["realtime_factor"], 2),
                        "ratio_to_full_frame": round(runs["window"]["realtime_factor"] / runs["full"]["realtime_factor"], 2),
                        "oracle_realtime_factor": round(runs["oracle"]["realtime_factor"], 1),

@@ -23,7 +23,7 @@ import numpy as np
 
 KERNEL_MODULES = ("controller.kinematics._kernels", "controller.kinematics._task_kernels",
                   "controller.control._qp_kernels", "controller.control._measurement_kernels",
-                  "controller.control._tick_kernels")
+                  "controller.control._tick_kernels", "controller.experiment._truth_kernels")
 
 
 def _copy(a):
@@ -68,7 +68,7 @@ def _record(kernels: dict, run) -> tuple[collections.Counter, dict]:
 
 
 def _time_kernel(f, args, reps: int) -> tuple[float, float]:
-    """(compiled loop, from Python) seconds per call of ``f(*args)``."""
+    """(compiled loop, from Python) seconds per call of ``f(*args)``, over at most ``reps`` calls and ~0.2 s."""
     from numba import njit
 
     names = ", ".join(f"a{i}" for i in range(len(args)))
@@ -76,6 +76,9 @@ def _time_kernel(f, args, reps: int) -> tuple[float, float]:
     exec(f"def loop(n, {names}):\n    for _ in range(n):\n        r = kern({names})\n    return r\n", ns)  # noqa: S102
     loop = njit(ns["loop"])
     loop(1, *args)
+    t0 = time.perf_counter()
+    loop(1, *args)
+    reps = int(max(5, min(reps, 0.2 / max(time.perf_counter() - t0, 1e-9))))  # a run-long kernel: a few calls
     t0 = time.perf_counter()
     loop(reps, *args)
     compiled = (time.perf_counter() - t0) / reps
