@@ -140,25 +140,23 @@ class TaskController:
         """The last step's rows per family (the fused step keeps them stacked until they are asked for)."""
         if self._last_rows is None and self._last_h is not None:
             h, C = self._last_h
-            rows, r = [], 0
-            for c in self.constraints:
-                sl = slice(r, r + c.n_rows)
-                rows.append(VFIRows(c.family, h[sl], -C[sl], None, np.full(c.n_rows, c.eta)))
-                r += c.n_rows
-            self._last_rows = rows
+            f = self._fused
+            bounds = [*f.starts.tolist(), h.size]
+            self._last_rows = [VFIRows(name, h[a:b], -C[a:b], None, f.eta_rows[a:b])
+                               for name, a, b in zip(f.names, bounds[:-1], bounds[1:], strict=True)]
         return self._last_rows
 
     def last_minima(self) -> list[tuple[str, float]]:
         """The last step's smallest ``h`` per family, ``[(family, min h)]`` (the run metrics' margins)."""
         if self._last_rows is None and self._last_h is not None:
-            families, starts = self._fused[-2:]
-            return list(zip(families, np.minimum.reduceat(self._last_h[0], starts).tolist(), strict=True))
+            f = self._fused
+            return list(zip(f.names, np.minimum.reduceat(self._last_h[0], f.starts).tolist(), strict=True))
         return [(r.family, float(r.h.min())) for r in self.last_rows or ()]
 
     def _rows_fused(self, model: ModelState, target: TaskTarget):
         """(H, g, C, u, the working set's QPResult or None when it gave up) of the default families, in one
         compiled call (:func:`~controller.control._tick_kernels.task_tick`)."""
-        jl, stage, robots, fov, focus, eta_rows, _, _ = self._fused
+        jl, stage, robots, fov, focus = self._fused.families
         k1, k2 = model.kin
         H2, g2 = self._no_axis if target.l2 is None else self._axis_term(model, target)
         targets = np.zeros((5, 4))
@@ -168,7 +166,7 @@ class TaskController:
             model.q, (k1.frames_R, k2.frames_R), (k1.frames_p, k2.frames_p), (k1.t, k2.t), (k1.R_x, k2.R_x), k1.x,
             k1.J_x, (k1.joint_twists, k2.joint_twists), (k1.twists, k2.twists), targets, self._weights, H2, g2,
             target.l2 is not None, jl.q_min, jl.q_max, stage.spec, robots.spec, fov.cos_safe, focus.D_min,
-            focus.D_max, eta_rows, self.lb, self.ub, self.qp.tol, self.qp.max_changes)
+            focus.D_max, self._fused.eta_rows, self.lb, self.ub, self.qp.tol, self.qp.max_changes)
         self._last_rows, self._last_h = None, (h, C)
         return H, g, C, u, self.qp.record(z, ok, changes)
 
@@ -200,13 +198,22 @@ class TaskController:
         return TaskResult(q_dot, res.status, res.iterations, relaxed)
 
 
-def _fused_families(constraints) -> tuple | None:
-    """The families, the rows' gains (50,), the family names and their first rows for :func:`task_tick`
-    when ``constraints`` is the default set (:func:`~controller.control.constraints.default_constraints`'s
-    types, in its order), else None."""
+class _Fused(NamedTuple):
+    """The default families as :func:`task_tick` takes them: the five families, every row's gain (50,),
+    the families' names and the index of each one's first row."""
+
+    families: tuple
+    eta_rows: np.ndarray
+    names: list[str]
+    starts: np.ndarray
+
+
+def _fused_families(constraints) -> _Fused | None:
+    """:class:`_Fused` when ``constraints`` is the default set (:func:`~controller.control.constraints.
+    default_constraints`'s types, in its order), else None."""
     kinds = (JointPositionLimits, StageCollision, RobotCollision, FieldOfViewCone, FocusBand)
     if len(constraints) != len(kinds) or not all(type(c) is k for c, k in zip(constraints, kinds, strict=True)):
         return None
     eta_rows = np.concatenate([np.full(c.n_rows, c.eta) for c in constraints])
     starts = np.cumsum([0] + [c.n_rows for c in constraints[:-1]])
-    return (*constraints, eta_rows, [c.family for c in constraints], starts)
+    return _Fused(tuple(constraints), eta_rows, [c.family for c in constraints], starts)

@@ -60,9 +60,8 @@ def true_views(qs, a, jt1, jc1, jt2, jc2, spec, fx, fy):
         y = Rx2[0, 1] * d0 + Rx2[1, 1] * d1 + Rx2[2, 1] * d2
         z = Rx2[0, 2] * d0 + Rx2[1, 2] * d1 + Rx2[2, 2] * d2
         p_c[k, 0], p_c[k, 1], p_c[k, 2] = x, y, z
-        s = x * x + y * y + z * z
-        dist[k] = math.sqrt(s)
-        r = math.sqrt(s)  # angle_of
+        r = math.sqrt(x * x + y * y + z * z)  # the distance, and angle_of's norm
+        dist[k] = r
         ang[k] = math.pi if r == 0 else math.acos(min(1.0, max(-1.0, -z / r)))
         depth = -z  # project_camera
         if depth > 1e-9:
